@@ -1,0 +1,13 @@
+//! One survey boat's autopilot.
+//!
+//! - [`sensors`]: the narrow interface through which measurements reach the
+//!   autopilot and commands leave it; the simulator and real drivers both
+//!   implement it.
+//!
+//! - [`params`]: parameter declarations (name, unit, range, default) and the store.
+//!
+//! Estimation, guidance and control take time and inputs as arguments and
+//! never touch a socket or the wall clock.
+
+pub mod params;
+pub mod sensors;

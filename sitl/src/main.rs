@@ -1,0 +1,4 @@
+fn main() {
+    eprintln!("sitl: no subcommands yet");
+    std::process::exit(2);
+}
