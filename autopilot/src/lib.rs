@@ -4,10 +4,13 @@
 //!   autopilot and commands leave it; the simulator and real drivers both
 //!   implement it.
 //!
+//! - [`model`]: the seed's 5-DOF vessel model, thruster geometry and bollard map.
+//!
 //! - [`params`]: parameter declarations (name, unit, range, default) and the store.
 //!
 //! Estimation, guidance and control take time and inputs as arguments and
 //! never touch a socket or the wall clock.
 
+pub mod model;
 pub mod params;
 pub mod sensors;
