@@ -14,3 +14,6 @@
 pub mod model;
 pub mod params;
 pub mod sensors;
+pub mod control;
+pub mod guidance;
+pub mod exec;

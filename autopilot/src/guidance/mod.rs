@@ -1,0 +1,374 @@
+//! Guidance: where to steer and how fast, from the boat's state and a
+//! target. Two kinds of target cover every mode:
+//!
+//! - [`Target::Line`]: follow the straight line between two waypoints (LOS or
+//!   ILOS, [`los`]), as AUTO and RTL do;
+//! - [`Target::Point`]: go to, or keep up with, a reference point that may
+//!   move ([`point`]), as GUIDED and LOITER do with a still point and FOLLOW
+//!   will do with a formation slot.
+//!
+//! The output is a desired heading and surge speed for the controllers, and
+//! the figures NAV_CONTROLLER_OUTPUT reports. Guidance knows nothing about
+//! missions or modes; [`switching`] decides when a waypoint is reached.
+
+pub mod los;
+pub mod point;
+pub mod switching;
+
+use crate::control::angle;
+use crate::params::{ParamDef, ParamStore};
+use nalgebra::Vector2;
+
+/// Parameters of guidance.
+pub const PARAMS: &[ParamDef] = &[
+    ParamDef::real(
+        "WP_RADIUS",
+        "m",
+        0.5,
+        100.0,
+        2.0,
+        "Waypoint acceptance radius (a mission item's param2 overrides it)",
+    ),
+    ParamDef::real(
+        "WP_SPEED",
+        "m/s",
+        0.1,
+        2.0,
+        1.0,
+        "Speed along mission lines",
+    ),
+    ParamDef::real(
+        "LOS_LOOKAHEAD",
+        "m",
+        1.0,
+        100.0,
+        8.0,
+        "LOS lookahead distance on the line",
+    ),
+    ParamDef::real(
+        "LOS_LOOK_MIN",
+        "m",
+        0.5,
+        100.0,
+        4.0,
+        "Lookahead far from the line (shrinks towards this)",
+    ),
+    ParamDef::real(
+        "LOS_LOOK_GAMMA",
+        "1/m^2",
+        0.0,
+        10.0,
+        0.02,
+        "How fast the lookahead shrinks with cross-track error (0 = constant)",
+    ),
+    ParamDef::int(
+        "LOS_MODE",
+        0.0,
+        1.0,
+        1.0,
+        "0 plain LOS, 1 integral LOS (cancels a current's drift)",
+    ),
+    ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 0.4, "ILOS integral gain sigma"),
+    ParamDef::real(
+        "LOS_CRAB_MAX",
+        "deg",
+        0.0,
+        60.0,
+        35.0,
+        "Largest crab angle the ILOS integral may hold",
+    ),
+    ParamDef::real(
+        "PT_SLOW_DIST",
+        "m",
+        0.5,
+        50.0,
+        4.0,
+        "Distance scale over which a point approach slows down",
+    ),
+];
+
+/// The navigation state guidance and control need, in the local NED frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavState {
+    /// Time of validity, s.
+    pub t: f64,
+    /// Position north, east of the origin, m.
+    pub pos: Vector2<f64>,
+    /// Heading, rad from north.
+    pub psi: f64,
+    /// Surge and sway velocity, m/s.
+    pub u: f64,
+    pub v: f64,
+    /// Yaw rate, rad/s.
+    pub r: f64,
+}
+
+/// What guidance is asked to do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Target {
+    /// Follow the line `from -> to` (north, east m) at `speed` m/s.
+    Line {
+        from: Vector2<f64>,
+        to: Vector2<f64>,
+        speed: f64,
+    },
+    /// Reach and keep up with the point `at` (m) moving at `velocity`
+    /// (NED m/s), closing at up to `speed` m/s.
+    Point {
+        at: Vector2<f64>,
+        velocity: Vector2<f64>,
+        speed: f64,
+    },
+}
+
+/// Guidance settings, read from the parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuidanceConfig {
+    pub lookahead_m: f64,
+    pub lookahead_min_m: f64,
+    pub lookahead_gamma: f64,
+    pub integral: bool,
+    pub ilos_sigma: f64,
+    pub crab_max_rad: f64,
+    pub slow_dist_m: f64,
+}
+
+impl GuidanceConfig {
+    pub fn from_params(p: &ParamStore) -> Self {
+        Self {
+            lookahead_m: p.get("LOS_LOOKAHEAD") as f64,
+            lookahead_min_m: p.get("LOS_LOOK_MIN") as f64,
+            lookahead_gamma: p.get("LOS_LOOK_GAMMA") as f64,
+            integral: p.get("LOS_MODE") >= 1.0,
+            ilos_sigma: p.get("LOS_ILOS_K") as f64,
+            crab_max_rad: (p.get("LOS_CRAB_MAX") as f64).to_radians(),
+            slow_dist_m: p.get("PT_SLOW_DIST") as f64,
+        }
+    }
+}
+
+/// Guidance's answer for one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GuidanceOutput {
+    /// Desired heading, rad in (-pi, pi].
+    pub heading: f64,
+    /// Desired surge speed, m/s (reduced while the heading error is large).
+    pub speed: f64,
+    /// Cross-track error, m (positive to starboard of the line; 0 for a point).
+    pub xtrack_m: f64,
+    /// Distance to the waypoint or point, m.
+    pub dist_m: f64,
+    /// Bearing from the boat to the waypoint or point, rad.
+    pub bearing: f64,
+}
+
+/// Guidance with its one piece of memory: the ILOS integral of the line
+/// being followed.
+#[derive(Debug, Clone)]
+pub struct Guidance {
+    pub config: GuidanceConfig,
+    ilos: los::Ilos,
+    /// The line the integral belongs to, and its path angle.
+    line: Option<(Vector2<f64>, Vector2<f64>, f64)>,
+}
+
+impl Guidance {
+    pub fn new(config: GuidanceConfig) -> Self {
+        Self {
+            config,
+            ilos: los::Ilos::default(),
+            line: None,
+        }
+    }
+
+    /// Forgets the integral (a new mode, a new start).
+    pub fn reset(&mut self) {
+        self.ilos = los::Ilos::default();
+        self.line = None;
+    }
+
+    /// The crab correction the ILOS integral holds, rad (positive steers to port).
+    pub fn crab_rad(&self) -> f64 {
+        self.ilos
+            .crab_tan(self.config.lookahead_m, self.config.ilos_sigma)
+            .atan()
+    }
+
+    /// One step of `dt` s.
+    pub fn step(&mut self, dt: f64, nav: &NavState, target: &Target) -> GuidanceOutput {
+        let mut out = match *target {
+            Target::Line { from, to, speed } => self.line_step(dt, nav, from, to, speed),
+            Target::Point {
+                at,
+                velocity,
+                speed,
+            } => {
+                self.line = None;
+                let vd =
+                    point::desired_velocity(nav.pos, at, velocity, speed, self.config.slow_dist_m);
+                let rel = at - nav.pos;
+                let speed = vd.norm();
+                GuidanceOutput {
+                    // Below a few cm/s there is no meaningful direction: keep the heading.
+                    heading: if speed > 0.05 {
+                        vd.y.atan2(vd.x)
+                    } else {
+                        nav.psi
+                    },
+                    speed,
+                    xtrack_m: 0.0,
+                    dist_m: rel.norm(),
+                    bearing: rel.y.atan2(rel.x),
+                }
+            }
+        };
+        out.heading = angle::wrap_pi(out.heading);
+        // Slow down while turning: no forward speed while facing away.
+        let err = angle::diff(out.heading, nav.psi);
+        out.speed = (out.speed * err.cos()).max(0.0);
+        out
+    }
+
+    fn line_step(
+        &mut self,
+        dt: f64,
+        nav: &NavState,
+        from: Vector2<f64>,
+        to: Vector2<f64>,
+        speed: f64,
+    ) -> GuidanceOutput {
+        let c = self.config;
+        let pe = los::path_errors(from, to, nav.pos);
+        self.enter_line(from, to, pe.psi_p);
+        let delta = los::lookahead_m(
+            pe.xtrack_m,
+            c.lookahead_m,
+            c.lookahead_min_m,
+            c.lookahead_gamma,
+        );
+        let sigma = if c.integral { c.ilos_sigma } else { 0.0 };
+        let heading = self
+            .ilos
+            .step(dt, pe.psi_p, pe.xtrack_m, delta, sigma, c.crab_max_rad);
+        let rel = to - nav.pos;
+        GuidanceOutput {
+            heading,
+            speed,
+            xtrack_m: pe.xtrack_m,
+            dist_m: rel.norm(),
+            bearing: rel.y.atan2(rel.x),
+        }
+    }
+
+    /// On a change of line, carries the current estimate the integral holds
+    /// over to the new line: the old crab correction is a cross-flow (per
+    /// unit speed) along the old line's normal; its component on the new
+    /// normal is the new line's correction. A boat sailing a lawnmower
+    /// across a current thus starts each line already crabbing.
+    fn enter_line(&mut self, from: Vector2<f64>, to: Vector2<f64>, psi_p: f64) {
+        let same = matches!(self.line, Some((f, t, _)) if (f - from).norm() < 1e-6 && (t - to).norm() < 1e-6);
+        if same {
+            return;
+        }
+        let c = self.config;
+        let carried = match self.line {
+            Some((_, _, old_psi)) if c.integral => {
+                let tan_old = self.ilos.crab_tan(c.lookahead_m, c.ilos_sigma);
+                let n_old = Vector2::new(-old_psi.sin(), old_psi.cos());
+                let n_new = Vector2::new(-psi_p.sin(), psi_p.cos());
+                tan_old * n_old.dot(&n_new)
+            }
+            _ => 0.0,
+        };
+        self.ilos.set_crab_tan(carried, c.lookahead_m, c.ilos_sigma);
+        self.line = Some((from, to, psi_p));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn guidance(integral: bool) -> Guidance {
+        let mut p = ParamStore::new([PARAMS]);
+        p.set("LOS_MODE", if integral { 1.0 } else { 0.0 }).unwrap();
+        p.set("LOS_LOOK_GAMMA", 0.0).unwrap();
+        Guidance::new(GuidanceConfig::from_params(&p))
+    }
+
+    fn at(n: f64, e: f64, psi: f64) -> NavState {
+        NavState {
+            pos: Vector2::new(n, e),
+            psi,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn on_the_line_heading_along_it_at_full_speed() {
+        let mut g = guidance(false);
+        let line = Target::Line {
+            from: Vector2::new(0.0, 0.0),
+            to: Vector2::new(0.0, 100.0),
+            speed: 1.0,
+        };
+        let o = g.step(0.05, &at(0.0, 20.0, std::f64::consts::FRAC_PI_2), &line);
+        assert!((o.heading - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!((o.speed - 1.0).abs() < 1e-12);
+        assert!((o.dist_m - 80.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn off_the_line_steers_back_by_atan_e_over_lookahead() {
+        let mut g = guidance(false);
+        let line = Target::Line {
+            from: Vector2::new(0.0, 0.0),
+            to: Vector2::new(100.0, 0.0),
+            speed: 1.0,
+        };
+        // 8 m to starboard with the 8 m lookahead: 45 deg to port.
+        let o = g.step(0.05, &at(10.0, 8.0, 0.0), &line);
+        assert!((o.heading + std::f64::consts::FRAC_PI_4).abs() < 1e-12);
+        assert!((o.xtrack_m - 8.0).abs() < 1e-12);
+        // Speed scaled by cos(45 deg) while the boat still points north.
+        assert!((o.speed - 0.5f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn facing_away_from_a_point_turns_without_speed() {
+        let mut g = guidance(false);
+        let t = Target::Point {
+            at: Vector2::new(-50.0, 0.0),
+            velocity: Vector2::zeros(),
+            speed: 1.0,
+        };
+        let o = g.step(0.05, &at(0.0, 0.0, 0.0), &t);
+        assert!((o.heading.abs() - std::f64::consts::PI).abs() < 1e-9);
+        assert_eq!(o.speed, 0.0);
+        assert!((o.dist_m - 50.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_integral_carries_over_to_the_reverse_line() {
+        let mut g = guidance(true);
+        let north = Target::Line {
+            from: Vector2::new(0.0, 0.0),
+            to: Vector2::new(200.0, 0.0),
+            speed: 1.0,
+        };
+        // Held 1 m to starboard (a current from port) for a while.
+        for _ in 0..2000 {
+            g.step(0.05, &at(50.0, 1.0, 0.0), &north);
+        }
+        let crab = g.crab_rad();
+        assert!(crab > 0.05, "correction to port: {crab}");
+        // The next line runs south: the same current is now from starboard.
+        let south = Target::Line {
+            from: Vector2::new(200.0, 10.0),
+            to: Vector2::new(0.0, 10.0),
+            speed: 1.0,
+        };
+        g.step(0.0, &at(200.0, 10.0, std::f64::consts::PI), &south);
+        assert!((g.crab_rad() + crab).abs() < 1e-9);
+    }
+}
