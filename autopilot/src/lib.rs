@@ -17,3 +17,4 @@ pub mod sensors;
 pub mod control;
 pub mod guidance;
 pub mod exec;
+pub mod nav;
