@@ -15,8 +15,9 @@
 //! Conventions: body FRD, local NED, angles in radians, `q` rotates body
 //! vectors into NED (`v_n = q * v_b`).
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
 
+use super::magcal::MagCalibrator;
 use crate::sensors::ImuSample;
 
 /// Gravity used to judge the accelerometer's magnitude, m/s^2 (SPEC section 4).
@@ -39,6 +40,12 @@ pub struct AhrsConfig {
     /// Longest gap between samples that is integrated, s; a longer gap
     /// re-initialises from the next sample (the attitude is unknown after it).
     pub max_gap: f64,
+    /// Calibrated hard-iron offset, gauss, body axes: subtracted from every sample.
+    pub mag_offset: Vector3<f64>,
+    /// Learn the remaining horizontal offset while turning ([`MagCalibrator`]).
+    pub learn_mag: bool,
+    /// Time constant of that learning, s.
+    pub mag_learn_tc: f64,
 }
 
 impl Default for AhrsConfig {
@@ -50,6 +57,9 @@ impl Default for AhrsConfig {
             accel_tolerance: 0.1,
             bias_limit: 5.0_f64.to_radians(),
             max_gap: 1.0,
+            mag_offset: Vector3::zeros(),
+            learn_mag: true,
+            mag_learn_tc: 600.0,
         }
     }
 }
@@ -100,6 +110,7 @@ pub struct Ahrs {
     /// Angle between measured and estimated gravity direction, rad.
     tilt_error: f64,
     mag_valid: bool,
+    magcal: MagCalibrator,
 }
 
 impl Ahrs {
@@ -114,6 +125,7 @@ impl Ahrs {
             mag_heading_error: 0.0,
             tilt_error: 0.0,
             mag_valid: false,
+            magcal: MagCalibrator::new(cfg.mag_learn_tc),
         }
     }
 
@@ -176,8 +188,16 @@ impl Ahrs {
             e += c * self.accel_weight;
         }
 
+        // Hard iron: learn from the levelled field while the tilt is trusted.
+        let mag = imu.mag - self.cfg.mag_offset;
+        if self.cfg.learn_mag && self.accel_weight > 0.9 && self.tilt_error < 0.05 {
+            let h = self.level(&mag);
+            self.magcal.add(imu.t, Vector2::new(h.x, h.y));
+        }
+        let mag = mag - self.learned_mag_offset();
+
         // Heading: rotate about the earth vertical only.
-        if let Some(psi_mag) = self.mag_heading(&imu.mag) {
+        if let Some(psi_mag) = self.mag_heading(&mag) {
             let (_, _, psi) = self.q.euler_angles();
             let err = wrap_pi(psi_mag - psi);
             self.mag_heading_error = err;
@@ -206,15 +226,15 @@ impl Ahrs {
             None => (0.0, 0.0),
         };
         self.q = UnitQuaternion::from_euler_angles(roll, pitch, 0.0);
-        let yaw = self.mag_heading(&imu.mag).unwrap_or(0.0);
+        let mag = imu.mag - self.cfg.mag_offset - self.learned_mag_offset();
+        let yaw = self.mag_heading(&mag).unwrap_or(0.0);
         self.q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
     }
 
     /// True heading from the magnetometer, tilt-compensated with the current
     /// roll and pitch; `None` when the horizontal field is too weak to use.
     fn mag_heading(&self, mag_b: &Vector3<f64>) -> Option<f64> {
-        let (roll, pitch, _) = self.q.euler_angles();
-        let level = UnitQuaternion::from_euler_angles(roll, pitch, 0.0) * mag_b;
+        let level = self.level(mag_b);
         let h = level.x.hypot(level.y);
         if h < 1e-3 || !h.is_finite() {
             return None;
@@ -222,6 +242,21 @@ impl Ahrs {
         // The level-frame field is Rz(psi)^T m_n, horizontal part at angle
         // (declination - psi) from the body's forward axis.
         Some(wrap_pi(self.cfg.declination - level.y.atan2(level.x)))
+    }
+
+    /// A body vector in the levelled frame (roll and pitch undone, heading kept).
+    fn level(&self, v_b: &Vector3<f64>) -> Vector3<f64> {
+        let (roll, pitch, _) = self.q.euler_angles();
+        UnitQuaternion::from_euler_angles(roll, pitch, 0.0) * v_b
+    }
+
+    /// The hard-iron offset learnt so far (gauss, body axes; zero until the
+    /// boat has turned through most of a circle, or when learning is off).
+    pub fn learned_mag_offset(&self) -> Vector3<f64> {
+        match (self.cfg.learn_mag, self.magcal.offset()) {
+            (true, Some(b)) => Vector3::new(b.x, b.y, 0.0),
+            _ => Vector3::zeros(),
+        }
     }
 
     /// Body-to-NED rotation.

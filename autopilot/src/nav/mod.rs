@@ -2,6 +2,7 @@
 //!
 //! - [`ahrs`]: Mahony complementary filter, attitude and magnetic heading at the IMU rate.
 //! - [`ekf`]: the seed's 15-state EKF on the vessel model, fusing GPS, heading and accelerometer.
+//! - [`magcal`]: hard-iron offset learnt from the turns.
 //! - [`health`]: variances, test ratios and the "position usable" flag.
 //!
 //! [`Navigator`] owns all three and the local NED origin. It is fed
@@ -16,6 +17,7 @@
 pub mod ahrs;
 pub mod ekf;
 pub mod health;
+pub mod magcal;
 
 use mission::geo::{Geo, LocalFrame, Ned};
 
@@ -58,6 +60,37 @@ pub const PARAMS: &[ParamDef] = &[
         1.0,
         0.1,
         "fraction of g off which the accelerometer is ignored",
+    ),
+    ParamDef::real(
+        "AHRS_MAG_OFS_X",
+        "G",
+        -2.0,
+        2.0,
+        0.0,
+        "calibrated magnetometer offset, body x",
+    ),
+    ParamDef::real(
+        "AHRS_MAG_OFS_Y",
+        "G",
+        -2.0,
+        2.0,
+        0.0,
+        "calibrated magnetometer offset, body y",
+    ),
+    ParamDef::real(
+        "AHRS_MAG_OFS_Z",
+        "G",
+        -2.0,
+        2.0,
+        0.0,
+        "calibrated magnetometer offset, body z",
+    ),
+    ParamDef::int(
+        "AHRS_MAG_LEARN",
+        0.0,
+        1.0,
+        1.0,
+        "learn the magnetometer offset while turning",
     ),
     ParamDef::real(
         "EK_POS_VAR",
@@ -264,6 +297,12 @@ impl NavConfig {
         cfg.ahrs.ki = g("AHRS_KI");
         cfg.ahrs.declination = g("AHRS_MAG_DEC").to_radians();
         cfg.ahrs.accel_tolerance = g("AHRS_ACC_TOL");
+        cfg.ahrs.mag_offset = nalgebra::Vector3::new(
+            g("AHRS_MAG_OFS_X"),
+            g("AHRS_MAG_OFS_Y"),
+            g("AHRS_MAG_OFS_Z"),
+        );
+        cfg.ahrs.learn_mag = p.get("AHRS_MAG_LEARN") != 0.0;
         let e = &mut cfg.ekf;
         e.r_pos = g("EK_POS_VAR");
         e.r_hdg = g("EK_HDG_VAR");
@@ -614,4 +653,186 @@ pub enum NavError {
     OriginAfterStart,
     #[error("origin is not a valid WGS84 coordinate")]
     BadOrigin,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::FixType;
+    use nalgebra::{UnitQuaternion, Vector3};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    const HOME: Geo = Geo::new(57.05, 9.92, 0.0);
+
+    fn store() -> ParamStore {
+        ParamStore::new([PARAMS])
+    }
+
+    /// A boat at rest at `at` (m north, east of HOME) heading `psi`: perfect
+    /// IMU at 20 Hz, GPS with 3 m^2 noise at 5 Hz.
+    struct Still {
+        frame: LocalFrame,
+        at: [f64; 2],
+        psi: f64,
+        rng: ChaCha8Rng,
+    }
+
+    impl Still {
+        fn imu(&self, t: f64) -> Measurement {
+            let q = UnitQuaternion::from_euler_angles(0.0, 0.0, self.psi);
+            let (dec, inc, b) = (2.167f64.to_radians(), 70.883f64.to_radians(), 0.50432);
+            let m_n = Vector3::new(
+                b * inc.cos() * dec.cos(),
+                b * inc.cos() * dec.sin(),
+                b * inc.sin(),
+            );
+            Measurement::Imu(ImuSample {
+                t,
+                accel: q.inverse_transform_vector(&Vector3::new(0.0, 0.0, -9.82)),
+                gyro: Vector3::zeros(),
+                mag: q.inverse_transform_vector(&m_n),
+            })
+        }
+
+        fn gps(&mut self, t: f64) -> Measurement {
+            let n = Normal::new(0.0, 3f64.sqrt()).unwrap();
+            let g = self.frame.to_geo(Ned {
+                north: self.at[0] + n.sample(&mut self.rng),
+                east: self.at[1] + n.sample(&mut self.rng),
+                down: 0.0,
+            });
+            Measurement::Gps(GpsFix {
+                t,
+                fix: FixType::Fix3d,
+                lat_deg: g.lat_deg,
+                lon_deg: g.lon_deg,
+                alt_m: g.alt_m,
+                sog: 0.05,
+                cog: 1.0,
+                satellites: 10,
+                hdop: 1.0,
+                h_acc: 1.7,
+                v_acc: 3.0,
+                speed_acc: 0.45,
+            })
+        }
+
+        /// Runs from `t0` to `t1`, GPS on or off.
+        fn run(&mut self, nav: &mut Navigator, t0: f64, t1: f64, gps: bool) {
+            let mut k = (t0 * 20.0).round() as i64;
+            while (k as f64) / 20.0 < t1 {
+                k += 1;
+                let t = k as f64 / 20.0;
+                nav.handle(&self.imu(t));
+                if gps && k % 4 == 0 {
+                    let m = self.gps(t);
+                    nav.handle(&m);
+                }
+            }
+        }
+    }
+
+    fn still() -> Still {
+        Still {
+            frame: LocalFrame::new(HOME),
+            at: [30.0, -20.0],
+            psi: -2.0,
+            rng: ChaCha8Rng::seed_from_u64(1),
+        }
+    }
+
+    #[test]
+    fn params_are_valid_and_give_the_seed_defaults() {
+        let cfg = NavConfig::from_params(&store());
+        assert_eq!(cfg.ahrs.kp, 8.8f32 as f64);
+        assert_eq!(cfg.ekf.r_pos, 3.0);
+        assert_eq!(cfg.ekf.q[st::PSI], 1e-6f32 as f64);
+        assert!(PARAMS.iter().all(|d| d.name.len() <= 16));
+    }
+
+    #[test]
+    fn first_fix_sets_the_origin_and_the_estimate_converges() {
+        let mut s = still();
+        let mut nav = Navigator::new(&store());
+        assert!(!nav.estimate().valid);
+        assert!(!nav.health().position_usable);
+        s.run(&mut nav, 0.0, 60.0, true);
+        let origin = nav.origin().expect("origin from the first fix");
+        let e = nav.estimate();
+        assert!(e.valid);
+        // The estimate is in the frame of the first fix; compare on the globe.
+        let truth = s.frame.to_geo(Ned {
+            north: 30.0,
+            east: -20.0,
+            down: 0.0,
+        });
+        // The origin is the first (noisy) fix of the boat.
+        assert!(mission::geo::haversine_m(origin, truth) < 10.0);
+        let err = mission::geo::haversine_m(e.geo.unwrap(), truth);
+        assert!(err < 1.5, "error {err} m");
+        assert!((e.psi + 2.0).abs() < 1e-3, "psi {}", e.psi);
+        assert!(e.phi.abs() < 1e-3 && e.theta.abs() < 1e-3, "{} {}", e.phi, e.theta);
+        assert!(e.sog < 0.1);
+        let h = nav.health();
+        assert!(h.position_usable && h.attitude_ok && h.heading_ok && h.velocity_ok);
+        assert!(h.since_pos_fusion < 0.3);
+        assert!(h.pos_sd > 0.0 && h.pos_sd < 1.5);
+    }
+
+    #[test]
+    fn position_is_not_usable_past_the_timeout_and_returns_with_gps() {
+        let mut s = still();
+        let mut nav = Navigator::new(&store());
+        s.run(&mut nav, 0.0, 30.0, true);
+        s.run(&mut nav, 30.0, 34.9, false);
+        assert!(nav.health().position_usable);
+        s.run(&mut nav, 34.9, 35.3, false);
+        let h = nav.health();
+        assert!(!h.position_usable && h.since_pos_fusion > 5.0);
+        assert_eq!(h.ekf_status_flags() & health::ekf_flags::POS_HORIZ_ABS, 0);
+        s.run(&mut nav, 35.3, 36.0, true);
+        assert!(nav.health().position_usable);
+    }
+
+    #[test]
+    fn malformed_samples_are_counted_and_ignored() {
+        let mut s = still();
+        let mut nav = Navigator::new(&store());
+        s.run(&mut nav, 0.0, 10.0, true);
+        let before = nav.estimate();
+        let Measurement::Gps(mut f) = s.gps(10.0) else {
+            unreachable!()
+        };
+        f.lat_deg = 123.0;
+        nav.handle(&Measurement::Gps(f));
+        f.lat_deg = 57.05;
+        f.sog = f64::NAN;
+        nav.handle(&Measurement::Gps(f));
+        let Measurement::Imu(mut i) = s.imu(10.0) else {
+            unreachable!()
+        };
+        i.accel.x = f64::INFINITY;
+        nav.handle(&Measurement::Imu(i));
+        assert_eq!(nav.health().bad_samples, 3);
+        assert_eq!(nav.estimate(), before);
+    }
+
+    #[test]
+    fn origin_is_fixed_once_the_filter_runs() {
+        let mut s = still();
+        let mut nav = Navigator::new(&store());
+        assert_eq!(
+            nav.set_origin(Geo::new(95.0, 0.0, 0.0)),
+            Err(NavError::BadOrigin)
+        );
+        nav.set_origin(HOME).unwrap();
+        s.run(&mut nav, 0.0, 2.0, true);
+        assert_eq!(nav.origin(), Some(HOME));
+        assert_eq!(nav.set_origin(HOME), Err(NavError::OriginAfterStart));
+        // The estimate is now in the frame of HOME itself.
+        let e = nav.estimate();
+        assert!((e.ned.north - 30.0).abs() < 4.0 && (e.ned.east + 20.0).abs() < 4.0);
+    }
 }
