@@ -18,3 +18,4 @@ pub mod control;
 pub mod guidance;
 pub mod exec;
 pub mod nav;
+pub mod modes;

@@ -507,3 +507,6 @@ fn is_nav(command: u16) -> bool {
             | cmd::NAV_RETURN_TO_LAUNCH
     )
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,53 @@
+//! MANUAL (0): the operator's throttle and steering go straight to the
+//! allocation, as fractions of the surge force and yaw moment available.
+//! Input outside -1..1 is clamped; NaN counts as 0.
+
+use super::Demand;
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Manual {
+    throttle: f64,
+    steering: f64,
+}
+
+fn unit(x: f64) -> f64 {
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(-1.0, 1.0)
+    }
+}
+
+impl Manual {
+    /// Throttle (-1 full astern .. 1 full ahead) and steering (-1 port .. 1
+    /// starboard).
+    pub fn set_input(&mut self, throttle: f64, steering: f64) {
+        self.throttle = unit(throttle);
+        self.steering = unit(steering);
+    }
+
+    pub fn demand(&self) -> Demand {
+        Demand::Direct {
+            throttle: self.throttle,
+            steering: self.steering,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_is_clamped_and_nan_is_zero() {
+        let mut m = Manual::default();
+        m.set_input(3.0, f64::NAN);
+        assert_eq!(
+            m.demand(),
+            Demand::Direct {
+                throttle: 1.0,
+                steering: 0.0
+            }
+        );
+    }
+}
