@@ -19,3 +19,4 @@ pub mod guidance;
 pub mod exec;
 pub mod nav;
 pub mod modes;
+pub mod autopilot;

@@ -1,0 +1,734 @@
+//! One boat's autopilot behind one facade: navigation, modes, guidance,
+//! control, mission execution and parameters, stepped on injected time.
+//!
+//! The caller (the MAVLink vehicle, `sitl`, a test) feeds measurements with
+//! [`Autopilot::handle_measurement`], calls [`Autopilot::step`] at a fixed
+//! rate (20 Hz is the seed's rate) and sends the returned command to the
+//! propellers; commands from the GCS map onto the methods one to one, and
+//! what the GCS should hear comes out of [`Autopilot::poll_event`].
+//!
+//! Safety rules kept here: disarmed, in HOLD, or in a mode that lost its
+//! position (which falls back to HOLD), the propellers get zero; the
+//! controllers restart from the boat's own state whenever they take over.
+
+use std::collections::VecDeque;
+
+use mission::geo::{Geo, LocalFrame};
+use mission::item::MissionPlan;
+use nalgebra::Vector2;
+
+use crate::control::allocation::allocate;
+use crate::control::plant::Plant;
+use crate::control::{self, Controller};
+use crate::exec::{ExecContext, ExecDefaults, ExecEvent, MissionExecutor};
+use crate::guidance::{self, Guidance, GuidanceConfig, NavState};
+use crate::modes::{
+    self, auto::Auto, guided::Guided, hold::Hold, loiter::Loiter, manual::Manual, rtl::Rtl,
+};
+use crate::modes::{Demand, ModeSettings};
+use crate::nav::{self, Navigator};
+use crate::params::{ParamDef, ParamError, ParamStore};
+use crate::sensors::{ActuatorCommand, BatterySample, DepthSample, GpsFix, Measurement};
+
+pub use crate::modes::{Mode, Refusal};
+
+/// Longest control step taken as one, s: after a longer gap (a stalled
+/// caller) the controllers integrate at most this much.
+const MAX_DT: f64 = 0.5;
+
+/// `MAV_SEVERITY` of a text message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Severity {
+    Emergency = 0,
+    Alert = 1,
+    Critical = 2,
+    Error = 3,
+    Warning = 4,
+    Notice = 5,
+    Info = 6,
+    Debug = 7,
+}
+
+/// What the autopilot tells the outside world.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AutopilotEvent {
+    MissionItemReached(u16),
+    MissionCurrent(u16),
+    MissionFinished,
+    ModeChanged(Mode),
+    Text { severity: Severity, text: String },
+}
+
+/// The figures of NAV_CONTROLLER_OUTPUT.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavControllerState {
+    /// Heading the controller steers to now (the reference model's), rad.
+    pub desired_heading: f64,
+    /// Heading guidance asks for, rad.
+    pub guidance_heading: f64,
+    /// Bearing to the current waypoint or point, rad.
+    pub target_bearing: f64,
+    /// Distance to it, m.
+    pub wp_dist_m: f64,
+    /// Cross-track error, m (positive to starboard of the line).
+    pub xtrack_m: f64,
+    /// Speed asked for, m/s.
+    pub desired_speed: f64,
+    /// True while guidance is steering (not stopped, not manual).
+    pub active: bool,
+}
+
+/// The active mode and its state.
+#[derive(Debug, Clone)]
+enum ActiveMode {
+    Manual,
+    Hold(Hold),
+    Loiter(Loiter),
+    Auto(Auto),
+    Rtl(Rtl),
+    Guided(Guided),
+}
+
+impl ActiveMode {
+    fn mode(&self) -> Mode {
+        match self {
+            ActiveMode::Manual => Mode::Manual,
+            ActiveMode::Hold(_) => Mode::Hold,
+            ActiveMode::Loiter(_) => Mode::Loiter,
+            ActiveMode::Auto(_) => Mode::Auto,
+            ActiveMode::Rtl(_) => Mode::Rtl,
+            ActiveMode::Guided(_) => Mode::Guided,
+        }
+    }
+}
+
+/// One boat.
+#[derive(Debug, Clone)]
+pub struct Autopilot {
+    params: ParamStore,
+    settings: ModeSettings,
+    nav: Navigator,
+    plant: Plant,
+    guidance: Guidance,
+    control: Controller,
+    executor: MissionExecutor,
+    mode: ActiveMode,
+    manual: Manual,
+    armed: bool,
+    home: Option<Geo>,
+    frame: Option<LocalFrame>,
+    guided_speed: Option<f64>,
+    last_step: Option<f64>,
+    tracking: bool,
+    last_cmd: ActuatorCommand,
+    last_tau: [f64; 5],
+    nav_ctl: NavControllerState,
+    events: VecDeque<AutopilotEvent>,
+    battery: Option<BatterySample>,
+    depth: Option<DepthSample>,
+    gps: Option<GpsFix>,
+}
+
+impl Autopilot {
+    /// Every parameter group the autopilot reads, for building its store.
+    pub fn param_defs() -> Vec<&'static [ParamDef]> {
+        vec![
+            nav::PARAMS,
+            guidance::PARAMS,
+            control::PARAMS,
+            modes::PARAMS,
+        ]
+    }
+
+    /// A store with every parameter at its default.
+    pub fn default_params() -> ParamStore {
+        ParamStore::new(Self::param_defs())
+    }
+
+    /// A boat tuned by `params`, which must hold every group of
+    /// [`Self::param_defs`] (a store missing one is a programming error and
+    /// panics on first read). Starts disarmed in HOLD.
+    pub fn new(params: ParamStore) -> Self {
+        let plant = Plant::aauship();
+        Self {
+            settings: ModeSettings::from_params(&params),
+            nav: Navigator::new(&params),
+            plant,
+            guidance: Guidance::new(GuidanceConfig::from_params(&params)),
+            control: Controller::new(plant, &params),
+            executor: MissionExecutor::default(),
+            mode: ActiveMode::Hold(Hold),
+            manual: Manual::default(),
+            armed: false,
+            home: None,
+            frame: None,
+            guided_speed: None,
+            last_step: None,
+            tracking: false,
+            last_cmd: ActuatorCommand::default(),
+            last_tau: [0.0; 5],
+            nav_ctl: NavControllerState::default(),
+            events: VecDeque::new(),
+            battery: None,
+            depth: None,
+            gps: None,
+            params,
+        }
+    }
+
+    pub fn params(&self) -> &ParamStore {
+        &self.params
+    }
+
+    /// Sets a parameter and applies it at once to guidance, control and the
+    /// modes. Navigation parameters are read when the navigator starts: a
+    /// change to one takes effect at the next start of the autopilot.
+    pub fn set_param(&mut self, name: &str, v: f32) -> Result<f32, ParamError> {
+        let v = self.params.set(name, v)?;
+        self.settings = ModeSettings::from_params(&self.params);
+        self.guidance.config = GuidanceConfig::from_params(&self.params);
+        self.control.apply_params(&self.params);
+        Ok(v)
+    }
+
+    pub fn handle_measurement(&mut self, m: &Measurement) {
+        match m {
+            Measurement::Battery(b) => self.battery = Some(*b),
+            Measurement::Depth(d) => self.depth = Some(*d),
+            Measurement::Gps(g) => self.gps = Some(*g),
+            Measurement::Imu(_) => {}
+        }
+        self.nav.handle(m);
+        if self.frame.is_none() {
+            self.frame = self.nav.origin().map(LocalFrame::new);
+        }
+    }
+
+    pub fn nav(&self) -> &Navigator {
+        &self.nav
+    }
+
+    /// The navigation state for guidance, when the position is usable.
+    pub fn nav_state(&self) -> Option<NavState> {
+        let e = self.nav.estimate();
+        (e.valid && self.nav.health().position_usable).then(|| NavState {
+            t: e.t,
+            pos: Vector2::new(e.ned.north, e.ned.east),
+            psi: e.psi,
+            u: e.u,
+            v: e.v,
+            r: e.r,
+        })
+    }
+
+    /// The boat's position in the local frame (north, east m), when usable.
+    fn position(&self) -> Option<Vector2<f64>> {
+        self.nav_state().map(|s| s.pos)
+    }
+
+    fn text(&mut self, severity: Severity, text: impl Into<String>) {
+        self.events.push_back(AutopilotEvent::Text {
+            severity,
+            text: text.into(),
+        });
+    }
+
+    fn to_local(&self, g: Geo) -> Option<Vector2<f64>> {
+        self.frame.map(|f| {
+            let n = f.to_ned(g);
+            Vector2::new(n.north, n.east)
+        })
+    }
+
+    /// One control step at time `now` (s). Returns the propeller command,
+    /// all zero when disarmed or stopped.
+    pub fn step(&mut self, now: f64) -> ActuatorCommand {
+        let dt = match self.last_step {
+            Some(t) if now > t => (now - t).min(MAX_DT),
+            _ => 0.0,
+        };
+        self.last_step = Some(now);
+        let nav = self.nav_state();
+
+        if self.home.is_none() && nav.is_some() {
+            if let Some(g) = self.nav.estimate().geo {
+                self.set_home(g);
+            }
+        }
+        if nav.is_none() && self.mode.mode().needs_position() {
+            let m = self.mode.mode();
+            self.enter(Mode::Hold, ActiveMode::Hold(Hold));
+            self.text(
+                Severity::Critical,
+                format!("Position estimate lost: {m} -> HOLD"),
+            );
+        }
+
+        let demand = self.mode_demand(now, nav);
+        let state = nav.unwrap_or_else(|| {
+            let e = self.nav.estimate();
+            NavState {
+                t: e.t,
+                pos: Vector2::new(e.ned.north, e.ned.east),
+                psi: e.psi,
+                u: e.u,
+                v: e.v,
+                r: e.r,
+            }
+        });
+        let alloc = match (self.armed, demand) {
+            (true, Demand::Track(target)) => {
+                if !self.tracking {
+                    self.control.reset(&state);
+                    self.tracking = true;
+                }
+                let g = self.guidance.step(dt, &state, &target);
+                let a = self.control.step(dt, &state, g.heading, g.speed);
+                self.nav_ctl = NavControllerState {
+                    desired_heading: self.control.heading_reference(),
+                    guidance_heading: g.heading,
+                    target_bearing: g.bearing,
+                    wp_dist_m: g.dist_m,
+                    xtrack_m: g.xtrack_m,
+                    desired_speed: g.speed,
+                    active: true,
+                };
+                Some(a)
+            }
+            (true, Demand::Direct { throttle, steering }) => {
+                self.tracking = false;
+                let p = &self.plant;
+                let x_max = 2.0
+                    * p.x_per_n()
+                    * if throttle >= 0.0 {
+                        p.f_max_n
+                    } else {
+                        -p.f_min_n
+                    };
+                Some(allocate(
+                    p,
+                    throttle * x_max,
+                    steering * p.yaw_authority_nm(),
+                ))
+            }
+            _ => None,
+        };
+        if !matches!(demand, Demand::Track(_)) || !self.armed {
+            self.tracking = false;
+            self.nav_ctl.active = false;
+            self.nav_ctl.desired_speed = 0.0;
+        }
+        let (cmd, tau) = alloc.map_or((ActuatorCommand::default(), [0.0; 5]), |a| {
+            (a.command.sanitized(), a.tau)
+        });
+        self.last_cmd = cmd;
+        self.last_tau = tau;
+        self.nav.set_thrust(tau);
+        cmd
+    }
+
+    fn mode_demand(&mut self, now: f64, nav: Option<NavState>) -> Demand {
+        let s = self.settings;
+        let pos = nav.map(|n| n.pos);
+        match (&mut self.mode, pos) {
+            (ActiveMode::Manual, _) => self.manual.demand(),
+            (ActiveMode::Hold(h), _) => h.demand(),
+            (ActiveMode::Loiter(l), Some(p)) => l.demand(p),
+            (ActiveMode::Guided(g), Some(p)) => {
+                let speed = self.guided_speed.unwrap_or(s.wp_speed);
+                let (d, reached) = g.demand(p, speed, &s);
+                if reached {
+                    self.text(Severity::Info, "Reached destination");
+                }
+                d
+            }
+            (ActiveMode::Rtl(r), Some(p)) => {
+                let (d, reached) = r.demand(p, &s);
+                if reached {
+                    self.text(Severity::Info, "Reached home");
+                }
+                d
+            }
+            (ActiveMode::Auto(a), Some(p)) => {
+                let Some(frame) = self.frame else {
+                    return Demand::Stop;
+                };
+                let ctx = ExecContext {
+                    now,
+                    frame: &frame,
+                    pos: p,
+                    home: self.home,
+                    defaults: ExecDefaults {
+                        wp_radius_m: s.wp_radius_m,
+                        wp_speed_m_s: s.wp_speed,
+                        loiter_radius_m: s.loiter_radius_m,
+                    },
+                };
+                let d = a.demand(&mut self.executor, &ctx, &s);
+                self.drain_exec_events();
+                d
+            }
+            // A position mode without a position: stopped (the caller has
+            // already switched to HOLD).
+            _ => Demand::Stop,
+        }
+    }
+
+    fn drain_exec_events(&mut self) {
+        while let Some(e) = self.executor.poll_event() {
+            match e {
+                ExecEvent::Current(seq) => {
+                    self.events.push_back(AutopilotEvent::MissionCurrent(seq))
+                }
+                ExecEvent::Reached(seq) => {
+                    self.events
+                        .push_back(AutopilotEvent::MissionItemReached(seq));
+                    self.text(Severity::Info, format!("Reached waypoint #{seq}"));
+                }
+                ExecEvent::Finished => {
+                    self.events.push_back(AutopilotEvent::MissionFinished);
+                    self.text(Severity::Info, "Mission complete");
+                }
+                ExecEvent::HomeSet(g) => self.set_home(g),
+                ExecEvent::SpeedChanged(v) => {
+                    self.text(Severity::Info, format!("Speed {v:.2} m/s"))
+                }
+                ExecEvent::Warning(w) => self.text(Severity::Warning, w),
+            }
+        }
+    }
+
+    /// Arms after the pre-arm checks (skipped with `force`). Home is set at
+    /// arming if it was not set yet.
+    pub fn arm(&mut self, _now: f64, force: bool) -> Result<(), Refusal> {
+        if self.armed {
+            return Ok(());
+        }
+        if !force {
+            let h = self.nav.health();
+            if !h.attitude_ok {
+                return Err(self.refuse("PreArm: attitude not settled"));
+            }
+            if self.mode.mode().needs_position() && self.nav_state().is_none() {
+                return Err(self.refuse("PreArm: position estimate not usable"));
+            }
+        }
+        if self.home.is_none() {
+            if let (Some(_), Some(g)) = (self.nav_state(), self.nav.estimate().geo) {
+                self.set_home(g);
+            }
+        }
+        self.armed = true;
+        self.tracking = false;
+        self.text(Severity::Info, "Armed");
+        Ok(())
+    }
+
+    /// Disarms: always allowed on a boat, stopping the propellers is the
+    /// safe action (`force` is accepted for the MAVLink command's sake).
+    pub fn disarm(&mut self, _now: f64, _force: bool) -> Result<(), Refusal> {
+        if self.armed {
+            self.armed = false;
+            self.text(Severity::Info, "Disarmed");
+        }
+        Ok(())
+    }
+
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    fn refuse(&mut self, reason: &str) -> Refusal {
+        self.text(Severity::Warning, reason);
+        Refusal::new(reason)
+    }
+
+    fn enter(&mut self, mode: Mode, state: ActiveMode) {
+        let changed = self.mode.mode() != mode;
+        self.mode = state;
+        self.tracking = false;
+        self.guidance.reset();
+        if changed {
+            self.events.push_back(AutopilotEvent::ModeChanged(mode));
+        }
+    }
+
+    /// Changes mode; a mode whose needs are unmet refuses with a reason.
+    pub fn set_mode(&mut self, _now: f64, mode: Mode) -> Result<(), Refusal> {
+        let pos = self.position();
+        if mode.needs_position() && pos.is_none() {
+            return Err(self.refuse(&format!("{mode}: position estimate not usable")));
+        }
+        let p = pos.unwrap_or_else(Vector2::zeros);
+        let s = self.settings;
+        let state = match mode {
+            Mode::Manual => ActiveMode::Manual,
+            Mode::Hold => ActiveMode::Hold(Hold),
+            Mode::Loiter => ActiveMode::Loiter(Loiter::new(p, s.loiter_radius_m, s.loiter_speed)),
+            Mode::Guided => ActiveMode::Guided(Guided::new(p, &s)),
+            Mode::Rtl => {
+                let Some(home) = self.home.and_then(|h| self.to_local(h)) else {
+                    return Err(self.refuse("RTL: home position not set"));
+                };
+                ActiveMode::Rtl(Rtl::new(p, home))
+            }
+            Mode::Auto => {
+                if self.executor.resume().is_err() {
+                    return Err(self.refuse("AUTO: mission has no navigation items"));
+                }
+                ActiveMode::Auto(Auto::default())
+            }
+        };
+        if mode == Mode::Manual {
+            self.manual = Manual::default();
+        }
+        self.enter(mode, state);
+        Ok(())
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode.mode()
+    }
+
+    /// MANUAL input: throttle -1..1 (astern..ahead), steering -1..1
+    /// (port..starboard). Kept until the next input.
+    pub fn manual_input(&mut self, throttle: f64, steering: f64) {
+        self.manual.set_input(throttle, steering);
+    }
+
+    /// Replaces the mission. In AUTO the new one starts from its first item;
+    /// if it cannot be sailed the boat falls back to HOLD.
+    pub fn set_mission(&mut self, plan: MissionPlan) {
+        let speed = self.executor.speed_override();
+        self.executor = MissionExecutor::new(plan);
+        if let Some(v) = speed {
+            self.executor.set_speed(v);
+        }
+        if self.mode() == Mode::Auto {
+            if self.executor.start().is_ok() {
+                self.guidance.reset();
+            } else {
+                self.enter(Mode::Hold, ActiveMode::Hold(Hold));
+                self.text(
+                    Severity::Warning,
+                    "New mission has no navigation items: HOLD",
+                );
+            }
+            self.drain_exec_events();
+        }
+    }
+
+    /// MISSION_START: AUTO from the first item.
+    pub fn start_mission(&mut self, _now: f64) -> Result<(), Refusal> {
+        if self.position().is_none() {
+            return Err(self.refuse("AUTO: position estimate not usable"));
+        }
+        if self.executor.start().is_err() {
+            return Err(self.refuse("AUTO: mission has no navigation items"));
+        }
+        if self.mode() != Mode::Auto {
+            self.enter(Mode::Auto, ActiveMode::Auto(Auto::default()));
+        }
+        self.guidance.reset();
+        self.drain_exec_events();
+        Ok(())
+    }
+
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT.
+    pub fn set_mission_current(&mut self, seq: u16) -> Result<(), Refusal> {
+        match self.executor.set_current(seq) {
+            Ok(()) => {
+                self.guidance.reset();
+                self.drain_exec_events();
+                Ok(())
+            }
+            Err(e) => Err(self.refuse(&e.to_string())),
+        }
+    }
+
+    pub fn mission_current(&self) -> u16 {
+        self.executor.current_seq()
+    }
+
+    pub fn mission(&self) -> &MissionPlan {
+        self.executor.plan()
+    }
+
+    /// Goes to `target` in GUIDED (switching to GUIDED if needed).
+    pub fn guided_goto(&mut self, now: f64, target: Geo) -> Result<(), Refusal> {
+        if Geo::checked(target.lat_deg, target.lon_deg, target.alt_m).is_err() {
+            return Err(self.refuse("GUIDED: target is not a valid position"));
+        }
+        if self.mode() != Mode::Guided {
+            self.set_mode(now, Mode::Guided)?;
+        }
+        let (Some(pos), Some(t)) = (self.position(), self.to_local(target)) else {
+            return Err(self.refuse("GUIDED: position estimate not usable"));
+        };
+        if let ActiveMode::Guided(g) = &mut self.mode {
+            g.goto(pos, t);
+        }
+        self.guidance.reset();
+        Ok(())
+    }
+
+    /// DO_CHANGE_SPEED from the GCS: the speed of AUTO and GUIDED, m/s.
+    pub fn set_speed(&mut self, speed_m_s: f64) -> Result<(), Refusal> {
+        let def = self
+            .params
+            .def(self.params.index_of("WP_SPEED").unwrap_or(usize::MAX));
+        let (lo, hi) = def.map_or((0.1, 2.0), |d| (d.min as f64, d.max as f64));
+        if !(speed_m_s.is_finite() && (lo..=hi).contains(&speed_m_s)) {
+            return Err(self.refuse(&format!("Speed {speed_m_s} m/s outside {lo}..{hi}")));
+        }
+        self.executor.set_speed(speed_m_s);
+        self.guided_speed = Some(speed_m_s);
+        Ok(())
+    }
+
+    pub fn home(&self) -> Option<Geo> {
+        self.home
+    }
+
+    pub fn set_home(&mut self, g: Geo) {
+        self.home = Some(g);
+        self.text(
+            Severity::Info,
+            format!("Home set to {:.7} {:.7}", g.lat_deg, g.lon_deg),
+        );
+    }
+
+    pub fn nav_controller(&self) -> NavControllerState {
+        self.nav_ctl
+    }
+
+    pub fn last_command(&self) -> ActuatorCommand {
+        self.last_cmd
+    }
+
+    /// The generalised force `[X, Y, K, M, N]` last commanded.
+    pub fn last_tau(&self) -> [f64; 5] {
+        self.last_tau
+    }
+
+    /// The ILOS crab correction held now, rad (positive steers to port).
+    pub fn crab_rad(&self) -> f64 {
+        self.guidance.crab_rad()
+    }
+
+    pub fn poll_event(&mut self) -> Option<AutopilotEvent> {
+        self.events.pop_front()
+    }
+
+    pub fn latest_battery(&self) -> Option<BatterySample> {
+        self.battery
+    }
+
+    pub fn latest_depth(&self) -> Option<DepthSample> {
+        self.depth
+    }
+
+    pub fn latest_gps(&self) -> Option<GpsFix> {
+        self.gps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::thruster::{MAIN_PORT, MAIN_STARBOARD};
+
+    fn events(ap: &mut Autopilot) -> Vec<AutopilotEvent> {
+        std::iter::from_fn(|| ap.poll_event()).collect()
+    }
+
+    #[test]
+    fn starts_disarmed_in_hold_with_the_propellers_stopped() {
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        assert_eq!(ap.mode(), Mode::Hold);
+        assert!(!ap.armed());
+        assert_eq!(ap.step(0.0).pwm, [0.0; 4]);
+        assert_eq!(ap.step(0.05).pwm, [0.0; 4]);
+    }
+
+    #[test]
+    fn position_modes_refuse_entry_without_a_position() {
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        for m in [Mode::Loiter, Mode::Auto, Mode::Rtl, Mode::Guided] {
+            let e = ap.set_mode(0.0, m).unwrap_err();
+            assert_eq!(e.reason, format!("{m}: position estimate not usable"));
+            assert_eq!(ap.mode(), Mode::Hold);
+        }
+        assert!(ap.start_mission(0.0).is_err());
+        assert!(ap.guided_goto(0.0, Geo::new(57.0, 10.0, 0.0)).is_err());
+        // The reasons reach the GCS as text.
+        let texts = events(&mut ap)
+            .into_iter()
+            .filter(|e| {
+                matches!(
+                    e,
+                    AutopilotEvent::Text {
+                        severity: Severity::Warning,
+                        ..
+                    }
+                )
+            })
+            .count();
+        assert_eq!(texts, 6);
+        assert!(ap.set_mode(0.0, Mode::Manual).is_ok());
+        assert!(ap.set_mode(0.0, Mode::Hold).is_ok());
+    }
+
+    #[test]
+    fn prearm_checks_refuse_and_force_skips_them() {
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        let e = ap.arm(0.0, false).unwrap_err();
+        assert!(e.reason.starts_with("PreArm:"), "{}", e.reason);
+        assert!(!ap.armed());
+        ap.arm(0.0, true).unwrap();
+        assert!(ap.armed());
+        ap.disarm(0.0, false).unwrap();
+        assert!(!ap.armed());
+    }
+
+    #[test]
+    fn manual_drives_the_propellers_and_hold_stops_them() {
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        ap.arm(0.0, true).unwrap();
+        ap.set_mode(0.0, Mode::Manual).unwrap();
+        ap.manual_input(0.5, 0.0);
+        let c = ap.step(0.0);
+        assert!(c.pwm[MAIN_STARBOARD] > 0.0);
+        assert_eq!(c.pwm[MAIN_STARBOARD], c.pwm[MAIN_PORT]);
+        ap.manual_input(0.0, 1.0);
+        let c = ap.step(0.05);
+        assert!(
+            c.pwm[MAIN_PORT] > 0.0 && c.pwm[MAIN_STARBOARD] < 0.0,
+            "{:?}",
+            c.pwm
+        );
+        assert!(ap.last_tau()[4] > 0.0, "steering +1 turns to starboard");
+        ap.set_mode(0.1, Mode::Hold).unwrap();
+        assert_eq!(ap.step(0.1).pwm, [0.0; 4]);
+        assert!(events(&mut ap).contains(&AutopilotEvent::ModeChanged(Mode::Hold)));
+    }
+
+    #[test]
+    fn bad_speed_and_parameter_values_are_refused() {
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        assert!(ap.set_speed(5.0).is_err());
+        assert!(ap.set_speed(f64::NAN).is_err());
+        assert!(ap.set_speed(0.8).is_ok());
+        assert!(ap.set_param("WP_RADIUS", -1.0).is_err());
+        assert_eq!(ap.params().get("WP_RADIUS"), 2.0);
+        assert_eq!(ap.set_param("LOS_LOOKAHEAD", 10.0), Ok(10.0));
+    }
+
+    #[test]
+    fn every_parameter_group_builds_one_store() {
+        let p = Autopilot::default_params();
+        for name in ["WP_RADIUS", "HDG_P", "LOIT_RADIUS", "EK_POS_VAR"] {
+            assert!(p.index_of(name).is_some(), "{name}");
+        }
+    }
+}
