@@ -8,3 +8,4 @@
 
 pub mod geo;
 pub mod item;
+pub mod protocol;

@@ -1,0 +1,709 @@
+//! The vehicle side of the mission protocol.
+//!
+//! # Embedding
+//! For every received message call [`MissionServer::handle`] (it returns
+//! whether the message was a mission-protocol message addressed to this
+//! vehicle); call [`MissionServer::handle_timeout`] once `now` reaches
+//! [`MissionServer::poll_timeout`]; then drain [`MissionServer::poll_event`]
+//! *before* [`MissionServer::poll_transmit`], so that an accepted plan is
+//! persisted before the client hears `MISSION_ACK ACCEPTED`. Send
+//! [`MissionServer::mission_current_msg`] at 1 Hz and
+//! [`MissionServer::item_reached_msg`] when execution reaches an item.
+//!
+//! # Upload
+//! `MISSION_COUNT` starts an upload into a scratch buffer; the server requests
+//! each item in turn and re-requests every 250 ms, abandoning the transfer
+//! after 7.5 s without progress ([`Timing`]). The stored plan changes only
+//! when every item has arrived and passed validation ([`super::validate`]).
+//! Any error ends the transfer with a `MISSION_ACK` carrying the precise
+//! result and leaves the stored plan untouched.
+//!
+//! # `MISSION_REQUEST_INT` and the plain `MISSION_REQUEST`
+//! Items are requested with `MISSION_REQUEST_INT` first. Old ArduPilot-style
+//! scripts wait for the plain `MISSION_REQUEST` only and ignore the INT one;
+//! so when a request goes unanswered, re-requests alternate between the two
+//! kinds, and whichever kind was last sent when an item arrives becomes the
+//! kind used from then on (a float `MISSION_ITEM` always selects the plain
+//! kind). A client that speaks INT is thus never asked with the plain kind
+//! unless a request was lost, and a plain-only script costs one 250 ms wait.
+//! (MAVSDK refuses a plain request only when the vehicle is not ArduPilot; this
+//! vehicle presents the ArduPilot profile. `ServerConfig::plain_request_fallback`
+//! turns the alternation off for other profiles.)
+//!
+//! # Items the dialect cannot decode
+//! A frame or command number outside the dialect's enums makes
+//! `MavMessage::parse` fail, so such an item never reaches `handle`. A
+//! vehicle that reads frames with `recv_raw` passes those payloads to
+//! [`MissionServer::handle_undecodable`], which answers `UNSUPPORTED_FRAME`
+//! (or `UNSUPPORTED` for the command) instead of letting the client time out.
+
+use std::collections::VecDeque;
+
+use mavlink::dialects::ardupilotmega::{
+    MavMessage, MavMissionResult as R, MavMissionType, MissionState, MISSION_ACK_DATA,
+    MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_REACHED_DATA, MISSION_REQUEST_DATA,
+    MISSION_REQUEST_INT_DATA,
+};
+
+use super::home::first_item_is_home;
+use super::plan_id::plan_id;
+use super::validate::{check_item, check_plan};
+use super::wire::{
+    self, float_msg, from_wire_type, idx, int_msg, item_from_float, item_from_int, wire_type,
+    ALL_TYPES,
+};
+use super::Timing;
+use crate::item::{MissionItem, MissionPlan, MissionType};
+
+/// A MAVLink (system id, component id) pair.
+pub type Address = (u8, u8);
+
+/// Default capacities (items) of the mission, fence and rally stores.
+pub const DEFAULT_CAPACITY: [u16; 3] = [5000, 500, 100];
+
+/// How a server is set up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServerConfig {
+    /// This vehicle's system and component id (messages to others are ignored).
+    pub system_id: u8,
+    pub component_id: u8,
+    /// Maximum items per mission type, indexed by `MissionType as usize`.
+    pub capacity: [u16; 3],
+    pub timing: Timing,
+    /// Alternate `MISSION_REQUEST_INT` with the plain `MISSION_REQUEST` when a
+    /// request goes unanswered (see the module docs).
+    pub plain_request_fallback: bool,
+}
+
+impl ServerConfig {
+    pub fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+            capacity: DEFAULT_CAPACITY,
+            timing: Timing::default(),
+            plain_request_fallback: true,
+        }
+    }
+
+    /// The same with a capacity for one mission type.
+    pub fn with_capacity(mut self, t: MissionType, items: u16) -> Self {
+        self.capacity[idx(t)] = items;
+        self
+    }
+}
+
+/// Why an upload ended without a new plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UploadFailure {
+    /// Item `seq` was refused with `result` (sent to the client).
+    InvalidItem { seq: u16, result: R },
+    /// The complete plan was refused.
+    InvalidPlan(R),
+    /// The client stopped answering after `received` of `count` items.
+    TimedOut { received: u16, count: u16 },
+    /// The client ended the transfer with a `MISSION_ACK` carrying `result`.
+    CancelledByClient(R),
+}
+
+/// What the vehicle should act on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionEvent {
+    /// A new plan replaced the stored one (persist it; execution takes it).
+    PlanAccepted {
+        mission_type: MissionType,
+        plan: MissionPlan,
+        opaque_id: u32,
+    },
+    /// The plan of this type was cleared (by `MISSION_CLEAR_ALL` or COUNT 0).
+    Cleared { mission_type: MissionType },
+    /// A client set the current mission item (`MISSION_SET_CURRENT`).
+    SetCurrent(u16),
+    /// `MISSION_SET_CURRENT` named an item the mission does not have; the
+    /// vehicle should say so in a STATUSTEXT, as the protocol asks.
+    SetCurrentRejected { seq: u16, count: u16 },
+    /// An upload started (for logs and status text).
+    UploadStarted {
+        mission_type: MissionType,
+        count: u16,
+        from: Address,
+    },
+    /// An upload ended without replacing the stored plan.
+    UploadFailed {
+        mission_type: MissionType,
+        failure: UploadFailure,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RequestKind {
+    Int,
+    Plain,
+}
+
+impl RequestKind {
+    fn other(self) -> Self {
+        match self {
+            Self::Int => Self::Plain,
+            Self::Plain => Self::Int,
+        }
+    }
+}
+
+/// An upload in progress.
+#[derive(Debug)]
+struct Upload {
+    peer: Address,
+    count: u16,
+    items: Vec<MissionItem>,
+    /// The request kind the client answers.
+    preferred: RequestKind,
+    /// The kind of the last request sent.
+    last_kind: RequestKind,
+    /// Re-requests sent for the current item.
+    resends: u32,
+    resend_at: f64,
+    give_up_at: f64,
+}
+
+impl Upload {
+    fn next(&self) -> u16 {
+        self.items.len() as u16
+    }
+}
+
+/// The end of the last upload of a type, to answer a client that re-sends
+/// its last item because the final `MISSION_ACK` was lost.
+#[derive(Debug, Clone, Copy)]
+struct Finished {
+    peer: Address,
+    last_seq: u16,
+    result: R,
+    opaque_id: u32,
+}
+
+/// The vehicle side of the mission protocol (see the module docs).
+#[derive(Debug)]
+pub struct MissionServer {
+    cfg: ServerConfig,
+    plans: [MissionPlan; 3],
+    ids: [u32; 3],
+    uploads: [Option<Upload>; 3],
+    finished: [Option<Finished>; 3],
+    current: u16,
+    exec_state: MissionState,
+    exec_mode: u8,
+    out: VecDeque<MavMessage>,
+    events: VecDeque<MissionEvent>,
+}
+
+impl MissionServer {
+    pub fn new(cfg: ServerConfig) -> Self {
+        Self {
+            cfg,
+            plans: Default::default(),
+            ids: [0; 3],
+            uploads: Default::default(),
+            finished: [None; 3],
+            current: 0,
+            exec_state: MissionState::MISSION_STATE_NOT_STARTED,
+            exec_mode: 0,
+            out: VecDeque::new(),
+            events: VecDeque::new(),
+        }
+    }
+
+    pub fn config(&self) -> &ServerConfig {
+        &self.cfg
+    }
+
+    /// Install a plan loaded from storage at start-up (no event, no message).
+    pub fn restore(&mut self, t: MissionType, plan: MissionPlan) {
+        self.ids[idx(t)] = plan_id(t, &plan);
+        self.plans[idx(t)] = plan;
+    }
+
+    /// The stored plan of a type.
+    pub fn plan(&self, t: MissionType) -> &MissionPlan {
+        &self.plans[idx(t)]
+    }
+
+    /// The opaque id of the stored plan of a type (0: no plan).
+    pub fn opaque_id(&self, t: MissionType) -> u32 {
+        self.ids[idx(t)]
+    }
+
+    /// `(received, count)` of an upload in progress.
+    pub fn upload_progress(&self, t: MissionType) -> Option<(u16, u16)> {
+        self.uploads[idx(t)].as_ref().map(|u| (u.next(), u.count))
+    }
+
+    /// The current mission item.
+    pub fn current(&self) -> u16 {
+        self.current
+    }
+
+    /// Set the current mission item on a client's request (the
+    /// `MISSION_SET_CURRENT` message, or `MAV_CMD_DO_SET_MISSION_CURRENT` via
+    /// the command service). Emits [`MissionEvent::SetCurrent`] for execution
+    /// and broadcasts `MISSION_CURRENT` at once (MAVSDK waits for it).
+    /// Refused with `INVALID_SEQUENCE` when the mission has no such item.
+    pub fn set_current(&mut self, seq: u16) -> Result<(), R> {
+        if seq as usize >= self.plans[0].len() {
+            return Err(R::MAV_MISSION_INVALID_SEQUENCE);
+        }
+        self.current = seq;
+        self.events.push_back(MissionEvent::SetCurrent(seq));
+        self.out.push_back(self.mission_current_msg());
+        Ok(())
+    }
+
+    /// Execution moved to item `seq` by itself: record it and broadcast
+    /// `MISSION_CURRENT` if it changed (no event).
+    pub fn report_current(&mut self, seq: u16) {
+        if seq != self.current {
+            self.current = seq;
+            self.out.push_back(self.mission_current_msg());
+        }
+    }
+
+    /// Execution state for `MISSION_CURRENT` (`mission_mode`: 0 unknown,
+    /// 1 in mission mode, 2 suspended).
+    pub fn set_execution_state(&mut self, state: MissionState, mission_mode: u8) {
+        self.exec_state = state;
+        self.exec_mode = mission_mode;
+    }
+
+    /// The `MISSION_CURRENT` to broadcast at 1 Hz. `total` excludes a home item
+    /// at 0 (as the message defines) and is `u16::MAX` without a mission.
+    pub fn mission_current_msg(&self) -> MavMessage {
+        let mission = &self.plans[0];
+        let (total, state) = if mission.is_empty() {
+            (u16::MAX, MissionState::MISSION_STATE_NO_MISSION)
+        } else {
+            let home = usize::from(first_item_is_home(mission));
+            ((mission.len() - home) as u16, self.exec_state)
+        };
+        MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq: self.current,
+            total,
+            mission_state: state,
+            mission_mode: self.exec_mode,
+            mission_id: self.ids[0],
+            fence_id: self.ids[1],
+            rally_points_id: self.ids[2],
+        })
+    }
+
+    /// The `MISSION_ITEM_REACHED` to broadcast when item `seq` is reached.
+    pub fn item_reached_msg(&self, seq: u16) -> MavMessage {
+        MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq })
+    }
+
+    /// The next message to send (already addressed).
+    pub fn poll_transmit(&mut self, _now: f64) -> Option<MavMessage> {
+        self.out.pop_front()
+    }
+
+    /// The next event for the vehicle.
+    pub fn poll_event(&mut self) -> Option<MissionEvent> {
+        self.events.pop_front()
+    }
+
+    /// When [`Self::handle_timeout`] should next run.
+    pub fn poll_timeout(&self) -> Option<f64> {
+        self.uploads
+            .iter()
+            .flatten()
+            .map(|u| u.resend_at.min(u.give_up_at))
+            .min_by(f64::total_cmp)
+    }
+
+    /// Re-request lost items; abandon uploads that made no progress.
+    pub fn handle_timeout(&mut self, now: f64) {
+        for t in ALL_TYPES {
+            let Some(u) = self.uploads[idx(t)].as_mut() else {
+                continue;
+            };
+            if now >= u.give_up_at {
+                let (peer, received, count) = (u.peer, u.next(), u.count);
+                self.fail(
+                    t,
+                    peer,
+                    R::MAV_MISSION_OPERATION_CANCELLED,
+                    UploadFailure::TimedOut { received, count },
+                );
+            } else if now >= u.resend_at {
+                u.resends += 1;
+                let kind = if self.cfg.plain_request_fallback && u.resends % 2 == 1 {
+                    u.preferred.other()
+                } else {
+                    u.preferred
+                };
+                self.request(t, kind, now);
+            }
+        }
+    }
+
+    /// Handle a received message. Returns whether it was a mission-protocol
+    /// message for this vehicle.
+    pub fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
+        use MavMessage as M;
+        match msg {
+            M::MISSION_COUNT(d) if self.for_us(d.target_system, d.target_component) => {
+                match from_wire_type(d.mission_type) {
+                    Some(t) => self.on_count(now, from, t, d.count),
+                    None => self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0),
+                }
+            }
+            M::MISSION_ITEM_INT(d) if self.for_us(d.target_system, d.target_component) => {
+                if let Some(t) = from_wire_type(d.mission_type) {
+                    self.on_item(now, from, t, item_from_int(d, t), false);
+                }
+            }
+            M::MISSION_ITEM(d) if self.for_us(d.target_system, d.target_component) => {
+                if let Some(t) = from_wire_type(d.mission_type) {
+                    match item_from_float(d, t) {
+                        Ok(item) => self.on_item(now, from, t, item, true),
+                        Err(e) => self.on_bad_item(from, t, d.seq, e.result()),
+                    }
+                }
+            }
+            M::MISSION_REQUEST_LIST(d) if self.for_us(d.target_system, d.target_component) => {
+                match from_wire_type(d.mission_type) {
+                    Some(t) => {
+                        let m = MISSION_COUNT_DATA {
+                            count: self.plans[idx(t)].len() as u16,
+                            target_system: from.0,
+                            target_component: from.1,
+                            mission_type: d.mission_type,
+                            opaque_id: self.ids[idx(t)],
+                        };
+                        self.out.push_back(M::MISSION_COUNT(m));
+                    }
+                    None => self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0),
+                }
+            }
+            M::MISSION_REQUEST_INT(d) if self.for_us(d.target_system, d.target_component) => {
+                self.serve(from, d.mission_type, d.seq, RequestKind::Int)
+            }
+            M::MISSION_REQUEST(d) if self.for_us(d.target_system, d.target_component) => {
+                self.serve(from, d.mission_type, d.seq, RequestKind::Plain)
+            }
+            M::MISSION_CLEAR_ALL(d) if self.for_us(d.target_system, d.target_component) => {
+                self.on_clear(from, d.mission_type)
+            }
+            M::MISSION_ACK(d) if self.for_us(d.target_system, d.target_component) => {
+                self.on_client_ack(from, d.mission_type, d.mavtype)
+            }
+            M::MISSION_SET_CURRENT(d) if self.for_us(d.target_system, d.target_component) => {
+                if self.set_current(d.seq).is_err() {
+                    let count = self.plans[0].len() as u16;
+                    self.events
+                        .push_back(MissionEvent::SetCurrentRejected { seq: d.seq, count });
+                }
+            }
+            M::MISSION_WRITE_PARTIAL_LIST(d)
+                if self.for_us(d.target_system, d.target_component) =>
+            {
+                self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0)
+            }
+            M::MISSION_REQUEST_PARTIAL_LIST(d)
+                if self.for_us(d.target_system, d.target_component) =>
+            {
+                self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0)
+            }
+            _ => return false,
+        }
+        true
+    }
+
+    /// Answer an item message whose frame or command number the dialect could
+    /// not decode (`msg_id` 39 or 73, `payload` as received). Returns whether
+    /// it was such a message for this vehicle.
+    pub fn handle_undecodable(
+        &mut self,
+        _now: f64,
+        from: Address,
+        msg_id: u32,
+        payload: &[u8],
+    ) -> bool {
+        if msg_id != wire::MSG_ID_MISSION_ITEM && msg_id != wire::MSG_ID_MISSION_ITEM_INT {
+            return false;
+        }
+        let h = wire::raw_item_header(payload);
+        if !self.for_us(h.target_system, h.target_component) {
+            return false;
+        }
+        let Some(t) = MissionType::from_u8(h.mission_type) else {
+            return true;
+        };
+        let result = if num_traits::FromPrimitive::from_u8(h.frame)
+            .map(|_: mavlink::dialects::ardupilotmega::MavFrame| ())
+            .is_none()
+        {
+            R::MAV_MISSION_UNSUPPORTED_FRAME
+        } else {
+            R::MAV_MISSION_UNSUPPORTED
+        };
+        self.on_bad_item(from, t, h.seq, result);
+        true
+    }
+
+    fn for_us(&self, sys: u8, comp: u8) -> bool {
+        (sys == self.cfg.system_id || sys == 0) && (comp == self.cfg.component_id || comp == 0)
+    }
+
+    fn ack(&mut self, to: Address, t: MavMissionType, result: R, opaque_id: u32) {
+        self.out
+            .push_back(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: to.0,
+                target_component: to.1,
+                mavtype: result,
+                mission_type: t,
+                opaque_id,
+            }));
+    }
+
+    /// Send the request for the upload's next item, and arm its timer.
+    fn request(&mut self, t: MissionType, kind: RequestKind, now: f64) {
+        let item_timeout = self.cfg.timing.item_timeout_s;
+        let Some(u) = self.uploads[idx(t)].as_mut() else {
+            return;
+        };
+        u.last_kind = kind;
+        u.resend_at = now + item_timeout;
+        let (seq, peer) = (u.next(), u.peer);
+        let msg = match kind {
+            RequestKind::Int => MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq,
+                target_system: peer.0,
+                target_component: peer.1,
+                mission_type: wire_type(t),
+            }),
+            RequestKind::Plain => MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
+                seq,
+                target_system: peer.0,
+                target_component: peer.1,
+                mission_type: wire_type(t),
+            }),
+        };
+        self.out.push_back(msg);
+    }
+
+    fn fail(&mut self, t: MissionType, peer: Address, result: R, failure: UploadFailure) {
+        let last_seq = self.uploads[idx(t)].take().map_or(0, |u| u.next());
+        if !matches!(failure, UploadFailure::CancelledByClient(_)) {
+            self.ack(peer, wire_type(t), result, 0);
+        }
+        self.finished[idx(t)] = Some(Finished {
+            peer,
+            last_seq,
+            result,
+            opaque_id: 0,
+        });
+        self.events.push_back(MissionEvent::UploadFailed {
+            mission_type: t,
+            failure,
+        });
+    }
+
+    fn on_count(&mut self, now: f64, from: Address, t: MissionType, count: u16) {
+        if let Some(u) = self.uploads[idx(t)].as_mut() {
+            if u.peer != from {
+                // One upload per type at a time; the first keeps going.
+                return self.ack(from, wire_type(t), R::MAV_MISSION_DENIED, 0);
+            }
+            if u.count == count {
+                // A re-sent COUNT: our request was lost or not understood.
+                u.give_up_at = now + self.cfg.timing.give_up_s();
+                let kind = if u.items.is_empty() && self.cfg.plain_request_fallback {
+                    u.last_kind.other()
+                } else {
+                    u.preferred
+                };
+                return self.request(t, kind, now);
+            }
+            // The same client starts over with another plan.
+            self.uploads[idx(t)] = None;
+        }
+        if count > self.cfg.capacity[idx(t)] {
+            return self.ack(from, wire_type(t), R::MAV_MISSION_NO_SPACE, 0);
+        }
+        if count == 0 {
+            self.replace(t, MissionPlan::default());
+            self.finished[idx(t)] = None;
+            self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, 0);
+            self.events
+                .push_back(MissionEvent::Cleared { mission_type: t });
+            return;
+        }
+        self.uploads[idx(t)] = Some(Upload {
+            peer: from,
+            count,
+            items: Vec::with_capacity(count as usize),
+            preferred: RequestKind::Int,
+            last_kind: RequestKind::Int,
+            resends: 0,
+            resend_at: now,
+            give_up_at: now + self.cfg.timing.give_up_s(),
+        });
+        self.events.push_back(MissionEvent::UploadStarted {
+            mission_type: t,
+            count,
+            from,
+        });
+        self.request(t, RequestKind::Int, now);
+    }
+
+    /// A float item that cannot be stored, or an undecodable one.
+    fn on_bad_item(&mut self, from: Address, t: MissionType, seq: u16, result: R) {
+        if let Some(u) = &self.uploads[idx(t)] {
+            if u.peer == from && seq == u.next() {
+                self.fail(t, from, result, UploadFailure::InvalidItem { seq, result });
+            }
+        }
+    }
+
+    fn on_item(
+        &mut self,
+        now: f64,
+        from: Address,
+        t: MissionType,
+        mut item: MissionItem,
+        float: bool,
+    ) {
+        let Some(u) = self.uploads[idx(t)].as_mut() else {
+            // No transfer: a client whose final ACK was lost re-sends its last item.
+            if let Some(f) = self.finished[idx(t)] {
+                if f.peer == from && f.last_seq == item.seq {
+                    self.ack(from, wire_type(t), f.result, f.opaque_id);
+                }
+            }
+            return;
+        };
+        if u.peer != from {
+            return;
+        }
+        let next = u.next();
+        if item.seq >= u.count {
+            let seq = item.seq;
+            let result = R::MAV_MISSION_INVALID_SEQUENCE;
+            return self.fail(t, from, result, UploadFailure::InvalidItem { seq, result });
+        }
+        if item.seq < next {
+            return; // a duplicate of an item we have
+        }
+        if item.seq > next {
+            // Out of sequence: dropped, and the expected item re-requested now.
+            let kind = u.preferred;
+            return self.request(t, kind, now);
+        }
+        if let Err(result) = check_item(t, &item, u.count) {
+            let seq = item.seq;
+            return self.fail(t, from, result, UploadFailure::InvalidItem { seq, result });
+        }
+        item.mission_type = t;
+        u.preferred = if float {
+            RequestKind::Plain
+        } else {
+            u.last_kind
+        };
+        u.items.push(item);
+        u.resends = 0;
+        u.give_up_at = now + self.cfg.timing.give_up_s();
+        if u.next() < u.count {
+            let kind = u.preferred;
+            return self.request(t, kind, now);
+        }
+        // Complete.
+        let u = self.uploads[idx(t)].take().expect("upload present");
+        let plan = MissionPlan::new(u.items);
+        if let Err(result) = check_plan(t, &plan) {
+            self.finished[idx(t)] = Some(Finished {
+                peer: from,
+                last_seq: u.count - 1,
+                result,
+                opaque_id: 0,
+            });
+            self.ack(from, wire_type(t), result, 0);
+            self.events.push_back(MissionEvent::UploadFailed {
+                mission_type: t,
+                failure: UploadFailure::InvalidPlan(result),
+            });
+            return;
+        }
+        let opaque_id = self.replace(t, plan.clone());
+        self.finished[idx(t)] = Some(Finished {
+            peer: from,
+            last_seq: u.count - 1,
+            result: R::MAV_MISSION_ACCEPTED,
+            opaque_id,
+        });
+        self.events.push_back(MissionEvent::PlanAccepted {
+            mission_type: t,
+            plan,
+            opaque_id,
+        });
+        self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, opaque_id);
+    }
+
+    /// Replace the stored plan of a type; returns its new id.
+    fn replace(&mut self, t: MissionType, plan: MissionPlan) -> u32 {
+        let id = plan_id(t, &plan);
+        self.plans[idx(t)] = plan;
+        self.ids[idx(t)] = id;
+        if t == MissionType::Mission {
+            self.current = 0;
+        }
+        id
+    }
+
+    /// Answer a download request: `MISSION_ITEM_INT` for `MISSION_REQUEST_INT`,
+    /// the float `MISSION_ITEM` for a plain `MISSION_REQUEST`, as ArduPilot
+    /// does (old scripts wait for `MISSION_ITEM` after a plain request).
+    fn serve(&mut self, from: Address, wt: MavMissionType, seq: u16, kind: RequestKind) {
+        let Some(t) = from_wire_type(wt) else {
+            return self.ack(from, wt, R::MAV_MISSION_UNSUPPORTED, 0);
+        };
+        let Some(item) = self.plans[idx(t)].items.get(seq as usize) else {
+            return self.ack(from, wt, R::MAV_MISSION_INVALID_SEQUENCE, 0);
+        };
+        let msg = match kind {
+            RequestKind::Int => int_msg(item, from).map(MavMessage::MISSION_ITEM_INT),
+            RequestKind::Plain => float_msg(item, from).map(MavMessage::MISSION_ITEM),
+        };
+        match msg {
+            Ok(m) => self.out.push_back(m),
+            // Only a hand-edited store can hold numbers the dialect lacks.
+            Err(_) => self.ack(from, wt, R::MAV_MISSION_ERROR, 0),
+        }
+    }
+
+    fn on_clear(&mut self, from: Address, wt: MavMissionType) {
+        let types = match from_wire_type(wt) {
+            Some(t) => vec![t],
+            None => ALL_TYPES.to_vec(),
+        };
+        for t in types {
+            self.replace(t, MissionPlan::default());
+            self.finished[idx(t)] = None;
+            self.events
+                .push_back(MissionEvent::Cleared { mission_type: t });
+        }
+        self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
+    }
+
+    fn on_client_ack(&mut self, from: Address, wt: MavMissionType, result: R) {
+        let Some(t) = from_wire_type(wt) else {
+            return;
+        };
+        let ours = self.uploads[idx(t)]
+            .as_ref()
+            .is_some_and(|u| u.peer == from);
+        if ours && result != R::MAV_MISSION_ACCEPTED {
+            self.fail(t, from, result, UploadFailure::CancelledByClient(result));
+        }
+        // An ACCEPTED ack ends a download; downloads keep no state here.
+    }
+}

@@ -1,0 +1,978 @@
+//! The mission protocol's two state machines against each other, and against
+//! scripted clients that behave like real ones, on virtual time.
+
+// MISSION_REQUEST and MISSION_SET_CURRENT are deprecated but still sent.
+#![allow(deprecated)]
+
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavFrame, MavMessage, MavMissionResult as R, MavMissionType, MissionState,
+    MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA,
+    MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
+};
+use mavlink::{MavlinkVersion, Message};
+use mission::geo::Geo;
+use mission::item::{cmd, frame, MissionItem, MissionPlan, MissionType};
+use mission::protocol::server::{Address, UploadFailure};
+use mission::protocol::sim::{LinkConfig, Node, Pair};
+use mission::protocol::wire::{float_msg, int_msg, item_from_float};
+use mission::protocol::{
+    first_item_is_home, ClientEvent, MissionClient, MissionEvent, MissionServer, ServerConfig,
+    Timing, TransferError,
+};
+
+const GCS: Address = (255, 190);
+const BOAT: Address = (1, 1);
+
+fn server() -> MissionServer {
+    MissionServer::new(ServerConfig::new(BOAT.0, BOAT.1))
+}
+
+fn client() -> MissionClient {
+    MissionClient::new(GCS, BOAT, Timing::default())
+}
+
+fn pair(up: LinkConfig, down: LinkConfig, seed: u64) -> Pair<MissionClient, MissionServer> {
+    Pair::new(client(), server(), up, down, seed)
+}
+
+/// A QGC-shaped survey: home in frame 0, then waypoints in frame 3 with yaw
+/// NaN, a speed change, a loiter, and frame-6 items as MAVSDK sends them.
+fn survey(n: usize) -> MissionPlan {
+    let mut items = vec![MissionItem {
+        frame: frame::GLOBAL,
+        param4: 0.0,
+        ..MissionItem::waypoint(0, Geo::new(57.0480, 9.9180, 0.0))
+    }];
+    for i in 1..n {
+        let at = Geo::new(
+            57.0481 + (i / 20) as f64 * 1e-4,
+            9.9181 + (i % 20) as f64 * 2e-4,
+            0.0,
+        );
+        let mut it = match i % 10 {
+            3 => MissionItem::command(0, cmd::DO_CHANGE_SPEED, [1.0, 1.6, -1.0, 0.0]),
+            7 => MissionItem {
+                command: cmd::NAV_LOITER_TIME,
+                param1: 5.0,
+                ..MissionItem::waypoint(0, at)
+            },
+            _ => MissionItem::waypoint(0, at),
+        };
+        if i % 4 == 0 && it.command == cmd::NAV_WAYPOINT {
+            it.frame = frame::GLOBAL_RELATIVE_ALT_INT;
+        }
+        items.push(it);
+    }
+    let mut p = MissionPlan::new(items);
+    p.renumber();
+    p
+}
+
+fn client_events(p: &mut Pair<MissionClient, MissionServer>) -> Vec<ClientEvent> {
+    std::iter::from_fn(|| p.a.poll_event()).collect()
+}
+
+fn server_events(s: &mut MissionServer) -> Vec<MissionEvent> {
+    std::iter::from_fn(|| s.poll_event()).collect()
+}
+
+/// Upload through the pair; the client's final event.
+fn upload(
+    p: &mut Pair<MissionClient, MissionServer>,
+    t: MissionType,
+    plan: &MissionPlan,
+) -> ClientEvent {
+    let now = p.now;
+    p.a.upload(now, t, plan).unwrap();
+    assert!(p.run(now + 600.0), "the transfer must end");
+    let evs = client_events(p);
+    for w in evs.windows(2) {
+        if let [ClientEvent::Progress { done: a, .. }, ClientEvent::Progress { done: b, .. }] = w {
+            assert!(b >= a, "progress never goes back");
+        }
+    }
+    evs.into_iter().last().expect("a final event")
+}
+
+fn download(p: &mut Pair<MissionClient, MissionServer>, t: MissionType) -> ClientEvent {
+    let now = p.now;
+    p.a.download(now, t).unwrap();
+    assert!(p.run(now + 600.0), "the transfer must end");
+    client_events(p).into_iter().last().expect("a final event")
+}
+
+fn round_trip(loss: f64, seed: u64, n: usize) {
+    let mut p = pair(LinkConfig::lossy(loss), LinkConfig::lossy(loss), seed);
+    let plan = survey(n);
+    let ev = upload(&mut p, MissionType::Mission, &plan);
+    let ClientEvent::Uploaded { opaque_id, .. } = ev else {
+        panic!("loss {loss} seed {seed}: upload ended with {ev:?}");
+    };
+    assert!(
+        p.b.plan(MissionType::Mission).same_bits(&plan),
+        "stored bit for bit"
+    );
+    assert_eq!(opaque_id, p.b.opaque_id(MissionType::Mission));
+    let accepted: Vec<_> = server_events(&mut p.b)
+        .into_iter()
+        .filter(|e| matches!(e, MissionEvent::PlanAccepted { .. }))
+        .collect();
+    assert_eq!(accepted.len(), 1, "one plan accepted");
+
+    let ev = download(&mut p, MissionType::Mission);
+    let ClientEvent::Downloaded {
+        plan: back,
+        opaque_id: id_back,
+        ..
+    } = ev
+    else {
+        panic!("loss {loss} seed {seed}: download ended with {ev:?}");
+    };
+    assert!(back.same_bits(&plan), "downloaded bit for bit");
+    assert_eq!(id_back, opaque_id);
+    if loss > 0.0 {
+        assert!(
+            p.a_to_b.lost > 0 && p.b_to_a.lost > 0,
+            "the link did lose messages"
+        );
+    }
+}
+
+#[test]
+fn round_trip_without_loss() {
+    round_trip(0.0, 1, 200);
+}
+
+#[test]
+fn round_trip_with_10_percent_loss_each_way() {
+    for seed in 0..4 {
+        round_trip(0.10, seed, 200);
+    }
+}
+
+#[test]
+fn round_trip_with_30_percent_loss_each_way() {
+    for seed in 10..14 {
+        round_trip(0.30, seed, 200);
+    }
+}
+
+#[test]
+fn duplicated_and_reordered_messages() {
+    let bad = LinkConfig {
+        loss: 0.05,
+        duplicate: 0.25,
+        latency_s: 0.02,
+        // Larger than the gap between a re-request and its answer: reorders.
+        jitter_s: 0.3,
+    };
+    for seed in 0..4 {
+        let mut p = pair(bad, bad, seed);
+        let plan = survey(150);
+        let ev = upload(&mut p, MissionType::Mission, &plan);
+        assert!(matches!(ev, ClientEvent::Uploaded { .. }), "{ev:?}");
+        assert!(p.b.plan(MissionType::Mission).same_bits(&plan));
+        let ev = download(&mut p, MissionType::Mission);
+        let ClientEvent::Downloaded { plan: back, .. } = ev else {
+            panic!("{ev:?}");
+        };
+        assert!(back.same_bits(&plan));
+        assert!(p.a_to_b.duplicated > 0 && p.b_to_a.duplicated > 0);
+    }
+}
+
+#[test]
+fn a_client_that_vanishes_leaves_the_old_mission() {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 7);
+    let old = survey(30);
+    assert!(matches!(
+        upload(&mut p, MissionType::Mission, &old),
+        ClientEvent::Uploaded { .. }
+    ));
+    let old_id = p.b.opaque_id(MissionType::Mission);
+    server_events(&mut p.b);
+
+    let new = survey(80);
+    let now = p.now;
+    p.a.upload(now, MissionType::Mission, &new).unwrap();
+    while p
+        .b
+        .upload_progress(MissionType::Mission)
+        .is_none_or(|(got, _)| got < 40)
+    {
+        assert!(p.step());
+    }
+    // The ground station's radio dies.
+    p.a_to_b.set_config(LinkConfig::lossy(1.0));
+    p.b_to_a.set_config(LinkConfig::lossy(1.0));
+    let vanished_at = p.now;
+    assert!(p.run(vanished_at + 60.0));
+    let evs = server_events(&mut p.b);
+    let failure = evs.iter().find_map(|e| match e {
+        MissionEvent::UploadFailed { failure, .. } => Some(*failure),
+        _ => None,
+    });
+    assert!(
+        matches!(failure, Some(UploadFailure::TimedOut { received, count: 80 }) if received >= 40),
+        "{evs:?}"
+    );
+    assert!(!evs
+        .iter()
+        .any(|e| matches!(e, MissionEvent::PlanAccepted { .. })));
+    assert!(
+        p.b.plan(MissionType::Mission).same_bits(&old),
+        "old mission intact"
+    );
+    assert_eq!(p.b.opaque_id(MissionType::Mission), old_id);
+    assert!(
+        p.b.upload_progress(MissionType::Mission).is_none(),
+        "transfer cancelled"
+    );
+    // The client gives up too, with a timeout, 7.5 s after its last answer.
+    let last = client_events(&mut p).into_iter().last();
+    assert_eq!(
+        last,
+        Some(ClientEvent::Failed {
+            mission_type: MissionType::Mission,
+            error: TransferError::TimedOut
+        })
+    );
+    assert!(
+        p.now - vanished_at < 7.6,
+        "gave up after {} s",
+        p.now - vanished_at
+    );
+}
+
+/// Upload `plan` where item `bad` was altered by `alter`; the result and the
+/// failing seq the server reports.
+fn refused(
+    alter: impl Fn(&mut MissionItem),
+    bad: usize,
+) -> (ClientEvent, Vec<MissionEvent>, MissionServer) {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 3);
+    let old = survey(5);
+    assert!(matches!(
+        upload(&mut p, MissionType::Mission, &old),
+        ClientEvent::Uploaded { .. }
+    ));
+    server_events(&mut p.b);
+    let mut plan = survey(12);
+    alter(&mut plan.items[bad]);
+    let ev = upload(&mut p, MissionType::Mission, &plan);
+    assert!(
+        p.b.plan(MissionType::Mission).same_bits(&old),
+        "old mission intact"
+    );
+    let evs = server_events(&mut p.b);
+    (ev, evs, p.b)
+}
+
+fn rejected(r: R) -> ClientEvent {
+    ClientEvent::Failed {
+        mission_type: MissionType::Mission,
+        error: TransferError::Rejected(r),
+    }
+}
+
+#[test]
+fn latitude_95_degrees_is_invalid_param5() {
+    let (ev, evs, _) = refused(|it| it.x = 950_000_000, 4);
+    assert_eq!(ev, rejected(R::MAV_MISSION_INVALID_PARAM5_X));
+    assert!(evs.contains(&MissionEvent::UploadFailed {
+        mission_type: MissionType::Mission,
+        failure: UploadFailure::InvalidItem {
+            seq: 4,
+            result: R::MAV_MISSION_INVALID_PARAM5_X
+        }
+    }));
+}
+
+#[test]
+fn longitude_out_of_range_is_invalid_param6() {
+    let (ev, _, _) = refused(|it| it.y = 1_900_000_000, 5);
+    assert_eq!(ev, rejected(R::MAV_MISSION_INVALID_PARAM6_Y));
+}
+
+#[test]
+fn a_frame_the_boat_cannot_use_is_unsupported_frame() {
+    let (ev, _, _) = refused(|it| it.frame = frame::LOCAL_NED, 2);
+    assert_eq!(ev, rejected(R::MAV_MISSION_UNSUPPORTED_FRAME));
+}
+
+#[test]
+fn a_frame_outside_the_dialect_is_unsupported_frame() {
+    // Frame 99 is no MAV_FRAME: the message cannot be decoded, so the vehicle
+    // hands the raw payload over.
+    let mut s = server();
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 2,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    });
+    assert!(s.handle(0.0, GCS, &count));
+    let _request = s.poll_transmit(0.0).unwrap();
+    let it = MissionItem::waypoint(0, Geo::new(57.0, 9.9, 0.0));
+    let msg = MavMessage::MISSION_ITEM_INT(int_msg(&it, BOAT).unwrap());
+    let mut payload = [0u8; 255];
+    let n = msg.ser(MavlinkVersion::V2, &mut payload);
+    payload[34] = 99;
+    assert!(MavMessage::parse(MavlinkVersion::V2, 73, &payload[..n]).is_err());
+    assert!(s.handle_undecodable(0.01, GCS, 73, &payload[..n]));
+    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+        panic!("an ack");
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_UNSUPPORTED_FRAME);
+    assert_eq!((a.target_system, a.target_component), GCS);
+    assert!(s.upload_progress(MissionType::Mission).is_none());
+}
+
+#[test]
+fn a_count_above_capacity_is_no_space() {
+    let cfg = ServerConfig::new(1, 1).with_capacity(MissionType::Mission, 50);
+    let mut p = Pair::new(
+        client(),
+        MissionServer::new(cfg),
+        LinkConfig::perfect(),
+        LinkConfig::perfect(),
+        1,
+    );
+    let ev = upload(&mut p, MissionType::Mission, &survey(51));
+    assert_eq!(ev, rejected(R::MAV_MISSION_NO_SPACE));
+    let ev = upload(&mut p, MissionType::Mission, &survey(50));
+    assert!(matches!(ev, ClientEvent::Uploaded { .. }));
+}
+
+fn count_msg(count: u16, t: MavMissionType) -> MavMessage {
+    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count,
+        target_system: 1,
+        target_component: 0, // pymavlink leaves it 0
+        mission_type: t,
+        opaque_id: 0,
+    })
+}
+
+fn item_msg(it: &MissionItem) -> MavMessage {
+    MavMessage::MISSION_ITEM_INT(int_msg(it, (1, 0)).unwrap())
+}
+
+fn requested_seq(m: Option<MavMessage>) -> (u16, bool) {
+    match m {
+        Some(MavMessage::MISSION_REQUEST_INT(r)) => (r.seq, true),
+        Some(MavMessage::MISSION_REQUEST(r)) => (r.seq, false),
+        other => panic!("expected a request, got {other:?}"),
+    }
+}
+
+#[test]
+fn an_out_of_sequence_item_is_dropped_and_the_expected_one_re_requested() {
+    let mut s = server();
+    let plan = survey(4);
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(4, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    assert_eq!(requested_seq(s.poll_transmit(0.0)), (0, true));
+    s.handle(0.01, GCS, &item_msg(&plan.items[0]));
+    assert_eq!(requested_seq(s.poll_transmit(0.01)), (1, true));
+    // Item 2 before item 1.
+    s.handle(0.02, GCS, &item_msg(&plan.items[2]));
+    assert_eq!(
+        requested_seq(s.poll_transmit(0.02)),
+        (1, true),
+        "re-request 1 at once"
+    );
+    assert_eq!(s.upload_progress(MissionType::Mission), Some((1, 4)));
+    for (i, it) in plan.items.iter().enumerate().skip(1) {
+        s.handle(0.03 + i as f64 * 0.01, GCS, &item_msg(it));
+        s.poll_transmit(0.0);
+    }
+    assert!(s.plan(MissionType::Mission).same_bits(&plan));
+    // A duplicate of item 0 now changes nothing.
+    assert!(s.handle(0.2, GCS, &item_msg(&plan.items[0])));
+    assert!(s.plan(MissionType::Mission).same_bits(&plan));
+}
+
+#[test]
+fn an_item_beyond_the_count_is_invalid_sequence() {
+    let mut s = server();
+    let plan = survey(6);
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    s.poll_transmit(0.0);
+    s.handle(0.01, GCS, &item_msg(&plan.items[5]));
+    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+        panic!("an ack");
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_INVALID_SEQUENCE);
+    assert!(s.plan(MissionType::Mission).is_empty());
+}
+
+/// An old ArduPilot-style script: it sends COUNT, then waits for the plain
+/// `MISSION_REQUEST` only (a `MISSION_REQUEST_INT` means nothing to it) and
+/// answers with a float `MISSION_ITEM` or with `MISSION_ITEM_INT`.
+struct OldScript {
+    items: Vec<MissionItem>,
+    float_items: bool,
+    started: bool,
+    ack: Option<R>,
+    ignored_int_requests: usize,
+    out: Vec<MavMessage>,
+}
+
+impl OldScript {
+    fn new(plan: &MissionPlan, float_items: bool) -> Self {
+        Self {
+            items: plan.items.clone(),
+            float_items,
+            started: false,
+            ack: None,
+            ignored_int_requests: 0,
+            out: vec![],
+        }
+    }
+}
+
+impl Node for OldScript {
+    fn address(&self) -> Address {
+        GCS
+    }
+    fn handle(&mut self, _now: f64, _from: Address, msg: &MavMessage) -> bool {
+        match msg {
+            #[allow(deprecated)]
+            MavMessage::MISSION_REQUEST(r) => {
+                let it = &self.items[r.seq as usize];
+                self.out.push(if self.float_items {
+                    #[allow(deprecated)]
+                    MavMessage::MISSION_ITEM(float_msg(it, (1, 0)).unwrap())
+                } else {
+                    item_msg(it)
+                });
+            }
+            MavMessage::MISSION_REQUEST_INT(_) => self.ignored_int_requests += 1,
+            MavMessage::MISSION_ACK(a) => self.ack = Some(a.mavtype),
+            _ => return false,
+        }
+        true
+    }
+    fn poll_transmit(&mut self, _now: f64) -> Option<MavMessage> {
+        if !self.started {
+            self.started = true;
+            return Some(count_msg(
+                self.items.len() as u16,
+                MavMissionType::MAV_MISSION_TYPE_MISSION,
+            ));
+        }
+        (!self.out.is_empty()).then(|| self.out.remove(0))
+    }
+    fn poll_timeout(&self) -> Option<f64> {
+        None
+    }
+    fn handle_timeout(&mut self, _now: f64) {}
+}
+
+#[test]
+fn a_script_that_waits_for_plain_mission_request_succeeds() {
+    for float_items in [true, false] {
+        let plan = survey(60);
+        let mut p = Pair::new(
+            OldScript::new(&plan, float_items),
+            server(),
+            LinkConfig::perfect(),
+            LinkConfig::perfect(),
+            5,
+        );
+        assert!(p.run(60.0));
+        assert_eq!(
+            p.a.ack,
+            Some(R::MAV_MISSION_ACCEPTED),
+            "float items: {float_items}"
+        );
+        // One ignored MISSION_REQUEST_INT, then plain requests only.
+        assert_eq!(p.a.ignored_int_requests, 1);
+        assert!(
+            p.now < 0.5 + 60.0 * 0.03,
+            "one 250 ms wait, took {} s",
+            p.now
+        );
+        let stored = p.b.plan(MissionType::Mission);
+        if float_items {
+            // Float degrees carry ~7 digits: stored as the script sent them,
+            // rounded to 1e-7 degrees.
+            for (s, it) in stored.items.iter().zip(&plan.items) {
+                let sent =
+                    item_from_float(&float_msg(it, (1, 0)).unwrap(), MissionType::Mission).unwrap();
+                assert!(s.same_bits(&sent));
+            }
+        } else {
+            assert!(stored.same_bits(&plan));
+        }
+    }
+}
+
+/// A strict modern client that answers only MISSION_REQUEST_INT (MAVSDK with
+/// a non-ArduPilot vehicle): the fallback costs it nothing even on a lossy link.
+struct IntOnly {
+    items: Vec<MissionItem>,
+    started: bool,
+    ack: Option<R>,
+    out: Vec<MavMessage>,
+}
+
+impl Node for IntOnly {
+    fn address(&self) -> Address {
+        GCS
+    }
+    fn handle(&mut self, _now: f64, _from: Address, msg: &MavMessage) -> bool {
+        match msg {
+            MavMessage::MISSION_REQUEST_INT(r) => {
+                self.out.push(item_msg(&self.items[r.seq as usize]))
+            }
+            MavMessage::MISSION_ACK(a) => self.ack = Some(a.mavtype),
+            _ => return false,
+        }
+        true
+    }
+    fn poll_transmit(&mut self, _now: f64) -> Option<MavMessage> {
+        if !self.started {
+            self.started = true;
+            return Some(count_msg(
+                self.items.len() as u16,
+                MavMissionType::MAV_MISSION_TYPE_MISSION,
+            ));
+        }
+        (!self.out.is_empty()).then(|| self.out.remove(0))
+    }
+    fn poll_timeout(&self) -> Option<f64> {
+        None
+    }
+    fn handle_timeout(&mut self, _now: f64) {}
+}
+
+#[test]
+fn an_int_only_client_succeeds_on_a_lossy_link() {
+    for seed in 0..3 {
+        let plan = survey(100);
+        let node = IntOnly {
+            items: plan.items.clone(),
+            started: false,
+            ack: None,
+            out: vec![],
+        };
+        // The COUNT itself is never lost here (the node does not retry it).
+        let mut p = Pair::new(
+            node,
+            server(),
+            LinkConfig::lossy(0.0),
+            LinkConfig::lossy(0.2),
+            seed,
+        );
+        assert!(p.run(600.0));
+        assert_eq!(p.a.ack, Some(R::MAV_MISSION_ACCEPTED), "seed {seed}");
+        assert!(p.b.plan(MissionType::Mission).same_bits(&plan));
+    }
+}
+
+fn fence() -> MissionPlan {
+    let mut items = vec![];
+    for (i, (dlat, dlon)) in [(0.0, 0.0), (0.0, 0.01), (0.01, 0.01), (0.01, 0.0)]
+        .iter()
+        .enumerate()
+    {
+        let mut v = MissionItem::waypoint(i as u16, Geo::new(57.04 + dlat, 9.91 + dlon, 0.0));
+        v.command = cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION;
+        v.frame = frame::GLOBAL;
+        v.param1 = 4.0;
+        v.param4 = 0.0;
+        items.push(v);
+    }
+    let mut c = MissionItem::waypoint(4, Geo::new(57.045, 9.915, 0.0));
+    c.command = cmd::NAV_FENCE_CIRCLE_EXCLUSION;
+    c.frame = frame::GLOBAL;
+    c.param1 = 25.0;
+    items.push(c);
+    let mut r = MissionItem::waypoint(5, Geo::new(57.041, 9.911, 0.0));
+    r.command = cmd::NAV_FENCE_RETURN_POINT;
+    items.push(r);
+    items
+        .iter_mut()
+        .for_each(|i| i.mission_type = MissionType::Fence);
+    MissionPlan::new(items)
+}
+
+fn rally() -> MissionPlan {
+    let mut p = MissionPlan::new(
+        (0..3)
+            .map(|i| {
+                let mut r = MissionItem::waypoint(i, Geo::new(57.04 + i as f64 * 1e-3, 9.91, 0.0));
+                r.command = cmd::NAV_RALLY_POINT;
+                r.param4 = 0.0;
+                r.mission_type = MissionType::Rally;
+                r
+            })
+            .collect(),
+    );
+    p.renumber();
+    p
+}
+
+#[test]
+fn fence_and_rally_round_trip_in_their_own_stores() {
+    let mut p = pair(LinkConfig::lossy(0.1), LinkConfig::lossy(0.1), 21);
+    let mission = survey(20);
+    assert!(matches!(
+        upload(&mut p, MissionType::Mission, &mission),
+        ClientEvent::Uploaded { .. }
+    ));
+    for (t, plan) in [(MissionType::Fence, fence()), (MissionType::Rally, rally())] {
+        let ev = upload(&mut p, t, &plan);
+        assert!(
+            matches!(ev, ClientEvent::Uploaded { mission_type, .. } if mission_type == t),
+            "{ev:?}"
+        );
+        let ClientEvent::Downloaded {
+            plan: back,
+            mission_type,
+            ..
+        } = download(&mut p, t)
+        else {
+            panic!("download of {t:?}");
+        };
+        assert_eq!(mission_type, t);
+        assert!(back.same_bits(&plan), "{t:?}");
+        assert!(back.items.iter().all(|i| i.mission_type == t));
+    }
+    assert!(
+        p.b.plan(MissionType::Mission).same_bits(&mission),
+        "mission untouched"
+    );
+    let MavMessage::MISSION_CURRENT(c) = p.b.mission_current_msg() else {
+        panic!()
+    };
+    assert_eq!(c.mission_id, p.b.opaque_id(MissionType::Mission));
+    assert_eq!(c.fence_id, p.b.opaque_id(MissionType::Fence));
+    assert_eq!(c.rally_points_id, p.b.opaque_id(MissionType::Rally));
+    assert!(c.fence_id != 0 && c.rally_points_id != 0 && c.fence_id != c.mission_id);
+}
+
+#[test]
+fn a_waypoint_in_a_fence_plan_is_unsupported_and_a_broken_polygon_invalid() {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 2);
+    let mut f = fence();
+    f.items[4].command = cmd::NAV_WAYPOINT;
+    let ev = upload(&mut p, MissionType::Fence, &f);
+    assert_eq!(
+        ev,
+        ClientEvent::Failed {
+            mission_type: MissionType::Fence,
+            error: TransferError::Rejected(R::MAV_MISSION_UNSUPPORTED)
+        }
+    );
+    let mut f = fence();
+    f.items.remove(2); // a 4-vertex polygon with 3 vertices
+    let ev = upload(&mut p, MissionType::Fence, &f);
+    assert_eq!(
+        ev,
+        ClientEvent::Failed {
+            mission_type: MissionType::Fence,
+            error: TransferError::Rejected(R::MAV_MISSION_INVALID)
+        }
+    );
+    assert!(p.b.plan(MissionType::Fence).is_empty());
+    let ev = upload(&mut p, MissionType::Rally, &survey(3));
+    assert!(matches!(
+        ev,
+        ClientEvent::Failed {
+            error: TransferError::Rejected(R::MAV_MISSION_UNSUPPORTED),
+            ..
+        }
+    ));
+}
+
+#[test]
+fn opaque_id_changes_with_every_plan() {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 4);
+    let a = survey(10);
+    let mut b = survey(10);
+    b.items[3].y += 10;
+    let ClientEvent::Uploaded {
+        opaque_id: id_a, ..
+    } = upload(&mut p, MissionType::Mission, &a)
+    else {
+        panic!()
+    };
+    let ClientEvent::Uploaded {
+        opaque_id: id_b, ..
+    } = upload(&mut p, MissionType::Mission, &b)
+    else {
+        panic!()
+    };
+    assert!(id_a != 0 && id_b != 0 && id_a != id_b);
+    let MavMessage::MISSION_CURRENT(c) = p.b.mission_current_msg() else {
+        panic!()
+    };
+    assert_eq!(c.mission_id, id_b);
+    let ClientEvent::Downloaded { opaque_id, .. } = download(&mut p, MissionType::Mission) else {
+        panic!()
+    };
+    assert_eq!(opaque_id, id_b, "MISSION_COUNT carries the id");
+    // Re-uploading plan A gives A's id back: clients may cache by id.
+    let ClientEvent::Uploaded {
+        opaque_id: again, ..
+    } = upload(&mut p, MissionType::Mission, &a)
+    else {
+        panic!()
+    };
+    assert_eq!(again, id_a);
+    let now = p.now;
+    p.a.clear(now, MissionType::Mission).unwrap();
+    assert!(p.run(now + 60.0));
+    assert_eq!(p.b.opaque_id(MissionType::Mission), 0);
+    let MavMessage::MISSION_CURRENT(c) = p.b.mission_current_msg() else {
+        panic!()
+    };
+    assert_eq!(
+        (c.mission_id, c.total, c.mission_state),
+        (0, u16::MAX, MissionState::MISSION_STATE_NO_MISSION)
+    );
+}
+
+/// MAVSDK's Mission plugin: the first waypoint at seq 0, current 1, frame 6.
+fn mavsdk_plan() -> MissionPlan {
+    let mut p = MissionPlan::new(
+        (0..4)
+            .map(|i| {
+                let mut w = MissionItem::waypoint(i, Geo::new(57.05 + i as f64 * 1e-4, 9.92, 0.0));
+                w.frame = frame::GLOBAL_RELATIVE_ALT_INT;
+                w.current = u8::from(i == 0);
+                w
+            })
+            .collect(),
+    );
+    p.renumber();
+    p
+}
+
+#[test]
+fn mavsdk_and_qgc_plans_are_stored_as_sent_and_home_is_told_apart() {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 6);
+    for (plan, home, total) in [(mavsdk_plan(), false, 4), (survey(12), true, 11)] {
+        assert!(matches!(
+            upload(&mut p, MissionType::Mission, &plan),
+            ClientEvent::Uploaded { .. }
+        ));
+        let stored = p.b.plan(MissionType::Mission);
+        assert!(
+            stored.same_bits(&plan),
+            "storage keeps exactly what was uploaded"
+        );
+        assert_eq!(first_item_is_home(stored), home);
+        let MavMessage::MISSION_CURRENT(c) = p.b.mission_current_msg() else {
+            panic!()
+        };
+        assert_eq!(
+            c.total, total,
+            "MISSION_CURRENT.total leaves out a home item"
+        );
+        let ClientEvent::Downloaded { plan: back, .. } = download(&mut p, MissionType::Mission)
+        else {
+            panic!()
+        };
+        assert!(back.same_bits(&plan), "frame 6 and current 1 echoed back");
+    }
+}
+
+#[test]
+fn a_second_client_is_denied_while_an_upload_runs() {
+    let mut s = server();
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    s.poll_transmit(0.0);
+    s.handle(
+        0.01,
+        (254, 1),
+        &count_msg(2, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+        panic!()
+    };
+    assert_eq!((a.mavtype, a.target_system), (R::MAV_MISSION_DENIED, 254));
+    assert_eq!(s.upload_progress(MissionType::Mission), Some((0, 3)));
+}
+
+#[test]
+fn a_client_ack_with_an_error_cancels_the_upload() {
+    let mut s = server();
+    let plan = survey(3);
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    s.handle(0.01, GCS, &item_msg(&plan.items[0]));
+    let cancel = MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: 1,
+        target_component: 1,
+        mavtype: R::MAV_MISSION_OPERATION_CANCELLED,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    });
+    assert!(s.handle(0.02, GCS, &cancel));
+    assert!(s.upload_progress(MissionType::Mission).is_none());
+    assert!(server_events(&mut s).contains(&MissionEvent::UploadFailed {
+        mission_type: MissionType::Mission,
+        failure: UploadFailure::CancelledByClient(R::MAV_MISSION_OPERATION_CANCELLED)
+    }));
+    assert_eq!(s.poll_timeout(), None, "no timers left");
+}
+
+#[test]
+fn a_lost_final_ack_is_sent_again() {
+    let mut p = pair(LinkConfig::perfect(), LinkConfig::perfect(), 8);
+    let plan = survey(5);
+    p.a.upload(0.0, MissionType::Mission, &plan).unwrap();
+    // Run until the server accepted, then lose its ACK.
+    while p.b.opaque_id(MissionType::Mission) == 0 {
+        assert!(p.step());
+    }
+    p.b_to_a.set_config(LinkConfig::lossy(1.0));
+    for _ in 0..3 {
+        p.step();
+    }
+    p.b_to_a.set_config(LinkConfig::perfect());
+    assert!(p.run(60.0));
+    let last = client_events(&mut p).into_iter().last().unwrap();
+    assert!(
+        matches!(last, ClientEvent::Uploaded { opaque_id, .. } if opaque_id == p.b.opaque_id(MissionType::Mission))
+    );
+    assert!(
+        p.now < 1.0,
+        "recovered by the client's 250 ms re-send, at {} s",
+        p.now
+    );
+}
+
+#[test]
+fn clear_all_and_count_zero_clear() {
+    let mut s = server();
+    s.restore(MissionType::Mission, survey(5));
+    s.restore(MissionType::Rally, rally());
+    let clear = |t| {
+        MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+        })
+    };
+    assert!(s.handle(0.0, GCS, &clear(MavMissionType::MAV_MISSION_TYPE_RALLY)));
+    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.0) else {
+        panic!()
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_ACCEPTED);
+    assert!(s.plan(MissionType::Rally).is_empty());
+    assert_eq!(s.plan(MissionType::Mission).len(), 5);
+    assert_eq!(
+        server_events(&mut s),
+        vec![MissionEvent::Cleared {
+            mission_type: MissionType::Rally
+        }]
+    );
+    s.handle(
+        0.1,
+        GCS,
+        &count_msg(0, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    assert!(
+        matches!(s.poll_transmit(0.1), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == R::MAV_MISSION_ACCEPTED)
+    );
+    assert!(s.plan(MissionType::Mission).is_empty());
+    s.restore(MissionType::Fence, fence());
+    s.handle(0.2, GCS, &clear(MavMissionType::MAV_MISSION_TYPE_ALL));
+    assert!(s.plan(MissionType::Fence).is_empty());
+}
+
+#[test]
+fn set_current_by_message_broadcasts_mission_current() {
+    let mut s = server();
+    s.restore(MissionType::Mission, survey(6));
+    let set = |seq| {
+        #[allow(deprecated)]
+        MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+            seq,
+            target_system: 1,
+            target_component: 1,
+        })
+    };
+    assert!(s.handle(0.0, GCS, &set(3)));
+    assert_eq!(s.current(), 3);
+    assert!(
+        matches!(s.poll_transmit(0.0), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 3 && c.total == 5)
+    );
+    assert_eq!(server_events(&mut s), vec![MissionEvent::SetCurrent(3)]);
+    assert!(s.handle(0.1, GCS, &set(6)));
+    assert_eq!(s.current(), 3);
+    assert_eq!(
+        server_events(&mut s),
+        vec![MissionEvent::SetCurrentRejected { seq: 6, count: 6 }]
+    );
+    assert_eq!(s.set_current(9), Err(R::MAV_MISSION_INVALID_SEQUENCE));
+    // Execution advancing reports without an event.
+    s.report_current(4);
+    assert!(matches!(s.poll_transmit(0.2), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 4));
+    assert!(s.poll_event().is_none());
+    assert!(matches!(s.item_reached_msg(4), MavMessage::MISSION_ITEM_REACHED(r) if r.seq == 4));
+}
+
+#[test]
+fn messages_for_another_vehicle_are_not_consumed() {
+    let mut s = server();
+    let mut m = count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION);
+    if let MavMessage::MISSION_COUNT(c) = &mut m {
+        c.target_system = 2;
+    }
+    assert!(!s.handle(0.0, GCS, &m));
+    assert!(s.poll_transmit(0.0).is_none());
+    let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    assert!(s.handle(0.0, GCS, &list));
+    assert!(
+        matches!(s.poll_transmit(0.0), Some(MavMessage::MISSION_COUNT(c)) if c.count == 0 && c.target_system == 255)
+    );
+}
+
+#[test]
+fn the_client_refuses_items_the_dialect_cannot_carry() {
+    let mut c = client();
+    let mut plan = survey(3);
+    plan.items[1].command = 65_000;
+    assert!(matches!(
+        c.upload(0.0, MissionType::Mission, &plan),
+        Err(TransferError::Encode(_))
+    ));
+    assert!(c.is_idle());
+    c.download(0.0, MissionType::Mission).unwrap();
+    assert_eq!(
+        c.upload(0.0, MissionType::Mission, &survey(2)),
+        Err(TransferError::Busy)
+    );
+    // The dialect's enums agree with the raw numbers the items keep.
+    assert_eq!(MavCmd::MAV_CMD_NAV_WAYPOINT as u16, cmd::NAV_WAYPOINT);
+    assert_eq!(
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT as u8,
+        frame::GLOBAL_RELATIVE_ALT_INT
+    );
+    let _ = MISSION_ITEM_INT_DATA::default();
+}
