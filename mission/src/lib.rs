@@ -9,3 +9,4 @@
 pub mod geo;
 pub mod item;
 pub mod protocol;
+pub mod store;
