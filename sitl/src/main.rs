@@ -1,4 +1,35 @@
+//! `sitl`: the simulator's command line. A thin dispatcher: each subcommand
+//! lives in its own module of the library, with its own `Args` and `run`.
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "sitl",
+    version,
+    about = "Simulated survey boats of the seed's AAUSHIP"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Open-loop runs of one boat for model verification (CSV), or `--report`.
+    Model(sitl::model_cmd::ModelArgs),
+}
+
 fn main() {
-    eprintln!("sitl: no subcommands yet");
-    std::process::exit(2);
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Model(args) => sitl::model_cmd::run(&args),
+    };
+    match result {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("sitl: error: {e:#}");
+            std::process::exit(2);
+        }
+    }
 }
