@@ -10,3 +10,4 @@ pub mod geo;
 pub mod item;
 pub mod protocol;
 pub mod store;
+pub mod cli;
