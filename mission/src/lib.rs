@@ -10,4 +10,3 @@ pub mod geo;
 pub mod item;
 pub mod protocol;
 pub mod store;
-pub mod cli;
