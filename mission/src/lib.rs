@@ -8,5 +8,8 @@
 
 pub mod geo;
 pub mod item;
+pub mod format;
+pub mod survey;
 pub mod protocol;
 pub mod store;
+pub mod cli;

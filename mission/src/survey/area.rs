@@ -1,0 +1,517 @@
+//! Survey areas: polygons with holes, in WGS84 and in a local metric frame.
+//!
+//! A [`GeoArea`] is what files hold (latitude/longitude rings). An [`Area`] is
+//! the same shape in metres east/north of a [`LocalFrame`] origin, validated:
+//! every ring is simple, rings do not cross each other, holes lie inside their
+//! exterior and polygons do not overlap. Rings are stored open (the closing
+//! vertex is not repeated) and in any orientation; the even-odd rule decides
+//! what is inside.
+
+use crate::geo::{Geo, GeoError, LocalFrame, Ned};
+
+/// A point in the local plane: `[east_m, north_m]`.
+pub type P2 = [f64; 2];
+
+/// One polygon in WGS84: an exterior ring and its holes (islands, pillars).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GeoPolygon {
+    pub exterior: Vec<Geo>,
+    pub holes: Vec<Vec<Geo>>,
+}
+
+/// A survey area in WGS84: one or more polygons.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GeoArea {
+    pub polygons: Vec<GeoPolygon>,
+}
+
+/// Why an area was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AreaError {
+    #[error("the area has no polygon")]
+    Empty,
+    #[error("polygon {polygon}, ring {ring}: {count} distinct vertices, a ring needs at least 3")]
+    TooFewVertices {
+        polygon: usize,
+        ring: usize,
+        count: usize,
+    },
+    #[error("polygon {polygon}, ring {ring} encloses no area")]
+    ZeroArea { polygon: usize, ring: usize },
+    #[error("the area's boundary crosses itself near {lat:.7}, {lon:.7}")]
+    SelfIntersection { lat: f64, lon: f64 },
+    #[error("the area's boundary crosses itself near east {east_m:.2} m, north {north_m:.2} m")]
+    SelfIntersectionLocal { east_m: f64, north_m: f64 },
+    #[error("polygon {polygon}: hole {hole} is not inside its exterior ring")]
+    HoleOutside { polygon: usize, hole: usize },
+    #[error("polygons {a} and {b} overlap")]
+    Overlap { a: usize, b: usize },
+    #[error("vertex: {0}")]
+    Coordinate(#[from] GeoError),
+}
+
+/// One polygon in the local plane, metres.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Polygon {
+    pub exterior: Vec<P2>,
+    pub holes: Vec<Vec<P2>>,
+}
+
+/// A boundary edge and whether it belongs to a hole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    pub a: P2,
+    pub b: P2,
+    pub hole: bool,
+}
+
+/// A validated area in the local plane.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Area {
+    polygons: Vec<Polygon>,
+    edges: Vec<Edge>,
+}
+
+impl GeoArea {
+    /// The mean of the exterior vertices: a local frame origin that keeps
+    /// the area's coordinates small.
+    pub fn centroid(&self) -> Option<Geo> {
+        let pts: Vec<&Geo> = self.polygons.iter().flat_map(|p| &p.exterior).collect();
+        if pts.is_empty() {
+            return None;
+        }
+        let n = pts.len() as f64;
+        Some(Geo::new(
+            pts.iter().map(|g| g.lat_deg).sum::<f64>() / n,
+            pts.iter().map(|g| g.lon_deg).sum::<f64>() / n,
+            0.0,
+        ))
+    }
+
+    /// Into the local plane of `frame`, validated.
+    pub fn to_local(&self, frame: &LocalFrame) -> Result<Area, AreaError> {
+        let ring = |r: &[Geo]| -> Result<Vec<P2>, AreaError> {
+            r.iter()
+                .map(|g| {
+                    let g = Geo::checked(g.lat_deg, g.lon_deg, 0.0)?;
+                    let n = frame.to_ned(g);
+                    Ok([n.east, n.north])
+                })
+                .collect()
+        };
+        let mut polygons = Vec::new();
+        for p in &self.polygons {
+            polygons.push(Polygon {
+                exterior: ring(&p.exterior)?,
+                holes: p.holes.iter().map(|h| ring(h)).collect::<Result<_, _>>()?,
+            });
+        }
+        Area::new(polygons).map_err(|e| match e {
+            AreaError::SelfIntersectionLocal { east_m, north_m } => {
+                let g = to_geo(frame, [east_m, north_m]);
+                AreaError::SelfIntersection {
+                    lat: g.lat_deg,
+                    lon: g.lon_deg,
+                }
+            }
+            other => other,
+        })
+    }
+}
+
+/// A ring without its closing vertex (GeoJSON and KML repeat the first
+/// vertex at the end; this crate stores rings open).
+pub fn open_ring(mut r: Vec<Geo>) -> Vec<Geo> {
+    if r.len() > 1 && r.first() == r.last() {
+        r.pop();
+    }
+    r
+}
+
+/// Drop repeated consecutive vertices and the closing vertex.
+fn clean_ring(r: &[P2]) -> Vec<P2> {
+    let mut out: Vec<P2> = Vec::with_capacity(r.len());
+    for &p in r {
+        if out.last().is_none_or(|q| dist(*q, p) > 1e-9) {
+            out.push(p);
+        }
+    }
+    while out.len() > 1 && dist(out[0], *out.last().unwrap()) <= 1e-9 {
+        out.pop();
+    }
+    out
+}
+
+impl Area {
+    /// Validate polygons given in local metres.
+    pub fn new(polygons: Vec<Polygon>) -> Result<Self, AreaError> {
+        if polygons.is_empty() {
+            return Err(AreaError::Empty);
+        }
+        let mut clean = Vec::with_capacity(polygons.len());
+        for (pi, p) in polygons.iter().enumerate() {
+            let exterior = clean_ring(&p.exterior);
+            let holes: Vec<Vec<P2>> = p.holes.iter().map(|h| clean_ring(h)).collect();
+            for (ri, r) in std::iter::once(&exterior).chain(&holes).enumerate() {
+                if r.len() < 3 {
+                    return Err(AreaError::TooFewVertices {
+                        polygon: pi,
+                        ring: ri,
+                        count: r.len(),
+                    });
+                }
+            }
+            clean.push(Polygon { exterior, holes });
+        }
+        let mut edges = Vec::new();
+        for p in &clean {
+            push_ring_edges(&mut edges, &p.exterior, false);
+            for h in &p.holes {
+                push_ring_edges(&mut edges, h, true);
+            }
+        }
+        if let Some(x) = first_crossing(&edges) {
+            return Err(AreaError::SelfIntersectionLocal {
+                east_m: x[0],
+                north_m: x[1],
+            });
+        }
+        for (pi, p) in clean.iter().enumerate() {
+            for (ri, r) in std::iter::once(&p.exterior).chain(&p.holes).enumerate() {
+                if ring_area(r).abs() < 1e-6 {
+                    return Err(AreaError::ZeroArea {
+                        polygon: pi,
+                        ring: ri,
+                    });
+                }
+            }
+        }
+        // No edges cross, so containment of one vertex decides containment
+        // of a whole ring.
+        for (pi, p) in clean.iter().enumerate() {
+            for (hi, h) in p.holes.iter().enumerate() {
+                if !point_in_ring(h[0], &p.exterior) {
+                    return Err(AreaError::HoleOutside {
+                        polygon: pi,
+                        hole: hi,
+                    });
+                }
+            }
+        }
+        for a in 0..clean.len() {
+            for b in 0..clean.len() {
+                if a != b && point_in_polygon(clean[b].exterior[0], &clean[a]) {
+                    return Err(AreaError::Overlap {
+                        a: a.min(b),
+                        b: a.max(b),
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            polygons: clean,
+            edges,
+        })
+    }
+
+    pub fn polygons(&self) -> &[Polygon] {
+        &self.polygons
+    }
+
+    /// Every boundary edge, exterior and holes.
+    pub fn edges(&self) -> &[Edge] {
+        &self.edges
+    }
+
+    /// Water area in m^2 (exteriors minus holes).
+    pub fn area_m2(&self) -> f64 {
+        self.polygons
+            .iter()
+            .map(|p| {
+                ring_area(&p.exterior).abs() - p.holes.iter().map(|h| ring_area(h).abs()).sum::<f64>()
+            })
+            .sum()
+    }
+
+    /// Whether a point is inside the area (not in a hole).
+    pub fn contains(&self, p: P2) -> bool {
+        self.polygons.iter().any(|poly| point_in_polygon(p, poly))
+    }
+
+    /// Distance from a point to the nearest boundary edge, m.
+    pub fn boundary_distance(&self, p: P2) -> f64 {
+        self.edges
+            .iter()
+            .map(|e| point_segment_distance(p, e.a, e.b))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// `[min_x, min_y, max_x, max_y]` of all vertices.
+    pub fn bbox(&self) -> [f64; 4] {
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for e in &self.edges {
+            b[0] = b[0].min(e.a[0]);
+            b[1] = b[1].min(e.a[1]);
+            b[2] = b[2].max(e.a[0]);
+            b[3] = b[3].max(e.a[1]);
+        }
+        b
+    }
+
+    /// The same area rotated by `angle_rad` counter-clockwise about the origin.
+    pub fn rotated(&self, angle_rad: f64) -> Area {
+        let (s, c) = angle_rad.sin_cos();
+        let r = |p: &P2| [c * p[0] - s * p[1], s * p[0] + c * p[1]];
+        let polygons: Vec<Polygon> = self
+            .polygons
+            .iter()
+            .map(|p| Polygon {
+                exterior: p.exterior.iter().map(r).collect(),
+                holes: p.holes.iter().map(|h| h.iter().map(r).collect()).collect(),
+            })
+            .collect();
+        let edges = self
+            .edges
+            .iter()
+            .map(|e| Edge {
+                a: r(&e.a),
+                b: r(&e.b),
+                hole: e.hole,
+            })
+            .collect();
+        Area { polygons, edges }
+    }
+
+    /// Back to WGS84 through `frame`.
+    pub fn to_geo(&self, frame: &LocalFrame) -> GeoArea {
+        let ring = |r: &[P2]| -> Vec<Geo> { r.iter().map(|p| to_geo(frame, *p)).collect() };
+        GeoArea {
+            polygons: self
+                .polygons
+                .iter()
+                .map(|p| GeoPolygon {
+                    exterior: ring(&p.exterior),
+                    holes: p.holes.iter().map(|h| ring(h)).collect(),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A local point back to WGS84 on the frame's tangent plane (down = 0 at the
+/// origin; the altitude is not meaningful for a boat and is set to 0).
+pub fn to_geo(frame: &LocalFrame, p: P2) -> Geo {
+    let mut g = frame.to_geo(Ned {
+        north: p[1],
+        east: p[0],
+        down: 0.0,
+    });
+    // The tangent plane lies above the ellipsoid away from the origin; keep
+    // the horizontal position, which is what a surface vessel follows.
+    g.alt_m = 0.0;
+    g
+}
+
+/// A WGS84 point into the local plane (horizontal components).
+pub fn to_local(frame: &LocalFrame, g: Geo) -> P2 {
+    let n = frame.to_ned(Geo::new(g.lat_deg, g.lon_deg, 0.0));
+    [n.east, n.north]
+}
+
+fn push_ring_edges(edges: &mut Vec<Edge>, r: &[P2], hole: bool) {
+    for i in 0..r.len() {
+        edges.push(Edge {
+            a: r[i],
+            b: r[(i + 1) % r.len()],
+            hole,
+        });
+    }
+}
+
+pub fn dist(a: P2, b: P2) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Signed area of a ring (positive counter-clockwise), m^2.
+pub fn ring_area(r: &[P2]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..r.len() {
+        let (a, b) = (r[i], r[(i + 1) % r.len()]);
+        s += a[0] * b[1] - b[0] * a[1];
+    }
+    s / 2.0
+}
+
+/// Even-odd point in ring.
+pub fn point_in_ring(p: P2, r: &[P2]) -> bool {
+    let mut inside = false;
+    let n = r.len();
+    let mut j = n - 1;
+    for i in 0..n {
+        let (a, b) = (r[i], r[j]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+pub fn point_in_polygon(p: P2, poly: &Polygon) -> bool {
+    point_in_ring(p, &poly.exterior) && !poly.holes.iter().any(|h| point_in_ring(p, h))
+}
+
+pub fn point_segment_distance(p: P2, a: P2, b: P2) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let l2 = d[0] * d[0] + d[1] * d[1];
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    dist(p, [a[0] + t * d[0], a[1] + t * d[1]])
+}
+
+fn cross(o: P2, a: P2, b: P2) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// Whether two closed segments intersect (touching counts).
+pub fn segments_intersect(p1: P2, p2: P2, q1: P2, q2: P2) -> bool {
+    let d1 = cross(q1, q2, p1);
+    let d2 = cross(q1, q2, p2);
+    let d3 = cross(p1, p2, q1);
+    let d4 = cross(p1, p2, q2);
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)) {
+        return true;
+    }
+    let on = |a: P2, b: P2, p: P2, d: f64| {
+        d == 0.0
+            && p[0] >= a[0].min(b[0])
+            && p[0] <= a[0].max(b[0])
+            && p[1] >= a[1].min(b[1])
+            && p[1] <= a[1].max(b[1])
+    };
+    on(q1, q2, p1, d1) || on(q1, q2, p2, d2) || on(p1, p2, q1, d3) || on(p1, p2, q2, d4)
+}
+
+/// The first pair of non-adjacent edges that touch or cross, as a point near
+/// the crossing. Sweep over x so large coastlines stay fast.
+fn first_crossing(edges: &[Edge]) -> Option<P2> {
+    let mut order: Vec<usize> = (0..edges.len()).collect();
+    let lo = |e: &Edge| e.a[0].min(e.b[0]);
+    let hi = |e: &Edge| e.a[0].max(e.b[0]);
+    order.sort_by(|&i, &j| lo(&edges[i]).total_cmp(&lo(&edges[j])));
+    let mut active: Vec<usize> = Vec::new();
+    for &i in &order {
+        let e = &edges[i];
+        active.retain(|&j| hi(&edges[j]) >= lo(e));
+        for &j in &active {
+            let f = &edges[j];
+            // Edges sharing a vertex (ring neighbours) touch by construction.
+            let shared = [e.a, e.b]
+                .iter()
+                .filter(|p| dist(**p, f.a) < 1e-9 || dist(**p, f.b) < 1e-9)
+                .count();
+            if shared == 1 {
+                // Neighbours: they only fail if they fold back onto each other.
+                let (o, x, y) = if dist(e.a, f.a) < 1e-9 || dist(e.a, f.b) < 1e-9 {
+                    (e.a, e.b, if dist(e.a, f.a) < 1e-9 { f.b } else { f.a })
+                } else {
+                    (e.b, e.a, if dist(e.b, f.a) < 1e-9 { f.b } else { f.a })
+                };
+                let c = cross(o, x, y);
+                let dot = (x[0] - o[0]) * (y[0] - o[0]) + (x[1] - o[1]) * (y[1] - o[1]);
+                if c.abs() < 1e-12 * dist(o, x) * dist(o, y) && dot > 0.0 {
+                    return Some(o);
+                }
+                continue;
+            }
+            if shared >= 2 || segments_intersect(e.a, e.b, f.a, f.b) {
+                return Some(e.a);
+            }
+        }
+        active.push(i);
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(s: f64) -> Vec<P2> {
+        vec![[0.0, 0.0], [s, 0.0], [s, s], [0.0, s]]
+    }
+
+    #[test]
+    fn area_of_square_with_hole() {
+        let a = Area::new(vec![Polygon {
+            exterior: square(100.0),
+            holes: vec![vec![[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]]],
+        }])
+        .unwrap();
+        assert!((a.area_m2() - 9900.0).abs() < 1e-9);
+        assert!(a.contains([50.0, 50.0]));
+        assert!(!a.contains([15.0, 15.0]));
+        assert!(!a.contains([150.0, 15.0]));
+    }
+
+    #[test]
+    fn bow_tie_is_refused() {
+        let e = Area::new(vec![Polygon {
+            exterior: vec![[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]],
+            holes: vec![],
+        }]);
+        assert!(matches!(e, Err(AreaError::SelfIntersectionLocal { .. })), "{e:?}");
+    }
+
+    #[test]
+    fn closing_vertex_and_duplicates_are_dropped() {
+        let mut r = square(10.0);
+        r.insert(1, [0.0, 0.0]);
+        r.push([0.0, 0.0]);
+        let a = Area::new(vec![Polygon { exterior: r, holes: vec![] }]).unwrap();
+        assert_eq!(a.polygons()[0].exterior.len(), 4);
+    }
+
+    #[test]
+    fn degenerate_rings_are_refused() {
+        let e = Area::new(vec![Polygon {
+            exterior: vec![[0.0, 0.0], [1.0, 0.0]],
+            holes: vec![],
+        }]);
+        assert!(matches!(e, Err(AreaError::TooFewVertices { count: 2, .. })));
+        let e = Area::new(vec![Polygon {
+            exterior: vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]],
+            holes: vec![],
+        }]);
+        // Collinear vertices fold the ring onto itself.
+        assert!(
+            matches!(e, Err(AreaError::ZeroArea { .. }) | Err(AreaError::SelfIntersectionLocal { .. })),
+            "{e:?}"
+        );
+        assert_eq!(Area::new(vec![]), Err(AreaError::Empty));
+    }
+
+    #[test]
+    fn hole_outside_and_overlap_are_refused() {
+        let e = Area::new(vec![Polygon {
+            exterior: square(10.0),
+            holes: vec![vec![[20.0, 20.0], [30.0, 20.0], [30.0, 30.0]]],
+        }]);
+        assert!(matches!(e, Err(AreaError::HoleOutside { .. })));
+        let inner = Polygon {
+            exterior: vec![[2.0, 2.0], [4.0, 2.0], [4.0, 4.0]],
+            holes: vec![],
+        };
+        let outer = Polygon {
+            exterior: square(10.0),
+            holes: vec![],
+        };
+        assert!(matches!(Area::new(vec![outer, inner]), Err(AreaError::Overlap { .. })));
+    }
+}
