@@ -1,0 +1,298 @@
+//! Survey planning on real-shaped areas: coverage, spacing, turn radius,
+//! inside turns, formations, bad input.
+
+use mission::format;
+use mission::survey::area::{GeoArea, P2};
+use mission::survey::path::{Path, Piece, Role};
+use mission::survey::{self, Angle, NarrowTurns, Params, PlanError, SurveyError, TurnMode};
+
+fn area(name: &str) -> GeoArea {
+    let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    format::read_any(path).unwrap().area.unwrap()
+}
+
+/// Coverage sampled on a 0.5 m grid.
+const CELL_M: f64 = 0.5;
+
+/// The distinct cross-track positions of every run line, sorted.
+fn line_offsets(s: &survey::Survey) -> Vec<f64> {
+    let b = s.plan.bearing_deg.to_radians();
+    let normal = [b.cos(), -b.sin()];
+    let mut offs: Vec<f64> = s
+        .plan
+        .run_lines()
+        .iter()
+        .map(|[a, _]| a[0] * normal[0] + a[1] * normal[1])
+        .collect();
+    offs.sort_by(f64::total_cmp);
+    offs.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    offs
+}
+
+fn assert_spacing_exact(s: &survey::Survey) {
+    let offs = line_offsets(s);
+    assert!(offs.len() >= 2, "{offs:?}");
+    for w in offs.windows(2) {
+        assert!(
+            (w[1] - w[0] - s.plan.spacing_m).abs() < 1e-6,
+            "adjacent lines {} apart, spacing {}",
+            w[1] - w[0],
+            s.plan.spacing_m
+        );
+    }
+}
+
+fn assert_sailable(path: &Path, radius: f64) {
+    assert!(path.min_radius() >= radius - 1e-9, "{} < {radius}", path.min_radius());
+    let (dp, dh) = path.max_discontinuity();
+    assert!(dp < 1e-6 && dh < 1e-6, "jump {dp} m, {dh} rad");
+}
+
+/// Every point of the path is inside the area (sampled every 0.1 m).
+fn assert_inside(s: &survey::Survey, path: &Path) {
+    for (piece, role) in &path.pieces {
+        let mut pts = Vec::new();
+        piece.sample(0.1, &mut pts);
+        pts.push(piece.end().p);
+        for p in pts {
+            // On the shore line itself counts as inside.
+            let ok = s.area.contains(p) || s.area.boundary_distance(p) < 1e-6;
+            assert!(ok, "{p:?} of {role:?} {piece:?} is outside the area");
+        }
+    }
+}
+
+fn params(spacing: f64) -> Params {
+    Params {
+        spacing_m: spacing,
+        ..Params::default()
+    }
+}
+
+fn check_full_coverage(name: &str, p: &Params) -> survey::Survey {
+    let s = survey::survey(&area(name), p).unwrap();
+    let c = s.coverage(CELL_M);
+    assert!(
+        c.fraction() >= 0.995,
+        "{name}: coverage {:.4} of {:.0} m2 (bearing {}, {} cells)",
+        c.fraction(),
+        c.area_m2,
+        s.plan.bearing_deg,
+        s.plan.cells
+    );
+    assert_spacing_exact(&s);
+    for path in s.plan.boat_paths() {
+        assert_sailable(&path, p.turn_radius_m);
+    }
+    assert!(s.plan.warnings.is_empty(), "{:?}", s.plan.warnings);
+    s
+}
+
+#[test]
+fn convex_harbour_is_covered() {
+    check_full_coverage("harbour.geojson", &params(10.0));
+}
+
+#[test]
+fn concave_marina_is_covered() {
+    let s = check_full_coverage("concave.geojson", &params(10.0));
+    // Lines across the arms must be split into cells.
+    let s90 = check_full_coverage(
+        "concave.geojson",
+        &Params {
+            angle: Angle::Bearing(90.0),
+            ..params(10.0)
+        },
+    );
+    assert!(s90.plan.cells >= 3, "{}", s90.plan.cells);
+    assert!(s.plan.cells >= 1);
+}
+
+#[test]
+fn area_with_pillars_is_covered_and_the_path_avoids_them() {
+    for bearing in [Angle::Auto, Angle::Bearing(90.0), Angle::Bearing(0.0), Angle::Bearing(30.0)] {
+        let p = Params {
+            angle: bearing,
+            ..params(8.0)
+        };
+        let s = check_full_coverage("pillars.geojson", &p);
+        for pt in s.plan.leader.sample(0.1) {
+            let in_hole = s.area.polygons()[0]
+                .holes
+                .iter()
+                .any(|h| mission::survey::area::point_in_ring(pt, h));
+            assert!(!in_hole, "{bearing:?}: {pt:?} is in a pillar");
+        }
+    }
+}
+
+#[test]
+fn kml_basin_with_island_is_covered() {
+    check_full_coverage("basin.kml", &params(12.0));
+}
+
+#[test]
+fn narrow_spacing_skips_lines_or_bulbs() {
+    // 4 m spacing with a 5 m radius: consecutive lines must be 10 m apart
+    // (skip) or joined by bulb turns; either way no arc is tighter than 5 m.
+    for narrow in [NarrowTurns::Skip, NarrowTurns::Bulb] {
+        let p = Params {
+            narrow,
+            ..params(4.0)
+        };
+        let s = check_full_coverage("harbour.geojson", &p);
+        let runs: Vec<&Piece> = s
+            .plan
+            .leader
+            .pieces
+            .iter()
+            .filter(|(_, r)| *r == Role::Run)
+            .map(|(p, _)| p)
+            .collect();
+        let b = s.plan.bearing_deg.to_radians();
+        let n = [b.cos(), -b.sin()];
+        let off = |p: &Piece| {
+            let a: P2 = p.start().p;
+            a[0] * n[0] + a[1] * n[1]
+        };
+        let gaps: Vec<f64> = runs.windows(2).map(|w| (off(w[1]) - off(w[0])).abs()).collect();
+        let small = gaps.iter().filter(|g| **g < 9.999).count();
+        match narrow {
+            // Only the last few passes of a cell may need a bulb.
+            NarrowTurns::Skip => assert!(small * 5 < gaps.len(), "{gaps:?}"),
+            NarrowTurns::Bulb => assert!(small * 2 > gaps.len(), "{gaps:?}"),
+        }
+    }
+}
+
+#[test]
+fn inside_turns_never_leave_the_area() {
+    for name in ["harbour.geojson", "concave.geojson"] {
+        let p = Params {
+            turns: TurnMode::Inside,
+            ..params(10.0)
+        };
+        let s = survey::survey(&area(name), &p).unwrap();
+        assert!(s.plan.warnings.is_empty(), "{name}: {:?}", s.plan.warnings);
+        assert_inside(&s, &s.plan.leader);
+        assert_sailable(&s.plan.leader, p.turn_radius_m);
+        assert_spacing_exact(&s);
+        let c = s.coverage(CELL_M);
+        // Inside turns give up the corners the turns cut; say how much.
+        assert!(c.fraction() > 0.95, "{name}: {}", c.fraction());
+    }
+}
+
+#[test]
+fn inside_turns_with_margin_keep_the_margin() {
+    let p = Params {
+        turns: TurnMode::Inside,
+        margin_m: 6.0,
+        ..params(10.0)
+    };
+    let s = survey::survey(&area("harbour.geojson"), &p).unwrap();
+    for pt in s.plan.leader.sample(0.1) {
+        assert!(s.area.contains(pt));
+        assert!(s.area.boundary_distance(pt) >= 6.0 - 1e-6, "{pt:?}");
+    }
+}
+
+#[test]
+fn formation_of_four_covers_and_respects_the_inner_radius() {
+    let p = Params {
+        ships: 4,
+        ..params(8.0)
+    };
+    for name in ["harbour.geojson", "concave.geojson"] {
+        let s = check_full_coverage(name, &p);
+        assert_eq!(s.plan.offsets_m, vec![-12.0, -4.0, 4.0, 12.0]);
+        assert!(s.plan.min_boat_radius() >= p.turn_radius_m - 1e-9);
+        // The leader's turn speed keeps every boat within its speed limits.
+        let (r, v) = (s.plan.leader_radius_m, s.plan.turn_speed_m_s);
+        assert!(v * (r - 12.0) / r >= p.speeds.min - 1e-9);
+        assert!(v * (r + 12.0) / r <= p.speeds.max + 1e-9);
+        // The plan file slows the leader down for turns.
+        let file = s.plan_file(None, survey::DEFAULT_CHORD_TOLERANCE_M);
+        let speeds: Vec<f32> = file
+            .mission
+            .items
+            .iter()
+            .filter(|i| i.command == mission::item::cmd::DO_CHANGE_SPEED)
+            .map(|i| i.param2)
+            .collect();
+        assert!(speeds.contains(&(v as f32)) && speeds.contains(&1.5), "{speeds:?}");
+    }
+}
+
+#[test]
+fn split_among_boats_covers_the_area_together() {
+    let a = area("harbour.geojson");
+    let plans = survey::split(&a, &params(10.0), 3).unwrap();
+    assert_eq!(plans.len(), 3);
+    let paths: Vec<Path> = plans.iter().map(|s| s.plan.leader.clone()).collect();
+    let c = mission::survey::coverage::coverage(&plans[0].area, 0.0, &paths, 5.0, CELL_M);
+    assert!(c.fraction() >= 0.995, "{}", c.fraction());
+    let lengths: Vec<f64> = paths
+        .iter()
+        .map(|p| p.pieces.iter().filter(|(_, r)| *r == Role::Run).map(|(p, _)| p.length()).sum())
+        .collect();
+    let (lo, hi) = (lengths.iter().cloned().fold(f64::MAX, f64::min), lengths.iter().cloned().fold(0.0, f64::max));
+    assert!(hi / lo < 1.5, "{lengths:?}");
+}
+
+#[test]
+fn plan_file_round_trips_and_waypoints_respect_the_radius() {
+    let s = survey::survey(&area("harbour.geojson"), &params(10.0)).unwrap();
+    let file = s.plan_file(None, survey::DEFAULT_CHORD_TOLERANCE_M);
+    let text = format::plan::to_string(&file).unwrap();
+    let back = format::plan::from_str(&text).unwrap();
+    assert!(back.mission.same_bits(&file.mission));
+    assert!(back.fence.same_bits(&file.fence));
+    // Three consecutive waypoints never lie on a circle tighter than the
+    // radius (less the chord tolerance's effect).
+    let frame = s.frame;
+    let pts: Vec<P2> = file
+        .mission
+        .items
+        .iter()
+        .skip(1)
+        .filter(|i| i.command == mission::item::cmd::NAV_WAYPOINT)
+        .map(|i| mission::survey::area::to_local(&frame, i.global_position().unwrap()))
+        .collect();
+    for w in pts.windows(3) {
+        let (a, b, c) = (w[0], w[1], w[2]);
+        let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        let la = (b[0] - c[0]).hypot(b[1] - c[1]);
+        let lb = (a[0] - c[0]).hypot(a[1] - c[1]);
+        let lc = (a[0] - b[0]).hypot(a[1] - b[1]);
+        if cross.abs() > 1e-9 {
+            let r = la * lb * lc / (2.0 * cross.abs());
+            assert!(r >= 5.0 * 0.98, "waypoints {a:?} {b:?} {c:?} on radius {r}");
+        }
+    }
+}
+
+#[test]
+fn bad_input_gets_its_error() {
+    let a = area("harbour.geojson");
+    for (p, want) in [
+        (params(0.0), PlanError::Spacing(0.0)),
+        (params(-3.0), PlanError::Spacing(-3.0)),
+        (Params { turn_radius_m: 0.0, ..params(10.0) }, PlanError::TurnRadius(0.0)),
+        (Params { margin_m: -1.0, ..params(10.0) }, PlanError::Margin(-1.0)),
+        (Params { ships: 0, ..params(10.0) }, PlanError::Ships(0)),
+    ] {
+        assert_eq!(survey::survey(&a, &p).unwrap_err(), SurveyError::Plan(want));
+    }
+    // A margin wider than the harbour leaves nothing.
+    let e = survey::survey(&a, &Params { margin_m: 500.0, ..params(10.0) }).unwrap_err();
+    assert_eq!(e, SurveyError::Plan(PlanError::NothingToSurvey));
+    // Self-intersecting and empty areas.
+    let mut bow = a.clone();
+    let ring = &mut bow.polygons[0].exterior;
+    ring.swap(1, 2);
+    let e = survey::survey(&bow, &params(10.0)).unwrap_err();
+    assert!(matches!(e, SurveyError::Area(mission::survey::area::AreaError::SelfIntersection { .. })), "{e}");
+    let e = survey::survey(&GeoArea::default(), &params(10.0)).unwrap_err();
+    assert!(matches!(e, SurveyError::Area(mission::survey::area::AreaError::Empty)), "{e}");
+}
