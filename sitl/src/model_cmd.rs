@@ -9,6 +9,7 @@
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::Context;
 use autopilot::model::VesselModel;
@@ -19,6 +20,7 @@ use nalgebra::Complex;
 use crate::boat::{InitialState, SimBoat, SimConfig, SimError, Truth};
 use crate::environment::SeaState;
 use crate::hull::Hull;
+use crate::seabed::{DepthGrid, Seabed};
 use crate::vessel::state_matrix;
 
 /// Home of the model runs: the seed's test site at Aalborg.
@@ -68,10 +70,10 @@ pub struct ModelArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub initial_pitch: Option<f64>,
     /// Length of the run, s (default per scenario).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Integration step, s (at most 0.01).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub dt: f64,
     /// Seed of every random source.
     #[arg(long, default_value_t = 1)]
@@ -82,6 +84,10 @@ pub struct ModelArgs {
     /// Hull file (TOML); default the seed's AAUSHIP.
     #[arg(long)]
     pub hull: Option<PathBuf>,
+    /// Depth grid (ESRI ASCII, depths in m, x east / y north of home, m);
+    /// default the built-in synthetic harbour.
+    #[arg(long)]
+    pub seabed: Option<PathBuf>,
     /// Write the CSV here instead of stdout.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -107,6 +113,8 @@ pub struct Run {
     pub seed: u64,
     pub sea_state: SeaState,
     pub hull: Hull,
+    /// The bottom; `None` for the built-in harbour.
+    pub seabed: Option<Arc<Seabed>>,
 }
 
 impl Run {
@@ -119,6 +127,10 @@ impl Run {
         if !(a.pwm.is_finite() && a.pwm.abs() <= ActuatorCommand::PWM_MAX) {
             anyhow::bail!("--pwm: must be within -255..255, got {}", a.pwm);
         }
+        let seabed = match &a.seabed {
+            Some(p) => Some(Arc::new(Seabed::Grid(DepthGrid::load(p)?))),
+            None => None,
+        };
         let duration_s = a.duration.unwrap_or(a.scenario.default_duration_s());
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 86_400.0) {
             anyhow::bail!("--duration: must be 0..86400 s, got {duration_s}");
@@ -161,6 +173,7 @@ impl Run {
             seed: a.seed,
             sea_state: a.sea_state,
             hull,
+            seabed,
         })
     }
 
@@ -168,6 +181,9 @@ impl Run {
         let mut cfg = SimConfig::aauship(AALBORG, self.seed);
         cfg.hull = self.hull.clone();
         cfg.environment.sea_state = self.sea_state;
+        if let Some(s) = &self.seabed {
+            cfg.environment.seabed = s.clone();
+        }
         cfg.dt = self.dt;
         cfg.initial = InitialState {
             phi: self.roll0_deg.to_radians(),
@@ -426,6 +442,7 @@ fn free_decay(hull: &Hull, dt: f64, index: usize, angle_deg: f64) -> Option<(f64
         seed: 1,
         sea_state: SeaState::CALM,
         hull: hull.clone(),
+        seabed: None,
     };
     let (mut t, mut y) = (Vec::new(), Vec::new());
     run.simulate(|b, _| {
@@ -452,6 +469,7 @@ fn surge_step(hull: &Hull, dt: f64, force_n: f64) -> Option<(f64, f64, f64)> {
         seed: 1,
         sea_state: SeaState::CALM,
         hull: body,
+        seabed: None,
     };
     let (mut t, mut u, mut theta) = (Vec::new(), Vec::new(), Vec::new());
     run.simulate(|b, _| {
