@@ -20,3 +20,4 @@ pub mod exec;
 pub mod nav;
 pub mod modes;
 pub mod autopilot;
+pub mod link;

@@ -1,0 +1,207 @@
+//! Counters of a link: frames and bytes in and out, and every rejected
+//! candidate by reason.
+//!
+//! The receive tasks and the sender share one [`LinkStats`] (relaxed atomics:
+//! the counts are statistics, not synchronisation); readers take a plain
+//! [`LinkCounts`] snapshot.
+
+use std::fmt;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use super::frame::Reject;
+
+/// Shared counters of one endpoint.
+#[derive(Debug, Default)]
+pub struct LinkStats {
+    frames_in: AtomicU64,
+    frames_out: AtomicU64,
+    bytes_in: AtomicU64,
+    bytes_out: AtomicU64,
+    noise_bytes: AtomicU64,
+    rejected: [AtomicU64; Reject::ALL.len()],
+    send_errors: AtomicU64,
+    send_dropped: AtomicU64,
+}
+
+impl LinkStats {
+    pub fn frame_in(&self) {
+        self.frames_in.fetch_add(1, Ordering::Relaxed);
+    }
+    pub fn bytes_in(&self, n: usize) {
+        self.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
+    }
+    pub fn frame_out(&self, bytes: usize) {
+        self.frames_out.fetch_add(1, Ordering::Relaxed);
+        self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
+    }
+    pub fn noise(&self, bytes: u64) {
+        self.noise_bytes.fetch_add(bytes, Ordering::Relaxed);
+    }
+    pub fn rejected(&self, reason: Reject) {
+        self.rejected[reason.index()].fetch_add(1, Ordering::Relaxed);
+    }
+    /// A send that the operating system refused (peer gone, no route).
+    pub fn send_error(&self) {
+        self.send_errors.fetch_add(1, Ordering::Relaxed);
+    }
+    /// A frame not sent because a peer's queue was full (slow client).
+    pub fn send_dropped(&self) {
+        self.send_dropped.fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub fn snapshot(&self) -> LinkCounts {
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        LinkCounts {
+            frames_in: get(&self.frames_in),
+            frames_out: get(&self.frames_out),
+            bytes_in: get(&self.bytes_in),
+            bytes_out: get(&self.bytes_out),
+            noise_bytes: get(&self.noise_bytes),
+            rejected: std::array::from_fn(|i| get(&self.rejected[i])),
+            send_errors: get(&self.send_errors),
+            send_dropped: get(&self.send_dropped),
+        }
+    }
+}
+
+/// A snapshot of [`LinkStats`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkCounts {
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub bytes_in: u64,
+    pub bytes_out: u64,
+    /// Bytes outside any candidate frame.
+    pub noise_bytes: u64,
+    /// Indexed by [`Reject::index`].
+    pub rejected: [u64; Reject::ALL.len()],
+    pub send_errors: u64,
+    pub send_dropped: u64,
+}
+
+impl LinkCounts {
+    pub fn rejected(&self, reason: Reject) -> u64 {
+        self.rejected[reason.index()]
+    }
+
+    pub fn rejected_total(&self) -> u64 {
+        self.rejected.iter().sum()
+    }
+
+    /// "crc 12 id 3 enum 1": the non-zero reasons, for a STATUSTEXT.
+    pub fn rejected_summary(&self) -> String {
+        let mut parts = Vec::new();
+        for r in Reject::ALL {
+            if self.rejected(r) > 0 {
+                parts.push(format!("{} {}", r.name(), self.rejected(r)));
+            }
+        }
+        parts.join(" ")
+    }
+}
+
+impl fmt::Display for LinkCounts {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "in {} frames/{} B, out {} frames/{} B, noise {} B, rejected {} [{}], send errors {}, dropped {}",
+            self.frames_in,
+            self.bytes_in,
+            self.frames_out,
+            self.bytes_out,
+            self.noise_bytes,
+            self.rejected_total(),
+            self.rejected_summary(),
+            self.send_errors,
+            self.send_dropped
+        )
+    }
+}
+
+/// Decides when rejected frames are worth telling the operator about: when
+/// the count has grown, at most once per `interval_s` of the caller's clock.
+#[derive(Debug, Clone)]
+pub struct RejectReporter {
+    interval_s: f64,
+    last_report_s: Option<f64>,
+    reported_total: u64,
+}
+
+impl RejectReporter {
+    pub fn new(interval_s: f64) -> Self {
+        Self {
+            interval_s,
+            last_report_s: None,
+            reported_total: 0,
+        }
+    }
+
+    /// A line (at most 50 characters, the STATUSTEXT limit) when there is
+    /// something new to say at `now_s`.
+    pub fn poll(&mut self, now_s: f64, counts: &LinkCounts) -> Option<String> {
+        let total = counts.rejected_total();
+        if total == self.reported_total {
+            return None;
+        }
+        if let Some(last) = self.last_report_s {
+            if now_s - last < self.interval_s {
+                return None;
+            }
+        }
+        self.last_report_s = Some(now_s);
+        self.reported_total = total;
+        let mut text = format!("Link rejected {total}: {}", counts.rejected_summary());
+        text.truncate(50);
+        Some(text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_by_reason_and_summary() {
+        let s = LinkStats::default();
+        s.rejected(Reject::BadCrc);
+        s.rejected(Reject::BadCrc);
+        s.rejected(Reject::MavlinkV1);
+        let c = s.snapshot();
+        assert_eq!(c.rejected(Reject::BadCrc), 2);
+        assert_eq!(c.rejected_total(), 3);
+        assert_eq!(c.rejected_summary(), "crc 2 v1 1");
+    }
+
+    #[test]
+    fn reporter_speaks_on_news_at_most_once_per_interval() {
+        let s = LinkStats::default();
+        let mut r = RejectReporter::new(5.0);
+        assert_eq!(r.poll(0.0, &s.snapshot()), None, "nothing rejected yet");
+        s.rejected(Reject::BadCrc);
+        assert_eq!(
+            r.poll(1.0, &s.snapshot()).as_deref(),
+            Some("Link rejected 1: crc 1")
+        );
+        s.rejected(Reject::UnknownMessage);
+        assert_eq!(r.poll(3.0, &s.snapshot()), None, "too soon");
+        assert_eq!(
+            r.poll(6.0, &s.snapshot()).as_deref(),
+            Some("Link rejected 2: crc 1 id 1")
+        );
+        assert_eq!(r.poll(20.0, &s.snapshot()), None, "no news");
+    }
+
+    #[test]
+    fn report_fits_a_statustext() {
+        let s = LinkStats::default();
+        for r in Reject::ALL {
+            for _ in 0..3 {
+                s.rejected(r);
+            }
+        }
+        s.rejected[0].store(123_456_789, Ordering::Relaxed);
+        let text = RejectReporter::new(1.0).poll(0.0, &s.snapshot()).unwrap();
+        assert!(text.len() <= 50, "{text}");
+        assert!(text.starts_with("Link rejected 123456807: crc 123456789"));
+    }
+}

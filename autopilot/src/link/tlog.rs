@@ -1,0 +1,140 @@
+//! Telemetry logs (`.tlog`), the format QGC, MAVProxy and pymavlink write
+//! and read: each record is an 8-byte big-endian timestamp in microseconds
+//! since the Unix epoch, then one raw MAVLink frame. There is no file header,
+//! so a log cut short by a crash is still readable up to its last record.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Read, Write};
+use std::path::Path;
+
+use super::frame::{FrameDecoder, RawFrame};
+
+/// Appends records to a tlog file, buffered.
+#[derive(Debug)]
+pub struct TlogWriter {
+    out: BufWriter<File>,
+    records: u64,
+}
+
+impl TlogWriter {
+    /// Creates (or truncates) the file; its parent directory must exist.
+    pub fn create(path: &Path) -> io::Result<Self> {
+        Ok(Self {
+            out: BufWriter::with_capacity(64 * 1024, File::create(path)?),
+            records: 0,
+        })
+    }
+
+    /// Writes one record.
+    pub fn write(&mut self, time_unix_us: u64, frame: &RawFrame) -> io::Result<()> {
+        self.out.write_all(&time_unix_us.to_be_bytes())?;
+        self.out.write_all(frame.bytes())?;
+        self.records += 1;
+        Ok(())
+    }
+
+    /// Records written so far.
+    pub fn records(&self) -> u64 {
+        self.records
+    }
+
+    /// Pushes buffered records to the operating system.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+}
+
+impl Drop for TlogWriter {
+    fn drop(&mut self) {
+        // Nothing sensible to do with an error while dropping; `flush` is
+        // the place to see one.
+        let _ = self.out.flush();
+    }
+}
+
+/// One record read back.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TlogRecord {
+    pub time_unix_us: u64,
+    pub frame: RawFrame,
+}
+
+/// Reads a whole tlog. Records whose frame does not decode are skipped
+/// (and counted in the second value), as pymavlink does.
+pub fn read_tlog(path: &Path) -> io::Result<(Vec<TlogRecord>, usize)> {
+    let mut bytes = Vec::new();
+    File::open(path)?.read_to_end(&mut bytes)?;
+    let mut records = Vec::new();
+    let mut bad = 0;
+    let mut at = 0;
+    while at + 8 < bytes.len() {
+        let time_unix_us = u64::from_be_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+        let mut decoder = FrameDecoder::new();
+        // At most one frame follows; give the decoder the longest possible.
+        let end = (at + 8 + super::frame::MAX_FRAME_LEN).min(bytes.len());
+        decoder.push(&bytes[at + 8..end]);
+        match decoder.next() {
+            Some(Ok(f)) if decoder.skipped_bytes() == 0 => {
+                at += 8 + f.raw.bytes().len();
+                records.push(TlogRecord {
+                    time_unix_us,
+                    frame: f.raw,
+                });
+            }
+            _ => {
+                // Lost sync: stop, the rest cannot be trusted.
+                bad += 1;
+                break;
+            }
+        }
+    }
+    Ok((records, bad))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::frame::Sender;
+    use mavlink::dialects::ardupilotmega::{MavMessage, SYSTEM_TIME_DATA};
+
+    #[test]
+    fn records_round_trip_with_big_endian_timestamps() {
+        let dir = std::env::temp_dir().join(format!("tlog-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.tlog");
+        let s = Sender {
+            system_id: 1,
+            component_id: 1,
+        };
+        let frames: Vec<RawFrame> = (0..5u8)
+            .map(|i| {
+                RawFrame::encode(
+                    s,
+                    i,
+                    &MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+                        time_unix_usec: u64::from(i),
+                        time_boot_ms: u32::from(i) * 10,
+                    }),
+                )
+            })
+            .collect();
+        {
+            let mut w = TlogWriter::create(&path).unwrap();
+            for (i, f) in frames.iter().enumerate() {
+                w.write(1_700_000_000_000_000 + i as u64, f).unwrap();
+            }
+            assert_eq!(w.records(), 5);
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[..8], &1_700_000_000_000_000u64.to_be_bytes());
+        assert_eq!(bytes[8], 0xFD);
+        let (records, bad) = read_tlog(&path).unwrap();
+        assert_eq!(bad, 0);
+        assert_eq!(records.len(), 5);
+        for (i, r) in records.iter().enumerate() {
+            assert_eq!(r.time_unix_us, 1_700_000_000_000_000 + i as u64);
+            assert_eq!(r.frame, frames[i]);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
