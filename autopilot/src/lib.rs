@@ -12,12 +12,13 @@
 //! never touch a socket or the wall clock.
 
 pub mod model;
+pub mod nav;
 pub mod params;
 pub mod sensors;
 pub mod control;
 pub mod guidance;
 pub mod exec;
-pub mod nav;
+pub mod vehicle;
+pub mod link;
 pub mod modes;
 pub mod autopilot;
-pub mod link;

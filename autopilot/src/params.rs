@@ -112,6 +112,10 @@ pub struct ParamStore {
     defs: Vec<ParamDef>,
     values: Vec<f32>,
     index: BTreeMap<&'static str, usize>,
+    /// Values read from a saved file whose names no declaration claims (a
+    /// parameter of a newer or older build): kept and written back on save,
+    /// so that nothing the user set is lost by running another version.
+    unknown: BTreeMap<String, f32>,
 }
 
 impl ParamStore {
@@ -145,6 +149,7 @@ impl ParamStore {
             defs,
             values,
             index,
+            unknown: BTreeMap::new(),
         }
     }
 
@@ -194,6 +199,217 @@ impl ParamStore {
     pub fn iter(&self) -> impl Iterator<Item = (&ParamDef, f32)> {
         self.defs.iter().zip(self.values.iter().copied())
     }
+}
+
+/// File name of the saved parameters inside a state directory.
+pub const PARAM_FILE: &str = "params.txt";
+
+const FILE_HEADER: &str = "# survey-boat parameters v1";
+const FILE_END: &str = "# end ";
+
+/// Why saved parameters could not be read. The store is left unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum PersistError {
+    #[error("cannot read or write parameters: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("parameter file line {line}: {reason}")]
+    Corrupt { line: usize, reason: String },
+    #[error("parameter file is truncated (no end marker with the entry count)")]
+    Truncated,
+}
+
+/// What a load found besides the values it applied.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadReport {
+    /// No file existed: every value is at its default.
+    pub missing: bool,
+    /// Declared parameters set from the file.
+    pub applied: usize,
+    /// Names no declaration claims, with their values (kept, and saved back).
+    pub unknown: Vec<(String, f32)>,
+    /// Declared parameters whose saved value the declaration now refuses
+    /// (left at their default), with the reason.
+    pub rejected: Vec<(String, String)>,
+}
+
+impl ParamStore {
+    /// Values from a saved file that no declaration claims.
+    pub fn unknown(&self) -> &BTreeMap<String, f32> {
+        &self.unknown
+    }
+
+    /// Writes every value (and the unknown ones kept from the last load) to
+    /// `path` atomically: a temporary file in the same directory is written,
+    /// flushed to disk, then renamed over `path`, so a crash leaves either
+    /// the old file or the new one, never a mix.
+    pub fn save(&self, path: &std::path::Path) -> std::io::Result<()> {
+        use std::io::Write;
+        let mut text = String::new();
+        text.push_str(FILE_HEADER);
+        text.push('\n');
+        let mut n = 0usize;
+        for (d, v) in self.iter() {
+            text.push_str(&format!("{} {}\n", d.name, v));
+            n += 1;
+        }
+        for (name, v) in &self.unknown {
+            text.push_str(&format!("{name} {v}\n"));
+            n += 1;
+        }
+        text.push_str(&format!("{FILE_END}{n}\n"));
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        let file_name = path.file_name().ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "parameter path has no file name")
+        })?;
+        let mut tmp_name = file_name.to_os_string();
+        tmp_name.push(".tmp");
+        let tmp = dir.join(tmp_name);
+        {
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(text.as_bytes())?;
+            f.sync_all()?;
+        }
+        std::fs::rename(&tmp, path)?;
+        // Make the rename itself durable; not every platform can open a directory.
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+
+    /// Reads values saved by [`ParamStore::save`]. A missing file is not an
+    /// error (defaults stay). A corrupt or truncated file changes nothing and
+    /// returns an error; the caller keeps the defaults and should set the file
+    /// aside ([`set_aside`]) before the next save overwrites it.
+    pub fn load(&mut self, path: &std::path::Path) -> Result<LoadReport, PersistError> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Ok(LoadReport {
+                    missing: true,
+                    ..LoadReport::default()
+                })
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+                return Err(PersistError::Corrupt {
+                    line: 0,
+                    reason: "not UTF-8 text".into(),
+                })
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let entries = parse_param_file(&text)?;
+        let mut report = LoadReport::default();
+        let mut values = self.values.clone();
+        let mut unknown = BTreeMap::new();
+        for (name, v) in entries {
+            match self.index_of(&name) {
+                Some(i) => match self.defs[i].check(v) {
+                    Ok(v) => {
+                        values[i] = v;
+                        report.applied += 1;
+                    }
+                    Err(e) => report.rejected.push((name, e.to_string())),
+                },
+                None => {
+                    unknown.insert(name.clone(), v);
+                    report.unknown.push((name, v));
+                }
+            }
+        }
+        self.values = values;
+        self.unknown = unknown;
+        Ok(report)
+    }
+}
+
+/// Renames a corrupt parameter file to `<name>.corrupt` beside it, so that
+/// the next save does not destroy what it held; returns the new path.
+pub fn set_aside(path: &std::path::Path) -> std::io::Result<std::path::PathBuf> {
+    let mut name = path.as_os_str().to_os_string();
+    name.push(".corrupt");
+    let to = std::path::PathBuf::from(name);
+    std::fs::rename(path, &to)?;
+    Ok(to)
+}
+
+fn parse_param_file(text: &str) -> Result<Vec<(String, f32)>, PersistError> {
+    // A write cut short loses the end marker: say "truncated", not "corrupt".
+    let last = text.lines().rev().find(|l| !l.trim().is_empty());
+    if !last.is_some_and(|l| l.trim().starts_with(FILE_END)) {
+        return Err(PersistError::Truncated);
+    }
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, l)) if l.trim_end() == FILE_HEADER => {}
+        Some(_) => {
+            return Err(PersistError::Corrupt {
+                line: 1,
+                reason: format!("expected the header {FILE_HEADER:?}"),
+            })
+        }
+        None => return Err(PersistError::Truncated),
+    }
+    let mut entries = Vec::new();
+    for (i, raw) in lines {
+        let line = raw.trim();
+        if let Some(count) = line.strip_prefix(FILE_END) {
+            let n: usize = count.trim().parse().map_err(|_| PersistError::Corrupt {
+                line: i + 1,
+                reason: format!("bad entry count {count:?}"),
+            })?;
+            if n != entries.len() {
+                return Err(PersistError::Corrupt {
+                    line: i + 1,
+                    reason: format!("end marker says {n} entries, file has {}", entries.len()),
+                });
+            }
+            return Ok(entries);
+        }
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut parts = line.split_whitespace();
+        let (Some(name), Some(value), None) = (parts.next(), parts.next(), parts.next()) else {
+            return Err(PersistError::Corrupt {
+                line: i + 1,
+                reason: format!("expected `NAME VALUE`, got {line:?}"),
+            });
+        };
+        if name.len() > 16 || !name.is_ascii() {
+            return Err(PersistError::Corrupt {
+                line: i + 1,
+                reason: format!("{name:?} is not a parameter name"),
+            });
+        }
+        let v: f32 = value.parse().map_err(|_| PersistError::Corrupt {
+            line: i + 1,
+            reason: format!("{value:?} is not a number"),
+        })?;
+        entries.push((name.to_string(), v));
+    }
+    Err(PersistError::Truncated)
+}
+
+/// MAVLink `param_id` bytes for a name: ASCII, NUL-padded, not
+/// NUL-terminated when it is exactly 16 characters long.
+pub fn encode_param_id(name: &str) -> [u8; 16] {
+    let mut id = [0u8; 16];
+    let b = name.as_bytes();
+    let n = b.len().min(16);
+    id[..n].copy_from_slice(&b[..n]);
+    id
+}
+
+/// The name in MAVLink `param_id` bytes (up to the first NUL), or `None`
+/// when it is empty or not ASCII.
+pub fn decode_param_id(id: &[u8; 16]) -> Option<&str> {
+    let n = id.iter().position(|&b| b == 0).unwrap_or(16);
+    let s = std::str::from_utf8(&id[..n]).ok()?;
+    (!s.is_empty() && s.is_ascii()).then_some(s)
 }
 
 #[cfg(test)]
@@ -253,5 +469,109 @@ mod tests {
     #[should_panic(expected = "declared twice")]
     fn duplicate_names_are_a_programming_error() {
         ParamStore::new([A, A]);
+    }
+
+    fn temp_dir(tag: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("params-test-{}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn save_then_load_round_trips_and_keeps_unknown_names() {
+        let dir = temp_dir("roundtrip");
+        let path = dir.join(PARAM_FILE);
+        let mut s = ParamStore::new([A, B]);
+        s.set("WP_RADIUS", 3.25).unwrap();
+        s.set("SYSID_THISMAV", 7.0).unwrap();
+        s.save(&path).unwrap();
+        assert!(!dir.join("params.txt.tmp").exists());
+
+        // An older build that knows only group A.
+        let mut older = ParamStore::new([A]);
+        let r = older.load(&path).unwrap();
+        assert_eq!(r.applied, 2);
+        assert_eq!(r.unknown, vec![("WP_SPEED".to_string(), 1.0)]);
+        assert_eq!(older.get("WP_RADIUS"), 3.25);
+        assert_eq!(older.get("SYSID_THISMAV"), 7.0);
+        // It saves the unknown value back, so the newer build still finds it.
+        older.save(&path).unwrap();
+        let mut newer = ParamStore::new([A, B]);
+        newer.set("WP_SPEED", 1.5).unwrap();
+        let r = newer.load(&path).unwrap();
+        assert!(r.unknown.is_empty());
+        assert_eq!(newer.get("WP_SPEED"), 1.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn missing_file_means_defaults() {
+        let dir = temp_dir("missing");
+        let mut s = ParamStore::new([A]);
+        let r = s.load(&dir.join(PARAM_FILE)).unwrap();
+        assert!(r.missing);
+        assert_eq!(s.get("WP_RADIUS"), 2.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn corrupt_or_truncated_files_are_errors_and_change_nothing() {
+        let dir = temp_dir("corrupt");
+        let path = dir.join(PARAM_FILE);
+        let mut s = ParamStore::new([A, B]);
+        s.set("WP_RADIUS", 9.0).unwrap();
+        s.save(&path).unwrap();
+        let full = std::fs::read_to_string(&path).unwrap();
+
+        let cases: Vec<(String, fn(&PersistError) -> bool)> = vec![
+            (full[..full.len() / 2].to_string(), |e| matches!(e, PersistError::Truncated)),
+            (String::new(), |e| matches!(e, PersistError::Truncated)),
+            (full.replace("9", "nine"), |e| matches!(e, PersistError::Corrupt { .. })),
+            (full.replace("# end 3", "# end 4"), |e| matches!(e, PersistError::Corrupt { .. })),
+            ("garbage\n# end 0\n".to_string(), |e| matches!(e, PersistError::Corrupt { line: 1, .. })),
+        ];
+        for (text, is_expected) in cases {
+            std::fs::write(&path, &text).unwrap();
+            let mut fresh = ParamStore::new([A, B]);
+            let err = fresh.load(&path).unwrap_err();
+            assert!(is_expected(&err), "{text:?} gave {err}");
+            assert_eq!(fresh.get("WP_RADIUS"), 2.0);
+        }
+        std::fs::write(&path, [0xff, 0xfe, 0x00]).unwrap();
+        assert!(ParamStore::new([A]).load(&path).is_err());
+        let aside = set_aside(&path).unwrap();
+        assert!(aside.exists() && !path.exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn out_of_range_saved_values_are_reported_and_not_applied() {
+        let dir = temp_dir("range");
+        let path = dir.join(PARAM_FILE);
+        std::fs::write(
+            &path,
+            format!("{FILE_HEADER}\nWP_RADIUS 500\nSYSID_THISMAV 4\n# end 2\n"),
+        )
+        .unwrap();
+        let mut s = ParamStore::new([A]);
+        let r = s.load(&path).unwrap();
+        assert_eq!(r.applied, 1);
+        assert_eq!(r.rejected.len(), 1);
+        assert_eq!(s.get("WP_RADIUS"), 2.0);
+        assert_eq!(s.get("SYSID_THISMAV"), 4.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn param_ids_encode_and_decode() {
+        let id = encode_param_id("SYSID_THISMAV");
+        assert_eq!(decode_param_id(&id), Some("SYSID_THISMAV"));
+        let full = encode_param_id("ABCDEFGHIJKLMNOP");
+        assert_eq!(decode_param_id(&full), Some("ABCDEFGHIJKLMNOP"));
+        assert_eq!(decode_param_id(&[0; 16]), None);
+        let mut bad = [0u8; 16];
+        bad[0] = 0xC3;
+        assert_eq!(decode_param_id(&bad), None);
     }
 }

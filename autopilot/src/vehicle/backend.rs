@@ -1,0 +1,270 @@
+//! The narrow interface between the MAVLink vehicle services and whatever
+//! they speak for: a boat's autopilot, or (later) the swarm coordinator.
+//!
+//! The services read the vehicle only through a [`VehicleSnapshot`] (plain
+//! data, copied once per telemetry tick) and change it only through the
+//! operations of [`VehicleBackend`]. Nothing here knows MAVLink framing.
+
+use mission::geo::Geo;
+
+use crate::params::{ParamError, ParamStore};
+use crate::sensors::{BatterySample, DepthSample, GpsFix};
+
+/// Why the vehicle refused an operation, and how to report it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refusal {
+    pub kind: RefusalKind,
+    /// One line for the operator (sent as STATUSTEXT), e.g. "GPS has no fix".
+    pub reason: String,
+}
+
+/// The `MAV_RESULT` a refusal maps to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefusalKind {
+    /// Not allowed in the current state (e.g. a mode change while in failsafe).
+    Denied,
+    /// Tried and failed (e.g. pre-arm checks; ArduPilot answers FAILED there).
+    Failed,
+    /// Busy now, retry later.
+    TemporarilyRejected,
+    /// This vehicle does not implement it (e.g. a mode it does not have).
+    Unsupported,
+}
+
+impl Refusal {
+    pub fn new(kind: RefusalKind, reason: impl Into<String>) -> Self {
+        Self {
+            kind,
+            reason: reason.into(),
+        }
+    }
+    pub fn denied(reason: impl Into<String>) -> Self {
+        Self::new(RefusalKind::Denied, reason)
+    }
+    pub fn failed(reason: impl Into<String>) -> Self {
+        Self::new(RefusalKind::Failed, reason)
+    }
+}
+
+/// Severity of an operator message, numbered as `MAV_SEVERITY`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Severity {
+    Emergency = 0,
+    Alert = 1,
+    Critical = 2,
+    Error = 3,
+    Warning = 4,
+    Notice = 5,
+    Info = 6,
+    Debug = 7,
+}
+
+/// Something the backend wants told to the ground.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BackendEvent {
+    /// A line for the operator (mode changes, failsafes, refusals of its own).
+    StatusText { severity: Severity, text: String },
+    /// A mission item was reached (sent as MISSION_ITEM_REACHED).
+    MissionItemReached { seq: u16 },
+}
+
+/// Attitude estimate, radians and rad/s (roll, pitch, yaw from north).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Attitude {
+    pub roll: f64,
+    pub pitch: f64,
+    pub yaw: f64,
+    pub roll_rate: f64,
+    pub pitch_rate: f64,
+    pub yaw_rate: f64,
+}
+
+/// Position and velocity estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionEstimate {
+    pub geo: Geo,
+    /// Velocity over ground, m/s north, east, down.
+    pub vel_ned: [f64; 3],
+}
+
+/// An echosounder reading with the sensor's working range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthReading {
+    pub sample: DepthSample,
+    pub min_m: f64,
+    pub max_m: f64,
+}
+
+/// Output of the guidance layer (NAV_CONTROLLER_OUTPUT).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavOutput {
+    /// Line-of-sight cross-track error, m (positive: right of the track).
+    pub xtrack_m: f64,
+    /// Distance to the active waypoint, m.
+    pub wp_dist_m: f64,
+    /// Bearing the controller is steering, deg from north.
+    pub nav_bearing_deg: f64,
+    /// Bearing to the active waypoint, deg from north.
+    pub target_bearing_deg: f64,
+    /// Desired minus actual speed, m/s.
+    pub speed_error_m_s: f64,
+}
+
+/// Mission progress (MISSION_CURRENT).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MissionStatus {
+    /// Sequence number of the current item.
+    pub current: u16,
+    /// Items stored (0: no mission).
+    pub count: u16,
+    pub state: MissionRunState,
+    /// Opaque plan id (changes whenever the stored plan changes).
+    pub mission_id: u32,
+    pub fence_id: u32,
+    pub rally_id: u32,
+}
+
+/// `MISSION_STATE`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MissionRunState {
+    #[default]
+    NoMission,
+    NotStarted,
+    Active,
+    Paused,
+    Complete,
+}
+
+/// One subsystem's state as SYS_STATUS reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Subsystem {
+    pub present: bool,
+    pub enabled: bool,
+    pub healthy: bool,
+}
+
+impl Subsystem {
+    /// Present and enabled, with the given health.
+    pub const fn fitted(healthy: bool) -> Self {
+        Self {
+            present: true,
+            enabled: true,
+            healthy,
+        }
+    }
+    pub const ABSENT: Self = Self {
+        present: false,
+        enabled: false,
+        healthy: false,
+    };
+}
+
+/// The health bits of SYS_STATUS. Each must tell the truth: MAVSDK's
+/// `is_global_position_ok` is read straight from `gps`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Health {
+    pub gyro: Subsystem,
+    pub accel: Subsystem,
+    pub mag: Subsystem,
+    pub gps: Subsystem,
+    /// The attitude/position estimator.
+    pub ahrs: Subsystem,
+    pub battery: Subsystem,
+    /// The echosounder (reported with the range-finder bit).
+    pub depth: Subsystem,
+    pub motors: Subsystem,
+    /// Pre-arm checks: healthy when they pass.
+    pub prearm: Subsystem,
+}
+
+/// What the estimator can say about itself (EKF_STATUS_REPORT); variances are
+/// test ratios (1.0 = at the rejection gate), as ArduPilot reports them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EkfReport {
+    pub velocity_ratio: f64,
+    pub pos_horiz_ratio: f64,
+    pub pos_vert_ratio: f64,
+    pub compass_ratio: f64,
+    pub attitude_ok: bool,
+    pub velocity_ok: bool,
+    pub pos_horiz_ok: bool,
+}
+
+/// Everything telemetry reports, read at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleSnapshot {
+    /// Rover mode number ([`super::modes`]).
+    pub custom_mode: u32,
+    pub armed: bool,
+    /// Moving under its own power (armed and not holding): reported as
+    /// EXTENDED_SYS_STATE IN_AIR, which QGC needs to offer RTL and Pause.
+    pub underway: bool,
+    /// A failsafe is active (HEARTBEAT system_status CRITICAL).
+    pub failsafe: bool,
+    pub attitude: Option<Attitude>,
+    pub position: Option<PositionEstimate>,
+    pub gps: Option<GpsFix>,
+    pub battery: Option<BatterySample>,
+    pub depth: Option<DepthReading>,
+    pub home: Option<Geo>,
+    pub nav: Option<NavOutput>,
+    pub mission: MissionStatus,
+    pub health: Health,
+    pub ekf: Option<EkfReport>,
+    /// Mean forward thrust demand, percent 0..100 (VFR_HUD throttle).
+    pub throttle_pct: f64,
+    /// UNIX time, us, when the vehicle knows it (from GNSS); `None` otherwise.
+    pub unix_time_us: Option<u64>,
+}
+
+impl VehicleSnapshot {
+    /// A vehicle that knows nothing yet: disarmed in `mode`, no estimate.
+    pub fn empty(custom_mode: u32) -> Self {
+        Self {
+            custom_mode,
+            armed: false,
+            underway: false,
+            failsafe: false,
+            attitude: None,
+            position: None,
+            gps: None,
+            battery: None,
+            depth: None,
+            home: None,
+            nav: None,
+            mission: MissionStatus::default(),
+            health: Health::default(),
+            ekf: None,
+            throttle_pct: 0.0,
+            unix_time_us: None,
+        }
+    }
+}
+
+/// The operations the command and parameter services need. Every method
+/// takes the vehicle's time `now` (s) and does no I/O; a refusal comes back
+/// with the reason the operator will read.
+pub trait VehicleBackend {
+    /// The state telemetry reports, at `now`.
+    fn snapshot(&self, now: f64) -> VehicleSnapshot;
+    /// Arms; `force` skips the pre-arm checks (ArduPilot's magic 21196).
+    fn arm(&mut self, now: f64, force: bool) -> Result<(), Refusal>;
+    fn disarm(&mut self, now: f64, force: bool) -> Result<(), Refusal>;
+    /// Changes to a Rover mode number.
+    fn set_mode(&mut self, now: f64, custom_mode: u32) -> Result<(), Refusal>;
+    /// Starts the stored mission (AUTO), optionally from item `first`.
+    fn start_mission(&mut self, now: f64, first: Option<u16>) -> Result<(), Refusal>;
+    fn set_mission_current(&mut self, now: f64, seq: u16) -> Result<(), Refusal>;
+    /// Sets the cruise speed over ground, m/s.
+    fn set_speed(&mut self, now: f64, speed_m_s: f64) -> Result<(), Refusal>;
+    /// Sets home to `home`, or to the current position when `None`.
+    fn set_home(&mut self, now: f64, home: Option<Geo>) -> Result<(), Refusal>;
+    /// Goes to `target` in GUIDED, at `speed_m_s` when given.
+    fn guided_goto(&mut self, now: f64, target: Geo, speed_m_s: Option<f64>)
+        -> Result<(), Refusal>;
+    fn params(&self) -> &ParamStore;
+    /// Sets one parameter after checking it; on error nothing changes.
+    fn set_param(&mut self, now: f64, name: &str, value: f32) -> Result<f32, ParamError>;
+    /// The next thing the backend wants told to the ground.
+    fn poll_event(&mut self) -> Option<BackendEvent>;
+}

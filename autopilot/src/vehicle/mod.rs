@@ -1,0 +1,428 @@
+//! The MAVLink vehicle: identity, telemetry streams, commands, parameters,
+//! and the place where the mission protocol plugs in.
+//!
+//! Sans-IO, in the shape of quinn-proto: the link layer feeds every decoded
+//! message with [`Vehicle::handle`], drains [`Vehicle::poll_transmit`] until
+//! it returns `None`, and wakes again at [`Vehicle::poll_timeout`]. Time is an
+//! argument (`now`, s on the vehicle's clock); nothing here opens a socket or
+//! reads a clock, so the same vehicle runs on the boat, in a fleet simulation
+//! far faster than real time and in microsecond unit tests.
+//!
+//! The vehicle reads and drives whatever it speaks for through
+//! [`backend::VehicleBackend`]; a boat's autopilot is one backend, and the
+//! swarm coordinator can be another.
+//!
+//! Call order: `handle` and `poll_transmit` may be interleaved freely;
+//! `poll_transmit(now)` is what advances the streams, so call it at least at
+//! every `poll_timeout`.
+
+// SET_MODE, REQUEST_DATA_STREAM, MISSION_SET_CURRENT, PING and friends are
+// deprecated in the message definitions but still sent by MAVProxy, pymavlink
+// and MAVSDK: a vehicle must keep answering them.
+#![allow(deprecated)]
+
+pub mod backend;
+mod commands;
+pub mod ftp;
+pub mod identity;
+pub mod modes;
+pub mod param_service;
+pub mod statustext;
+pub mod streams;
+pub mod systems;
+pub mod telemetry;
+
+#[cfg(test)]
+mod tests;
+
+use std::collections::VecDeque;
+
+use mavlink::dialects::ardupilotmega::{
+    MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, PING_DATA, TIMESYNC_DATA,
+};
+use mavlink::Message;
+
+use crate::params::ParamDef;
+
+use backend::{BackendEvent, Severity, VehicleBackend};
+use identity::Identity;
+use param_service::{Lookup, ParamLists};
+use streams::Streams;
+use systems::Systems;
+
+/// A MAVLink endpoint: system and component id.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Peer {
+    pub system_id: u8,
+    pub component_id: u8,
+}
+
+impl Peer {
+    pub const fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+        }
+    }
+}
+
+/// A message to send. `target: None` goes to every peer of the link
+/// (telemetry, STATUSTEXT); `Some(peer)` is a reply that the link layer should
+/// send to where it last heard `peer` from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outgoing {
+    pub msg: MavMessage,
+    pub target: Option<Peer>,
+}
+
+/// Something the host of the vehicle must act on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VehicleEvent {
+    /// A parameter changed (or all were reset, or a client asked for a
+    /// write): save the backend's store now, atomically, to the state directory.
+    ParamsChanged,
+}
+
+/// The vehicle side of the mission protocol, embedded by the vehicle: every
+/// MISSION_* message is offered to it first.
+pub trait MissionEndpoint {
+    /// Handles `msg`; false when it is not a mission-protocol message.
+    fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool;
+    fn poll_transmit(&mut self, now: f64) -> Option<Outgoing>;
+    fn handle_timeout(&mut self, now: f64);
+    fn poll_timeout(&self) -> Option<f64>;
+}
+
+/// Vehicle-level parameters (declared here, read by their users: the
+/// failsafes, the formation layer, the battery monitor).
+pub const PARAMS: &[ParamDef] = &[
+    ParamDef::int("SYSID_THISMAV", 1.0, 254.0, 1.0, "MAVLink system id of this vehicle (applies at restart)"),
+    ParamDef::int("SYSID_MYGCS", 1.0, 255.0, 255.0, "system id of the ground station whose heartbeat counts for the GCS failsafe"),
+    ParamDef::int("FS_ACTION", 0.0, 4.0, 2.0, "failsafe action: 0 nothing, 1 RTL, 2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold"),
+    ParamDef::real("FS_TIMEOUT", "s", 1.0, 100.0, 5.0, "how long a failsafe condition must last before its action"),
+    ParamDef::int("FS_GCS_ENABLE", 0.0, 2.0, 0.0, "GCS heartbeat loss failsafe: 0 off, 1 on, 2 on but continue in AUTO"),
+    ParamDef::real("BATT_LOW_VOLT", "V", 0.0, 30.0, 14.0, "pack voltage below which a battery bank is low (4S: 3.5 V per cell)"),
+    ParamDef::int("FOLL_SYSID", 0.0, 255.0, 0.0, "system id to follow in FOLLOW (0: the first one heard)"),
+    ParamDef::real("FOLL_OFS_X", "m", -1000.0, 1000.0, 0.0, "follow offset, north or forward of the leader"),
+    ParamDef::real("FOLL_OFS_Y", "m", -1000.0, 1000.0, 0.0, "follow offset, east or right of the leader"),
+    ParamDef::int("FOLL_OFS_TYPE", 0.0, 1.0, 0.0, "follow offset frame: 0 NED, 1 relative to the leader's heading"),
+];
+
+/// Every parameter group the vehicle declares: merge them into the
+/// backend's store with the other subsystems' groups.
+pub const PARAM_GROUPS: [&[ParamDef]; 2] = [PARAMS, streams::PARAMS];
+
+/// One MAVLink vehicle over a backend.
+pub struct Vehicle<B: VehicleBackend> {
+    identity: Identity,
+    backend: B,
+    boot_t: f64,
+    streams: Streams,
+    lists: ParamLists,
+    commands: commands::RetryCache,
+    systems: Systems,
+    mission: Option<Box<dyn MissionEndpoint + Send>>,
+    outbox: VecDeque<Outgoing>,
+    events: VecDeque<VehicleEvent>,
+    next_chunk_id: u16,
+    due: Vec<u32>,
+    /// The latest `now` seen: "at once" for `poll_timeout`.
+    last_now: f64,
+}
+
+impl<B: VehicleBackend> Vehicle<B> {
+    /// A vehicle that started at `now`; its banner is the first message out.
+    pub fn new(identity: Identity, backend: B, now: f64) -> Self {
+        let mut v = Self {
+            identity,
+            backend,
+            boot_t: now,
+            streams: Streams::new(now),
+            lists: ParamLists::default(),
+            commands: commands::RetryCache::default(),
+            systems: Systems::default(),
+            mission: None,
+            outbox: VecDeque::new(),
+            events: VecDeque::new(),
+            next_chunk_id: 1,
+            due: Vec::new(),
+            last_now: now,
+        };
+        let banner = v.identity.banner();
+        v.text(Severity::Info, &banner);
+        v
+    }
+
+    /// Embeds the mission protocol's vehicle side.
+    pub fn set_mission_endpoint(&mut self, m: Box<dyn MissionEndpoint + Send>) {
+        self.mission = Some(m);
+    }
+
+    pub fn identity(&self) -> &Identity {
+        &self.identity
+    }
+
+    pub fn backend(&self) -> &B {
+        &self.backend
+    }
+
+    pub fn backend_mut(&mut self) -> &mut B {
+        &mut self.backend
+    }
+
+    /// The other systems heard on the link.
+    pub fn systems(&self) -> &Systems {
+        &self.systems
+    }
+
+    /// The next thing the host must do (save parameters).
+    pub fn poll_event(&mut self) -> Option<VehicleEvent> {
+        self.events.pop_front()
+    }
+
+    fn time_boot_ms(&self, now: f64) -> u32 {
+        ((now - self.boot_t).max(0.0) * 1000.0) as u32
+    }
+
+    fn context(&self, now: f64) -> telemetry::Context<'_> {
+        let params = self.backend.params();
+        telemetry::Context {
+            identity: &self.identity,
+            time_boot_ms: self.time_boot_ms(now),
+            batt_low_volt: if params.index_of("BATT_LOW_VOLT").is_some() {
+                f64::from(params.get("BATT_LOW_VOLT"))
+            } else {
+                0.0
+            },
+        }
+    }
+
+    fn send(&mut self, msg: MavMessage, target: Option<Peer>) {
+        self.outbox.push_back(Outgoing { msg, target });
+    }
+
+    /// Queues a STATUSTEXT for everyone.
+    pub fn text(&mut self, severity: Severity, text: &str) {
+        let id = self.next_chunk_id;
+        self.next_chunk_id = self.next_chunk_id.wrapping_add(1).max(1);
+        for m in statustext::statustext(severity, text, id) {
+            self.send(m, None);
+        }
+    }
+
+    /// True when `msg` is addressed to some other system or component.
+    fn addressed_elsewhere(&self, msg: &MavMessage) -> bool {
+        let sys = msg.target_system_id().unwrap_or(0);
+        let comp = msg.target_component_id().unwrap_or(0);
+        (sys != 0 && sys != self.identity.system_id)
+            || (comp != 0 && comp != self.identity.component_id)
+    }
+
+    /// Feeds one decoded message from `from`.
+    pub fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) {
+        self.last_now = self.last_now.max(now);
+        if from.system_id == self.identity.system_id && from.component_id == self.identity.component_id
+        {
+            return; // our own frame echoed back by a router
+        }
+        if self.systems.observe(now, from, msg) {
+            let banner = self.identity.banner();
+            self.text(Severity::Info, &banner);
+        }
+        if self.addressed_elsewhere(msg) {
+            return;
+        }
+        if let Some(m) = self.mission.as_mut() {
+            if m.handle(now, from, msg) {
+                return;
+            }
+        }
+        match msg {
+            MavMessage::COMMAND_LONG(c) => {
+                let cmd = commands::Cmd::from_long(c);
+                self.command(now, from, cmd);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                let cmd = commands::Cmd::from_int(c);
+                self.command(now, from, cmd);
+            }
+            MavMessage::SET_MODE(m) => self.set_mode_message(now, from, m),
+            MavMessage::MISSION_SET_CURRENT(m) => self.mission_set_current(now, from, m.seq),
+            MavMessage::PARAM_REQUEST_LIST(_) => self.lists.start(now, from),
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                let store = self.backend.params();
+                match param_service::lookup(store, r.param_index, &r.param_id) {
+                    Lookup::Found(i) => {
+                        if let Some(m) = param_service::param_value(store, i) {
+                            self.send(m, Some(from));
+                        }
+                    }
+                    Lookup::NotFound(why) => self.text(Severity::Warning, &why),
+                }
+            }
+            MavMessage::PARAM_SET(p) => self.param_set(now, from, &p.param_id, p.param_value),
+            MavMessage::REQUEST_DATA_STREAM(r) => self.streams.request_data_stream(
+                now,
+                r.req_stream_id as u8,
+                r.req_message_rate,
+                r.start_stop != 0,
+            ),
+            MavMessage::PING(p) if p.target_system == 0 && p.target_component == 0 => {
+                self.send(
+                    MavMessage::PING(PING_DATA {
+                        time_usec: p.time_usec,
+                        seq: p.seq,
+                        target_system: from.system_id,
+                        target_component: from.component_id,
+                    }),
+                    Some(from),
+                );
+            }
+            MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                self.send(
+                    MavMessage::TIMESYNC(TIMESYNC_DATA {
+                        tc1: (now * 1e9) as i64,
+                        ts1: t.ts1,
+                        target_system: from.system_id,
+                        target_component: from.component_id,
+                    }),
+                    Some(from),
+                );
+            }
+            MavMessage::FILE_TRANSFER_PROTOCOL(f) => {
+                if let Some(m) = ftp::answer(from, f) {
+                    self.send(m, Some(from));
+                }
+            }
+            m if self.mission.is_none() => self.no_mission_protocol(from, m),
+            _ => {}
+        }
+    }
+
+    /// Without an embedded mission endpoint, mission requests are refused
+    /// at once rather than left to time out.
+    fn no_mission_protocol(&mut self, from: Peer, msg: &MavMessage) {
+        let mission_type = match msg {
+            MavMessage::MISSION_COUNT(m) => m.mission_type,
+            MavMessage::MISSION_REQUEST_LIST(m) => m.mission_type,
+            MavMessage::MISSION_CLEAR_ALL(m) => m.mission_type,
+            _ => return,
+        };
+        self.send(
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: from.system_id,
+                target_component: from.component_id,
+                mavtype: MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                mission_type,
+                opaque_id: 0,
+            }),
+            Some(from),
+        );
+        let _: MavMissionType = mission_type;
+    }
+
+    fn param_set(&mut self, now: f64, from: Peer, id: &[u8; 16], value: f32) {
+        let index = match param_service::lookup_name(self.backend.params(), id) {
+            Lookup::Found(i) => i,
+            Lookup::NotFound(why) => {
+                self.text(Severity::Warning, &format!("PARAM_SET refused: {why}"));
+                return;
+            }
+        };
+        let name = match self.backend.params().def(index) {
+            Some(d) => d.name,
+            None => return,
+        };
+        let old = self.backend.params().get(name);
+        match self.backend.set_param(now, name, value) {
+            Ok(v) => {
+                if v != old {
+                    self.events.push_back(VehicleEvent::ParamsChanged);
+                }
+                // Broadcast: every client's copy must follow.
+                if let Some(m) = param_service::param_value(self.backend.params(), index) {
+                    self.send(m, None);
+                }
+            }
+            Err(e) => {
+                self.text(Severity::Warning, &format!("PARAM_SET refused: {e}"));
+                if let Some(m) = param_service::param_value(self.backend.params(), index) {
+                    self.send(m, Some(from));
+                }
+            }
+        }
+    }
+
+    fn drain_backend_events(&mut self) {
+        while let Some(e) = self.backend.poll_event() {
+            match e {
+                BackendEvent::StatusText { severity, text } => self.text(severity, &text),
+                BackendEvent::MissionItemReached { seq } => self.send(
+                    MavMessage::MISSION_ITEM_REACHED(
+                        mavlink::dialects::ardupilotmega::MISSION_ITEM_REACHED_DATA { seq },
+                    ),
+                    None,
+                ),
+            }
+        }
+    }
+
+    /// Builds the streams due at `now` into the outbox (one snapshot for all).
+    fn fill_streams(&mut self, now: f64) {
+        self.due.clear();
+        let mut due = std::mem::take(&mut self.due);
+        self.streams.take_due(now, self.backend.params(), &mut due);
+        if !due.is_empty() {
+            let snap = self.backend.snapshot(now);
+            let cx = self.context(now);
+            let msgs: Vec<MavMessage> = due
+                .iter()
+                .flat_map(|&id| telemetry::build(id, &snap, &cx))
+                .collect();
+            for m in msgs {
+                self.send(m, None);
+            }
+        }
+        self.due = due;
+    }
+
+    /// The next message to send, or `None` when nothing is due at `now`.
+    pub fn poll_transmit(&mut self, now: f64) -> Option<Outgoing> {
+        self.last_now = self.last_now.max(now);
+        if let Some(o) = self.outbox.pop_front() {
+            return Some(o);
+        }
+        self.drain_backend_events();
+        if let Some(m) = self.mission.as_mut() {
+            m.handle_timeout(now);
+            if let Some(o) = m.poll_transmit(now) {
+                return Some(o);
+            }
+        }
+        if !self.lists.is_idle() {
+            let mut out = Vec::new();
+            self.lists.poll(now, self.backend.params(), &mut out);
+            for (m, peer) in out {
+                self.send(m, Some(peer));
+            }
+        }
+        if self.outbox.is_empty() {
+            self.fill_streams(now);
+        }
+        self.outbox.pop_front()
+    }
+
+    /// When `poll_transmit` next has something to send (absolute time, s).
+    pub fn poll_timeout(&self) -> Option<f64> {
+        let params = self.backend.params();
+        [
+            (!self.outbox.is_empty()).then_some(self.last_now),
+            self.streams.poll_timeout(params),
+            self.lists.poll_timeout(),
+            self.mission.as_ref().and_then(|m| m.poll_timeout()),
+        ]
+        .into_iter()
+        .flatten()
+        .min_by(f64::total_cmp)
+    }
+}

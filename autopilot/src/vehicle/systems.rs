@@ -1,0 +1,95 @@
+//! The other MAVLink systems this vehicle hears: ground stations, other
+//! boats, a coordinator. Kept for the formation layer (it needs the other
+//! boats' positions) and for GCS-loss failsafes (the last GCS heartbeat).
+
+use std::collections::BTreeMap;
+
+use mavlink::dialects::ardupilotmega::{MavMessage, MavType};
+use mission::geo::Geo;
+
+use super::Peer;
+
+/// What was last heard from one system.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SystemInfo {
+    pub peer: Peer,
+    pub mav_type: MavType,
+    pub custom_mode: u32,
+    /// Time of the last HEARTBEAT, s (vehicle clock).
+    pub last_heartbeat: f64,
+    /// Last GLOBAL_POSITION_INT: where, velocity NED (m/s), heading (rad), when.
+    pub position: Option<HeardPosition>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeardPosition {
+    pub geo: Geo,
+    pub vel_ned: [f64; 3],
+    /// Heading, rad from north; `None` when the sender did not know it.
+    pub heading: Option<f64>,
+    pub t: f64,
+}
+
+/// The table of heard systems, keyed by system id.
+#[derive(Debug, Clone, Default)]
+pub struct Systems {
+    by_id: BTreeMap<u8, SystemInfo>,
+}
+
+impl Systems {
+    /// Records `msg` from `from`; returns true when it was the first
+    /// HEARTBEAT heard from a ground station.
+    pub fn observe(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool {
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                let new = !self.by_id.contains_key(&from.system_id);
+                let e = self.by_id.entry(from.system_id).or_insert(SystemInfo {
+                    peer: from,
+                    mav_type: h.mavtype,
+                    custom_mode: h.custom_mode,
+                    last_heartbeat: now,
+                    position: None,
+                });
+                e.peer = from;
+                e.mav_type = h.mavtype;
+                e.custom_mode = h.custom_mode;
+                e.last_heartbeat = now;
+                new && h.mavtype == MavType::MAV_TYPE_GCS
+            }
+            MavMessage::GLOBAL_POSITION_INT(p) => {
+                if let Some(e) = self.by_id.get_mut(&from.system_id) {
+                    e.position = Some(HeardPosition {
+                        geo: Geo::from_e7(p.lat, p.lon, f64::from(p.alt) / 1000.0),
+                        vel_ned: [
+                            f64::from(p.vx) / 100.0,
+                            f64::from(p.vy) / 100.0,
+                            f64::from(p.vz) / 100.0,
+                        ],
+                        heading: (p.hdg != u16::MAX)
+                            .then(|| (f64::from(p.hdg) / 100.0).to_radians()),
+                        t: now,
+                    });
+                }
+                false
+            }
+            _ => false,
+        }
+    }
+
+    pub fn get(&self, system_id: u8) -> Option<&SystemInfo> {
+        self.by_id.get(&system_id)
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &SystemInfo> {
+        self.by_id.values()
+    }
+
+    /// Time of the last heartbeat from any ground station.
+    pub fn last_gcs_heartbeat(&self) -> Option<f64> {
+        self.by_id
+            .values()
+            .filter(|s| s.mav_type == MavType::MAV_TYPE_GCS)
+            .map(|s| s.last_heartbeat)
+            .max_by(f64::total_cmp)
+    }
+}
