@@ -2,8 +2,11 @@
 //! [`link`] opens sockets; the protocol itself is the sans-IO
 //! [`crate::protocol::MissionClient`].
 
+pub mod convert;
 pub mod download;
+pub mod info;
 pub mod link;
+pub mod survey;
 pub mod upload;
 
 use crate::format::FormatError;

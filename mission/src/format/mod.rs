@@ -235,7 +235,7 @@ pub fn write_any(path: impl AsRef<Path>, plan: &PlanFile) -> Result<(), FormatEr
     write_text(path, &text)
 }
 
-pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), FormatError> {
+pub fn write_text(path: &Path, text: &str) -> Result<(), FormatError> {
     std::fs::write(path, text).map_err(|source| FormatError::Io {
         path: path.display().to_string(),
         source,

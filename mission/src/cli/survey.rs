@@ -1,0 +1,255 @@
+//! `mission survey`: plan a lawnmower survey of an area and write it.
+
+use std::error::Error;
+use std::path::{Path, PathBuf};
+
+use crate::format::{self, Format};
+use crate::geo::Geo;
+use crate::survey::{self, footprint, Angle, NarrowTurns, Params, Speeds, TurnMode};
+
+/// Where turns go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TurnsArg {
+    /// Beyond the area's edge (lines span the whole area).
+    Outside,
+    /// Kept within the area (lines end early).
+    Inside,
+}
+
+/// What to do when the spacing is under twice the turn radius.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum NarrowArg {
+    /// Visit lines in an interleaved order.
+    Skip,
+    /// Keep the order and sail bulb (omega) turns.
+    Bulb,
+}
+
+/// Plan a survey.
+#[derive(Debug, Clone, clap::Args)]
+#[command(group(clap::ArgGroup::new("swath").required(true).args(["spacing", "depth"])))]
+pub struct SurveyArgs {
+    /// The area: GeoJSON (Polygon/MultiPolygon with holes), KML, or a .plan
+    /// (its Survey polygon or geofence).
+    #[arg(long)]
+    pub area: PathBuf,
+    /// Line spacing, m.
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    /// Water depth for the echosounder footprint, m (with --beam, --overlap).
+    #[arg(long, requires_all = ["beam", "overlap"])]
+    pub depth: Option<f64>,
+    /// Echosounder beam angle (full), degrees.
+    #[arg(long)]
+    pub beam: Option<f64>,
+    /// Swath overlap, percent.
+    #[arg(long)]
+    pub overlap: Option<f64>,
+    /// Run line bearing in degrees from north, or "auto".
+    #[arg(long, default_value = "auto")]
+    pub angle: String,
+    /// Minimum turn radius of one boat, m.
+    #[arg(long, default_value_t = survey::planner::DEFAULT_TURN_RADIUS_M)]
+    pub turn_radius: f64,
+    #[arg(long, value_enum, default_value_t = TurnsArg::Outside)]
+    pub turns: TurnsArg,
+    #[arg(long, value_enum, default_value_t = NarrowArg::Skip)]
+    pub narrow: NarrowArg,
+    /// Boats: abreast in formation, or with --split each on its own part.
+    #[arg(long, default_value_t = 1)]
+    pub ships: usize,
+    /// Split the area into one plan per boat instead of a formation.
+    #[arg(long)]
+    pub split: bool,
+    /// Distance kept from the shore and from holes, m.
+    #[arg(long, default_value_t = 0.0)]
+    pub margin: f64,
+    /// Survey speed, m/s.
+    #[arg(long, default_value_t = Speeds::default().cruise)]
+    pub speed: f64,
+    /// Minimum speed of any boat in a turn, m/s.
+    #[arg(long, default_value_t = Speeds::default().min)]
+    pub min_speed: f64,
+    /// Top speed of the boats, m/s.
+    #[arg(long, default_value_t = Speeds::default().max)]
+    pub max_speed: f64,
+    /// Home position "LAT,LON" (default: the survey's start).
+    #[arg(long)]
+    pub home: Option<String>,
+    /// Output: .plan, .waypoints, .geojson or .kml. With --split, one file
+    /// per boat named OUT-boatN.EXT.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// For a formation, also write each boat's offset path as OUT-boatN.EXT.
+    #[arg(long)]
+    pub boat_plans: bool,
+    /// Write an SVG picture of area, lines, turns and start.
+    #[arg(long)]
+    pub picture: Option<PathBuf>,
+}
+
+fn parse_home(s: &str) -> Result<Geo, Box<dyn Error>> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [lat, lon] = parts.as_slice() else {
+        return Err(format!("--home \"{s}\": expected LAT,LON").into());
+    };
+    let lat: f64 = lat.parse().map_err(|_| format!("--home: latitude \"{lat}\" is not a number"))?;
+    let lon: f64 = lon.parse().map_err(|_| format!("--home: longitude \"{lon}\" is not a number"))?;
+    Ok(Geo::checked(lat, lon, 0.0).map_err(|e| format!("--home: {e}"))?)
+}
+
+/// The planner's parameters from the arguments.
+pub fn params(a: &SurveyArgs) -> Result<Params, Box<dyn Error>> {
+    let spacing = match (a.spacing, a.depth, a.beam, a.overlap) {
+        (Some(s), _, _, _) => s,
+        (None, Some(d), Some(b), Some(o)) => footprint::spacing_m(d, b, o)?,
+        _ => return Err("give --spacing M, or --depth M --beam DEG --overlap PCT".into()),
+    };
+    let angle = if a.angle.eq_ignore_ascii_case("auto") {
+        Angle::Auto
+    } else {
+        let deg: f64 = a
+            .angle
+            .parse()
+            .map_err(|_| format!("--angle \"{}\": expected degrees or auto", a.angle))?;
+        Angle::Bearing(deg)
+    };
+    Ok(Params {
+        spacing_m: spacing,
+        angle,
+        turn_radius_m: a.turn_radius,
+        turns: match a.turns {
+            TurnsArg::Outside => TurnMode::Outside,
+            TurnsArg::Inside => TurnMode::Inside,
+        },
+        narrow: match a.narrow {
+            NarrowArg::Skip => NarrowTurns::Skip,
+            NarrowArg::Bulb => NarrowTurns::Bulb,
+        },
+        margin_m: a.margin,
+        ships: if a.split { 1 } else { a.ships },
+        speeds: Speeds {
+            cruise: a.speed,
+            min: a.min_speed,
+            max: a.max_speed,
+        },
+    })
+}
+
+/// `OUT-boatN.EXT`.
+pub fn boat_path(out: &Path, i: usize) -> PathBuf {
+    let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("plan");
+    let name = match out.extension().and_then(|e| e.to_str()) {
+        Some(ext) => format!("{stem}-boat{}.{ext}", i + 1),
+        None => format!("{stem}-boat{}", i + 1),
+    };
+    out.with_file_name(name)
+}
+
+fn write_survey(s: &survey::Survey, out: &Path, home: Option<Geo>) -> Result<(), Box<dyn Error>> {
+    let tol = survey::DEFAULT_CHORD_TOLERANCE_M;
+    match Format::from_path(out)? {
+        Format::Plan | Format::Waypoints => format::write_any(out, &s.plan_file(home, tol))?,
+        Format::GeoJson => {
+            format::write_text(out, &format::geojson::layers_to_string(&s.layers(tol))?)?
+        }
+        Format::Kml => format::write_text(out, &format::kml::layers_to_string(&s.layers(tol))?)?,
+        Format::Svg => format::write_text(out, &format::svg::layers_to_string(&s.layers(tol))?)?,
+    }
+    Ok(())
+}
+
+fn summary(label: &str, s: &survey::Survey) {
+    let p = &s.plan;
+    let run: f64 = p
+        .leader
+        .pieces
+        .iter()
+        .filter(|(_, r)| *r == survey::path::Role::Run)
+        .map(|(x, _)| x.length())
+        .sum();
+    let total = p.leader.length();
+    let c = s.coverage((p.spacing_m / 10.0).clamp(0.25, 5.0));
+    println!(
+        "{label}bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, path {:.0} m ({:.0} m on lines), \
+         about {:.1} min at {:.2} m/s, leader turn radius {:.1} m at {:.2} m/s, coverage {:.2} %",
+        p.bearing_deg,
+        p.spacing_m,
+        p.cells,
+        p.run_lines().len(),
+        total,
+        run,
+        total / p.cruise_speed_m_s / 60.0,
+        p.cruise_speed_m_s,
+        p.leader_radius_m,
+        p.turn_speed_m_s,
+        100.0 * c.fraction()
+    );
+    if p.dropped_passes > 0 {
+        println!("{label}{} passes left out: no inside turn fits into them", p.dropped_passes);
+    }
+    for w in &p.warnings {
+        eprintln!("{label}warning: {w}");
+    }
+}
+
+pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
+    let params = params(a)?;
+    let home = a.home.as_deref().map(parse_home).transpose()?;
+    // Refuse an unknown output format before planning.
+    Format::from_path(&a.out)?;
+    if let Some(p) = &a.picture {
+        if Format::from_path(p)? != Format::Svg {
+            return Err(format!("--picture {}: pictures are .svg", p.display()).into());
+        }
+    }
+    let input = format::read_any(&a.area)?;
+    let area = input
+        .area
+        .ok_or_else(|| format!("{}: no polygon in this file", a.area.display()))?;
+    let tol = survey::DEFAULT_CHORD_TOLERANCE_M;
+    if a.split {
+        let plans = survey::split(&area, &params, a.ships)?;
+        let mut layers = format::layers::Layers {
+            area: Some(area.clone()),
+            ..Default::default()
+        };
+        for (i, s) in plans.iter().enumerate() {
+            let out = boat_path(&a.out, i);
+            write_survey(s, &out, home)?;
+            summary(&format!("boat {}: ", i + 1), s);
+            println!("wrote {}", out.display());
+            let l = s.layers(tol);
+            layers.lines.extend(l.lines);
+            layers.turns.extend(l.turns);
+            layers.paths.extend(l.paths.into_iter().map(|(_, p)| (format!("boat {}", i + 1), p)));
+            if i == 0 {
+                layers.start = l.start;
+            }
+        }
+        if let Some(p) = &a.picture {
+            format::write_text(p, &format::svg::layers_to_string(&layers)?)?;
+            println!("wrote {}", p.display());
+        }
+        return Ok(());
+    }
+    let s = survey::survey(&area, &params)?;
+    write_survey(&s, &a.out, home)?;
+    summary("", &s);
+    println!("wrote {}", a.out.display());
+    if a.boat_plans && s.plan.offsets_m.len() > 1 {
+        for (i, f) in s.boat_plan_files(home, tol).iter().enumerate() {
+            let out = boat_path(&a.out, i);
+            match Format::from_path(&out)? {
+                Format::Plan | Format::Waypoints => format::write_any(&out, f)?,
+                _ => return Err("--boat-plans needs a .plan or .waypoints --out".into()),
+            }
+            println!("wrote {}", out.display());
+        }
+    }
+    if let Some(p) = &a.picture {
+        format::write_text(p, &format::svg::layers_to_string(&s.layers(tol))?)?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
