@@ -14,6 +14,7 @@
 //! `try_recv` from its own loop, without locks. Dropping the endpoint stops
 //! its tasks and closes its sockets.
 
+use std::collections::HashMap;
 use std::io;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -245,6 +246,8 @@ pub struct Endpoint {
     streams: Vec<StreamPeer>,
     tlog: Option<TlogWriter>,
     tlog_seq: u8,
+    /// The peer each MAVLink sender was last heard from, for replies.
+    routes: HashMap<Sender, PeerId>,
     local_udp: Option<SocketAddr>,
     local_tcp: Option<SocketAddr>,
     tasks: Vec<JoinHandle<()>>,
@@ -351,6 +354,7 @@ impl Endpoint {
             streams: Vec::new(),
             tlog,
             tlog_seq: 0,
+            routes: HashMap::new(),
             local_udp,
             local_tcp,
             tasks,
@@ -446,6 +450,7 @@ impl Endpoint {
                         (id, addr)
                     }
                 };
+                self.routes.insert(frame.raw.sender(), peer);
                 if let Some(log) = &mut self.tlog {
                     if let Err(e) = log.write(wall_clock_us(), &frame.raw) {
                         tracing::warn!("tlog write failed, log closed: {e}");
@@ -478,6 +483,35 @@ impl Endpoint {
     pub fn send_to(&mut self, peer: PeerId, msg: &MavMessage) {
         let frame = RawFrame::encode(self.sender, 0, msg);
         self.dispatch(frame, Target::Only(peer), true);
+    }
+
+    /// Sends `msg` to where `target` (a MAVLink system and component) was
+    /// last heard from; component 0 means any component of that system. A
+    /// target never heard from, or whose peer is gone, gets it everywhere.
+    pub fn send_to_sender(&mut self, target: Sender, msg: &MavMessage) {
+        match self.route(target) {
+            Some(peer) => self.send_to(peer, msg),
+            None => self.send(msg),
+        }
+    }
+
+    /// The live peer `target` was last heard from.
+    pub fn route(&self, target: Sender) -> Option<PeerId> {
+        let peer = if target.component_id == 0 {
+            self.routes
+                .iter()
+                .find(|(s, _)| s.system_id == target.system_id)
+                .map(|(_, p)| *p)
+        } else {
+            self.routes.get(&target).copied()
+        }?;
+        let now = Instant::now();
+        let alive = self.streams.iter().any(|s| s.id == peer)
+            || self
+                .udp_peers
+                .iter()
+                .any(|p| p.id == peer && (p.configured || self.udp_peers.is_fresh(p, now)));
+        alive.then_some(peer)
     }
 
     /// Sends a frame exactly as received (sequence, CRC and signature kept)

@@ -126,6 +126,30 @@ async fn udp_peer_is_answered_at_its_reply_address_with_its_own_sequence() {
     ep.send(&time_msg(4));
     let (next_dest, _) = udp_frame(&dest).await;
     assert_eq!(next_dest.msg, time_msg(4), "the destination skipped msg 3");
+    assert_eq!(udp_frame(&client).await.0.msg, time_msg(4));
+
+    // A reply to the GCS's system goes where that system spoke from.
+    assert_eq!(ep.route(GCS), Some(got.peer));
+    let any_component = Sender {
+        system_id: 255,
+        component_id: 0,
+    };
+    assert_eq!(ep.route(any_component), Some(got.peer));
+    ep.send_to_sender(GCS, &time_msg(5));
+    let (reply, _) = udp_frame(&client).await;
+    assert_eq!(reply.msg, time_msg(5));
+    let unknown = Sender {
+        system_id: 42,
+        component_id: 1,
+    };
+    assert_eq!(ep.route(unknown), None);
+    ep.send_to_sender(unknown, &time_msg(6));
+    assert_eq!(
+        udp_frame(&dest).await.0.msg,
+        time_msg(6),
+        "unknown: everywhere"
+    );
+    assert_eq!(udp_frame(&client).await.0.msg, time_msg(6));
     assert_eq!(ep.counts().frames_in, 1);
 }
 
