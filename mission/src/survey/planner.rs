@@ -433,6 +433,69 @@ impl Builder<'_> {
             .find(|p| self.pieces_ok(p))
     }
 
+    /// A transit through one intermediate pose beside a hole, for when no
+    /// direct Dubins path keeps clear: candidates stand off each hole
+    /// vertex by the margin plus a turn radius, facing along the way.
+    fn connect_via(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
+        let clearance = self.params.margin_m + self.radius + self.step;
+        let mut best: Option<(f64, Vec<Piece>)> = None;
+        for poly in self.scan.area().polygons() {
+            for h in &poly.holes {
+                let n = h.len() as f64;
+                let c = [
+                    h.iter().map(|p| p[0]).sum::<f64>() / n,
+                    h.iter().map(|p| p[1]).sum::<f64>() / n,
+                ];
+                for v in h {
+                    let (dx, dy) = (v[0] - c[0], v[1] - c[1]);
+                    let l = dx.hypot(dy).max(1e-9);
+                    let via = [v[0] + dx / l * clearance, v[1] + dy / l * clearance];
+                    let headings = [
+                        (to.p[1] - from.p[1]).atan2(to.p[0] - from.p[0]),
+                        (via[1] - from.p[1]).atan2(via[0] - from.p[0]),
+                        (to.p[1] - via[1]).atan2(to.p[0] - via[0]),
+                    ];
+                    for hd in headings {
+                        let mid = Pose::new(via, hd);
+                        let Some(a) = self.connect(from, mid) else { continue };
+                        let Some(b) = self.connect(mid, to) else { continue };
+                        let len: f64 = a.iter().chain(&b).map(Piece::length).sum();
+                        if best.as_ref().is_none_or(|x| len < x.0) {
+                            best = Some((len, a.into_iter().chain(b).collect()));
+                        }
+                    }
+                }
+            }
+        }
+        best.map(|x| x.1)
+    }
+
+    /// Pull a pass end at `end_x` (sailing `dir` from `start_x`) back until
+    /// a quarter turn either way from it keeps clear, so the boat can leave
+    /// a pass that ends at a hole or, for inside turns, at the shore.
+    fn room_to_turn(&self, start_x: f64, end_x: f64, y: f64, dir: f64) -> f64 {
+        let h = if dir > 0.0 { 0.0 } else { PI };
+        let mut shrink = 0.0;
+        while dir * (end_x - dir * shrink - start_x) > 1e-3 {
+            let p = Pose::new([end_x - dir * shrink, y], h);
+            let fits = [1.0, -1.0].iter().any(|side| {
+                let c = [p.p[0] - side * self.radius * h.sin(), p.p[1] + side * self.radius * h.cos()];
+                let arc = Piece::Arc {
+                    c,
+                    r: self.radius,
+                    start: h - side * PI / 2.0,
+                    sweep: side * PI / 2.0,
+                };
+                self.pieces_ok(&[arc])
+            });
+            if fits {
+                return end_x - dir * shrink;
+            }
+            shrink += self.radius / 4.0;
+        }
+        end_x
+    }
+
     /// Sail one cell from `order`; returns run pieces and turns, and the
     /// number of passes dropped.
     fn sail_cell(&self, passes: &[Pass], order: &[usize], first_dir: f64, path: &mut Path) -> usize {
@@ -443,7 +506,13 @@ impl Builder<'_> {
         for &i in order {
             let next = passes[i];
             let Some((p, start_x)) = cur else {
-                let sx = if dir > 0.0 { next.span[0] } else { next.span[1] };
+                let (sx, ex) = if dir > 0.0 {
+                    (next.span[0], next.span[1])
+                } else {
+                    (next.span[1], next.span[0])
+                };
+                // Room to arrive: the same test looking backwards.
+                let sx = self.room_to_turn(ex, sx, self.y(next.band), -dir);
                 cur = Some((next, sx));
                 continue;
             };
@@ -453,35 +522,30 @@ impl Builder<'_> {
             let (yp, yn) = (self.y(p.band), self.y(next.band));
             let h_out = if dir > 0.0 { 0.0 } else { PI };
             let mut fitted = None;
-            match self.params.turns {
-                TurnMode::Outside => {
-                    let a = Pose::new([end_x, yp], h_out);
-                    let b = Pose::new([next_start, yn], h_out + PI);
-                    fitted = self
-                        .connect(a, b)
-                        .or_else(|| Some(dubins::shortest(a, b, self.radius)))
-                        .map(|t| (end_x, next_start, t));
+            let mut shrink = 0.0;
+            let min_len = 1e-3;
+            let other_end = if dir > 0.0 { next.span[0] } else { next.span[1] };
+            loop {
+                let ex = end_x - dir * shrink;
+                let nx = next_start - dir * shrink;
+                // Both passes must keep some length.
+                if dir * (ex - start_x) < min_len || dir * (nx - other_end) < min_len {
+                    break;
                 }
-                TurnMode::Inside => {
-                    let mut shrink = 0.0;
-                    let min_len = 1e-3;
-                    loop {
-                        let ex = end_x - dir * shrink;
-                        let nx = next_start - dir * shrink;
-                        let other_end = if dir > 0.0 { next.span[0] } else { next.span[1] };
-                        // Both passes must keep some length.
-                        if dir * (ex - start_x) < min_len || dir * (nx - other_end) < min_len {
-                            break;
-                        }
-                        let a = Pose::new([ex, yp], h_out);
-                        let b = Pose::new([nx, yn], h_out + PI);
-                        if let Some(t) = self.connect(a, b) {
-                            fitted = Some((ex, nx, t));
-                            break;
-                        }
-                        shrink += self.radius / 4.0;
-                    }
+                let a = Pose::new([ex, yp], h_out);
+                let b = Pose::new([nx, yn], h_out + PI);
+                if let Some(t) = self.connect(a, b) {
+                    fitted = Some((ex, nx, t));
+                    break;
                 }
+                shrink += self.radius / 4.0;
+            }
+            if fitted.is_none() && self.params.turns == TurnMode::Outside {
+                // Nothing keeps clear of the holes: sail the plain turn and
+                // let the caller's check report it.
+                let a = Pose::new([end_x, yp], h_out);
+                let b = Pose::new([next_start, yn], h_out + PI);
+                fitted = Some((end_x, next_start, dubins::shortest(a, b, self.radius)));
             }
             match fitted {
                 Some((ex, nx, turn)) => {
@@ -503,6 +567,7 @@ impl Builder<'_> {
         if let Some((p, start_x)) = cur {
             path.extend(pending_turn.drain(..), Role::Turn);
             let end_x = if dir > 0.0 { p.span[1] } else { p.span[0] };
+            let end_x = self.room_to_turn(start_x, end_x, self.y(p.band), dir);
             path.push(
                 Piece::Line {
                     a: [start_x, self.y(p.band)],
@@ -648,18 +713,21 @@ fn plan_bands(
         // Take the nearest option whose transit is clean; if none is, the
         // nearest with a warning.
         let mut chosen = None;
-        for &(_, ti, from_top, dir) in &options {
-            let c = todo[ti];
-            let order = cell_order(cells[c].len(), jump, from_top);
-            let mut cell_path = Path::default();
-            let d = b.sail_cell(&cells[c], &order, dir, &mut cell_path);
-            let transit = match (here, cell_path.start()) {
-                (Some(h), Some(s)) => b.connect(h, s).map(Some),
-                _ => Some(None),
-            };
-            if let Some(t) = transit {
-                chosen = Some((ti, cell_path, d, t));
-                break;
+        'search: for via in [false, true] {
+            for &(_, ti, from_top, dir) in &options {
+                let c = todo[ti];
+                let order = cell_order(cells[c].len(), jump, from_top);
+                let mut cell_path = Path::default();
+                let d = b.sail_cell(&cells[c], &order, dir, &mut cell_path);
+                let transit = match (here, cell_path.start()) {
+                    (Some(h), Some(s)) if via => b.connect_via(h, s).map(Some),
+                    (Some(h), Some(s)) => b.connect(h, s).map(Some),
+                    _ => Some(None),
+                };
+                if let Some(t) = transit {
+                    chosen = Some((ti, cell_path, d, t));
+                    break 'search;
+                }
             }
         }
         let (ti, cell_path, d, transit) = match chosen {
