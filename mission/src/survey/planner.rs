@@ -433,37 +433,64 @@ impl Builder<'_> {
             .find(|p| self.pieces_ok(p))
     }
 
-    /// A transit through one intermediate pose beside a hole, for when no
-    /// direct Dubins path keeps clear: candidates stand off each hole
-    /// vertex by the margin plus a turn radius, facing along the way.
-    fn connect_via(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
+    /// Stand-off points for transits: each hole vertex pushed out of the
+    /// hole, and (for inside turns) each exterior vertex pushed into the
+    /// area, by the margin plus a turn radius.
+    fn via_points(&self) -> Vec<P2> {
         let clearance = self.params.margin_m + self.radius + self.step;
-        let mut best: Option<(f64, Vec<Piece>)> = None;
+        let mut out = Vec::new();
+        let mut ring = |r: &[P2]| {
+            for i in 0..r.len() {
+                let (a, v, b) = (r[(i + r.len() - 1) % r.len()], r[i], r[(i + 1) % r.len()]);
+                let u = |p: P2| {
+                    let (dx, dy) = (p[0] - v[0], p[1] - v[1]);
+                    let l = dx.hypot(dy).max(1e-12);
+                    [dx / l, dy / l]
+                };
+                let (u1, u2) = (u(a), u(b));
+                let mut bis = [u1[0] + u2[0], u1[1] + u2[1]];
+                let l = bis[0].hypot(bis[1]);
+                if l < 1e-9 {
+                    bis = [-u1[1], u1[0]];
+                } else {
+                    bis = [bis[0] / l, bis[1] / l];
+                }
+                for sgn in [1.0, -1.0] {
+                    let p = [v[0] + sgn * bis[0] * clearance, v[1] + sgn * bis[1] * clearance];
+                    if self.scan.point_free(p, self.step) || (self.params.turns == TurnMode::Outside && self.scan.point_clear_of_holes(p, self.step)) {
+                        out.push(p);
+                    }
+                }
+            }
+        };
         for poly in self.scan.area().polygons() {
             for h in &poly.holes {
-                let n = h.len() as f64;
-                let c = [
-                    h.iter().map(|p| p[0]).sum::<f64>() / n,
-                    h.iter().map(|p| p[1]).sum::<f64>() / n,
-                ];
-                for v in h {
-                    let (dx, dy) = (v[0] - c[0], v[1] - c[1]);
-                    let l = dx.hypot(dy).max(1e-9);
-                    let via = [v[0] + dx / l * clearance, v[1] + dy / l * clearance];
-                    let headings = [
-                        (to.p[1] - from.p[1]).atan2(to.p[0] - from.p[0]),
-                        (via[1] - from.p[1]).atan2(via[0] - from.p[0]),
-                        (to.p[1] - via[1]).atan2(to.p[0] - via[0]),
-                    ];
-                    for hd in headings {
-                        let mid = Pose::new(via, hd);
-                        let Some(a) = self.connect(from, mid) else { continue };
-                        let Some(b) = self.connect(mid, to) else { continue };
-                        let len: f64 = a.iter().chain(&b).map(Piece::length).sum();
-                        if best.as_ref().is_none_or(|x| len < x.0) {
-                            best = Some((len, a.into_iter().chain(b).collect()));
-                        }
-                    }
+                ring(h);
+            }
+            if self.params.turns == TurnMode::Inside {
+                ring(&poly.exterior);
+            }
+        }
+        out
+    }
+
+    /// A transit through one intermediate pose at a stand-off point, for
+    /// when no direct Dubins path keeps clear.
+    fn connect_via(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
+        let mut best: Option<(f64, Vec<Piece>)> = None;
+        for via in self.via_points() {
+            let headings = [
+                (to.p[1] - from.p[1]).atan2(to.p[0] - from.p[0]),
+                (via[1] - from.p[1]).atan2(via[0] - from.p[0]),
+                (to.p[1] - via[1]).atan2(to.p[0] - via[0]),
+            ];
+            for hd in headings {
+                let mid = Pose::new(via, hd);
+                let Some(a) = self.connect(from, mid) else { continue };
+                let Some(b) = self.connect(mid, to) else { continue };
+                let len: f64 = a.iter().chain(&b).map(Piece::length).sum();
+                if best.as_ref().is_none_or(|x| len < x.0) {
+                    best = Some((len, a.into_iter().chain(b).collect()));
                 }
             }
         }
@@ -732,6 +759,20 @@ fn plan_bands(
         }
         let (ti, cell_path, d, transit) = match chosen {
             Some(x) => x,
+            None if params.turns == TurnMode::Inside => {
+                // Inside turns promise a path that never leaves the area:
+                // leave out a cell that cannot be reached within it.
+                let (_, ti, _, _) = options[0];
+                let c = todo.remove(ti);
+                dropped += cells[c].len();
+                warnings.push(format!(
+                    "cell {} ({} passes) left out: no turn radius {:.1} m way into it stays inside the area",
+                    c + 1,
+                    cells[c].len(),
+                    radius
+                ));
+                continue;
+            }
             None => {
                 let (_, ti, from_top, dir) = options[0];
                 let c = todo[ti];
@@ -739,13 +780,8 @@ fn plan_bands(
                 let mut cell_path = Path::default();
                 let d = b.sail_cell(&cells[c], &order, dir, &mut cell_path);
                 warnings.push(format!(
-                    "the transit into cell {} could not be kept {}; check it on the picture",
-                    c + 1,
-                    if params.turns == TurnMode::Inside {
-                        "inside the area"
-                    } else {
-                        "clear of the holes"
-                    }
+                    "the transit into cell {} could not be kept clear of the holes; check it on the picture",
+                    c + 1
                 ));
                 let t = match (here, cell_path.start()) {
                     (Some(h), Some(s)) => Some(dubins::shortest(h, s, radius)),
