@@ -85,11 +85,13 @@ impl VesselMatrices {
     }
 }
 
-/// Measurement noise and gates; defaults are SPEC section 6.
+/// Noise, gates and timeouts. [`EkfConfig::seed`] is SPEC section 6
+/// exactly; the default differs in the velocity process noise only.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EkfConfig {
     /// Per-state process noise variances per [`Q_REF_DT`] step (SPEC: x, y
-    /// 0.001; phi, theta 0.01; psi 1e-6; u, v 0.01; p, q, r 0.001; accelerations 0.01).
+    /// 0.001; phi, theta 0.01; psi 1e-6; u, v 0.01 (tuned: 1e-4); p, q, r
+    /// 0.001; accelerations 0.01).
     pub q: [f64; N],
     /// GPS position variance per axis, m^2 (SPEC: 3).
     pub r_pos: f64,
@@ -117,8 +119,15 @@ pub struct EkfConfig {
     pub max_step: f64,
 }
 
-impl Default for EkfConfig {
-    fn default() -> Self {
+/// Process noise of u and v per [`Q_REF_DT`] step, (m/s)^2, as tuned here.
+/// The seed's 0.01 lets every GPS velocity (0.45 m/s noise) through: in the
+/// standard cruise it gives 0.13 m/s speed RMS, against 0.02 m/s with this
+/// value, which still lets the velocity follow a 0.15 s motor lag.
+pub const Q_VEL_TUNED: f64 = 1e-4;
+
+impl EkfConfig {
+    /// Exactly the seed's values (SPEC section 6).
+    pub fn seed() -> Self {
         let mut q = [0.0; N];
         q[st::X] = 0.001;
         q[st::Y] = 0.001;
@@ -148,6 +157,16 @@ impl Default for EkfConfig {
             cog_min_speed: 0.3,
             max_step: Q_REF_DT,
         }
+    }
+}
+
+impl Default for EkfConfig {
+    /// The seed's values with the velocity process noise of [`Q_VEL_TUNED`].
+    fn default() -> Self {
+        let mut c = Self::seed();
+        c.q[st::U] = Q_VEL_TUNED;
+        c.q[st::V] = Q_VEL_TUNED;
+        c
     }
 }
 
@@ -308,6 +327,13 @@ impl Ekf {
     pub fn set_thrust(&mut self, tau: [f64; 5]) {
         let f = |v: f64| if v.is_finite() { v } else { 0.0 };
         self.tau = Vector5::new(f(tau[0]), f(tau[1]), 0.0, 0.0, f(tau[4]));
+    }
+
+    /// The vessel model's acceleration `[u_dot, v_dot, p_dot, q_dot, r_dot]`
+    /// at the current estimate, before any accelerometer correction: what
+    /// the thrust and the hydrodynamics explain.
+    pub fn model_acceleration(&self) -> Vector5<f64> {
+        self.model_accel(&self.x)
     }
 
     /// The model's acceleration `M^-1 (tau - D nu - G eta)` at state `x`.
@@ -880,7 +906,7 @@ mod tests {
 
     #[test]
     fn sog_cog_become_body_velocity_and_slow_course_is_ignored() {
-        let mut ekf = converged();
+        let mut ekf = ekf_at_rest();
         let psi = ekf.state()[st::PSI];
         for _ in 0..20 {
             ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01);

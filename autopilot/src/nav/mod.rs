@@ -153,8 +153,8 @@ pub const PARAMS: &[ParamDef] = &[
         "m^2/s^2",
         0.0,
         10.0,
-        0.01,
-        "process noise u, v per 0.05 s",
+        1e-4,
+        "process noise u, v per 0.05 s (seed: 0.01)",
     ),
     ParamDef::real(
         "EK_Q_RATE",
@@ -455,13 +455,19 @@ impl Navigator {
     }
 
     fn handle_imu(&mut self, s: &ImuSample) {
+        // The AHRS removes the centripetal acceleration of a turn (r u, up to
+        // 0.3 m/s^2, 1.7 deg of false roll) using the filter's velocity.
+        // Linear accelerations are left in: they are small and brief for
+        // this boat, and the filter's estimates of them are measured with
+        // the AHRS tilt and move with its unobserved roll and pitch states,
+        // so feeding them back would let tilt errors sustain themselves.
         let motion = self.ekf.as_ref().map(|e| {
             let x = e.state();
             BodyMotion {
                 u: x[st::U],
                 v: x[st::V],
-                u_dot: x[st::U_DOT],
-                v_dot: x[st::V_DOT],
+                u_dot: 0.0,
+                v_dot: 0.0,
             }
         });
         if self.ahrs.update(s, motion).is_err() {
@@ -773,7 +779,12 @@ mod tests {
         let err = mission::geo::haversine_m(e.geo.unwrap(), truth);
         assert!(err < 1.5, "error {err} m");
         assert!((e.psi + 2.0).abs() < 1e-3, "psi {}", e.psi);
-        assert!(e.phi.abs() < 1e-3 && e.theta.abs() < 1e-3, "{} {}", e.phi, e.theta);
+        assert!(
+            e.phi.abs() < 1e-3 && e.theta.abs() < 1e-3,
+            "{} {}",
+            e.phi,
+            e.theta
+        );
         assert!(e.sog < 0.1);
         let h = nav.health();
         assert!(h.position_usable && h.attitude_ok && h.heading_ok && h.velocity_ok);
