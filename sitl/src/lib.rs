@@ -16,3 +16,4 @@ pub mod model_cmd;
 pub mod seabed;
 pub mod sensors;
 pub mod vessel;
+pub mod nav_report;

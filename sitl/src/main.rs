@@ -18,12 +18,15 @@ struct Cli {
 enum Command {
     /// Open-loop runs of one boat for model verification (CSV), or `--report`.
     Model(sitl::model_cmd::ModelArgs),
+    /// Closed-loop estimation: the standard navigation scenarios, their figures and limits.
+    NavReport(sitl::nav_report::NavReportArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(args) => sitl::model_cmd::run(&args),
+        Command::NavReport(args) => sitl::nav_report::run(&args),
     };
     match result {
         Ok(code) => std::process::exit(code),
