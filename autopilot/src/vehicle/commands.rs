@@ -165,10 +165,18 @@ impl<B: VehicleBackend> Vehicle<B> {
         );
     }
 
-    /// Reports a refusal to the operator and maps it to a result.
+    /// Reports a refusal to the operator (unless the backend's own text
+    /// already gave the reason) and maps it to a result.
     fn refused(&mut self, what: &str, r: &Refusal) -> MavResult {
-        self.text(Severity::Warning, &format!("{what}: {}", r.reason));
+        self.explain(Severity::Warning, &format!("{what}: {}", r.reason), &r.reason);
         result_of(r)
+    }
+
+    fn explain(&mut self, severity: Severity, text: &str, reason: &str) {
+        let said = self.drain_backend_events();
+        if !said.iter().any(|t| t.contains(reason)) {
+            self.text(severity, text);
+        }
     }
 
     pub(super) fn command(&mut self, now: f64, from: Peer, cmd: Cmd) {
@@ -345,12 +353,17 @@ impl<B: VehicleBackend> Vehicle<B> {
             }
             match self.backend.arm(now, force) {
                 Ok(()) => {
-                    self.text(Severity::Info, "Armed");
+                    self.explain(Severity::Info, "Armed", "Armed");
                     ACCEPTED
                 }
                 Err(r) => {
                     // ArduPilot's wording, which operators know.
-                    self.text(Severity::Critical, &format!("PreArm: {}", r.reason));
+                    let text = if r.reason.starts_with("PreArm") {
+                        r.reason.clone()
+                    } else {
+                        format!("PreArm: {}", r.reason)
+                    };
+                    self.explain(Severity::Critical, &text, &r.reason);
                     result_of(&r)
                 }
             }
@@ -360,7 +373,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             }
             match self.backend.disarm(now, force) {
                 Ok(()) => {
-                    self.text(Severity::Info, "Disarmed");
+                    self.explain(Severity::Info, "Disarmed", "Disarmed");
                     ACCEPTED
                 }
                 Err(r) => self.refused("Disarm refused", &r),
@@ -388,7 +401,13 @@ impl<B: VehicleBackend> Vehicle<B> {
         match self.backend.set_mission_current(now, seq) {
             Ok(()) => {
                 // MAVSDK waits for MISSION_CURRENT with the new seq.
-                self.send_now(now, id::MISSION_CURRENT, None);
+                self.sync_mission(now);
+                match self.mission.as_ref().and_then(|m| m.mission_current()) {
+                    Some(m) => self.send(m, None),
+                    None => {
+                        self.send_now(now, id::MISSION_CURRENT, None);
+                    }
+                }
                 ACCEPTED
             }
             Err(r) => self.refused("Set current item refused", &r),

@@ -22,6 +22,7 @@
 #![allow(deprecated)]
 
 pub mod backend;
+pub mod boat;
 mod commands;
 pub mod ftp;
 pub mod identity;
@@ -41,6 +42,8 @@ use mavlink::dialects::ardupilotmega::{
     MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, PING_DATA, TIMESYNC_DATA,
 };
 use mavlink::Message;
+
+use mission::item::{MissionPlan, MissionType};
 
 use crate::params::ParamDef;
 
@@ -75,22 +78,44 @@ pub struct Outgoing {
     pub target: Option<Peer>,
 }
 
-/// Something the host of the vehicle must act on.
+/// Something the host of the vehicle must act on. Drain these with
+/// [`Vehicle::poll_event`] *before* [`Vehicle::poll_transmit`]: an accepted
+/// plan is then saved before the client hears its MISSION_ACK.
 #[derive(Debug, Clone, PartialEq)]
 pub enum VehicleEvent {
     /// A parameter changed (or all were reset, or a client asked for a
     /// write): save the backend's store now, atomically, to the state directory.
     ParamsChanged,
+    /// A new plan of this type was accepted (empty: cleared): save it.
+    MissionChanged {
+        mission_type: MissionType,
+        plan: MissionPlan,
+    },
+}
+
+/// What a mission endpoint's [`MissionEndpoint::sync`] reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionNote {
+    Text(Severity, String),
+    Event(VehicleEvent),
 }
 
 /// The vehicle side of the mission protocol, embedded by the vehicle: every
-/// MISSION_* message is offered to it first.
-pub trait MissionEndpoint {
+/// message is offered to it first. `B` is the backend it hands plans to.
+pub trait MissionEndpoint<B> {
     /// Handles `msg`; false when it is not a mission-protocol message.
     fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool;
     fn poll_transmit(&mut self, now: f64) -> Option<Outgoing>;
     fn handle_timeout(&mut self, now: f64);
     fn poll_timeout(&self) -> Option<f64>;
+    /// Exchanges state with the backend: hands it accepted plans and
+    /// set-current requests, and takes its progress (current item, AUTO).
+    fn sync(&mut self, now: f64, backend: &mut B, notes: &mut Vec<MissionNote>);
+    /// MISSION_CURRENT as the endpoint knows it (plan ids, total without
+    /// home); `None` to let telemetry build it from the snapshot.
+    fn mission_current(&self) -> Option<MavMessage> {
+        None
+    }
 }
 
 /// Vehicle-level parameters (declared here, read by their users: the
@@ -121,7 +146,7 @@ pub struct Vehicle<B: VehicleBackend> {
     lists: ParamLists,
     commands: commands::RetryCache,
     systems: Systems,
-    mission: Option<Box<dyn MissionEndpoint + Send>>,
+    mission: Option<Box<dyn MissionEndpoint<B> + Send>>,
     outbox: VecDeque<Outgoing>,
     events: VecDeque<VehicleEvent>,
     next_chunk_id: u16,
@@ -154,8 +179,23 @@ impl<B: VehicleBackend> Vehicle<B> {
     }
 
     /// Embeds the mission protocol's vehicle side.
-    pub fn set_mission_endpoint(&mut self, m: Box<dyn MissionEndpoint + Send>) {
+    pub fn set_mission_endpoint(&mut self, m: Box<dyn MissionEndpoint<B> + Send>) {
         self.mission = Some(m);
+    }
+
+    /// Lets the mission endpoint and the backend exchange state.
+    pub(crate) fn sync_mission(&mut self, now: f64) {
+        let Some(m) = self.mission.as_mut() else {
+            return;
+        };
+        let mut notes = Vec::new();
+        m.sync(now, &mut self.backend, &mut notes);
+        for n in notes {
+            match n {
+                MissionNote::Text(severity, text) => self.text(severity, &text),
+                MissionNote::Event(e) => self.events.push_back(e),
+            }
+        }
     }
 
     pub fn identity(&self) -> &Identity {
@@ -234,6 +274,7 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
         if let Some(m) = self.mission.as_mut() {
             if m.handle(now, from, msg) {
+                self.sync_mission(now);
                 return;
             }
         }
@@ -353,10 +394,16 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
     }
 
-    fn drain_backend_events(&mut self) {
+    /// Sends what the backend queued; returns the texts, so that a refusal
+    /// the backend already explained is not explained twice.
+    fn drain_backend_events(&mut self) -> Vec<String> {
+        let mut said = Vec::new();
         while let Some(e) = self.backend.poll_event() {
             match e {
-                BackendEvent::StatusText { severity, text } => self.text(severity, &text),
+                BackendEvent::StatusText { severity, text } => {
+                    self.text(severity, &text);
+                    said.push(text);
+                }
                 BackendEvent::MissionItemReached { seq } => self.send(
                     MavMessage::MISSION_ITEM_REACHED(
                         mavlink::dialects::ardupilotmega::MISSION_ITEM_REACHED_DATA { seq },
@@ -365,6 +412,7 @@ impl<B: VehicleBackend> Vehicle<B> {
                 ),
             }
         }
+        said
     }
 
     /// Builds the streams due at `now` into the outbox (one snapshot for all).
@@ -375,9 +423,13 @@ impl<B: VehicleBackend> Vehicle<B> {
         if !due.is_empty() {
             let snap = self.backend.snapshot(now);
             let cx = self.context(now);
+            let from_mission = self.mission.as_ref().and_then(|m| m.mission_current());
             let msgs: Vec<MavMessage> = due
                 .iter()
-                .flat_map(|&id| telemetry::build(id, &snap, &cx))
+                .flat_map(|&id| match (&from_mission, id) {
+                    (Some(m), telemetry::id::MISSION_CURRENT) => vec![m.clone()],
+                    _ => telemetry::build(id, &snap, &cx),
+                })
                 .collect();
             for m in msgs {
                 self.send(m, None);
@@ -393,6 +445,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             return Some(o);
         }
         self.drain_backend_events();
+        self.sync_mission(now);
         if let Some(m) = self.mission.as_mut() {
             m.handle_timeout(now);
             if let Some(o) = m.poll_transmit(now) {

@@ -1,0 +1,602 @@
+//! The survey boat as a MAVLink vehicle: [`VehicleBackend`] for the
+//! [`Autopilot`], and the mission protocol's [`MissionServer`] embedded as the
+//! vehicle's [`MissionEndpoint`].
+//!
+//! A host builds one with [`boat_vehicle`]: the parameter store must hold the
+//! autopilot's groups and the vehicle's ([`param_defs`]).
+
+use mavlink::dialects::ardupilotmega::{MavMessage, MissionState};
+use mavlink::Message;
+use mission::geo::Geo;
+use mission::item::{MissionPlan, MissionType};
+use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
+
+use crate::autopilot::{Autopilot, AutopilotEvent, Mode, Severity as ApSeverity};
+use crate::params::{ParamDef, ParamError, ParamStore};
+use crate::sensors::FixType;
+
+use super::backend::*;
+use super::identity::Identity;
+use super::{modes, MissionEndpoint, MissionNote, Outgoing, Peer, Vehicle, VehicleEvent};
+
+/// The echosounder's working range (the seed's single-beam sounder, as the
+/// simulator models it), m.
+pub const ECHOSOUNDER_MIN_M: f64 = 0.3;
+pub const ECHOSOUNDER_MAX_M: f64 = 100.0;
+/// A GPS fix older than this no longer counts as healthy, s.
+pub const GPS_STALE_S: f64 = 2.0;
+
+/// Every parameter group of a boat: the autopilot's and the vehicle's.
+pub fn param_defs() -> Vec<&'static [ParamDef]> {
+    let mut g = Autopilot::param_defs();
+    g.extend(super::PARAM_GROUPS);
+    g
+}
+
+/// A boat's vehicle: the autopilot behind the MAVLink services, with the
+/// mission server embedded (holding `plans`, e.g. reloaded from the state
+/// directory). The system id is `SYSID_THISMAV` of `params`.
+pub fn boat_vehicle(
+    params: ParamStore,
+    plans: Vec<(MissionType, MissionPlan)>,
+    now: f64,
+) -> Vehicle<Autopilot> {
+    let sysid = params.get("SYSID_THISMAV") as u8;
+    let identity = Identity::survey_boat(sysid);
+    let mut autopilot = Autopilot::new(params);
+    let mut server = MissionServer::new(ServerConfig::new(identity.system_id, identity.component_id));
+    for (t, plan) in plans {
+        if t == MissionType::Mission {
+            autopilot.set_mission(plan.clone());
+        }
+        server.restore(t, plan);
+    }
+    let mut v = Vehicle::new(identity, autopilot, now);
+    v.set_mission_endpoint(Box::new(server));
+    v
+}
+
+fn severity(s: ApSeverity) -> Severity {
+    match s {
+        ApSeverity::Emergency => Severity::Emergency,
+        ApSeverity::Alert => Severity::Alert,
+        ApSeverity::Critical => Severity::Critical,
+        ApSeverity::Error => Severity::Error,
+        ApSeverity::Warning => Severity::Warning,
+        ApSeverity::Notice => Severity::Notice,
+        ApSeverity::Info => Severity::Info,
+        ApSeverity::Debug => Severity::Debug,
+    }
+}
+
+/// Autopilot refusals are pre-arm or mode-need failures: MAV_RESULT_FAILED,
+/// as ArduPilot answers them.
+fn refusal(r: crate::autopilot::Refusal) -> Refusal {
+    Refusal::failed(r.reason)
+}
+
+fn pack_v(b: &crate::sensors::BatteryBank) -> f64 {
+    b.cells_v.iter().sum()
+}
+
+impl VehicleBackend for Autopilot {
+    fn snapshot(&self, now: f64) -> VehicleSnapshot {
+        let mode = self.mode();
+        let mut s = VehicleSnapshot::empty(mode.number());
+        let e = self.nav().estimate();
+        let h = self.nav().health();
+        s.armed = self.armed();
+        s.underway = s.armed && mode != Mode::Hold;
+        s.attitude = Some(Attitude {
+            roll: e.phi,
+            pitch: e.theta,
+            yaw: e.psi,
+            roll_rate: e.p,
+            pitch_rate: e.q,
+            yaw_rate: e.r,
+        });
+        let position_ok = self.nav_state().is_some();
+        if let (true, Some(geo)) = (position_ok, e.geo) {
+            s.position = Some(PositionEstimate {
+                geo,
+                vel_ned: [e.vel_n, e.vel_e, 0.0],
+            });
+        }
+        s.gps = self.latest_gps();
+        s.battery = self.latest_battery();
+        s.depth = self.latest_depth().map(|sample| DepthReading {
+            sample,
+            min_m: ECHOSOUNDER_MIN_M,
+            max_m: ECHOSOUNDER_MAX_M,
+        });
+        s.home = self.home();
+        let n = self.nav_controller();
+        if n.active {
+            s.nav = Some(NavOutput {
+                xtrack_m: n.xtrack_m,
+                wp_dist_m: n.wp_dist_m,
+                nav_bearing_deg: n.desired_heading.to_degrees().rem_euclid(360.0),
+                target_bearing_deg: n.target_bearing.to_degrees().rem_euclid(360.0),
+                speed_error_m_s: n.desired_speed - e.sog,
+            });
+        }
+        let count = self.mission().len().min(u16::MAX as usize) as u16;
+        s.mission = MissionStatus {
+            current: self.mission_current(),
+            count,
+            state: match (count, mode) {
+                (0, _) => MissionRunState::NoMission,
+                (_, Mode::Auto) => MissionRunState::Active,
+                _ => MissionRunState::NotStarted,
+            },
+            ..MissionStatus::default()
+        };
+        let gps_healthy = s
+            .gps
+            .is_some_and(|g| g.fix >= FixType::Fix3d && now - g.t <= GPS_STALE_S);
+        let batt_low = f64::from(self.params().get("BATT_LOW_VOLT"));
+        let prearm_ok = h.attitude_ok && (!mode.needs_position() || position_ok);
+        s.health = Health {
+            gyro: Subsystem::fitted(h.attitude_ok),
+            accel: Subsystem::fitted(h.attitude_ok),
+            mag: Subsystem::fitted(h.heading_ok),
+            gps: Subsystem {
+                present: true,
+                enabled: true,
+                healthy: gps_healthy,
+            },
+            ahrs: Subsystem::fitted(h.attitude_ok && h.initialised),
+            battery: match &s.battery {
+                Some(b) => Subsystem::fitted(b.banks.iter().all(|b| pack_v(b) >= batt_low)),
+                None => Subsystem::ABSENT,
+            },
+            depth: match &s.depth {
+                Some(d) => Subsystem::fitted(d.sample.depth_m.is_some()),
+                None => Subsystem::ABSENT,
+            },
+            motors: Subsystem {
+                present: true,
+                enabled: s.armed,
+                healthy: true,
+            },
+            prearm: Subsystem::fitted(prearm_ok),
+        };
+        s.ekf = Some(EkfReport {
+            velocity_ratio: h.vel_test_ratio,
+            pos_horiz_ratio: h.pos_test_ratio,
+            pos_vert_ratio: 0.0,
+            compass_ratio: h.hdg_test_ratio,
+            attitude_ok: h.attitude_ok,
+            velocity_ok: h.velocity_ok,
+            pos_horiz_ok: h.position_usable,
+        });
+        let cmd = self.last_command();
+        let mains = (cmd.pwm[crate::sensors::thruster::MAIN_STARBOARD]
+            + cmd.pwm[crate::sensors::thruster::MAIN_PORT])
+            / 2.0;
+        s.throttle_pct = (mains / crate::sensors::ActuatorCommand::PWM_MAX * 100.0).clamp(0.0, 100.0);
+        s
+    }
+
+    fn arm(&mut self, now: f64, force: bool) -> Result<(), Refusal> {
+        Autopilot::arm(self, now, force).map_err(refusal)
+    }
+
+    fn disarm(&mut self, now: f64, force: bool) -> Result<(), Refusal> {
+        Autopilot::disarm(self, now, force).map_err(refusal)
+    }
+
+    fn set_mode(&mut self, now: f64, custom_mode: u32) -> Result<(), Refusal> {
+        match Mode::from_number(custom_mode) {
+            Some(m) => Autopilot::set_mode(self, now, m).map_err(refusal),
+            None => Err(Refusal::failed(format!(
+                "{} is not available on this boat",
+                modes::name(custom_mode).unwrap_or("this mode")
+            ))),
+        }
+    }
+
+    fn start_mission(&mut self, now: f64, first: Option<u16>) -> Result<(), Refusal> {
+        match first {
+            Some(f) => {
+                Autopilot::set_mission_current(self, f).map_err(refusal)?;
+                Autopilot::set_mode(self, now, Mode::Auto).map_err(refusal)
+            }
+            None => Autopilot::start_mission(self, now).map_err(refusal),
+        }
+    }
+
+    fn set_mission_current(&mut self, _now: f64, seq: u16) -> Result<(), Refusal> {
+        Autopilot::set_mission_current(self, seq).map_err(refusal)
+    }
+
+    fn set_speed(&mut self, _now: f64, speed_m_s: f64) -> Result<(), Refusal> {
+        Autopilot::set_speed(self, speed_m_s).map_err(|r| Refusal::denied(r.reason))
+    }
+
+    fn set_home(&mut self, _now: f64, home: Option<Geo>) -> Result<(), Refusal> {
+        let g = match home {
+            Some(g) => g,
+            None => match (self.nav_state(), self.nav().estimate().geo) {
+                (Some(_), Some(g)) => g,
+                _ => return Err(Refusal::failed("position estimate not usable")),
+            },
+        };
+        Autopilot::set_home(self, g);
+        Ok(())
+    }
+
+    fn guided_goto(&mut self, now: f64, target: Geo, speed_m_s: Option<f64>) -> Result<(), Refusal> {
+        if let Some(v) = speed_m_s {
+            Autopilot::set_speed(self, v).map_err(|r| Refusal::denied(r.reason))?;
+        }
+        Autopilot::guided_goto(self, now, target).map_err(refusal)
+    }
+
+    fn params(&self) -> &ParamStore {
+        Autopilot::params(self)
+    }
+
+    fn set_param(&mut self, _now: f64, name: &str, value: f32) -> Result<f32, ParamError> {
+        Autopilot::set_param(self, name, value)
+    }
+
+    fn poll_event(&mut self) -> Option<BackendEvent> {
+        loop {
+            match Autopilot::poll_event(self)? {
+                AutopilotEvent::Text { severity: s, text } => {
+                    return Some(BackendEvent::StatusText {
+                        severity: severity(s),
+                        text,
+                    })
+                }
+                AutopilotEvent::MissionItemReached(seq) => {
+                    return Some(BackendEvent::MissionItemReached { seq })
+                }
+                AutopilotEvent::MissionFinished => {
+                    return Some(BackendEvent::StatusText {
+                        severity: Severity::Info,
+                        text: "Mission complete".into(),
+                    })
+                }
+                // Carried by HEARTBEAT and MISSION_CURRENT.
+                AutopilotEvent::ModeChanged(_) | AutopilotEvent::MissionCurrent(_) => {}
+            }
+        }
+    }
+}
+
+impl MissionEndpoint<Autopilot> for MissionServer {
+    fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool {
+        MissionServer::handle(self, now, (from.system_id, from.component_id), msg)
+    }
+
+    fn poll_transmit(&mut self, now: f64) -> Option<Outgoing> {
+        let msg = MissionServer::poll_transmit(self, now)?;
+        // Replies carry their addressee; broadcasts (MISSION_CURRENT) do not.
+        let target = match (msg.target_system_id(), msg.target_component_id()) {
+            (Some(s), c) if s != 0 => Some(Peer::new(s, c.unwrap_or(0))),
+            _ => None,
+        };
+        Some(Outgoing { msg, target })
+    }
+
+    fn handle_timeout(&mut self, now: f64) {
+        if self.poll_timeout().is_some_and(|t| now >= t) {
+            MissionServer::handle_timeout(self, now);
+        }
+    }
+
+    fn poll_timeout(&self) -> Option<f64> {
+        MissionServer::poll_timeout(self)
+    }
+
+    fn sync(&mut self, now: f64, ap: &mut Autopilot, notes: &mut Vec<MissionNote>) {
+        while let Some(e) = self.poll_event() {
+            match e {
+                MissionEvent::PlanAccepted {
+                    mission_type, plan, ..
+                } => {
+                    if mission_type == MissionType::Mission {
+                        ap.set_mission(plan.clone());
+                    }
+                    notes.push(MissionNote::Text(
+                        Severity::Info,
+                        format!("{} received: {} items", mission_type.name(), plan.len()),
+                    ));
+                    notes.push(MissionNote::Event(VehicleEvent::MissionChanged {
+                        mission_type,
+                        plan,
+                    }));
+                }
+                MissionEvent::Cleared { mission_type } => {
+                    if mission_type == MissionType::Mission {
+                        ap.set_mission(MissionPlan::default());
+                    }
+                    notes.push(MissionNote::Event(VehicleEvent::MissionChanged {
+                        mission_type,
+                        plan: MissionPlan::default(),
+                    }));
+                }
+                MissionEvent::SetCurrent(seq) => {
+                    if let Err(r) = ap.set_mission_current(seq) {
+                        notes.push(MissionNote::Text(Severity::Warning, r.reason));
+                    }
+                }
+                MissionEvent::SetCurrentRejected { seq, count } => notes.push(MissionNote::Text(
+                    Severity::Warning,
+                    format!("Mission has no item {seq} (it has {count})"),
+                )),
+                MissionEvent::UploadStarted { .. } => {}
+                MissionEvent::UploadFailed {
+                    mission_type,
+                    failure,
+                } => notes.push(MissionNote::Text(
+                    Severity::Warning,
+                    format!("{} upload failed: {failure:?}", mission_type.name()),
+                )),
+            }
+        }
+        self.report_current(ap.mission_current());
+        let (state, mission_mode) = match (ap.mission().len(), ap.mode()) {
+            (0, _) => (MissionState::MISSION_STATE_NO_MISSION, 0),
+            (_, Mode::Auto) => (MissionState::MISSION_STATE_ACTIVE, 1),
+            _ => (MissionState::MISSION_STATE_NOT_STARTED, 0),
+        };
+        self.set_execution_state(state, mission_mode);
+        let _ = now;
+    }
+
+    fn mission_current(&self) -> Option<MavMessage> {
+        Some(self.mission_current_msg())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use mavlink::dialects::ardupilotmega::*;
+    use nalgebra::Vector3;
+
+    use super::*;
+    use crate::params::encode_param_id;
+    use crate::sensors::{GpsFix, ImuSample, Measurement};
+
+    const GCS: Peer = Peer::new(255, 190);
+
+    /// A boat at rest in the harbour: IMU at 50 Hz, GPS at 5 Hz.
+    fn measurements(t0: f64, t1: f64) -> Vec<Measurement> {
+        let mut out = Vec::new();
+        let mut k = (t0 * 50.0).round() as i64;
+        loop {
+            let t = k as f64 / 50.0;
+            if t >= t1 {
+                break;
+            }
+            out.push(Measurement::Imu(ImuSample {
+                t,
+                accel: Vector3::new(0.0, 0.0, -9.82),
+                gyro: Vector3::zeros(),
+                mag: Vector3::new(0.17, 0.0, 0.47),
+            }));
+            if k % 10 == 0 {
+                out.push(Measurement::Gps(GpsFix {
+                    t,
+                    fix: FixType::Fix3d,
+                    lat_deg: 57.05,
+                    lon_deg: 9.92,
+                    alt_m: 40.0,
+                    sog: 0.0,
+                    cog: 0.0,
+                    satellites: 11,
+                    hdop: 0.9,
+                    h_acc: 1.2,
+                    v_acc: 2.5,
+                    speed_acc: 0.1,
+                }));
+            }
+            k += 1;
+        }
+        out
+    }
+
+    struct Run {
+        v: Vehicle<Autopilot>,
+        t: f64,
+        sent: Vec<Outgoing>,
+        events: Vec<VehicleEvent>,
+    }
+
+    impl Run {
+        fn new() -> Self {
+            let mut params = ParamStore::new(param_defs());
+            params.set("SYSID_THISMAV", 3.0).unwrap();
+            Self {
+                v: boat_vehicle(params, Vec::new(), 0.0),
+                t: 0.0,
+                sent: Vec::new(),
+                events: Vec::new(),
+            }
+        }
+
+        fn drain(&mut self) {
+            while let Some(e) = self.v.poll_event() {
+                self.events.push(e);
+            }
+            while let Some(o) = self.v.poll_transmit(self.t) {
+                self.sent.push(o);
+            }
+        }
+
+        /// Sails (at rest) until `t1`, stepping the autopilot at 20 Hz.
+        fn run_until(&mut self, t1: f64) {
+            for m in measurements(self.t, t1) {
+                if m.t() >= self.t + 0.05 {
+                    self.t = m.t();
+                    self.v.backend_mut().step(self.t);
+                    self.drain();
+                }
+                self.v.backend_mut().handle_measurement(&m);
+            }
+            self.t = t1;
+            self.drain();
+        }
+
+        fn send(&mut self, msg: MavMessage) {
+            self.v.handle(self.t, GCS, &msg);
+            self.drain();
+        }
+
+        fn last_ack(&self) -> MavResult {
+            self.sent
+                .iter()
+                .rev()
+                .find_map(|o| match &o.msg {
+                    MavMessage::COMMAND_ACK(a) => Some(a.result),
+                    _ => None,
+                })
+                .expect("no ACK")
+        }
+
+        fn texts(&self) -> Vec<String> {
+            self.sent
+                .iter()
+                .filter_map(|o| match &o.msg {
+                    MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_string()),
+                    _ => None,
+                })
+                .collect()
+        }
+    }
+
+    fn long(command: MavCmd, p1: f32, p2: f32) -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p1,
+            param2: p2,
+            command,
+            target_system: 3,
+            target_component: 1,
+            ..COMMAND_LONG_DATA::DEFAULT
+        })
+    }
+
+    #[test]
+    fn identity_comes_from_sysid_thismav_and_prearm_refusal_is_told_once() {
+        let mut r = Run::new();
+        r.drain();
+        assert_eq!(r.v.identity().system_id, 3);
+        assert!(r.sent.iter().any(|o| matches!(&o.msg,
+            MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_SURFACE_BOAT)));
+        r.sent.clear();
+        r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
+        let prearm: Vec<_> = r.texts().into_iter().filter(|t| t.starts_with("PreArm")).collect();
+        assert_eq!(prearm.len(), 1, "{prearm:?}");
+        r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::DOCK as f32));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
+        assert!(r.texts().iter().any(|t| t.contains("DOCK is not available")));
+    }
+
+    #[test]
+    fn a_boat_at_rest_reports_position_home_and_healthy_gps_then_arms_and_changes_modes() {
+        let mut r = Run::new();
+        r.run_until(20.0);
+        let st = r
+            .sent
+            .iter()
+            .rev()
+            .find_map(|o| match &o.msg {
+                MavMessage::SYS_STATUS(s) => Some(s.clone()),
+                _ => None,
+            })
+            .unwrap();
+        let gps = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
+        assert!(st.onboard_control_sensors_health.contains(gps));
+        assert!(st
+            .onboard_control_sensors_health
+            .contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
+        let pos = r
+            .sent
+            .iter()
+            .rev()
+            .find_map(|o| match &o.msg {
+                MavMessage::GLOBAL_POSITION_INT(p) => Some(p.clone()),
+                _ => None,
+            })
+            .unwrap();
+        assert!((pos.lat - 570_500_000).abs() < 50, "{}", pos.lat);
+        assert!((pos.lon - 99_200_000).abs() < 50, "{}", pos.lon);
+        assert!(r.sent.iter().any(|o| matches!(o.msg, MavMessage::HOME_POSITION(_))));
+
+        r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
+        for m in Mode::ALL {
+            if m == Mode::Auto {
+                continue; // needs a mission: below
+            }
+            r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, m.number() as f32));
+            assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED, "{m}");
+            assert_eq!(r.v.backend().mode(), m);
+        }
+        r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::AUTO as f32));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
+    }
+
+    #[test]
+    fn a_mission_uploaded_through_the_vehicle_reaches_the_autopilot() {
+        let mut r = Run::new();
+        r.run_until(10.0);
+        r.sent.clear();
+        r.send(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: 2,
+            target_system: 3,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }));
+        for seq in 0..2u16 {
+            assert!(
+                r.sent.iter().any(|o| matches!(&o.msg,
+                    MavMessage::MISSION_REQUEST_INT(q) if q.seq == seq) && o.target == Some(GCS)),
+                "no request for {seq}"
+            );
+            r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                param4: f32::NAN,
+                x: 570_500_000 + 2000 * i32::from(seq),
+                y: 99_200_000 + 3000,
+                z: 0.0,
+                seq,
+                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+                target_system: 3,
+                target_component: 1,
+                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                current: u8::from(seq == 0),
+                autocontinue: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                ..MISSION_ITEM_INT_DATA::DEFAULT
+            }));
+        }
+        assert!(r.sent.iter().any(|o| matches!(&o.msg,
+            MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
+        assert!(r.events.iter().any(|e| matches!(e,
+            VehicleEvent::MissionChanged { mission_type: MissionType::Mission, plan } if plan.len() == 2)));
+        assert_eq!(r.v.backend().mission().len(), 2);
+        r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+        r.send(long(MavCmd::MAV_CMD_MISSION_START, 0.0, 0.0));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(r.v.backend().mode(), Mode::Auto);
+        r.sent.clear();
+        r.run_until(12.0);
+        assert!(r.sent.iter().any(|o| matches!(&o.msg,
+            MavMessage::MISSION_CURRENT(m) if m.total >= 1 && m.mission_state == MissionState::MISSION_STATE_ACTIVE)));
+        // Parameters set through the vehicle reach the autopilot's store.
+        r.send(MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: 1.5,
+            target_system: 3,
+            target_component: 1,
+            param_id: encode_param_id("WP_SPEED").into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+        assert_eq!(r.v.backend().params().get("WP_SPEED"), 1.5);
+        assert!(r.events.contains(&VehicleEvent::ParamsChanged));
+    }
+}
