@@ -1,6 +1,11 @@
 //! Upload of 100 and 1000 items through the mission protocol's two state
-//! machines, in memory (no sockets, zero-latency virtual link): the cost of
-//! the protocol itself, which bounds how many boats one process can serve.
+//! machines: in memory (no sockets, zero-latency virtual link: the cost of the
+//! protocol itself, which bounds how many boats one process can serve), and
+//! over loopback TCP with real time (what `mission upload` costs against a
+//! vehicle on this machine).
+
+#[path = "../tests/support/vehicle.rs"]
+mod vehicle;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mission::geo::Geo;
@@ -51,6 +56,37 @@ fn upload(plan: &MissionPlan) -> u32 {
     id
 }
 
+fn upload_over_tcp(link: &mut mission::cli::link::Link, plan: &MissionPlan) {
+    let mut client = link.client((1, 1));
+    client
+        .upload(link.now(), MissionType::Mission, plan)
+        .unwrap();
+    let mut ok = false;
+    link.drive(&mut client, |e| {
+        ok |= matches!(e, ClientEvent::Uploaded { .. })
+    })
+    .unwrap();
+    assert!(ok, "upload accepted");
+}
+
+fn bench_loopback(c: &mut Criterion) {
+    let v = vehicle::Vehicle::spawn();
+    let mut link = v.connect();
+    link.wait_vehicle(Some(1), 5.0).unwrap();
+    let mut g = c.benchmark_group("upload_loopback_tcp");
+    g.sample_size(10);
+    for n in [100usize, 1000] {
+        let p = plan(n);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+            b.iter(|| upload_over_tcp(&mut link, p))
+        });
+    }
+    g.finish();
+    drop(link);
+    v.stop();
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("upload_in_memory");
     for n in [100usize, 1000] {
@@ -63,5 +99,5 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_loopback);
 criterion_main!(benches);
