@@ -9,7 +9,11 @@ use clap::{Parser, Subcommand};
 use mission::cli;
 
 #[derive(Debug, Parser)]
-#[command(name = "mission", version, about = "Survey missions: plan, convert, inspect, upload, download")]
+#[command(
+    name = "mission",
+    version,
+    about = "Survey missions: plan, convert, inspect, upload, download"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

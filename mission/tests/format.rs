@@ -147,7 +147,10 @@ fn reads_a_qgc_plan_with_a_survey_item() {
     assert_eq!(p.mission.items[1].command, cmd::DO_CHANGE_SPEED);
     assert_eq!(p.mission.items[1].param2, 1.5);
     let wp = &p.mission.items[2];
-    assert_eq!((wp.command, wp.frame), (cmd::NAV_WAYPOINT, frame::GLOBAL_RELATIVE_ALT));
+    assert_eq!(
+        (wp.command, wp.frame),
+        (cmd::NAV_WAYPOINT, frame::GLOBAL_RELATIVE_ALT)
+    );
     assert_eq!((wp.x, wp.y), (570_501_000, 99_101_000));
     assert!(wp.param4.is_nan());
     assert_eq!(p.mission.items[6].command, cmd::NAV_RETURN_TO_LAUNCH);
@@ -212,11 +215,17 @@ fn bad_plan_files_get_their_error() {
     let bad_item = r#"{"fileType":"Plan","mission":{"plannedHomePosition":[57,9,0],
         "items":[{"type":"SimpleItem","command":16,"frame":3,"params":[0,0,0]}]}}"#;
     let e = plan::from_str(bad_item).unwrap_err();
-    assert!(e.to_string().contains("mission.items[0]") && e.to_string().contains("7"), "{e}");
+    assert!(
+        e.to_string().contains("mission.items[0]") && e.to_string().contains("7"),
+        "{e}"
+    );
     let old_survey = r#"{"fileType":"Plan","mission":{"plannedHomePosition":[57,9,0],
         "items":[{"type":"ComplexItem","complexItemType":"survey","polygon":[]}]}}"#;
     let e = plan::from_str(old_survey).unwrap_err();
-    assert!(e.to_string().contains("TransectStyleComplexItem.Items"), "{e}");
+    assert!(
+        e.to_string().contains("TransectStyleComplexItem.Items"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -224,12 +233,16 @@ fn bad_waypoints_files_get_their_error() {
     let e = waypoints::from_str("QGC WPL 120\n").unwrap_err();
     assert!(e.to_string().contains("QGC WPL 110"), "{e}");
     let e = waypoints::from_str("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t57\t9\n").unwrap_err();
-    assert!(e.to_string().contains("line 2") && e.to_string().contains("12 fields"), "{e}");
+    assert!(
+        e.to_string().contains("line 2") && e.to_string().contains("12 fields"),
+        "{e}"
+    );
     let e = waypoints::from_str("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t91\t9\t0\t1\n").unwrap_err();
     assert!(e.to_string().contains("latitude 91"), "{e}");
     let e = waypoints::from_str("QGC WPL 110\n1\t1\t0\t16\t0\t0\t0\t0\t57\t9\t0\t1\n").unwrap_err();
     assert!(e.to_string().contains("out of order"), "{e}");
-    let e = waypoints::from_str("QGC WPL 110\n0\t1\t0\t16\tabc\t0\t0\t0\t57\t9\t0\t1\n").unwrap_err();
+    let e =
+        waypoints::from_str("QGC WPL 110\n0\t1\t0\t16\tabc\t0\t0\t0\t57\t9\t0\t1\n").unwrap_err();
     assert!(e.to_string().contains("param1"), "{e}");
 }
 

@@ -43,7 +43,11 @@ fn assert_spacing_exact(s: &survey::Survey) {
 }
 
 fn assert_sailable(path: &Path, radius: f64) {
-    assert!(path.min_radius() >= radius - 1e-9, "{} < {radius}", path.min_radius());
+    assert!(
+        path.min_radius() >= radius - 1e-9,
+        "{} < {radius}",
+        path.min_radius()
+    );
     let (dp, dh) = path.max_discontinuity();
     assert!(dp < 1e-6 && dh < 1e-6, "jump {dp} m, {dh} rad");
 }
@@ -110,7 +114,12 @@ fn concave_marina_is_covered() {
 
 #[test]
 fn area_with_pillars_is_covered_and_the_path_avoids_them() {
-    for bearing in [Angle::Auto, Angle::Bearing(90.0), Angle::Bearing(0.0), Angle::Bearing(30.0)] {
+    for bearing in [
+        Angle::Auto,
+        Angle::Bearing(90.0),
+        Angle::Bearing(0.0),
+        Angle::Bearing(30.0),
+    ] {
         let p = Params {
             angle: bearing,
             ..params(8.0)
@@ -155,7 +164,10 @@ fn narrow_spacing_skips_lines_or_bulbs() {
             let a: P2 = p.start().p;
             a[0] * n[0] + a[1] * n[1]
         };
-        let gaps: Vec<f64> = runs.windows(2).map(|w| (off(w[1]) - off(w[0])).abs()).collect();
+        let gaps: Vec<f64> = runs
+            .windows(2)
+            .map(|w| (off(w[1]) - off(w[0])).abs())
+            .collect();
         let small = gaps.iter().filter(|g| **g < 9.999).count();
         match narrow {
             // Only the last few passes of a cell may need a bulb.
@@ -220,7 +232,10 @@ fn formation_of_four_covers_and_respects_the_inner_radius() {
             .filter(|i| i.command == mission::item::cmd::DO_CHANGE_SPEED)
             .map(|i| i.param2)
             .collect();
-        assert!(speeds.contains(&(v as f32)) && speeds.contains(&1.5), "{speeds:?}");
+        assert!(
+            speeds.contains(&(v as f32)) && speeds.contains(&1.5),
+            "{speeds:?}"
+        );
     }
 }
 
@@ -234,9 +249,18 @@ fn split_among_boats_covers_the_area_together() {
     assert!(c.fraction() >= 0.995, "{}", c.fraction());
     let lengths: Vec<f64> = paths
         .iter()
-        .map(|p| p.pieces.iter().filter(|(_, r)| *r == Role::Run).map(|(p, _)| p.length()).sum())
+        .map(|p| {
+            p.pieces
+                .iter()
+                .filter(|(_, r)| *r == Role::Run)
+                .map(|(p, _)| p.length())
+                .sum()
+        })
         .collect();
-    let (lo, hi) = (lengths.iter().cloned().fold(f64::MAX, f64::min), lengths.iter().cloned().fold(0.0, f64::max));
+    let (lo, hi) = (
+        lengths.iter().cloned().fold(f64::MAX, f64::min),
+        lengths.iter().cloned().fold(0.0, f64::max),
+    );
     assert!(hi / lo < 1.5, "{lengths:?}");
 }
 
@@ -278,21 +302,58 @@ fn bad_input_gets_its_error() {
     for (p, want) in [
         (params(0.0), PlanError::Spacing(0.0)),
         (params(-3.0), PlanError::Spacing(-3.0)),
-        (Params { turn_radius_m: 0.0, ..params(10.0) }, PlanError::TurnRadius(0.0)),
-        (Params { margin_m: -1.0, ..params(10.0) }, PlanError::Margin(-1.0)),
-        (Params { ships: 0, ..params(10.0) }, PlanError::Ships(0)),
+        (
+            Params {
+                turn_radius_m: 0.0,
+                ..params(10.0)
+            },
+            PlanError::TurnRadius(0.0),
+        ),
+        (
+            Params {
+                margin_m: -1.0,
+                ..params(10.0)
+            },
+            PlanError::Margin(-1.0),
+        ),
+        (
+            Params {
+                ships: 0,
+                ..params(10.0)
+            },
+            PlanError::Ships(0),
+        ),
     ] {
         assert_eq!(survey::survey(&a, &p).unwrap_err(), SurveyError::Plan(want));
     }
     // A margin wider than the harbour leaves nothing.
-    let e = survey::survey(&a, &Params { margin_m: 500.0, ..params(10.0) }).unwrap_err();
+    let e = survey::survey(
+        &a,
+        &Params {
+            margin_m: 500.0,
+            ..params(10.0)
+        },
+    )
+    .unwrap_err();
     assert_eq!(e, SurveyError::Plan(PlanError::NothingToSurvey));
     // Self-intersecting and empty areas.
     let mut bow = a.clone();
     let ring = &mut bow.polygons[0].exterior;
     ring.swap(1, 2);
     let e = survey::survey(&bow, &params(10.0)).unwrap_err();
-    assert!(matches!(e, SurveyError::Area(mission::survey::area::AreaError::SelfIntersection { .. })), "{e}");
+    assert!(
+        matches!(
+            e,
+            SurveyError::Area(mission::survey::area::AreaError::SelfIntersection { .. })
+        ),
+        "{e}"
+    );
     let e = survey::survey(&GeoArea::default(), &params(10.0)).unwrap_err();
-    assert!(matches!(e, SurveyError::Area(mission::survey::area::AreaError::Empty)), "{e}");
+    assert!(
+        matches!(
+            e,
+            SurveyError::Area(mission::survey::area::AreaError::Empty)
+        ),
+        "{e}"
+    );
 }

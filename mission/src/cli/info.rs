@@ -64,7 +64,13 @@ pub fn info(p: &format::PlanFile, swath_m: Option<f64>) -> Result<Info, Box<dyn 
             if !(w.is_finite() && w > 0.0) {
                 return Err(format!("--swath must be a positive number of metres, got {w}").into());
             }
-            let c = coverage(&area, 0.0, &[path.clone()], w / 2.0, (w / 10.0).clamp(0.1, 5.0));
+            let c = coverage(
+                &area,
+                0.0,
+                &[path.clone()],
+                w / 2.0,
+                (w / 10.0).clamp(0.1, 5.0),
+            );
             cov = Some(c.fraction());
         }
     }
@@ -93,7 +99,10 @@ pub fn run(a: &InfoArgs) -> Result<(), Box<dyn Error>> {
     println!("  mission items   {} (home included)", i.mission_items);
     println!("  waypoints       {}", i.waypoints);
     println!("  length          {:.1} m", i.length_m);
-    println!("  time            {:.1} min at {speed:.2} m/s", i.length_m / speed / 60.0);
+    println!(
+        "  time            {:.1} min at {speed:.2} m/s",
+        i.length_m / speed / 60.0
+    );
     println!("  fence items     {}", i.fence_items);
     println!("  rally points    {}", i.rally_points);
     if let Some(a2) = i.area_m2 {

@@ -93,8 +93,12 @@ fn parse_home(s: &str) -> Result<Geo, Box<dyn Error>> {
     let [lat, lon] = parts.as_slice() else {
         return Err(format!("--home \"{s}\": expected LAT,LON").into());
     };
-    let lat: f64 = lat.parse().map_err(|_| format!("--home: latitude \"{lat}\" is not a number"))?;
-    let lon: f64 = lon.parse().map_err(|_| format!("--home: longitude \"{lon}\" is not a number"))?;
+    let lat: f64 = lat
+        .parse()
+        .map_err(|_| format!("--home: latitude \"{lat}\" is not a number"))?;
+    let lon: f64 = lon
+        .parse()
+        .map_err(|_| format!("--home: longitude \"{lon}\" is not a number"))?;
     Ok(Geo::checked(lat, lon, 0.0).map_err(|e| format!("--home: {e}"))?)
 }
 
@@ -186,7 +190,10 @@ fn summary(label: &str, s: &survey::Survey) {
         100.0 * c.fraction()
     );
     if p.dropped_passes > 0 {
-        println!("{label}{} passes left out: no inside turn fits into them", p.dropped_passes);
+        println!(
+            "{label}{} passes left out: no inside turn fits into them",
+            p.dropped_passes
+        );
     }
     for w in &p.warnings {
         eprintln!("{label}warning: {w}");
@@ -222,7 +229,11 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
             let l = s.layers(tol);
             layers.lines.extend(l.lines);
             layers.turns.extend(l.turns);
-            layers.paths.extend(l.paths.into_iter().map(|(_, p)| (format!("boat {}", i + 1), p)));
+            layers.paths.extend(
+                l.paths
+                    .into_iter()
+                    .map(|(_, p)| (format!("boat {}", i + 1), p)),
+            );
             if i == 0 {
                 layers.start = l.start;
             }

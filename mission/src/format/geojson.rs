@@ -27,9 +27,10 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
 }
 
 fn collect(v: &Value, at: &str, out: &mut Vec<GeoPolygon>) -> Result<(), FormatError> {
-    let kind = v.get("type").and_then(Value::as_str).ok_or_else(|| {
-        FormatError::schema(format!("{at}: a GeoJSON object needs a \"type\""))
-    })?;
+    let kind = v
+        .get("type")
+        .and_then(Value::as_str)
+        .ok_or_else(|| FormatError::schema(format!("{at}: a GeoJSON object needs a \"type\"")))?;
     let coords = || {
         v.get("coordinates")
             .ok_or_else(|| FormatError::schema(format!("{at}: {kind} without \"coordinates\"")))
@@ -149,7 +150,11 @@ pub fn layers_to_string(l: &Layers) -> Result<String, FormatError> {
         }
     }
     if !l.lines.is_empty() {
-        let lines: Vec<Value> = l.lines.iter().map(|[a, b]| json!([pos(a), pos(b)])).collect();
+        let lines: Vec<Value> = l
+            .lines
+            .iter()
+            .map(|[a, b]| json!([pos(a), pos(b)]))
+            .collect();
         features.push(feature(
             "line",
             json!({ "type": "MultiLineString", "coordinates": lines }),

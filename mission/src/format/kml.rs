@@ -68,15 +68,11 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
                     }
                 }
             }
-            Event::Text(t) => {
-                if stack.last().map(|s| s.as_slice()) == Some(b"coordinates") {
-                    coords.push_str(&String::from_utf8_lossy(&t));
-                }
+            Event::Text(t) if stack.last().map(|s| s.as_slice()) == Some(b"coordinates") => {
+                coords.push_str(&String::from_utf8_lossy(&t));
             }
-            Event::CData(t) => {
-                if stack.last().map(|s| s.as_slice()) == Some(b"coordinates") {
-                    coords.push_str(&String::from_utf8_lossy(&t));
-                }
+            Event::CData(t) if stack.last().map(|s| s.as_slice()) == Some(b"coordinates") => {
+                coords.push_str(&String::from_utf8_lossy(&t));
             }
             Event::Eof => break,
             _ => {}
@@ -154,7 +150,9 @@ pub fn layers_to_string(l: &Layers) -> Result<String, FormatError> {
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// Render a plan file: its area and mission path.

@@ -118,7 +118,9 @@ pub enum FormatError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{0}: unknown file format (known: .plan, .waypoints, .txt, .geojson, .json, .kml, .svg)")]
+    #[error(
+        "{0}: unknown file format (known: .plan, .waypoints, .txt, .geojson, .json, .kml, .svg)"
+    )]
     UnknownFormat(String),
     #[error("{format} files cannot be {action}")]
     Unsupported {
@@ -294,9 +296,18 @@ mod tests {
 
     #[test]
     fn format_from_extension() {
-        assert_eq!(Format::from_path(Path::new("a.PLAN")).unwrap(), Format::Plan);
-        assert_eq!(Format::from_path(Path::new("a.waypoints")).unwrap(), Format::Waypoints);
-        assert_eq!(Format::from_path(Path::new("a.geojson")).unwrap(), Format::GeoJson);
+        assert_eq!(
+            Format::from_path(Path::new("a.PLAN")).unwrap(),
+            Format::Plan
+        );
+        assert_eq!(
+            Format::from_path(Path::new("a.waypoints")).unwrap(),
+            Format::Waypoints
+        );
+        assert_eq!(
+            Format::from_path(Path::new("a.geojson")).unwrap(),
+            Format::GeoJson
+        );
         assert!(matches!(
             Format::from_path(Path::new("a.docx")),
             Err(FormatError::UnknownFormat(_))
@@ -319,7 +330,10 @@ mod tests {
         for x in [i32::MAX - 1, 570_512_345, -899_999_999, 1, 0] {
             let f = xy_to_f64(x, frame::GLOBAL_RELATIVE_ALT);
             if f.abs() <= 90.0 {
-                assert_eq!(xy_from_f64(f, frame::GLOBAL_RELATIVE_ALT, "lat").unwrap(), x);
+                assert_eq!(
+                    xy_from_f64(f, frame::GLOBAL_RELATIVE_ALT, "lat").unwrap(),
+                    x
+                );
             }
         }
         assert!(xy_from_f64(91.0, frame::GLOBAL, "latitude").is_err());

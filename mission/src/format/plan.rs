@@ -180,7 +180,9 @@ fn num_or_null(v: &Value, at: &str) -> Result<f64, FormatError> {
     match v {
         Value::Null => Ok(f64::NAN),
         Value::Number(n) => Ok(n.as_f64().unwrap_or(f64::NAN)),
-        other => Err(FormatError::schema(format!("{at}: {other} is not a number"))),
+        other => Err(FormatError::schema(format!(
+            "{at}: {other} is not a number"
+        ))),
     }
 }
 
@@ -285,10 +287,12 @@ fn write_simple_item(it: &MissionItem, index: usize) -> Result<Value, FormatErro
 
 /// `[lat, lon]` or `[lat, lon, alt]`.
 fn position(v: &Value, at: &str, with_alt: bool) -> Result<Geo, FormatError> {
-    let a = v
-        .as_array()
-        .filter(|a| a.len() >= 2)
-        .ok_or_else(|| FormatError::schema(format!("{at}: expected [lat, lon{}]", if with_alt { ", alt" } else { "" })))?;
+    let a = v.as_array().filter(|a| a.len() >= 2).ok_or_else(|| {
+        FormatError::schema(format!(
+            "{at}: expected [lat, lon{}]",
+            if with_alt { ", alt" } else { "" }
+        ))
+    })?;
     let f = |k: usize| -> Result<f64, FormatError> {
         a.get(k)
             .and_then(Value::as_f64)
@@ -364,7 +368,9 @@ fn read_fence(v: &Value) -> Result<MissionPlan, FormatError> {
                 .get("radius")
                 .and_then(Value::as_f64)
                 .filter(|r| *r > 0.0 && r.is_finite())
-                .ok_or_else(|| FormatError::schema(format!("{at}: radius must be a positive number")))?;
+                .ok_or_else(|| {
+                    FormatError::schema(format!("{at}: radius must be a positive number"))
+                })?;
             let inclusion = c.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
             let command = if inclusion {
                 cmd::NAV_FENCE_CIRCLE_INCLUSION
@@ -389,7 +395,10 @@ fn read_fence(v: &Value) -> Result<MissionPlan, FormatError> {
 }
 
 fn item_latlon(it: &MissionItem) -> [f64; 2] {
-    [xy_to_f64(it.x, frame::GLOBAL), xy_to_f64(it.y, frame::GLOBAL)]
+    [
+        xy_to_f64(it.x, frame::GLOBAL),
+        xy_to_f64(it.y, frame::GLOBAL),
+    ]
 }
 
 fn write_fence(fence: &MissionPlan) -> Result<Value, FormatError> {
@@ -411,7 +420,10 @@ fn write_fence(fence: &MissionPlan) -> Result<Value, FormatError> {
                     )));
                 }
                 let ring = &items[i..i + n];
-                if ring.iter().any(|v| v.command != it.command || v.param1 != it.param1) {
+                if ring
+                    .iter()
+                    .any(|v| v.command != it.command || v.param1 != it.param1)
+                {
                     return Err(FormatError::schema(format!(
                         "fence items {i}..{}: a polygon's vertices must share command and count",
                         i + n

@@ -10,7 +10,9 @@ use crate::survey::area::{to_local, P2};
 
 const WIDTH_PX: f64 = 1000.0;
 const MARGIN_PX: f64 = 20.0;
-const PATH_COLOURS: [&str; 6] = ["#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+const PATH_COLOURS: [&str; 6] = [
+    "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+];
 
 /// Render the layers.
 pub fn layers_to_string(l: &Layers) -> Result<String, FormatError> {

@@ -46,7 +46,12 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
             f[k].parse::<u64>()
                 .ok()
                 .filter(|&v| v <= max)
-                .ok_or_else(|| err(format!("{name} \"{}\" is not a whole number 0..={max}", f[k])))
+                .ok_or_else(|| {
+                    err(format!(
+                        "{name} \"{}\" is not a whole number 0..={max}",
+                        f[k]
+                    ))
+                })
         };
         let float = |k: usize, name: &str| -> Result<f64, FormatError> {
             f[k].parse::<f64>()

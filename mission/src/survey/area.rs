@@ -228,7 +228,8 @@ impl Area {
         self.polygons
             .iter()
             .map(|p| {
-                ring_area(&p.exterior).abs() - p.holes.iter().map(|h| ring_area(h).abs()).sum::<f64>()
+                ring_area(&p.exterior).abs()
+                    - p.holes.iter().map(|h| ring_area(h).abs()).sum::<f64>()
             })
             .sum()
     }
@@ -248,7 +249,12 @@ impl Area {
 
     /// `[min_x, min_y, max_x, max_y]` of all vertices.
     pub fn bbox(&self) -> [f64; 4] {
-        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
         for e in &self.edges {
             b[0] = b[0].min(e.a[0]);
             b[1] = b[1].min(e.a[1]);
@@ -385,7 +391,9 @@ pub fn segments_intersect(p1: P2, p2: P2, q1: P2, q2: P2) -> bool {
     let d2 = cross(q1, q2, p2);
     let d3 = cross(p1, p2, q1);
     let d4 = cross(p1, p2, q2);
-    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)) {
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
         return true;
     }
     let on = |a: P2, b: P2, p: P2, d: f64| {
@@ -466,7 +474,10 @@ mod tests {
             exterior: vec![[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]],
             holes: vec![],
         }]);
-        assert!(matches!(e, Err(AreaError::SelfIntersectionLocal { .. })), "{e:?}");
+        assert!(
+            matches!(e, Err(AreaError::SelfIntersectionLocal { .. })),
+            "{e:?}"
+        );
     }
 
     #[test]
@@ -474,7 +485,11 @@ mod tests {
         let mut r = square(10.0);
         r.insert(1, [0.0, 0.0]);
         r.push([0.0, 0.0]);
-        let a = Area::new(vec![Polygon { exterior: r, holes: vec![] }]).unwrap();
+        let a = Area::new(vec![Polygon {
+            exterior: r,
+            holes: vec![],
+        }])
+        .unwrap();
         assert_eq!(a.polygons()[0].exterior.len(), 4);
     }
 
@@ -491,7 +506,10 @@ mod tests {
         }]);
         // Collinear vertices fold the ring onto itself.
         assert!(
-            matches!(e, Err(AreaError::ZeroArea { .. }) | Err(AreaError::SelfIntersectionLocal { .. })),
+            matches!(
+                e,
+                Err(AreaError::ZeroArea { .. }) | Err(AreaError::SelfIntersectionLocal { .. })
+            ),
             "{e:?}"
         );
         assert_eq!(Area::new(vec![]), Err(AreaError::Empty));
@@ -512,6 +530,9 @@ mod tests {
             exterior: square(10.0),
             holes: vec![],
         };
-        assert!(matches!(Area::new(vec![outer, inner]), Err(AreaError::Overlap { .. })));
+        assert!(matches!(
+            Area::new(vec![outer, inner]),
+            Err(AreaError::Overlap { .. })
+        ));
     }
 }

@@ -45,7 +45,9 @@ fn piece_distance(p: &Piece, q: P2) -> f64 {
                 ((q[0] - c[0]).hypot(q[1] - c[1]) - r).abs()
             } else {
                 let (s, e) = (p.start().p, p.end().p);
-                (q[0] - s[0]).hypot(q[1] - s[1]).min((q[0] - e[0]).hypot(q[1] - e[1]))
+                (q[0] - s[0])
+                    .hypot(q[1] - s[1])
+                    .min((q[0] - e[0]).hypot(q[1] - e[1]))
             }
         }
     }
@@ -53,14 +55,25 @@ fn piece_distance(p: &Piece, q: P2) -> f64 {
 
 fn piece_bbox(p: &Piece) -> [f64; 4] {
     match *p {
-        Piece::Line { a, b } => [a[0].min(b[0]), a[1].min(b[1]), a[0].max(b[0]), a[1].max(b[1])],
+        Piece::Line { a, b } => [
+            a[0].min(b[0]),
+            a[1].min(b[1]),
+            a[0].max(b[0]),
+            a[1].max(b[1]),
+        ],
         Piece::Arc { c, r, .. } => [c[0] - r, c[1] - r, c[0] + r, c[1] + r],
     }
 }
 
 /// Coverage of `area` (shrunk by `margin_m`) by `paths` buffered by
 /// `half_swath_m`, sampled on a grid of `cell_m`.
-pub fn coverage(area: &Area, margin_m: f64, paths: &[Path], half_swath_m: f64, cell_m: f64) -> Coverage {
+pub fn coverage(
+    area: &Area,
+    margin_m: f64,
+    paths: &[Path],
+    half_swath_m: f64,
+    cell_m: f64,
+) -> Coverage {
     let bb = area.bbox();
     let nx = (((bb[2] - bb[0]) / cell_m).ceil() as usize).max(1);
     let ny = (((bb[3] - bb[1]) / cell_m).ceil() as usize).max(1);
@@ -84,10 +97,20 @@ pub fn coverage(area: &Area, margin_m: f64, paths: &[Path], half_swath_m: f64, c
     for path in paths {
         for (p, _) in &path.pieces {
             let b = piece_bbox(p);
-            let i0 = (((b[0] - half_swath_m - bb[0]) / cell_m - 0.5).floor().max(0.0)) as usize;
-            let j0 = (((b[1] - half_swath_m - bb[1]) / cell_m - 0.5).floor().max(0.0)) as usize;
-            let i1 = (((b[2] + half_swath_m - bb[0]) / cell_m - 0.5).ceil().max(0.0) as usize).min(nx - 1);
-            let j1 = (((b[3] + half_swath_m - bb[1]) / cell_m - 0.5).ceil().max(0.0) as usize).min(ny - 1);
+            let i0 = (((b[0] - half_swath_m - bb[0]) / cell_m - 0.5)
+                .floor()
+                .max(0.0)) as usize;
+            let j0 = (((b[1] - half_swath_m - bb[1]) / cell_m - 0.5)
+                .floor()
+                .max(0.0)) as usize;
+            let i1 = (((b[2] + half_swath_m - bb[0]) / cell_m - 0.5)
+                .ceil()
+                .max(0.0) as usize)
+                .min(nx - 1);
+            let j1 = (((b[3] + half_swath_m - bb[1]) / cell_m - 0.5)
+                .ceil()
+                .max(0.0) as usize)
+                .min(ny - 1);
             for j in j0..=j1 {
                 let y = bb[1] + (j as f64 + 0.5) * cell_m;
                 for i in i0..=i1 {
@@ -125,7 +148,13 @@ mod tests {
         }])
         .unwrap();
         let mut p = Path::default();
-        p.push(Piece::Line { a: [-10.0, 5.0], b: [110.0, 5.0] }, Role::Run);
+        p.push(
+            Piece::Line {
+                a: [-10.0, 5.0],
+                b: [110.0, 5.0],
+            },
+            Role::Run,
+        );
         let c = coverage(&a, 0.0, &[p], 5.0, 0.25);
         assert!((c.area_m2 - 2000.0).abs() < 1.0, "{c:?}");
         assert!((c.fraction() - 0.5).abs() < 0.01, "{c:?}");
@@ -133,7 +162,12 @@ mod tests {
 
     #[test]
     fn arc_distance_is_radial_inside_the_sweep() {
-        let arc = Piece::Arc { c: [0.0, 0.0], r: 10.0, start: 0.0, sweep: std::f64::consts::FRAC_PI_2 };
+        let arc = Piece::Arc {
+            c: [0.0, 0.0],
+            r: 10.0,
+            start: 0.0,
+            sweep: std::f64::consts::FRAC_PI_2,
+        };
         assert!((piece_distance(&arc, [0.0, 12.0]) - 2.0).abs() < 1e-12);
         assert!((piece_distance(&arc, [0.0, -10.0]) - (10.0f64.hypot(10.0))).abs() < 1e-9);
     }

@@ -110,10 +110,7 @@ fn build(from: Pose, r: f64, word: [Seg; 3], len: [f64; 3]) -> Vec<Piece> {
 
 /// The shortest forward path from `from` to `to` with turns of radius `r`.
 pub fn shortest(from: Pose, to: Pose, r: f64) -> Vec<Piece> {
-    all(from, to, r)
-        .into_iter()
-        .next()
-        .unwrap_or_default()
+    all(from, to, r).into_iter().next().unwrap_or_default()
 }
 
 /// Every valid Dubins path from `from` to `to`, shortest first.
@@ -156,7 +153,14 @@ mod tests {
 
     #[test]
     fn straight_ahead_is_a_line() {
-        let p = shortest(Pose::new([0.0, 0.0], 0.3), Pose::new([30f64.cos() * 0.0 + 10.0 * 0.3f64.cos(), 10.0 * 0.3f64.sin()], 0.3), 5.0);
+        let p = shortest(
+            Pose::new([0.0, 0.0], 0.3),
+            Pose::new(
+                [30f64.cos() * 0.0 + 10.0 * 0.3f64.cos(), 10.0 * 0.3f64.sin()],
+                0.3,
+            ),
+            5.0,
+        );
         assert!((len(&p) - 10.0).abs() < 1e-6, "{p:?}");
     }
 
@@ -166,7 +170,9 @@ mod tests {
         // shortest path is an omega (RLR/LRL) longer than the half circle.
         let p = shortest(Pose::new([0.0, 0.0], 0.0), Pose::new([0.0, 4.0], PI), 5.0);
         assert_eq!(p.len(), 3);
-        assert!(p.iter().all(|x| matches!(x, Piece::Arc { r, .. } if (*r - 5.0).abs() < 1e-12)));
+        assert!(p
+            .iter()
+            .all(|x| matches!(x, Piece::Arc { r, .. } if (*r - 5.0).abs() < 1e-12)));
         assert!(len(&p) > 5.0 * PI);
     }
 
@@ -174,8 +180,14 @@ mod tests {
     fn random_poses_always_connect_with_continuous_heading() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for _ in 0..2000 {
-            let a = Pose::new([rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0)], rng.gen_range(-PI..PI));
-            let b = Pose::new([rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0)], rng.gen_range(-PI..PI));
+            let a = Pose::new(
+                [rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0)],
+                rng.gen_range(-PI..PI),
+            );
+            let b = Pose::new(
+                [rng.gen_range(-50.0..50.0), rng.gen_range(-50.0..50.0)],
+                rng.gen_range(-PI..PI),
+            );
             let r = rng.gen_range(1.0..20.0);
             let p = shortest(a, b, r);
             assert!(!p.is_empty(), "{a:?} {b:?} {r}");

@@ -50,6 +50,9 @@ mod tests {
     fn bad_footprints_are_refused() {
         assert_eq!(swath_width_m(0.0, 90.0), Err(FootprintError::Depth(0.0)));
         assert_eq!(swath_width_m(5.0, 180.0), Err(FootprintError::Beam(180.0)));
-        assert_eq!(spacing_m(5.0, 90.0, 100.0), Err(FootprintError::Overlap(100.0)));
+        assert_eq!(
+            spacing_m(5.0, 90.0, 100.0),
+            Err(FootprintError::Overlap(100.0))
+        );
     }
 }

@@ -102,7 +102,8 @@ impl Survey {
     /// Mission items for a path: a speed command, then waypoints, with
     /// speed changes into and out of turns when the turn speed differs.
     fn items_for(&self, path: &Path, chord_tol_m: f64) -> Vec<MissionItem> {
-        let speed = |v: f64| MissionItem::command(0, cmd::DO_CHANGE_SPEED, [1.0, v as f32, -1.0, 0.0]);
+        let speed =
+            |v: f64| MissionItem::command(0, cmd::DO_CHANGE_SPEED, [1.0, v as f32, -1.0, 0.0]);
         let (cruise, turn) = (self.plan.cruise_speed_m_s, self.plan.turn_speed_m_s);
         let differs = (cruise - turn).abs() > 1e-3;
         let mut items = vec![speed(cruise)];
@@ -165,8 +166,18 @@ impl Survey {
             }
         }
         let mut paths = vec![(
-            if self.plan.offsets_m.len() > 1 { "leader" } else { "boat" }.to_string(),
-            self.plan.leader.waypoints(chord_tol_m).into_iter().map(g).collect(),
+            if self.plan.offsets_m.len() > 1 {
+                "leader"
+            } else {
+                "boat"
+            }
+            .to_string(),
+            self.plan
+                .leader
+                .waypoints(chord_tol_m)
+                .into_iter()
+                .map(g)
+                .collect(),
         )];
         if self.plan.offsets_m.len() > 1 {
             for (i, p) in self.plan.boat_paths().iter().enumerate() {
@@ -178,7 +189,12 @@ impl Survey {
         }
         Layers {
             area: Some(self.geo_area.clone()),
-            lines: self.plan.run_lines().into_iter().map(|[a, b]| [g(a), g(b)]).collect(),
+            lines: self
+                .plan
+                .run_lines()
+                .into_iter()
+                .map(|[a, b]| [g(a), g(b)])
+                .collect(),
             turns,
             paths,
             start: self.plan.leader.start().map(|s| g(s.p)),

@@ -53,7 +53,11 @@ impl Piece {
         match *self {
             Piece::Line { a, b } => {
                 let l = self.length();
-                let t = if l > 0.0 { (s / l).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if l > 0.0 {
+                    (s / l).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 Pose::new(
                     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])],
                     (b[1] - a[1]).atan2(b[0] - a[0]),
@@ -103,7 +107,10 @@ impl Piece {
             [c * p[0] - s * p[1], s * p[0] + c * p[1]]
         };
         match *self {
-            Piece::Line { a, b } => Piece::Line { a: rot(a), b: rot(b) },
+            Piece::Line { a, b } => Piece::Line {
+                a: rot(a),
+                b: rot(b),
+            },
             Piece::Arc { c, r, start, sweep } => Piece::Arc {
                 c: rot(c),
                 r,
@@ -175,7 +182,11 @@ impl Path {
 
     pub fn rotated(&self, angle: f64) -> Path {
         Path {
-            pieces: self.pieces.iter().map(|(p, r)| (p.rotated(angle), *r)).collect(),
+            pieces: self
+                .pieces
+                .iter()
+                .map(|(p, r)| (p.rotated(angle), *r))
+                .collect(),
         }
     }
 
@@ -277,7 +288,9 @@ mod tests {
         assert!((e.p[1] - 5.0).abs() < 1e-12 && angle_diff(e.heading, PI).abs() < 1e-12);
         assert!((arc.length() - 5.0 * PI).abs() < 1e-12);
         // 2 m to the left is the inside of a left turn.
-        let Piece::Arc { r, .. } = arc.offset(2.0) else { panic!() };
+        let Piece::Arc { r, .. } = arc.offset(2.0) else {
+            panic!()
+        };
         assert_eq!(r, 3.0);
     }
 
@@ -293,7 +306,10 @@ mod tests {
         p.push(arc, Role::Turn);
         let w = p.waypoints(0.1);
         for pair in w.windows(2) {
-            let mid = [(pair[0][0] + pair[1][0]) / 2.0, (pair[0][1] + pair[1][1]) / 2.0];
+            let mid = [
+                (pair[0][0] + pair[1][0]) / 2.0,
+                (pair[0][1] + pair[1][1]) / 2.0,
+            ];
             let sag = 10.0 - mid[0].hypot(mid[1]);
             assert!(sag <= 0.1 + 1e-9, "{sag}");
         }

@@ -118,7 +118,9 @@ pub enum PlanError {
     Ships(usize),
     #[error("bearing must be a finite number of degrees, got {0}")]
     Bearing(f64),
-    #[error("speeds must satisfy 0 < min <= cruise <= max, got min {min}, cruise {cruise}, max {max}")]
+    #[error(
+        "speeds must satisfy 0 < min <= cruise <= max, got min {min}, cruise {cruise}, max {max}"
+    )]
     Speeds { min: f64, cruise: f64, max: f64 },
     #[error("nothing to survey: the area is narrower than the margin or the formation")]
     NothingToSurvey,
@@ -152,7 +154,10 @@ pub struct Plan {
 impl Plan {
     /// Each boat's path: the leader's offset by the boat's slot.
     pub fn boat_paths(&self) -> Vec<Path> {
-        self.offsets_m.iter().map(|d| self.leader.offset(*d)).collect()
+        self.offsets_m
+            .iter()
+            .map(|d| self.leader.offset(*d))
+            .collect()
     }
 
     /// Every boat's run lines, as start and end points.
@@ -327,7 +332,10 @@ fn decompose(per_band: &[Vec<Span>]) -> Vec<Vec<Pass>> {
             };
             let continues = match prev.as_slice() {
                 [j] => {
-                    let forward = spans.iter().filter(|t| overlaps(&per_band[k - 1][*j], t)).count();
+                    let forward = spans
+                        .iter()
+                        .filter(|t| overlaps(&per_band[k - 1][*j], t))
+                        .count();
                     if forward == 1 {
                         open[*j]
                     } else {
@@ -456,8 +464,14 @@ impl Builder<'_> {
                     bis = [bis[0] / l, bis[1] / l];
                 }
                 for sgn in [1.0, -1.0] {
-                    let p = [v[0] + sgn * bis[0] * clearance, v[1] + sgn * bis[1] * clearance];
-                    if self.scan.point_free(p, self.step) || (self.params.turns == TurnMode::Outside && self.scan.point_clear_of_holes(p, self.step)) {
+                    let p = [
+                        v[0] + sgn * bis[0] * clearance,
+                        v[1] + sgn * bis[1] * clearance,
+                    ];
+                    if self.scan.point_free(p, self.step)
+                        || (self.params.turns == TurnMode::Outside
+                            && self.scan.point_clear_of_holes(p, self.step))
+                    {
                         out.push(p);
                     }
                 }
@@ -486,8 +500,12 @@ impl Builder<'_> {
             ];
             for hd in headings {
                 let mid = Pose::new(via, hd);
-                let Some(a) = self.connect(from, mid) else { continue };
-                let Some(b) = self.connect(mid, to) else { continue };
+                let Some(a) = self.connect(from, mid) else {
+                    continue;
+                };
+                let Some(b) = self.connect(mid, to) else {
+                    continue;
+                };
                 let len: f64 = a.iter().chain(&b).map(Piece::length).sum();
                 if best.as_ref().is_none_or(|x| len < x.0) {
                     best = Some((len, a.into_iter().chain(b).collect()));
@@ -506,7 +524,10 @@ impl Builder<'_> {
         while dir * (end_x - dir * shrink - start_x) > 1e-3 {
             let p = Pose::new([end_x - dir * shrink, y], h);
             let fits = [1.0, -1.0].iter().any(|side| {
-                let c = [p.p[0] - side * self.radius * h.sin(), p.p[1] + side * self.radius * h.cos()];
+                let c = [
+                    p.p[0] - side * self.radius * h.sin(),
+                    p.p[1] + side * self.radius * h.cos(),
+                ];
                 let arc = Piece::Arc {
                     c,
                     r: self.radius,
@@ -525,7 +546,13 @@ impl Builder<'_> {
 
     /// Sail one cell from `order`; returns run pieces and turns, and the
     /// number of passes dropped.
-    fn sail_cell(&self, passes: &[Pass], order: &[usize], first_dir: f64, path: &mut Path) -> usize {
+    fn sail_cell(
+        &self,
+        passes: &[Pass],
+        order: &[usize],
+        first_dir: f64,
+        path: &mut Path,
+    ) -> usize {
         let mut dropped = 0;
         let mut dir = first_dir;
         let mut cur: Option<(Pass, f64)> = None; // pass and its start x
@@ -545,13 +572,21 @@ impl Builder<'_> {
             };
             // Try to turn from p (sailing `dir`) into `next` (sailing -dir).
             let end_x = if dir > 0.0 { p.span[1] } else { p.span[0] };
-            let next_start = if dir > 0.0 { next.span[1] } else { next.span[0] };
+            let next_start = if dir > 0.0 {
+                next.span[1]
+            } else {
+                next.span[0]
+            };
             let (yp, yn) = (self.y(p.band), self.y(next.band));
             let h_out = if dir > 0.0 { 0.0 } else { PI };
             let mut fitted = None;
             let mut shrink = 0.0;
             let min_len = 1e-3;
-            let other_end = if dir > 0.0 { next.span[0] } else { next.span[1] };
+            let other_end = if dir > 0.0 {
+                next.span[0]
+            } else {
+                next.span[1]
+            };
             loop {
                 let ex = end_x - dir * shrink;
                 let nx = next_start - dir * shrink;
@@ -678,9 +713,22 @@ pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan
         let mine: Vec<Vec<Span>> = per_band
             .iter()
             .enumerate()
-            .map(|(k, s)| if (k0..k1).contains(&k) { s.clone() } else { vec![] })
+            .map(|(k, s)| {
+                if (k0..k1).contains(&k) {
+                    s.clone()
+                } else {
+                    vec![]
+                }
+            })
             .collect();
-        plans.push(plan_bands(params, bearing, rot, &rotated, bands.clone(), &mine)?);
+        plans.push(plan_bands(
+            params,
+            bearing,
+            rot,
+            &rotated,
+            bands.clone(),
+            &mine,
+        )?);
         k0 = k1;
     }
     Ok(plans)
@@ -726,7 +774,11 @@ fn plan_bands(
                 let order = cell_order(cell.len(), jump, from_top);
                 let first = cell[order[0]];
                 for dir in [1.0, -1.0] {
-                    let x = if dir > 0.0 { first.span[0] } else { first.span[1] };
+                    let x = if dir > 0.0 {
+                        first.span[0]
+                    } else {
+                        first.span[1]
+                    };
                     let p = [x, b.y(first.band)];
                     let cost = match here {
                         None => first.band as f64 * 1e-3 + if dir > 0.0 { 0.0 } else { 1e-6 },

@@ -104,7 +104,10 @@ fn inside_spans<'e>(edges: impl Iterator<Item = &'e Edge>, y: f64) -> Vec<Span> 
         .map(|e| e.a[0] + (y - e.a[1]) * (e.b[0] - e.a[0]) / (e.b[1] - e.a[1]))
         .collect();
     xs.sort_by(f64::total_cmp);
-    xs.chunks_exact(2).map(|c| [c[0], c[1]]).filter(|s| s[1] > s[0]).collect()
+    xs.chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .filter(|s| s[1] > s[0])
+        .collect()
 }
 
 /// The x-interval where the line at `y` is closer than `m` to the edge.
@@ -220,7 +223,10 @@ mod tests {
         let s = Scanner::new(&a, 5.0);
         let f = s.free(50.0);
         assert_eq!(f.len(), 2);
-        assert!((f[0][0] - 5.0).abs() < 1e-9 && (f[0][1] - 35.0).abs() < 1e-9, "{f:?}");
+        assert!(
+            (f[0][0] - 5.0).abs() < 1e-9 && (f[0][1] - 35.0).abs() < 1e-9,
+            "{f:?}"
+        );
         // Just above the hole's top edge the rounded corner narrows the gap:
         // at y = 62 the corner (40, 60) keeps x within sqrt(25 - 4) of 40 blocked.
         let f = s.free(62.0);
@@ -241,8 +247,17 @@ mod tests {
 
     #[test]
     fn interval_algebra() {
-        assert_eq!(union(vec![[3.0, 4.0], [0.0, 2.0], [1.0, 3.5]]), vec![[0.0, 4.0]]);
-        assert_eq!(subtract(&[[0.0, 10.0]], &[[2.0, 3.0], [5.0, 12.0]]), vec![[0.0, 2.0], [3.0, 5.0]]);
-        assert_eq!(intersect(&[[0.0, 10.0]], &[[2.0, 3.0], [5.0, 12.0]]), vec![[2.0, 3.0], [5.0, 10.0]]);
+        assert_eq!(
+            union(vec![[3.0, 4.0], [0.0, 2.0], [1.0, 3.5]]),
+            vec![[0.0, 4.0]]
+        );
+        assert_eq!(
+            subtract(&[[0.0, 10.0]], &[[2.0, 3.0], [5.0, 12.0]]),
+            vec![[0.0, 2.0], [3.0, 5.0]]
+        );
+        assert_eq!(
+            intersect(&[[0.0, 10.0]], &[[2.0, 3.0], [5.0, 12.0]]),
+            vec![[2.0, 3.0], [5.0, 10.0]]
+        );
     }
 }
