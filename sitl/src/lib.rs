@@ -17,3 +17,5 @@ pub mod seabed;
 pub mod sensors;
 pub mod vessel;
 pub mod nav_report;
+pub mod fleet;
+pub mod run;

@@ -16,6 +16,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run N boats (autopilot + simulated vessel each) speaking MAVLink on UDP and TCP.
+    Run(sitl::run::RunArgs),
     /// Open-loop runs of one boat for model verification (CSV), or `--report`.
     Model(sitl::model_cmd::ModelArgs),
     /// Closed-loop estimation: the standard navigation scenarios, their figures and limits.
@@ -25,6 +27,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(args) => sitl::run::run(&args),
         Command::Model(args) => sitl::model_cmd::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),
     };

@@ -1,0 +1,502 @@
+//! A fleet of simulated boats, each a full autopilot on its own simulated
+//! vessel and its own MAVLink endpoint, advanced in lock-step on one
+//! injected simulation clock.
+//!
+//! [`Fleet::step`] advances every boat by one simulation step (0.01 s): the
+//! vessel integrates with the command it holds, the measurements that came
+//! due go to the autopilot, the autopilot runs when its period is up, and
+//! the boat's messages go out through its endpoint. Wall-clock pacing is the
+//! caller's business ([`crate::run`]); nothing here sleeps.
+//!
+//! Ports: see [`PortPlan`].
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use autopilot::autopilot::Autopilot;
+use autopilot::link::{Endpoint, EndpointConfig, RejectReporter, Sender};
+use autopilot::sensors::{ActuatorCommand, Measurement};
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavMessage, MavModeFlag, MavSeverity, MavState, MavType, HEARTBEAT_DATA,
+    SIM_STATE_DATA, STATUSTEXT_DATA,
+};
+use mission::geo::{Geo, LocalFrame, Ned};
+
+use crate::boat::{SimBoat, SimConfig, Truth};
+
+/// Simulation step, s (the vessel model's 100 Hz).
+pub const SIM_DT: f64 = 0.01;
+/// Autopilot period, s (the seed's 20 Hz control loop).
+pub const CONTROL_DT: f64 = 0.05;
+/// HEARTBEAT period, s.
+const HEARTBEAT_DT: f64 = 1.0;
+/// SIM_STATE period, s.
+const SIM_STATE_DT: f64 = 0.2;
+/// How often rejected-frame counts may be reported, s of sim time.
+const REJECT_REPORT_DT: f64 = 5.0;
+/// Distance between neighbouring boats at the start, m.
+pub const SPACING_M: f64 = 5.0;
+/// Boats per row of the starting grid.
+const ROW: usize = 10;
+
+/// Which ports boat `i` (0-based, system id `i + 1`) uses.
+///
+/// - UDP out to `udp_out_base + i` for the first ten boats (MAVSDK's 14540
+///   convention), then `udp_out_base + 20 + (i - 10)`: boats 10 and up skip
+///   the ten ports from 14550, so the GCS port is never a boat's.
+/// - UDP out to the GCS address, shared by every boat.
+/// - The boat's own UDP socket binds `udp_bind_base + i` (0: any free port);
+///   clients may also send to it directly.
+/// - TCP server on `tcp_base + 10 * i` (ArduPilot SITL's 5760 convention).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortPlan {
+    pub bind_ip: IpAddr,
+    pub udp_out_ip: IpAddr,
+    pub udp_out_base: Option<u16>,
+    pub gcs: Option<SocketAddr>,
+    pub udp_bind_base: u16,
+    pub tcp_base: Option<u16>,
+}
+
+impl Default for PortPlan {
+    fn default() -> Self {
+        Self {
+            bind_ip: IpAddr::V4(Ipv4Addr::UNSPECIFIED),
+            udp_out_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            udp_out_base: Some(14540),
+            gcs: Some(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 14550)),
+            udp_bind_base: 18570,
+            tcp_base: Some(5760),
+        }
+    }
+}
+
+fn port(base: u16, offset: usize) -> anyhow::Result<u16> {
+    u16::try_from(usize::from(base) + offset)
+        .ok()
+        .filter(|p| *p != 0)
+        .with_context(|| format!("port {base} + {offset} is past 65535"))
+}
+
+impl PortPlan {
+    /// The UDP destination (MAVSDK style) of boat `i`.
+    pub fn udp_out_port(&self, i: usize) -> Option<anyhow::Result<u16>> {
+        let base = self.udp_out_base?;
+        Some(port(base, if i < 10 { i } else { i + 10 }))
+    }
+
+    /// The endpoint configuration of boat `i`.
+    pub fn endpoint(&self, i: usize, tlog: Option<PathBuf>) -> anyhow::Result<EndpointConfig> {
+        let mut c = EndpointConfig::new(Sender {
+            system_id: system_id(i)?,
+            component_id: 1,
+        });
+        let bind_port = if self.udp_bind_base == 0 {
+            0
+        } else {
+            port(self.udp_bind_base, i)?
+        };
+        c.udp_bind = Some(SocketAddr::new(self.bind_ip, bind_port));
+        if let Some(p) = self.udp_out_port(i) {
+            c.udp_destinations
+                .push(SocketAddr::new(self.udp_out_ip, p?));
+        }
+        if let Some(gcs) = self.gcs {
+            c.udp_destinations.push(gcs);
+        }
+        if let Some(base) = self.tcp_base {
+            c.tcp_listen = Some(SocketAddr::new(self.bind_ip, port(base, 10 * i)?));
+        }
+        c.tlog = tlog;
+        Ok(c)
+    }
+}
+
+/// System id of boat `i`: `i + 1`, at most 254 (255 is the GCS's).
+pub fn system_id(i: usize) -> anyhow::Result<u8> {
+    u8::try_from(i + 1)
+        .ok()
+        .filter(|s| *s <= 254)
+        .with_context(|| format!("boat {i} would need system id {}, past 254", i + 1))
+}
+
+/// Where boat `i` starts: a grid of rows of ten, [`SPACING_M`] apart,
+/// east along the row and south row by row from `home`.
+pub fn start_position(home: Geo, i: usize) -> Geo {
+    LocalFrame::new(home).to_geo(Ned {
+        north: -((i / ROW) as f64) * SPACING_M,
+        east: (i % ROW) as f64 * SPACING_M,
+        down: 0.0,
+    })
+}
+
+/// A per-boat seed derived from the fleet's: distinct, reproducible streams.
+pub fn boat_seed(seed: u64, i: usize) -> u64 {
+    seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// What the fleet is built from.
+#[derive(Debug, Clone)]
+pub struct FleetConfig {
+    pub ships: usize,
+    /// Where boat 0 starts; the heading applies to every boat (rad from north).
+    pub home: Geo,
+    pub heading_rad: f64,
+    pub seed: u64,
+    pub ports: PortPlan,
+    /// One subdirectory per boat (`sys001`, ...), created if missing.
+    pub state_dir: PathBuf,
+    /// Directory for one `.tlog` per boat; `None`: no tlog.
+    pub tlog_dir: Option<PathBuf>,
+}
+
+/// One boat: the simulated vessel, its autopilot and its link.
+pub struct Boat {
+    index: usize,
+    sim: SimBoat,
+    autopilot: Autopilot,
+    endpoint: Endpoint,
+    state_dir: PathBuf,
+    cmd: ActuatorCommand,
+    measurements: Vec<Measurement>,
+    next_control_t: f64,
+    next_heartbeat_t: f64,
+    next_sim_state_t: f64,
+    rejects: RejectReporter,
+    next_reject_check_t: f64,
+}
+
+impl Boat {
+    /// Builds boat `i` of `config` and opens its endpoint (on the current
+    /// tokio runtime).
+    pub async fn open(config: &FleetConfig, i: usize) -> anyhow::Result<Self> {
+        let sysid = system_id(i)?;
+        let state_dir = config.state_dir.join(format!("sys{sysid:03}"));
+        std::fs::create_dir_all(&state_dir)
+            .with_context(|| format!("cannot create state directory {}", state_dir.display()))?;
+        let tlog = config
+            .tlog_dir
+            .as_ref()
+            .map(|d| d.join(format!("sys{sysid:03}.tlog")));
+        let endpoint_config = config.ports.endpoint(i, tlog)?;
+        let endpoint = Endpoint::open(endpoint_config)
+            .await
+            .with_context(|| format!("boat {sysid}"))?;
+        let mut sim_config =
+            SimConfig::aauship(start_position(config.home, i), boat_seed(config.seed, i));
+        sim_config.dt = SIM_DT;
+        sim_config.initial.psi = config.heading_rad;
+        let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
+        let autopilot = Autopilot::new(Autopilot::default_params());
+        Ok(Self {
+            index: i,
+            sim,
+            autopilot,
+            endpoint,
+            state_dir,
+            cmd: ActuatorCommand::default(),
+            measurements: Vec::with_capacity(16),
+            next_control_t: 0.0,
+            next_heartbeat_t: 0.0,
+            next_sim_state_t: 0.0,
+            rejects: RejectReporter::new(REJECT_REPORT_DT),
+            next_reject_check_t: 1.0,
+        })
+    }
+
+    pub fn system_id(&self) -> u8 {
+        self.endpoint.sender().system_id
+    }
+
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    pub fn endpoint(&self) -> &Endpoint {
+        &self.endpoint
+    }
+
+    pub fn truth(&self) -> &Truth {
+        self.sim.truth()
+    }
+
+    pub fn autopilot(&self) -> &Autopilot {
+        &self.autopilot
+    }
+
+    pub fn state_dir(&self) -> &Path {
+        &self.state_dir
+    }
+
+    /// Advances this boat by one simulation step, to `self.sim.time() + SIM_DT`.
+    pub fn step(&mut self) {
+        while let Some(inbound) = self.endpoint.try_recv() {
+            // The vehicle services take these over; until then a received
+            // frame is only logged (tlog) and counted.
+            tracing::trace!(sysid = self.system_id(), msg = ?inbound.frame.raw, "received");
+        }
+        self.sim.step(&self.cmd, &mut self.measurements);
+        for m in self.measurements.drain(..) {
+            self.autopilot.handle_measurement(&m);
+        }
+        let t = self.sim.time();
+        // Half a step of slack: times are multiples of SIM_DT up to rounding.
+        let due = |next: f64| t + 0.5 * SIM_DT >= next;
+        if due(self.next_control_t) {
+            self.cmd = self.autopilot.step(t);
+            self.next_control_t += CONTROL_DT;
+        }
+        if due(self.next_heartbeat_t) {
+            let hb = heartbeat(&self.autopilot);
+            self.endpoint.send(&hb);
+            self.next_heartbeat_t += HEARTBEAT_DT;
+        }
+        if due(self.next_sim_state_t) {
+            let s = sim_state(self.sim.truth());
+            self.endpoint.send(&s);
+            self.next_sim_state_t += SIM_STATE_DT;
+        }
+        if due(self.next_reject_check_t) {
+            self.next_reject_check_t += 1.0;
+            self.report_rejects(t);
+        }
+    }
+
+    /// Tells the operator (STATUSTEXT) and the log about rejected frames.
+    fn report_rejects(&mut self, t: f64) {
+        let counts = self.endpoint.counts();
+        if let Some(text) = self.rejects.poll(t, &counts) {
+            tracing::warn!(sysid = self.system_id(), "{text} ({counts})");
+            self.endpoint
+                .send(&statustext(MavSeverity::MAV_SEVERITY_WARNING, &text));
+        }
+    }
+
+    /// Pushes buffered log records to disk.
+    pub fn flush(&mut self) {
+        self.endpoint.flush();
+    }
+}
+
+/// HEARTBEAT of the ArduPilot Rover profile, built field by field.
+fn heartbeat(ap: &Autopilot) -> MavMessage {
+    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if ap.armed() {
+        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: ap.mode().number(),
+        mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode,
+        system_status: if ap.armed() {
+            MavState::MAV_STATE_ACTIVE
+        } else {
+            MavState::MAV_STATE_STANDBY
+        },
+        mavlink_version: 3,
+    })
+}
+
+fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    let mut data = STATUSTEXT_DATA {
+        severity,
+        ..STATUSTEXT_DATA::DEFAULT
+    };
+    let bytes = text.as_bytes();
+    let n = bytes.len().min(50);
+    let mut raw = [0u8; 50];
+    raw[..n].copy_from_slice(&bytes[..n]);
+    data.text = raw.into();
+    MavMessage::STATUSTEXT(data)
+}
+
+/// SIM_STATE: the vessel's truth. Attitude and rates from the model,
+/// velocity over ground in NED, and the accelerometer's view (specific force
+/// in the body frame: at rest it reads -9.81 m/s^2 on z).
+pub fn sim_state(truth: &Truth) -> MavMessage {
+    let [_, _, roll, pitch, yaw] = truth.eta;
+    let [_, _, p, q, r] = truth.nu;
+    let [u_dot, v_dot, ..] = truth.nu_dot;
+    let (sr, cr) = (roll * 0.5).sin_cos();
+    let (sp, cp) = (pitch * 0.5).sin_cos();
+    let (sy, cy) = (yaw * 0.5).sin_cos();
+    let yaw_wrapped = yaw.sin().atan2(yaw.cos());
+    let g = 9.80665;
+    let (lat_e7, lon_e7) = truth.geo.to_e7();
+    MavMessage::SIM_STATE(SIM_STATE_DATA {
+        q1: (cr * cp * cy + sr * sp * sy) as f32,
+        q2: (sr * cp * cy - cr * sp * sy) as f32,
+        q3: (cr * sp * cy + sr * cp * sy) as f32,
+        q4: (cr * cp * sy - sr * sp * cy) as f32,
+        roll: roll as f32,
+        pitch: pitch as f32,
+        yaw: yaw_wrapped as f32,
+        xacc: (u_dot + g * pitch.sin()) as f32,
+        yacc: (v_dot - g * pitch.cos() * roll.sin()) as f32,
+        zacc: (-g * pitch.cos() * roll.cos()) as f32,
+        xgyro: p as f32,
+        ygyro: q as f32,
+        zgyro: r as f32,
+        lat: truth.geo.lat_deg as f32,
+        lon: truth.geo.lon_deg as f32,
+        alt: truth.geo.alt_m as f32,
+        std_dev_horz: 0.0,
+        std_dev_vert: 0.0,
+        vn: truth.v_ground_ned[0] as f32,
+        ve: truth.v_ground_ned[1] as f32,
+        vd: 0.0,
+        lat_int: lat_e7,
+        lon_int: lon_e7,
+    })
+}
+
+/// Every boat of a run.
+pub struct Fleet {
+    boats: Vec<Boat>,
+    steps: u64,
+}
+
+impl Fleet {
+    /// Opens every boat; the first failure (a port taken, a directory that
+    /// cannot be made) stops it with the boat named.
+    pub async fn open(config: &FleetConfig) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            (1..=254).contains(&config.ships),
+            "--ships must be 1..=254 (system ids 1..=254), got {}",
+            config.ships
+        );
+        if let Some(dir) = &config.tlog_dir {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create tlog directory {}", dir.display()))?;
+        }
+        let mut boats = Vec::with_capacity(config.ships);
+        for i in 0..config.ships {
+            boats.push(Boat::open(config, i).await?);
+        }
+        Ok(Self { boats, steps: 0 })
+    }
+
+    /// Advances every boat by one [`SIM_DT`].
+    pub fn step(&mut self) {
+        for b in &mut self.boats {
+            b.step();
+        }
+        self.steps += 1;
+    }
+
+    /// Sim time, s.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * SIM_DT
+    }
+
+    pub fn boats(&self) -> &[Boat] {
+        &self.boats
+    }
+
+    /// True while any boat has a client attached.
+    pub fn has_clients(&self) -> bool {
+        self.boats.iter().any(|b| b.endpoint.has_clients())
+    }
+
+    pub fn flush(&mut self) {
+        for b in &mut self.boats {
+            b.flush();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ports_follow_the_px4_and_ardupilot_conventions_and_skip_the_gcs_port() {
+        let p = PortPlan::default();
+        let out: Vec<u16> = (0..13)
+            .map(|i| p.udp_out_port(i).unwrap().unwrap())
+            .collect();
+        assert_eq!(
+            out,
+            vec![
+                14540, 14541, 14542, 14543, 14544, 14545, 14546, 14547, 14548, 14549, 14560, 14561,
+                14562
+            ]
+        );
+        let c = p.endpoint(2, None).unwrap();
+        assert_eq!(c.sender.system_id, 3);
+        assert_eq!(c.tcp_listen.unwrap().port(), 5780);
+        assert_eq!(c.udp_bind.unwrap().port(), 18572);
+        let dests: Vec<u16> = c.udp_destinations.iter().map(|a| a.port()).collect();
+        assert_eq!(dests, vec![14542, 14550]);
+    }
+
+    #[test]
+    fn system_ids_stop_at_254() {
+        assert_eq!(system_id(0).unwrap(), 1);
+        assert_eq!(system_id(253).unwrap(), 254);
+        assert!(system_id(254).is_err());
+    }
+
+    #[test]
+    fn a_port_past_65535_is_an_error_not_a_wrap() {
+        let p = PortPlan {
+            tcp_base: Some(65000),
+            ..PortPlan::default()
+        };
+        let err = p.endpoint(100, None).unwrap_err();
+        assert!(err.to_string().contains("past 65535"), "{err}");
+    }
+
+    #[test]
+    fn boats_start_on_a_grid_spacing_apart() {
+        let home = Geo {
+            lat_deg: 57.05,
+            lon_deg: 9.92,
+            alt_m: 0.0,
+        };
+        let frame = LocalFrame::new(home);
+        let at = |i| frame.to_ned(start_position(home, i));
+        assert!(at(0).north.abs() < 1e-6 && at(0).east.abs() < 1e-6);
+        assert!((at(1).east - SPACING_M).abs() < 1e-6, "{:?}", at(1));
+        assert!(at(1).north.abs() < 1e-6);
+        assert!((at(10).north + SPACING_M).abs() < 1e-6, "{:?}", at(10));
+        assert!((at(13).east - 3.0 * SPACING_M).abs() < 1e-6);
+        assert_ne!(boat_seed(1, 0), boat_seed(1, 1));
+    }
+
+    #[test]
+    fn sim_state_carries_the_truth() {
+        let home = Geo {
+            lat_deg: 57.05,
+            lon_deg: 9.92,
+            alt_m: 0.0,
+        };
+        let mut cfg = SimConfig::aauship(home, 3);
+        cfg.initial.psi = 0.5 + 2.0 * std::f64::consts::TAU;
+        let mut sim = SimBoat::new(cfg).unwrap();
+        let mut out = Vec::new();
+        sim.step(&ActuatorCommand::mains(200.0, 200.0), &mut out);
+        let truth = *sim.truth();
+        let MavMessage::SIM_STATE(s) = sim_state(&truth) else {
+            panic!("SIM_STATE expected")
+        };
+        assert!((s.yaw - 0.5).abs() < 1e-3, "yaw wrapped: {}", s.yaw);
+        assert!((f64::from(s.lat) - 57.05).abs() < 1e-4);
+        assert_eq!(s.lat_int, truth.geo.to_e7().0);
+        assert!((s.lat_int as f64 * 1e-7 - 57.05).abs() < 1e-6);
+        let norm = s.q1 * s.q1 + s.q2 * s.q2 + s.q3 * s.q3 + s.q4 * s.q4;
+        assert!((norm - 1.0).abs() < 1e-5);
+        // Quaternion yaw matches the Euler yaw.
+        let yaw_q =
+            (2.0 * (s.q1 * s.q4 + s.q2 * s.q3)).atan2(1.0 - 2.0 * (s.q3 * s.q3 + s.q4 * s.q4));
+        assert!((yaw_q - s.yaw).abs() < 1e-4);
+        assert!(
+            (s.zacc + 9.80665).abs() < 0.2,
+            "level boat: zacc {}",
+            s.zacc
+        );
+        assert_eq!(s.vn, truth.v_ground_ned[0] as f32);
+    }
+}
