@@ -74,6 +74,9 @@ pub struct Vessel {
     /// `T` for all four thrusters.
     t_all: SMatrix<f64, DOF, THRUSTERS>,
     motor_lag_s: f64,
+    /// Exact discretisation of the lag, `1 - exp(-dt / T)`, for step `lag_dt`.
+    lag_dt: f64,
+    lag_k: f64,
     /// Generalised position `[x, y, phi, theta, psi]`, m and rad.
     pub eta: [f64; DOF],
     /// Velocity relative to the water `[u, v, p, q, r]`, m/s and rad/s.
@@ -103,6 +106,8 @@ impl Vessel {
             g: model.restoring_matrix(),
             t_all: SMatrix::from_fn(|i, j| t[i][j]),
             motor_lag_s: hull.motor_lag_s,
+            lag_dt: f64::NAN,
+            lag_k: 1.0,
             eta: [0.0; DOF],
             nu: [0.0; DOF],
             nu_dot: [0.0; DOF],
@@ -144,11 +149,15 @@ impl Vessel {
         tau_env: &[f64; DOF],
         current_ned: [f64; 2],
     ) {
-        let k = if self.motor_lag_s > 0.0 {
-            1.0 - (-dt / self.motor_lag_s).exp()
-        } else {
-            1.0
-        };
+        if dt != self.lag_dt {
+            self.lag_dt = dt;
+            self.lag_k = if self.motor_lag_s > 0.0 {
+                1.0 - (-dt / self.motor_lag_s).exp()
+            } else {
+                1.0
+            };
+        }
+        let k = self.lag_k;
         for (f, c) in self.thrust_n.iter_mut().zip(thrust_cmd_n) {
             *f += k * (c - *f);
         }

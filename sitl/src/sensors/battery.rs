@@ -168,6 +168,9 @@ pub struct BatteryPack {
     cfg: BatteryConfig,
     cells: [[Cell; 4]; 2],
     banks: [BankTruth; 2],
+    /// Discretisation of the RC branch for step `rc_dt`.
+    rc_dt: f64,
+    rc_k: f64,
 }
 
 impl BatteryPack {
@@ -197,6 +200,8 @@ impl BatteryPack {
             }; 2],
             cfg,
             cells,
+            rc_dt: f64::NAN,
+            rc_k: 0.0,
         };
         pack.update_truth([0.0; 2]);
         pack
@@ -237,7 +242,11 @@ impl BatteryPack {
                 + self.thruster_power_w(thrust_n[MAIN_PORT], u)
                 + self.thruster_power_w(thrust_n[BOW_AFT], 0.0),
         ];
-        let k = 1.0 - (-dt / self.cfg.rc_time_s).exp();
+        if dt != self.rc_dt {
+            self.rc_dt = dt;
+            self.rc_k = 1.0 - (-dt / self.cfg.rc_time_s).exp();
+        }
+        let k = self.rc_k;
         let mut current = [0.0; 2];
         for b in 0..2 {
             let v_bank: f64 = self.banks[b].cells_v.iter().sum::<f64>().max(1.0);
