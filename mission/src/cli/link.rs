@@ -264,11 +264,9 @@ impl Progress {
 /// `label [=========>          ] 45/100`
 pub fn bar(label: &str, done: usize, total: usize) -> String {
     const WIDTH: usize = 30;
-    let filled = if total == 0 {
-        WIDTH
-    } else {
-        done.min(total) * WIDTH / total
-    };
+    let filled = (done.min(total) * WIDTH)
+        .checked_div(total)
+        .unwrap_or(WIDTH);
     let head = if filled < WIDTH { ">" } else { "" };
     let rest = WIDTH - filled - head.len();
     format!(

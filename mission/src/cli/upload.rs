@@ -110,14 +110,16 @@ mod tests {
 
     #[test]
     fn uploads_what_the_file_holds_unless_told() {
-        let mut f = PlanFile::default();
-        f.mission = PlanFile::with_home(
-            Geo::new(57.0, 9.9, 0.0),
-            vec![MissionItem::waypoint(0, Geo::new(57.001, 9.9, 0.0))],
-        );
         let mut r = MissionItem::waypoint(0, Geo::new(57.0, 9.9, 0.0));
         r.command = cmd::NAV_RALLY_POINT;
-        f.rally = MissionPlan::new(vec![r]);
+        let f = PlanFile {
+            mission: PlanFile::with_home(
+                Geo::new(57.0, 9.9, 0.0),
+                vec![MissionItem::waypoint(0, Geo::new(57.001, 9.9, 0.0))],
+            ),
+            rally: MissionPlan::new(vec![r]),
+            ..PlanFile::default()
+        };
         let types: Vec<_> = plans_to_upload(&f, &[]).iter().map(|(t, _)| *t).collect();
         assert_eq!(types, vec![MissionType::Mission, MissionType::Rally]);
         let types: Vec<_> = plans_to_upload(&f, &[PlanKind::Fence])

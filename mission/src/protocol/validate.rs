@@ -120,15 +120,15 @@ pub fn check_item(t: MissionType, it: &MissionItem, count: u16) -> Result<(), R>
                 return Err(R::MAV_MISSION_INVALID_PARAM2);
             }
         }
-        cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION | cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
-            if !(it.param1.is_finite() && it.param1 >= 3.0 && it.param1.fract() == 0.0) {
-                return Err(R::MAV_MISSION_INVALID_PARAM1);
-            }
+        cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION | cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+            if !(it.param1.is_finite() && it.param1 >= 3.0 && it.param1.fract() == 0.0) =>
+        {
+            return Err(R::MAV_MISSION_INVALID_PARAM1);
         }
-        cmd::NAV_FENCE_CIRCLE_INCLUSION | cmd::NAV_FENCE_CIRCLE_EXCLUSION => {
-            if !(it.param1.is_finite() && it.param1 > 0.0) {
-                return Err(R::MAV_MISSION_INVALID_PARAM1);
-            }
+        cmd::NAV_FENCE_CIRCLE_INCLUSION | cmd::NAV_FENCE_CIRCLE_EXCLUSION
+            if !(it.param1.is_finite() && it.param1 > 0.0) =>
+        {
+            return Err(R::MAV_MISSION_INVALID_PARAM1);
         }
         _ => {}
     }
