@@ -262,7 +262,10 @@ impl ParamStore {
             _ => std::path::PathBuf::from("."),
         };
         let file_name = path.file_name().ok_or_else(|| {
-            std::io::Error::new(std::io::ErrorKind::InvalidInput, "parameter path has no file name")
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "parameter path has no file name",
+            )
         })?;
         let mut tmp_name = file_name.to_os_string();
         tmp_name.push(".tmp");
@@ -524,12 +527,21 @@ mod tests {
         s.save(&path).unwrap();
         let full = std::fs::read_to_string(&path).unwrap();
 
-        let cases: Vec<(String, fn(&PersistError) -> bool)> = vec![
-            (full[..full.len() / 2].to_string(), |e| matches!(e, PersistError::Truncated)),
+        type Expect = fn(&PersistError) -> bool;
+        let cases: Vec<(String, Expect)> = vec![
+            (full[..full.len() / 2].to_string(), |e| {
+                matches!(e, PersistError::Truncated)
+            }),
             (String::new(), |e| matches!(e, PersistError::Truncated)),
-            (full.replace("9", "nine"), |e| matches!(e, PersistError::Corrupt { .. })),
-            (full.replace("# end 3", "# end 4"), |e| matches!(e, PersistError::Corrupt { .. })),
-            ("garbage\n# end 0\n".to_string(), |e| matches!(e, PersistError::Corrupt { line: 1, .. })),
+            (full.replace("9", "nine"), |e| {
+                matches!(e, PersistError::Corrupt { .. })
+            }),
+            (full.replace("# end 3", "# end 4"), |e| {
+                matches!(e, PersistError::Corrupt { .. })
+            }),
+            ("garbage\n# end 0\n".to_string(), |e| {
+                matches!(e, PersistError::Corrupt { line: 1, .. })
+            }),
         ];
         for (text, is_expected) in cases {
             std::fs::write(&path, &text).unwrap();

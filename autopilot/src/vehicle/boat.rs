@@ -44,7 +44,8 @@ pub fn boat_vehicle(
     let sysid = params.get("SYSID_THISMAV") as u8;
     let identity = Identity::survey_boat(sysid);
     let mut autopilot = Autopilot::new(params);
-    let mut server = MissionServer::new(ServerConfig::new(identity.system_id, identity.component_id));
+    let mut server =
+        MissionServer::new(ServerConfig::new(identity.system_id, identity.component_id));
     for (t, plan) in plans {
         if t == MissionType::Mission {
             autopilot.set_mission(plan.clone());
@@ -174,7 +175,8 @@ impl VehicleBackend for Autopilot {
         let mains = (cmd.pwm[crate::sensors::thruster::MAIN_STARBOARD]
             + cmd.pwm[crate::sensors::thruster::MAIN_PORT])
             / 2.0;
-        s.throttle_pct = (mains / crate::sensors::ActuatorCommand::PWM_MAX * 100.0).clamp(0.0, 100.0);
+        s.throttle_pct =
+            (mains / crate::sensors::ActuatorCommand::PWM_MAX * 100.0).clamp(0.0, 100.0);
         s
     }
 
@@ -226,7 +228,12 @@ impl VehicleBackend for Autopilot {
         Ok(())
     }
 
-    fn guided_goto(&mut self, now: f64, target: Geo, speed_m_s: Option<f64>) -> Result<(), Refusal> {
+    fn guided_goto(
+        &mut self,
+        now: f64,
+        target: Geo,
+        speed_m_s: Option<f64>,
+    ) -> Result<(), Refusal> {
         if let Some(v) = speed_m_s {
             Autopilot::set_speed(self, v).map_err(|r| Refusal::denied(r.reason))?;
         }
@@ -489,11 +496,18 @@ mod tests {
         r.sent.clear();
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
-        let prearm: Vec<_> = r.texts().into_iter().filter(|t| t.starts_with("PreArm")).collect();
+        let prearm: Vec<_> = r
+            .texts()
+            .into_iter()
+            .filter(|t| t.starts_with("PreArm"))
+            .collect();
         assert_eq!(prearm.len(), 1, "{prearm:?}");
         r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::DOCK as f32));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
-        assert!(r.texts().iter().any(|t| t.contains("DOCK is not available")));
+        assert!(r
+            .texts()
+            .iter()
+            .any(|t| t.contains("DOCK is not available")));
     }
 
     #[test]
@@ -525,7 +539,10 @@ mod tests {
             .unwrap();
         assert!((pos.lat - 570_500_000).abs() < 50, "{}", pos.lat);
         assert!((pos.lon - 99_200_000).abs() < 50, "{}", pos.lon);
-        assert!(r.sent.iter().any(|o| matches!(o.msg, MavMessage::HOME_POSITION(_))));
+        assert!(r
+            .sent
+            .iter()
+            .any(|o| matches!(o.msg, MavMessage::HOME_POSITION(_))));
 
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
@@ -556,7 +573,8 @@ mod tests {
         for seq in 0..2u16 {
             assert!(
                 r.sent.iter().any(|o| matches!(&o.msg,
-                    MavMessage::MISSION_REQUEST_INT(q) if q.seq == seq) && o.target == Some(GCS)),
+                    MavMessage::MISSION_REQUEST_INT(q) if q.seq == seq)
+                    && o.target == Some(GCS)),
                 "no request for {seq}"
             );
             r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {

@@ -168,7 +168,11 @@ impl<B: VehicleBackend> Vehicle<B> {
     /// Reports a refusal to the operator (unless the backend's own text
     /// already gave the reason) and maps it to a result.
     fn refused(&mut self, what: &str, r: &Refusal) -> MavResult {
-        self.explain(Severity::Warning, &format!("{what}: {}", r.reason), &r.reason);
+        self.explain(
+            Severity::Warning,
+            &format!("{what}: {}", r.reason),
+            &r.reason,
+        );
         result_of(r)
     }
 
@@ -213,14 +217,19 @@ impl<B: VehicleBackend> Vehicle<B> {
                 match whole(c.p[1], u32::MAX) {
                     Some(mode) => self.change_mode(now, mode),
                     None => {
-                        self.text(Severity::Warning, &format!("Mode {} is not a mode number", c.p[1]));
+                        self.text(
+                            Severity::Warning,
+                            &format!("Mode {} is not a mode number", c.p[1]),
+                        );
                         FAILED
                     }
                 }
             }
             MAV_CMD_NAV_RETURN_TO_LAUNCH => self.change_mode(now, modes::RTL),
             MAV_CMD_MISSION_START => {
-                let first = whole(c.p[0], u16::MAX as u32).filter(|&f| f > 0).map(|f| f as u16);
+                let first = whole(c.p[0], u16::MAX as u32)
+                    .filter(|&f| f > 0)
+                    .map(|f| f as u16);
                 match self.backend.start_mission(now, first) {
                     Ok(()) => ACCEPTED,
                     Err(r) => self.refused("Mission start refused", &r),

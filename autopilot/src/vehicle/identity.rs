@@ -147,7 +147,9 @@ mod tests {
         assert_eq!(h.mavtype, MavType::MAV_TYPE_SURFACE_BOAT);
         assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
         assert_eq!(h.custom_mode, 4);
-        assert!(!h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+        assert!(!h
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         assert_eq!(h.system_status, MavState::MAV_STATE_STANDBY);
     }
 
@@ -160,7 +162,9 @@ mod tests {
             unreachable!()
         };
         assert_eq!(h.system_status, MavState::MAV_STATE_ACTIVE);
-        assert!(h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+        assert!(h
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         s.failsafe = true;
         let MavMessage::HEARTBEAT(h) = id.heartbeat(&s) else {
             unreachable!()

@@ -29,6 +29,7 @@ pub mod identity;
 pub mod modes;
 pub mod param_service;
 pub mod statustext;
+pub mod storage;
 pub mod streams;
 pub mod systems;
 pub mod telemetry;
@@ -121,16 +122,80 @@ pub trait MissionEndpoint<B> {
 /// Vehicle-level parameters (declared here, read by their users: the
 /// failsafes, the formation layer, the battery monitor).
 pub const PARAMS: &[ParamDef] = &[
-    ParamDef::int("SYSID_THISMAV", 1.0, 254.0, 1.0, "MAVLink system id of this vehicle (applies at restart)"),
-    ParamDef::int("SYSID_MYGCS", 1.0, 255.0, 255.0, "system id of the ground station whose heartbeat counts for the GCS failsafe"),
-    ParamDef::int("FS_ACTION", 0.0, 4.0, 2.0, "failsafe action: 0 nothing, 1 RTL, 2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold"),
-    ParamDef::real("FS_TIMEOUT", "s", 1.0, 100.0, 5.0, "how long a failsafe condition must last before its action"),
-    ParamDef::int("FS_GCS_ENABLE", 0.0, 2.0, 0.0, "GCS heartbeat loss failsafe: 0 off, 1 on, 2 on but continue in AUTO"),
-    ParamDef::real("BATT_LOW_VOLT", "V", 0.0, 30.0, 14.0, "pack voltage below which a battery bank is low (4S: 3.5 V per cell)"),
-    ParamDef::int("FOLL_SYSID", 0.0, 255.0, 0.0, "system id to follow in FOLLOW (0: the first one heard)"),
-    ParamDef::real("FOLL_OFS_X", "m", -1000.0, 1000.0, 0.0, "follow offset, north or forward of the leader"),
-    ParamDef::real("FOLL_OFS_Y", "m", -1000.0, 1000.0, 0.0, "follow offset, east or right of the leader"),
-    ParamDef::int("FOLL_OFS_TYPE", 0.0, 1.0, 0.0, "follow offset frame: 0 NED, 1 relative to the leader's heading"),
+    ParamDef::int(
+        "SYSID_THISMAV",
+        1.0,
+        254.0,
+        1.0,
+        "MAVLink system id of this vehicle (applies at restart)",
+    ),
+    ParamDef::int(
+        "SYSID_MYGCS",
+        1.0,
+        255.0,
+        255.0,
+        "system id of the ground station whose heartbeat counts for the GCS failsafe",
+    ),
+    ParamDef::int(
+        "FS_ACTION",
+        0.0,
+        4.0,
+        2.0,
+        "failsafe action: 0 nothing, 1 RTL, 2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold",
+    ),
+    ParamDef::real(
+        "FS_TIMEOUT",
+        "s",
+        1.0,
+        100.0,
+        5.0,
+        "how long a failsafe condition must last before its action",
+    ),
+    ParamDef::int(
+        "FS_GCS_ENABLE",
+        0.0,
+        2.0,
+        0.0,
+        "GCS heartbeat loss failsafe: 0 off, 1 on, 2 on but continue in AUTO",
+    ),
+    ParamDef::real(
+        "BATT_LOW_VOLT",
+        "V",
+        0.0,
+        30.0,
+        14.0,
+        "pack voltage below which a battery bank is low (4S: 3.5 V per cell)",
+    ),
+    ParamDef::int(
+        "FOLL_SYSID",
+        0.0,
+        255.0,
+        0.0,
+        "system id to follow in FOLLOW (0: the first one heard)",
+    ),
+    ParamDef::real(
+        "FOLL_OFS_X",
+        "m",
+        -1000.0,
+        1000.0,
+        0.0,
+        "follow offset, north or forward of the leader",
+    ),
+    ParamDef::real(
+        "FOLL_OFS_Y",
+        "m",
+        -1000.0,
+        1000.0,
+        0.0,
+        "follow offset, east or right of the leader",
+    ),
+    ParamDef::int(
+        "FOLL_OFS_TYPE",
+        0.0,
+        1.0,
+        0.0,
+        "follow offset frame: 0 NED, 1 relative to the leader's heading",
+    ),
 ];
 
 /// Every parameter group the vehicle declares: merge them into the
@@ -261,7 +326,8 @@ impl<B: VehicleBackend> Vehicle<B> {
     /// Feeds one decoded message from `from`.
     pub fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) {
         self.last_now = self.last_now.max(now);
-        if from.system_id == self.identity.system_id && from.component_id == self.identity.component_id
+        if from.system_id == self.identity.system_id
+            && from.component_id == self.identity.component_id
         {
             return; // our own frame echoed back by a router
         }

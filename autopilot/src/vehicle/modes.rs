@@ -21,7 +21,8 @@ pub const GUIDED: u32 = 15;
 
 /// Every Rover mode number, in numeric order.
 pub const ALL: &[u32] = &[
-    MANUAL, ACRO, STEERING, HOLD, LOITER, FOLLOW, SIMPLE, DOCK, CIRCLE, AUTO, RTL, SMART_RTL, GUIDED,
+    MANUAL, ACRO, STEERING, HOLD, LOITER, FOLLOW, SIMPLE, DOCK, CIRCLE, AUTO, RTL, SMART_RTL,
+    GUIDED,
 ];
 
 /// The name ArduPilot and MAVProxy show for a Rover mode number.

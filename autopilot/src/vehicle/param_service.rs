@@ -123,7 +123,11 @@ impl ParamLists {
                     self.transfers.remove(0);
                 }
             }
-            if self.transfers.first().is_some_and(|t| t.next >= store.len()) {
+            if self
+                .transfers
+                .first()
+                .is_some_and(|t| t.next >= store.len())
+            {
                 self.transfers.remove(0);
             }
         }
@@ -162,7 +166,10 @@ mod tests {
     fn lookup_by_index_and_by_name() {
         let s = ParamStore::new([DEFS]);
         assert_eq!(lookup(&s, 1, &[0; 16]), Lookup::Found(1));
-        assert_eq!(lookup(&s, -1, &encode_param_id("WP_SPEED")), Lookup::Found(1));
+        assert_eq!(
+            lookup(&s, -1, &encode_param_id("WP_SPEED")),
+            Lookup::Found(1)
+        );
         assert!(matches!(lookup(&s, 5, &[0; 16]), Lookup::NotFound(_)));
         assert!(matches!(
             lookup(&s, -1, &encode_param_id("NOPE")),

@@ -87,7 +87,10 @@ mod tests {
         let t = texts(&m);
         assert_eq!(t.len(), 3);
         assert!(t.iter().all(|(_, id, _)| *id == 7));
-        assert_eq!(t.iter().map(|(_, _, s)| *s).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert_eq!(
+            t.iter().map(|(_, _, s)| *s).collect::<Vec<_>>(),
+            vec![0, 1, 2]
+        );
         let joined: String = t.iter().map(|(s, _, _)| s.as_str()).collect();
         assert_eq!(joined, long);
         // Exactly 100 bytes: a terminating empty chunk follows.

@@ -195,7 +195,12 @@ impl Streams {
 
     /// MAV_CMD_SET_MESSAGE_INTERVAL: `interval_us` -1 stops, 0 restores the
     /// default, a positive value sets the interval (at least [`MIN_INTERVAL_S`]).
-    pub fn set_interval(&mut self, now: f64, msg_id: u32, interval_us: f32) -> Result<(), RateError> {
+    pub fn set_interval(
+        &mut self,
+        now: f64,
+        msg_id: u32,
+        interval_us: f32,
+    ) -> Result<(), RateError> {
         let rate = if interval_us == -1.0 {
             Override::Stopped
         } else if interval_us == 0.0 {
@@ -289,7 +294,10 @@ mod tests {
         let mut s = Streams::new(0.0);
         assert_eq!(count(&mut s, &p, id::HEARTBEAT, 0.0, 10.0, 0.001), 10);
         let mut s = Streams::new(0.0);
-        assert_eq!(count(&mut s, &p, id::GLOBAL_POSITION_INT, 0.0, 10.0, 0.001), 40);
+        assert_eq!(
+            count(&mut s, &p, id::GLOBAL_POSITION_INT, 0.0, 10.0, 0.001),
+            40
+        );
         let mut s = Streams::new(0.0);
         assert_eq!(count(&mut s, &p, id::BATTERY_STATUS, 0.0, 10.0, 0.001), 10);
     }
@@ -306,7 +314,10 @@ mod tests {
         s.set_interval(2.0, id::ATTITUDE, 0.0).unwrap();
         assert_eq!(s.interval_of(id::ATTITUDE, &p), Ok(Some(0.25)));
         assert_eq!(s.set_interval(2.0, 9999, 1e6), Err(RateError::NotStreamed));
-        assert_eq!(s.set_interval(2.0, id::ATTITUDE, -5.0), Err(RateError::BadInterval));
+        assert_eq!(
+            s.set_interval(2.0, id::ATTITUDE, -5.0),
+            Err(RateError::BadInterval)
+        );
     }
 
     #[test]

@@ -120,7 +120,10 @@ fn sensor_bits(s: &VehicleSnapshot) -> [MavSysStatusSensor; 3] {
             h.depth,
             MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_LASER_POSITION,
         ),
-        (h.motors, MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS),
+        (
+            h.motors,
+            MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS,
+        ),
         (h.prearm, MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK),
     ];
     let mut out = [MavSysStatusSensor::empty(); 3];
@@ -174,7 +177,9 @@ pub fn sys_status(s: &VehicleSnapshot) -> MavMessage {
 
 fn remaining_pct(consumed_mah: f64, capacity_mah: f64) -> i8 {
     if capacity_mah > 0.0 && consumed_mah.is_finite() {
-        (100.0 * (1.0 - consumed_mah / capacity_mah)).clamp(0.0, 100.0).round() as i8
+        (100.0 * (1.0 - consumed_mah / capacity_mah))
+            .clamp(0.0, 100.0)
+            .round() as i8
     } else {
         -1
     }
@@ -245,10 +250,7 @@ pub fn attitude(s: &VehicleSnapshot, cx: &Context) -> MavMessage {
 }
 
 pub fn global_position_int(s: &VehicleSnapshot, cx: &Context) -> MavMessage {
-    let hdg = s
-        .attitude
-        .map(|a| cdeg_0_360(a.yaw))
-        .unwrap_or(u16::MAX);
+    let hdg = s.attitude.map(|a| cdeg_0_360(a.yaw)).unwrap_or(u16::MAX);
     let d = match &s.position {
         Some(p) => {
             let home_alt = s.home.map(|h| h.alt_m).unwrap_or(p.geo.alt_m);

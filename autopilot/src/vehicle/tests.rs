@@ -76,7 +76,10 @@ impl TestBoat {
 
     fn step(&mut self, dt: f64) {
         self.vel_ned = [0.0; 3];
-        let Some(target) = self.target.filter(|_| self.armed && self.mode == modes::GUIDED) else {
+        let Some(target) = self
+            .target
+            .filter(|_| self.armed && self.mode == modes::GUIDED)
+        else {
             return;
         };
         let frame = LocalFrame::new(self.pos);
@@ -92,11 +95,7 @@ impl TestBoat {
             east: d.east / dist * step,
             down: 0.0,
         });
-        self.vel_ned = [
-            d.north / dist * self.speed,
-            d.east / dist * self.speed,
-            0.0,
-        ];
+        self.vel_ned = [d.north / dist * self.speed, d.east / dist * self.speed, 0.0];
     }
 }
 
@@ -316,7 +315,10 @@ impl Sim {
     }
 
     fn since(&self, t0: f64) -> impl Iterator<Item = &Outgoing> {
-        self.sent.iter().filter(move |(t, _)| *t >= t0).map(|(_, o)| o)
+        self.sent
+            .iter()
+            .filter(move |(t, _)| *t >= t0)
+            .map(|(_, o)| o)
     }
 
     fn clear(&mut self) {
@@ -396,7 +398,11 @@ fn banner_first_then_heartbeat_with_rover_identity_at_1_hz() {
     s.run_until(9.5);
     match &s.sent[0].1.msg {
         MavMessage::STATUSTEXT(t) => {
-            assert!(t.text.to_str().unwrap().starts_with(identity::SOFTWARE_NAME))
+            assert!(t
+                .text
+                .to_str()
+                .unwrap()
+                .starts_with(identity::SOFTWARE_NAME))
         }
         m => panic!("first message is {m:?}"),
     }
@@ -414,7 +420,9 @@ fn banner_first_then_heartbeat_with_rover_identity_at_1_hz() {
         assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA);
         assert_eq!(h.custom_mode, modes::HOLD);
         assert_eq!(h.system_status, MavState::MAV_STATE_STANDBY);
-        assert!(!h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+        assert!(!h
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
         assert!((t - t.round()).abs() < 1e-6, "heartbeat at {t}");
     }
 }
@@ -446,7 +454,10 @@ fn every_minimal_and_expected_message_arrives_within_5_s() {
     // Default rates: 4 Hz position, 1 Hz battery (two banks each time).
     assert_eq!(s.count(id::GLOBAL_POSITION_INT), 20);
     assert_eq!(s.count(id::BATTERY_STATUS), 10);
-    assert!(s.sent.iter().all(|(_, o)| o.target.is_none() || matches!(o.msg, MavMessage::STATUSTEXT(_))));
+    assert!(s
+        .sent
+        .iter()
+        .all(|(_, o)| o.target.is_none() || matches!(o.msg, MavMessage::STATUSTEXT(_))));
 }
 
 #[test]
@@ -468,7 +479,10 @@ fn battery_status_one_per_bank_with_four_cells() {
         assert_eq!(b.voltages_ext, [0; 4]);
         assert_eq!(b.current_battery, 320);
         assert!(b.fault_bitmask.is_empty());
-        assert_eq!(b.charge_state, MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK);
+        assert_eq!(
+            b.charge_state,
+            MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK
+        );
     }
     assert_eq!(banks[0].battery_remaining, 90);
     assert_eq!(banks[1].battery_remaining, 85);
@@ -488,7 +502,10 @@ fn echosounder_as_distance_sensor_down_and_water_depth() {
             _ => None,
         })
         .unwrap();
-    assert_eq!(d.orientation, MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270);
+    assert_eq!(
+        d.orientation,
+        MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270
+    );
     assert_eq!(d.orientation as u8, 25);
     assert_eq!(d.current_distance, 725);
     assert_eq!((d.min_distance, d.max_distance), (30, 10000));
@@ -540,7 +557,10 @@ fn qgc_connect_sequence() {
     s.clear();
     s.send(GCS, gcs_heartbeat());
     // The banner again, now that a ground station listens.
-    assert!(s.texts().iter().any(|t| t.starts_with(identity::SOFTWARE_NAME)));
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t.starts_with(identity::SOFTWARE_NAME)));
     s.send(GCS, request_message(id::AUTOPILOT_VERSION));
     let a = last_ack(&s);
     assert_eq!(a.command, MavCmd::MAV_CMD_REQUEST_MESSAGE);
@@ -601,7 +621,10 @@ fn qgc_connect_sequence() {
             mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
         }),
     );
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_ACK(_))));
+    assert!(s
+        .sent
+        .iter()
+        .any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_ACK(_))));
 }
 
 #[test]
@@ -633,7 +656,15 @@ fn mavsdk_connect_sequence() {
         mavsdk,
         long(
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-            [id::GLOBAL_POSITION_INT as f32, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [
+                id::GLOBAL_POSITION_INT as f32,
+                100_000.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
         ),
     );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
@@ -728,14 +759,21 @@ fn mavproxy_mode_switch_by_set_mode_message() {
         })
         .unwrap();
     assert_eq!(hb.custom_mode, modes::MANUAL);
-    assert!(hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED));
+    assert!(hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED));
     assert!(s.texts().iter().any(|t| t == "Mode MANUAL"));
 }
 
 #[test]
 fn arming_refused_with_a_reason_then_forced() {
     let mut s = Sim::new();
-    let arm = |p2| long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, p2, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let arm = |p2| {
+        long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, p2, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    };
     s.send(GCS, arm(0.0));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_FAILED);
     assert!(s.texts().iter().any(|t| t == "PreArm: GPS has no 3D fix"));
@@ -753,7 +791,9 @@ fn arming_refused_with_a_reason_then_forced() {
             _ => None,
         })
         .unwrap();
-    assert!(hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+    assert!(hb
+        .base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
     s.send(GCS, long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
@@ -767,7 +807,13 @@ fn do_set_mode_to_each_rover_mode() {
     s.v.backend_mut().mission_count = 3;
     for &mode in modes::ALL {
         s.clear();
-        s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        s.send(
+            GCS,
+            long(
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, mode as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ),
+        );
         let a = last_ack(&s);
         let available = matches!(
             mode,
@@ -779,13 +825,29 @@ fn do_set_mode_to_each_rover_mode() {
         } else {
             assert_eq!(a.result, MavResult::MAV_RESULT_FAILED, "mode {mode}");
             let name = modes::name(mode).unwrap();
-            assert!(s.texts().iter().any(|t| t.contains(name)), "{:?}", s.texts());
+            assert!(
+                s.texts().iter().any(|t| t.contains(name)),
+                "{:?}",
+                s.texts()
+            );
         }
     }
     // A number that is no Rover mode, and base mode without the custom flag.
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_FAILED);
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_MODE, [0.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [0.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_UNSUPPORTED);
 }
 
@@ -804,7 +866,10 @@ fn unknown_command_is_unsupported() {
 fn a_retry_with_confirmation_is_answered_from_the_cache() {
     let mut s = Sim::new();
     s.v.backend_mut().gps_acquired();
-    let mut m = long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, modes::GUIDED as f32, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let mut m = long(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, modes::GUIDED as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+    );
     s.send(GCS, m.clone());
     let ops = s.v.backend().operations;
     if let MavMessage::COMMAND_LONG(c) = &mut m {
@@ -813,7 +878,11 @@ fn a_retry_with_confirmation_is_answered_from_the_cache() {
     s.send(GCS, m.clone());
     assert_eq!(s.acks().len(), 2);
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
-    assert_eq!(s.v.backend().operations, ops, "the retry ran the command again");
+    assert_eq!(
+        s.v.backend().operations,
+        ops,
+        "the retry ran the command again"
+    );
     // After the window, it is a new command.
     s.run_until(s.t + commands::RETRY_WINDOW_S + 0.5);
     s.v.backend_mut().mode = modes::HOLD;
@@ -825,7 +894,13 @@ fn a_retry_with_confirmation_is_answered_from_the_cache() {
 fn guided_reposition_by_command_int_sails_there() {
     let mut s = Sim::new();
     s.v.backend_mut().gps_acquired();
-    s.send(GCS, long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     let target = LocalFrame::new(HARBOUR).to_geo(Ned {
         north: 30.0,
         east: 40.0,
@@ -866,37 +941,81 @@ fn guided_reposition_by_command_int_sails_there() {
 fn home_speed_mission_current_and_rtl_commands() {
     let mut s = Sim::new();
     // Set home to the current position before a fix: refused with a reason.
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_HOME, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_HOME,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_FAILED);
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_HOME, [0.0, 0.0, 0.0, 0.0, 57.1, 9.9, 1.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_HOME,
+            [0.0, 0.0, 0.0, 0.0, 57.1, 9.9, 1.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
         MavMessage::HOME_POSITION(h) if (h.latitude - 571_000_000).abs() < 100)));
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_HOME, [0.0, 0.0, 0.0, 0.0, 95.0, 9.9, 1.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_HOME,
+            [0.0, 0.0, 0.0, 0.0, 95.0, 9.9, 1.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_DENIED);
     s.send(GCS, long(MavCmd::MAV_CMD_GET_HOME_POSITION, [0.0; 7]));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
 
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_CHANGE_SPEED, [1.0, 2.5, -1.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            [1.0, 2.5, -1.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(s.v.backend().speed, 2.5);
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_CHANGE_SPEED, [1.0, 9.0, -1.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            [1.0, 9.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_DENIED);
     assert!(s.texts().iter().any(|t| t.contains("faster than 3 m/s")));
 
     s.v.backend_mut().mission_count = 5;
     s.clear();
-    s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT, [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+            [3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     // The ACK comes first, then MISSION_CURRENT with the new seq.
     assert!(matches!(s.sent[0].1.msg, MavMessage::COMMAND_ACK(_)));
-    assert!(matches!(&s.sent[1].1.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 3 && m.total == 5));
-    s.send(GCS, MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
-        seq: 1,
-        target_system: 1,
-        target_component: 1,
-    }));
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 1)));
+    assert!(
+        matches!(&s.sent[1].1.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 3 && m.total == 5)
+    );
+    s.send(
+        GCS,
+        MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+            seq: 1,
+            target_system: 1,
+            target_component: 1,
+        }),
+    );
+    assert!(s
+        .sent
+        .iter()
+        .any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 1)));
     s.send(GCS, long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(s.v.backend().mode, modes::AUTO);
@@ -929,7 +1048,10 @@ fn parameter_set_read_and_refusal() {
     };
     s.send(GCS, set("WP_SPEED", 2.0));
     let (v, target) = last_value(&s);
-    assert_eq!((v.param_id.to_str().unwrap(), v.param_value), ("WP_SPEED", 2.0));
+    assert_eq!(
+        (v.param_id.to_str().unwrap(), v.param_value),
+        ("WP_SPEED", 2.0)
+    );
     assert_eq!(target, None, "an accepted set is broadcast");
     assert_eq!(s.v.poll_event(), Some(VehicleEvent::ParamsChanged));
     assert_eq!(s.v.poll_event(), None);
@@ -938,34 +1060,55 @@ fn parameter_set_read_and_refusal() {
     let (v, target) = last_value(&s);
     assert_eq!(v.param_value, 2.0, "the old value comes back");
     assert_eq!(target, Some(GCS));
-    assert!(s.texts().iter().any(|t| t.contains("WP_SPEED") && t.contains("outside")));
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t.contains("WP_SPEED") && t.contains("outside")));
     assert_eq!(s.v.poll_event(), None);
 
     s.send(GCS, set("SYSID_THISMAV", 2.5));
     assert_eq!(last_value(&s).0.param_value, 1.0);
-    assert_eq!(last_value(&s).0.param_type, MavParamType::MAV_PARAM_TYPE_INT32);
+    assert_eq!(
+        last_value(&s).0.param_type,
+        MavParamType::MAV_PARAM_TYPE_INT32
+    );
 
     s.clear();
     s.send(GCS, set("NO_SUCH_PARAM", 1.0));
-    assert!(s.texts().iter().any(|t| t.contains("unknown parameter NO_SUCH_PARAM")));
+    assert!(s
+        .texts()
+        .iter()
+        .any(|t| t.contains("unknown parameter NO_SUCH_PARAM")));
 
-    s.send(GCS, MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-        param_index: -1,
-        target_system: 1,
-        target_component: 0,
-        param_id: encode_param_id("WP_RADIUS").into(),
-    }));
+    s.send(
+        GCS,
+        MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 0,
+            param_id: encode_param_id("WP_RADIUS").into(),
+        }),
+    );
     assert_eq!(last_value(&s).0.param_value, 2.0);
-    s.send(GCS, MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
-        param_index: 0,
-        target_system: 1,
-        target_component: 0,
-        param_id: [0; 16].into(),
-    }));
+    s.send(
+        GCS,
+        MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: 0,
+            target_system: 1,
+            target_component: 0,
+            param_id: [0; 16].into(),
+        }),
+    );
     assert_eq!(last_value(&s).0.param_id.to_str().unwrap(), "SYSID_THISMAV");
 
     // PREFLIGHT_STORAGE 2: every parameter back to its default.
-    s.send(GCS, long(MavCmd::MAV_CMD_PREFLIGHT_STORAGE, [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_PREFLIGHT_STORAGE,
+            [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(s.v.backend().params().get("WP_SPEED"), 1.0);
     assert_eq!(s.v.poll_event(), Some(VehicleEvent::ParamsChanged));
@@ -974,32 +1117,73 @@ fn parameter_set_read_and_refusal() {
 #[test]
 fn stream_rates_by_command_and_message_interval_query() {
     let mut s = Sim::new();
-    s.send(GCS, long(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [id::ATTITUDE as f32, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [id::ATTITUDE as f32, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
-    s.send(GCS, long(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL,
+            [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
         MavMessage::MESSAGE_INTERVAL(m) if m.message_id == 30 && m.interval_us == -1)));
     let t0 = s.t;
     s.run_until(t0 + 2.0);
-    assert_eq!(s.since(t0).filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_))).count(), 0);
-    s.send(GCS, long(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
-    s.send(GCS, long(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    assert_eq!(
+        s.since(t0)
+            .filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_)))
+            .count(),
+        0
+    );
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL,
+            [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
         MavMessage::MESSAGE_INTERVAL(m) if m.message_id == 30 && m.interval_us == 250_000)));
     // A message the vehicle does not stream.
-    s.send(GCS, long(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [105.0, 1e5, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [105.0, 1e5, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_UNSUPPORTED);
     // The SR0 parameter sets the group's default rate.
-    s.send(GCS, MavMessage::PARAM_SET(PARAM_SET_DATA {
-        param_value: 2.0,
-        target_system: 1,
-        target_component: 1,
-        param_id: encode_param_id("SR0_EXTRA1").into(),
-        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-    }));
+    s.send(
+        GCS,
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: 2.0,
+            target_system: 1,
+            target_component: 1,
+            param_id: encode_param_id("SR0_EXTRA1").into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        }),
+    );
     let t0 = s.t;
     s.run_until(t0 + 2.0);
-    let n = s.since(t0).filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_))).count();
+    let n = s
+        .since(t0)
+        .filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_)))
+        .count();
     assert!((4..=5).contains(&n), "{n}");
 }
 
@@ -1008,52 +1192,84 @@ fn ping_timesync_and_protocol_version_are_answered() {
     let mut s = Sim::new();
     s.run_until(1.5);
     s.clear();
-    s.send(GCS, MavMessage::PING(PING_DATA {
-        time_usec: 123,
-        seq: 9,
-        target_system: 0,
-        target_component: 0,
-    }));
+    s.send(
+        GCS,
+        MavMessage::PING(PING_DATA {
+            time_usec: 123,
+            seq: 9,
+            target_system: 0,
+            target_component: 0,
+        }),
+    );
     assert!(matches!(&s.sent[0].1.msg,
         MavMessage::PING(p) if p.seq == 9 && p.time_usec == 123 && p.target_system == 255));
-    s.send(GCS, MavMessage::TIMESYNC(TIMESYNC_DATA {
-        tc1: 0,
-        ts1: 777,
-        target_system: 0,
-        target_component: 0,
-    }));
+    s.send(
+        GCS,
+        MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1: 777,
+            target_system: 0,
+            target_component: 0,
+        }),
+    );
     assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
         MavMessage::TIMESYNC(t) if t.ts1 == 777 && t.tc1 == 1_500_000_000)));
-    s.send(GCS, long(MavCmd::MAV_CMD_REQUEST_PROTOCOL_VERSION, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_REQUEST_PROTOCOL_VERSION,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg, MavMessage::PROTOCOL_VERSION(p) if p.version == 200)));
-    s.send(GCS, long(MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg, MavMessage::AUTOPILOT_VERSION(_))));
+    assert!(s
+        .sent
+        .iter()
+        .any(|(_, o)| matches!(&o.msg, MavMessage::PROTOCOL_VERSION(p) if p.version == 200)));
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
+    assert!(s
+        .sent
+        .iter()
+        .any(|(_, o)| matches!(&o.msg, MavMessage::AUTOPILOT_VERSION(_))));
 }
 
 #[test]
 fn other_systems_are_tabled() {
     let mut s = Sim::new();
     let boat2 = Peer::new(2, 1);
-    s.v.handle(1.0, boat2, &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: modes::AUTO,
-        mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: 3,
-    }));
-    s.v.handle(1.2, boat2, &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-        time_boot_ms: 0,
-        lat: 570_500_100,
-        lon: 99_200_000,
-        alt: 0,
-        relative_alt: 0,
-        vx: 150,
-        vy: 0,
-        vz: 0,
-        hdg: 9000,
-    }));
+    s.v.handle(
+        1.0,
+        boat2,
+        &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: modes::AUTO,
+            mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }),
+    );
+    s.v.handle(
+        1.2,
+        boat2,
+        &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: 0,
+            lat: 570_500_100,
+            lon: 99_200_000,
+            alt: 0,
+            relative_alt: 0,
+            vx: 150,
+            vy: 0,
+            vz: 0,
+            hdg: 9000,
+        }),
+    );
     s.v.handle(1.5, GCS, &gcs_heartbeat());
     let b = s.v.systems().get(2).unwrap();
     assert_eq!(b.custom_mode, modes::AUTO);
