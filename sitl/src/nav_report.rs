@@ -20,6 +20,7 @@ use autopilot::sensors::{thruster, ActuatorCommand, Measurement};
 use mission::geo::Geo;
 
 use crate::boat::{SimBoat, SimConfig, Truth};
+use crate::environment::{EnvironmentConfig, SeaState};
 
 /// Home of the runs: the seed's test site at Aalborg.
 pub const HOME: Geo = Geo::new(57.0488, 9.9217, 0.0);
@@ -34,6 +35,9 @@ pub struct NavReportArgs {
     /// (repeatable); the limits stay those of the issue.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
+    /// Leave out the informational rows (harder conditions, untuned values).
+    #[arg(long)]
+    pub no_context: bool,
 }
 
 /// The navigator's parameters at their defaults with `NAME=VALUE` overrides.
@@ -157,14 +161,27 @@ impl Record {
     }
 }
 
-/// Runs the boat for `duration` s with `faults` and returns one record per IMU sample.
+/// Runs the boat for `duration` s with `faults` in calm water and returns
+/// one record per IMU sample.
 pub fn simulate(
     seed: u64,
     duration: f64,
     faults: Faults,
     params: &ParamStore,
 ) -> anyhow::Result<Vec<Record>> {
+    simulate_in(seed, duration, faults, EnvironmentConfig::calm(), params)
+}
+
+/// [`simulate`] in a given environment (sea state, current, wind).
+pub fn simulate_in(
+    seed: u64,
+    duration: f64,
+    faults: Faults,
+    environment: EnvironmentConfig,
+    params: &ParamStore,
+) -> anyhow::Result<Vec<Record>> {
     let mut cfg = SimConfig::aauship(HOME, seed);
+    cfg.environment = environment;
     let s = &mut cfg.sensors;
     s.gps.outages.extend(faults.gps_outage);
     s.gps.offsets.extend(faults.gps_offset);
@@ -202,9 +219,19 @@ pub struct Check {
     /// The limit as printed, e.g. "<= 1.0".
     pub limit: String,
     pub pass: bool,
+    /// Shown for context (harder conditions, the seed's untuned values), not
+    /// one of the issue's limits: never fails the report.
+    pub informational: bool,
 }
 
 impl Check {
+    /// The same figure as context: renamed, never failing the report.
+    fn info(mut self, prefix: &str) -> Self {
+        self.metric = format!("{prefix}{}", self.metric);
+        self.informational = true;
+        self
+    }
+
     fn at_most(metric: impl Into<String>, value: f64, limit: f64, unit: &'static str) -> Self {
         Self {
             metric: metric.into(),
@@ -212,6 +239,7 @@ impl Check {
             unit,
             limit: format!("<= {limit}"),
             pass: value <= limit,
+            informational: false,
         }
     }
 
@@ -222,6 +250,7 @@ impl Check {
             unit,
             limit: format!("< {limit}"),
             pass: value < limit,
+            informational: false,
         }
     }
 }
@@ -318,6 +347,7 @@ pub fn outage_checks(run: &[Record], gps_timeout: f64) -> Vec<Check> {
             unit: "s",
             limit: format!("{gps_timeout} .. {}", gps_timeout + 0.05),
             pass: flagged > gps_timeout && flagged <= gps_timeout + 0.05 + 1e-9 && stays_unusable,
+            informational: false,
         },
     ];
     // Jumps: the change of the error between consecutive samples after GPS returns.
@@ -455,6 +485,47 @@ pub fn standard_checks(seed: u64, params: &ParamStore) -> anyhow::Result<Vec<Che
     Ok(checks)
 }
 
+/// Context for the standard figures, not limits of the issue: the same
+/// cruise and outage in a light sea with a 0.11 m/s current (which the seed's
+/// model has no state for), and the two tuning choices undone (the seed's
+/// velocity process noise; no step limit when GPS returns).
+pub fn context_checks(seed: u64, params: &ParamStore) -> anyhow::Result<Vec<Check>> {
+    let gps_timeout = f64::from(params.get("EK_GPS_TIMEOUT"));
+    let mut env = EnvironmentConfig::calm();
+    env.sea_state = SeaState::LIGHT;
+    env.current.north_mps = 0.1;
+    env.current.east_mps = 0.05;
+    let mut checks = Vec::new();
+    let base = simulate_in(seed, timing::CRUISE, Faults::default(), env.clone(), params)?;
+    let prefix = "[light sea, current] ";
+    checks.extend(cruise_checks(&base).into_iter().map(|c| c.info(prefix)));
+    let outage = Faults {
+        gps_outage: Some(timing::OUTAGE),
+        ..Faults::default()
+    };
+    let run = simulate_in(seed, timing::OUTAGE.1 + 20.0, outage, env, params)?;
+    checks.extend(
+        outage_checks(&run, gps_timeout)
+            .into_iter()
+            .take(1)
+            .map(|c| c.info(prefix)),
+    );
+
+    let mut seed_q = params.clone();
+    seed_q.set("EK_Q_VEL", 0.01)?;
+    let run = simulate(seed, timing::CRUISE, Faults::default(), &seed_q)?;
+    let speed = cruise_checks(&run)
+        .pop()
+        .expect("speed is the last cruise check");
+    checks.push(speed.info("[seed EK_Q_VEL 0.01] "));
+    let mut no_step = params.clone();
+    no_step.set("EK_POS_STEP", 0.0)?;
+    let run = simulate(seed, timing::OUTAGE.1 + 20.0, outage, &no_step)?;
+    let jump = outage_checks(&run, gps_timeout).swap_remove(2);
+    checks.push(jump.info("[EK_POS_STEP 0] "));
+    Ok(checks)
+}
+
 /// The table as printed.
 pub fn format_table(checks: &[Check]) -> String {
     let width = checks
@@ -477,7 +548,11 @@ pub fn format_table(checks: &[Check]) -> String {
             c.value,
             c.unit,
             c.limit,
-            if c.pass { "pass" } else { "FAIL" }
+            match (c.informational, c.pass) {
+                (true, _) => "info",
+                (false, true) => "pass",
+                (false, false) => "FAIL",
+            }
         );
     }
     s
@@ -486,9 +561,16 @@ pub fn format_table(checks: &[Check]) -> String {
 /// `sitl nav-report`: prints the table; exit code 0 when every check passes, 1 otherwise.
 pub fn run(args: &NavReportArgs) -> anyhow::Result<i32> {
     let params = params_with(&args.set)?;
-    let checks = standard_checks(args.seed, &params)?;
+    let mut checks = standard_checks(args.seed, &params)?;
+    if !args.no_context {
+        checks.extend(context_checks(args.seed, &params)?);
+    }
     print!("{}", format_table(&checks));
-    let failed = checks.iter().filter(|c| !c.pass).count();
-    println!("{} passed, {} failed", checks.len() - failed, failed);
+    let judged = checks.iter().filter(|c| !c.informational).count();
+    let failed = checks
+        .iter()
+        .filter(|c| !c.informational && !c.pass)
+        .count();
+    println!("{} passed, {} failed", judged - failed, failed);
     Ok(if failed == 0 { 0 } else { 1 })
 }
