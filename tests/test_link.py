@@ -115,6 +115,9 @@ def corrupted_frames(rng: random.Random, n: int):
 def test_garbage_into_udp_and_tcp_leaves_the_boat_answering_and_is_reported(sitl_run):
     s = sitl_run(speedup="2")
     rng = random.Random(5)
+    # The well-behaved client is there first, to hear the report.
+    c = s.tcp()
+    wait_heartbeat(c)
     # UDP: random datagrams and corrupted frames at the boat's own socket.
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     for _ in range(50):
@@ -130,10 +133,12 @@ def test_garbage_into_udp_and_tcp_leaves_the_boat_answering_and_is_reported(sitl
         blob += f
     raw.sendall(bytes(blob))
 
-    # A well-behaved client is still answered, on both transports.
-    c = s.tcp()
-    wait_heartbeat(c)
+    # The boat still answers, on TCP and on UDP.
     assert timesync_roundtrip(c, 987_654) is not None
+    u = s.udp_listen()
+    wait_heartbeat(u)
+    assert timesync_roundtrip(u, 876_543) is not None
+    u.close()
 
     # The rejections are told: a STATUSTEXT ...
     deadline = time.monotonic() + 20

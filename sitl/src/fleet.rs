@@ -16,11 +16,12 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use autopilot::autopilot::Autopilot;
 use autopilot::link::{Endpoint, EndpointConfig, RejectReporter, Sender};
+use autopilot::params::{ParamStore, PARAM_FILE};
 use autopilot::sensors::{ActuatorCommand, Measurement};
-use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavMessage, MavModeFlag, MavSeverity, MavState, MavType, HEARTBEAT_DATA,
-    SIM_STATE_DATA, STATUSTEXT_DATA,
-};
+use autopilot::vehicle::backend::Severity;
+use autopilot::vehicle::boat::{boat_vehicle, param_defs};
+use autopilot::vehicle::{Peer, Vehicle, VehicleEvent};
+use mavlink::dialects::ardupilotmega::{MavMessage, SIM_STATE_DATA};
 use mission::geo::{Geo, LocalFrame, Ned};
 
 use crate::boat::{SimBoat, SimConfig, Truth};
@@ -29,8 +30,6 @@ use crate::boat::{SimBoat, SimConfig, Truth};
 pub const SIM_DT: f64 = 0.01;
 /// Autopilot period, s (the seed's 20 Hz control loop).
 pub const CONTROL_DT: f64 = 0.05;
-/// HEARTBEAT period, s.
-const HEARTBEAT_DT: f64 = 1.0;
 /// SIM_STATE period, s.
 const SIM_STATE_DT: f64 = 0.2;
 /// How often rejected-frame counts may be reported, s of sim time.
@@ -151,17 +150,17 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
 }
 
-/// One boat: the simulated vessel, its autopilot and its link.
+/// One boat: the simulated vessel, its autopilot behind the MAVLink vehicle
+/// services, and its link.
 pub struct Boat {
     index: usize,
     sim: SimBoat,
-    autopilot: Autopilot,
+    vehicle: Vehicle<Autopilot>,
     endpoint: Endpoint,
     state_dir: PathBuf,
     cmd: ActuatorCommand,
     measurements: Vec<Measurement>,
     next_control_t: f64,
-    next_heartbeat_t: f64,
     next_sim_state_t: f64,
     rejects: RejectReporter,
     next_reject_check_t: f64,
@@ -188,17 +187,21 @@ impl Boat {
         sim_config.dt = SIM_DT;
         sim_config.initial.psi = config.heading_rad;
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
-        let autopilot = Autopilot::new(Autopilot::default_params());
+        let (params, problems) = load_params(&state_dir, sysid);
+        let mut vehicle = boat_vehicle(params, Vec::new(), sim.time());
+        for p in problems {
+            tracing::warn!(sysid, "{p}");
+            vehicle.text(Severity::Warning, &p);
+        }
         Ok(Self {
             index: i,
             sim,
-            autopilot,
+            vehicle,
             endpoint,
             state_dir,
             cmd: ActuatorCommand::default(),
             measurements: Vec::with_capacity(16),
             next_control_t: 0.0,
-            next_heartbeat_t: 0.0,
             next_sim_state_t: 0.0,
             rejects: RejectReporter::new(REJECT_REPORT_DT),
             next_reject_check_t: 1.0,
@@ -222,7 +225,11 @@ impl Boat {
     }
 
     pub fn autopilot(&self) -> &Autopilot {
-        &self.autopilot
+        self.vehicle.backend()
+    }
+
+    pub fn vehicle(&self) -> &Vehicle<Autopilot> {
+        &self.vehicle
     }
 
     pub fn state_dir(&self) -> &Path {
@@ -231,35 +238,69 @@ impl Boat {
 
     /// Advances this boat by one simulation step, to `self.sim.time() + SIM_DT`.
     pub fn step(&mut self) {
+        let now = self.sim.time();
         while let Some(inbound) = self.endpoint.try_recv() {
-            // The vehicle services take these over; until then a received
-            // frame is only logged (tlog) and counted.
-            tracing::trace!(sysid = self.system_id(), msg = ?inbound.frame.raw, "received");
+            let s = inbound.frame.raw.sender();
+            let from = Peer::new(s.system_id, s.component_id);
+            self.vehicle.handle(now, from, &inbound.frame.msg);
         }
         self.sim.step(&self.cmd, &mut self.measurements);
         for m in self.measurements.drain(..) {
-            self.autopilot.handle_measurement(&m);
+            self.vehicle.backend_mut().handle_measurement(&m);
         }
         let t = self.sim.time();
         // Half a step of slack: times are multiples of SIM_DT up to rounding.
         let due = |next: f64| t + 0.5 * SIM_DT >= next;
         if due(self.next_control_t) {
-            self.cmd = self.autopilot.step(t);
+            self.cmd = self.vehicle.backend_mut().step(t);
             self.next_control_t += CONTROL_DT;
         }
-        if due(self.next_heartbeat_t) {
-            let hb = heartbeat(&self.autopilot);
-            self.endpoint.send(&hb);
-            self.next_heartbeat_t += HEARTBEAT_DT;
+        if due(self.next_reject_check_t) {
+            self.next_reject_check_t += 1.0;
+            self.report_rejects(t);
+        }
+        while let Some(event) = self.vehicle.poll_event() {
+            self.persist(&event);
+        }
+        while let Some(out) = self.vehicle.poll_transmit(t) {
+            match out.target {
+                None => self.endpoint.send(&out.msg),
+                Some(p) => self.endpoint.send_to_sender(
+                    Sender {
+                        system_id: p.system_id,
+                        component_id: p.component_id,
+                    },
+                    &out.msg,
+                ),
+            }
         }
         if due(self.next_sim_state_t) {
             let s = sim_state(self.sim.truth());
             self.endpoint.send(&s);
             self.next_sim_state_t += SIM_STATE_DT;
         }
-        if due(self.next_reject_check_t) {
-            self.next_reject_check_t += 1.0;
-            self.report_rejects(t);
+    }
+
+    /// Saves what the vehicle asks to keep. A failure is told to the
+    /// operator and the log; the boat sails on with its state in memory.
+    fn persist(&mut self, event: &VehicleEvent) {
+        match event {
+            VehicleEvent::ParamsChanged => {
+                let path = self.state_dir.join(PARAM_FILE);
+                if let Err(e) = self.vehicle.backend().params().save(&path) {
+                    let text = format!("Param save failed: {e}");
+                    tracing::error!(sysid = self.system_id(), path = %path.display(), "{text}");
+                    self.vehicle.text(Severity::Error, &text);
+                }
+            }
+            VehicleEvent::MissionChanged { mission_type, plan } => {
+                tracing::info!(
+                    sysid = self.system_id(),
+                    ?mission_type,
+                    items = plan.items.len(),
+                    "plan accepted"
+                );
+            }
         }
     }
 
@@ -268,8 +309,7 @@ impl Boat {
         let counts = self.endpoint.counts();
         if let Some(text) = self.rejects.poll(t, &counts) {
             tracing::warn!(sysid = self.system_id(), "{text} ({counts})");
-            self.endpoint
-                .send(&statustext(MavSeverity::MAV_SEVERITY_WARNING, &text));
+            self.vehicle.text(Severity::Warning, &text);
         }
     }
 
@@ -279,37 +319,34 @@ impl Boat {
     }
 }
 
-/// HEARTBEAT of the ArduPilot Rover profile, built field by field.
-fn heartbeat(ap: &Autopilot) -> MavMessage {
-    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if ap.armed() {
-        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+/// The boat's parameters: the defaults, overlaid with `params.txt` of its
+/// state directory when there is one, and its fleet system id. Problems
+/// (a corrupt file, a saved system id that is not this boat's) are returned
+/// for the operator; a corrupt file leaves the defaults in force.
+fn load_params(state_dir: &Path, sysid: u8) -> (ParamStore, Vec<String>) {
+    let mut params = ParamStore::new(param_defs());
+    let mut problems = Vec::new();
+    let path = state_dir.join(PARAM_FILE);
+    match params.load(&path) {
+        Ok(report) => {
+            for (name, _) in &report.unknown {
+                problems.push(format!("Unknown saved param {name} kept"));
+            }
+        }
+        Err(e) => problems.push(format!("Params not loaded: {e}")),
     }
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: ap.mode().number(),
-        mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-        base_mode,
-        system_status: if ap.armed() {
-            MavState::MAV_STATE_ACTIVE
-        } else {
-            MavState::MAV_STATE_STANDBY
-        },
-        mavlink_version: 3,
-    })
-}
-
-fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
-    let mut data = STATUSTEXT_DATA {
-        severity,
-        ..STATUSTEXT_DATA::DEFAULT
-    };
-    let bytes = text.as_bytes();
-    let n = bytes.len().min(50);
-    let mut raw = [0u8; 50];
-    raw[..n].copy_from_slice(&bytes[..n]);
-    data.text = raw.into();
-    MavMessage::STATUSTEXT(data)
+    let saved = params.get("SYSID_THISMAV");
+    if saved != f32::from(sysid) {
+        if path.exists() && saved != 1.0 {
+            problems.push(format!(
+                "SYSID_THISMAV {saved} replaced by fleet id {sysid}"
+            ));
+        }
+        params
+            .set("SYSID_THISMAV", f32::from(sysid))
+            .expect("a fleet system id is in 1..=254");
+    }
+    (params, problems)
 }
 
 /// SIM_STATE: the vessel's truth. Attitude and rates from the model,
