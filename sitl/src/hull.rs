@@ -420,6 +420,23 @@ fn as_number(v: &Value) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// A hull file cut anywhere, or with any line replaced, gives a hull
+        /// or an error, never a panic.
+        #[test]
+        fn damaged_files_never_panic(cut in 0usize..FILE.len(), line in 0usize..90, junk in "[ -~]{0,30}") {
+            let cut = (0..=cut).rev().find(|&i| FILE.is_char_boundary(i)).unwrap_or(0);
+            let _ = Hull::from_toml_str(&FILE[..cut], "cut.toml");
+            let replaced: Vec<&str> = FILE
+                .lines()
+                .enumerate()
+                .map(|(i, l)| if i == line { junk.as_str() } else { l })
+                .collect();
+            let _ = Hull::from_toml_str(&replaced.join("\n"), "junk.toml");
+        }
+    }
 
     const FILE: &str = include_str!("../hulls/aauship.toml");
 

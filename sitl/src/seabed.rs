@@ -91,6 +91,9 @@ impl Harbour {
     }
 }
 
+/// Largest grid accepted, cells (400 MB of depths).
+pub const MAX_CELLS: usize = 50_000_000;
+
 /// A regular depth grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DepthGrid {
@@ -191,6 +194,12 @@ impl DepthGrid {
         };
         let ncols = count(hdr[0].unwrap(), "ncols")?;
         let nrows = count(hdr[1].unwrap(), "nrows")?;
+        if ncols * nrows > MAX_CELLS {
+            return Err(err(
+                1,
+                format!("{ncols} x {nrows} cells is more than the {MAX_CELLS} allowed"),
+            ));
+        }
         let cell = hdr[4].unwrap();
         if cell <= 0.0 {
             return Err(err(1, format!("`cellsize` must be positive, got {cell}")));
@@ -270,6 +279,31 @@ impl DepthGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Whatever the text, parsing returns and never panics; what it
+        /// accepts interpolates to finite, non-negative depths.
+        #[test]
+        fn parsing_never_panics(cut in 0usize..GRID.len(), junk in "[ -~\n]{0,40}") {
+            let text = format!("{}{}", &GRID[..cut], junk);
+            if let Ok(g) = DepthGrid::parse(&text, "p.asc") {
+                let d = g.depth_at(7.0, 3.0);
+                prop_assert!(d.is_finite() && d >= 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn a_huge_header_is_refused_before_allocating() {
+        let e = DepthGrid::parse(
+            "ncols 100000\nnrows 100000\nxllcorner 0\nyllcorner 0\ncellsize 1\n",
+            "big.asc",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("more than"), "{e}");
+    }
 
     const GRID: &str =
         "ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 10\nNODATA_value -9999\n\

@@ -203,3 +203,51 @@ fn a_truncated_depth_grid_file_is_refused() {
     );
     let _ = std::fs::remove_file(path);
 }
+
+fn rows(scenario: Scenario, duration_s: f64) -> Vec<Vec<f64>> {
+    let run = Run {
+        scenario,
+        pwm: 115.0,
+        roll0_deg: 0.0,
+        pitch0_deg: 0.0,
+        duration_s,
+        dt: 0.01,
+        seed: 1,
+        sea_state: SeaState::CALM,
+        hull: Hull::aauship(),
+        seabed: None,
+    };
+    let mut out = Vec::new();
+    run.write_csv(&mut out).unwrap();
+    String::from_utf8(out)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(11).map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn turn_and_zigzag_manoeuvre_as_described() {
+    // Turn: port propeller only, a steady turn to starboard (r > 0).
+    let turn = rows(Scenario::Turn, 60.0);
+    let late = &turn[5000..];
+    assert!(late.iter().all(|r| r[10] > 0.05), "r {}", late[0][10]);
+    let r_spread = late.iter().map(|r| r[10]).fold(f64::MIN, f64::max)
+        - late.iter().map(|r| r[10]).fold(f64::MAX, f64::min);
+    assert!(r_spread < 1e-3, "not steady: {r_spread}");
+    // Zigzag: after the straight run the heading swings past +-20 deg both ways.
+    let zz = rows(Scenario::Zigzag, 120.0);
+    let psi: Vec<f64> = zz.iter().map(|r| r[5].to_degrees()).collect();
+    // Straight: only the products of inertia couple a little yaw in (< 0.01 deg).
+    assert!(psi[..1000].iter().all(|p| p.abs() < 0.01));
+    let (max, min) = psi
+        .iter()
+        .fold((f64::MIN, f64::MAX), |(a, b), &p| (a.max(p), b.min(p)));
+    assert!(
+        max > 20.0 && min < -20.0 && max < 60.0 && min > -60.0,
+        "{min} {max}"
+    );
+    let crossings = psi.windows(2).filter(|w| w[0] < 0.0 && w[1] >= 0.0).count();
+    assert!(crossings >= 2, "{crossings}");
+}

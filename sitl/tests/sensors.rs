@@ -337,3 +337,53 @@ fn cells_discharge_under_load_and_recover_a_little_at_rest() {
     let last = last.unwrap();
     assert!(last.banks[0].consumed_mah > 100.0 && last.banks[0].capacity_mah == 10_800.0);
 }
+
+#[test]
+fn battery_monitor_noise_matches_its_configuration() {
+    let cfg = SimConfig::aauship(HOME, 17);
+    let want = cfg.sensors.battery.clone();
+    let mut boat = SimBoat::new(cfg).unwrap();
+    let mut out = Vec::new();
+    let (mut dv, mut di) = (Vec::new(), Vec::new());
+    for _ in 0..200_000 {
+        out.clear();
+        boat.step(&ActuatorCommand::mains(110.0, 105.0), &mut out);
+        let truth = boat.truth().battery;
+        for m in &out {
+            if let Measurement::Battery(b) = m {
+                for (bank, tb) in b.banks.iter().zip(&truth) {
+                    di.push(bank.current_a - tb.current_a);
+                    dv.extend(bank.cells_v.iter().zip(&tb.cells_v).map(|(a, b)| a - b));
+                }
+            }
+        }
+    }
+    let (mv, vv) = mean_var(dv.iter().copied());
+    let (mi, vi) = mean_var(di.iter().copied());
+    assert!(mv.abs() < 1e-4 && mi.abs() < 1e-3, "{mv} {mi}");
+    assert!(var_ok(vv, want.cell_noise_v.powi(2), dv.len()), "{vv}");
+    assert!(var_ok(vi, want.current_noise_a.powi(2), di.len()), "{vi}");
+}
+
+#[test]
+fn echosounder_has_no_echo_when_too_shallow_or_in_a_dropout() {
+    let mut cfg = SimConfig::aauship(HOME, 6);
+    cfg.initial.x = -300.0; // on the harbour's beach line: 0.5 m of water
+    cfg.sensors.echosounder.dropouts.push((0.0, f64::INFINITY));
+    let (_, all) = run(cfg.clone(), 5.0, ActuatorCommand::default());
+    let pings: Vec<_> = all
+        .iter()
+        .filter_map(|(_, m)| match m {
+            Measurement::Depth(d) => Some(d.depth_m),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(pings.len(), 25);
+    assert!(pings.iter().all(Option::is_none));
+    cfg.sensors.echosounder.dropouts.clear();
+    cfg.sensors.echosounder.min_range_m = 0.5; // 0.4 m below the transducer
+    let (_, all) = run(cfg, 5.0, ActuatorCommand::default());
+    assert!(all
+        .iter()
+        .all(|(_, m)| !matches!(m, Measurement::Depth(d) if d.depth_m.is_some())));
+}
