@@ -67,6 +67,8 @@ impl SimConfig {
 pub enum SimError {
     #[error("dt: must be in 0.0001..=0.01 s (at least 100 Hz), got {0}")]
     Step(f64),
+    #[error("home: {0}")]
+    Home(String),
     #[error("hull: {0}")]
     Hull(String),
     #[error("environment.{0}")]
@@ -134,6 +136,8 @@ impl SimBoat {
         if !(cfg.hull.motor_lag_s.is_finite() && cfg.hull.motor_lag_s >= 0.0) {
             return Err(SimError::Hull("field `motor_lag_s`: must be >= 0".into()));
         }
+        Geo::checked(cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_m)
+            .map_err(|e| SimError::Home(e.to_string()))?;
         cfg.environment.validate().map_err(SimError::Environment)?;
         cfg.sensors.validate(cfg.dt).map_err(SimError::Sensors)?;
         let i = cfg.initial;
@@ -282,5 +286,58 @@ impl SimBoat {
     /// The local frame of `home`.
     pub fn frame(&self) -> &LocalFrame {
         &self.frame
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_configurations_are_refused_by_field() {
+        let home = Geo::new(57.0, 10.0, 0.0);
+        let mut c = SimConfig::aauship(home, 1);
+        c.dt = 0.02;
+        assert_eq!(SimBoat::new(c).unwrap_err(), SimError::Step(0.02));
+        let mut c = SimConfig::aauship(home, 1);
+        c.home.lat_deg = 95.0;
+        assert!(matches!(SimBoat::new(c), Err(SimError::Home(_))));
+        let mut c = SimConfig::aauship(home, 1);
+        c.sensors.imu.rate_hz = 200.0;
+        let e = SimBoat::new(c).unwrap_err().to_string();
+        assert!(e.starts_with("sensors.imu.rate_hz"), "{e}");
+        let mut c = SimConfig::aauship(home, 1);
+        c.sensors.gps.rate_hz = 20.0;
+        let e = SimBoat::new(c).unwrap_err().to_string();
+        assert!(e.starts_with("sensors.gps.rate_hz"), "{e}");
+        let mut c = SimConfig::aauship(home, 1);
+        c.initial.phi = f64::NAN;
+        assert_eq!(SimBoat::new(c).unwrap_err(), SimError::Initial("phi"));
+        let mut c = SimConfig::aauship(home, 1);
+        c.hull.model.d[1][1] = 0.0;
+        let e = SimBoat::new(c).unwrap_err().to_string();
+        assert!(e.contains("d[1][1]"), "{e}");
+    }
+
+    #[test]
+    fn truth_follows_the_boat_and_the_clock_does_not_drift() {
+        let home = Geo::new(57.0, 10.0, 0.0);
+        let mut c = SimConfig::aauship(home, 1);
+        c.environment.current.east_mps = 0.5;
+        let mut boat = SimBoat::new(c).unwrap();
+        let mut out = Vec::new();
+        for _ in 0..100_000 {
+            out.clear();
+            boat.step(&ActuatorCommand::mains(110.0, 110.0), &mut out);
+        }
+        let t = boat.truth();
+        assert_eq!(t.t, 1000.0);
+        let back = boat.frame().to_ned(t.geo);
+        assert!((back.north - t.eta[0]).abs() < 1e-6 && (back.east - t.eta[1]).abs() < 1e-6);
+        // Over ground: the water speed north plus the current east.
+        assert!((t.v_ground_ned[1] - 0.5).abs() < 1e-6);
+        assert!((t.sog - t.nu[0].hypot(0.5)).abs() < 1e-3, "{}", t.sog);
+        assert!(t.cog > 0.0 && t.cog < std::f64::consts::FRAC_PI_2);
+        assert!(t.water_depth_m > 0.0);
     }
 }
