@@ -175,6 +175,10 @@ pub struct Health {
     pub motors: Subsystem,
     /// Pre-arm checks: healthy when they pass.
     pub prearm: Subsystem,
+    /// A geofence is breached. The GEOFENCE health bit is set whenever it is
+    /// not, fence or no fence, as ArduPilot does (MAVProxy announces "fence
+    /// breach" when the bit drops).
+    pub fence_breached: bool,
 }
 
 /// What the estimator can say about itself (EKF_STATUS_REPORT); variances are

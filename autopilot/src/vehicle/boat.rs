@@ -161,6 +161,7 @@ impl VehicleBackend for Autopilot {
                 healthy: true,
             },
             prearm: Subsystem::fitted(prearm_ok),
+            fence_breached: false,
         };
         s.ekf = Some(EkfReport {
             velocity_ratio: h.vel_test_ratio,

@@ -432,7 +432,7 @@ impl<B: VehicleBackend> Vehicle<B> {
         let index = match param_service::lookup_name(self.backend.params(), id) {
             Lookup::Found(i) => i,
             Lookup::NotFound(why) => {
-                self.text(Severity::Warning, &format!("PARAM_SET refused: {why}"));
+                self.text(Severity::Warning, &format!("Param set refused: {why}"));
                 return;
             }
         };
@@ -452,10 +452,12 @@ impl<B: VehicleBackend> Vehicle<B> {
                 }
             }
             Err(e) => {
-                self.text(Severity::Warning, &format!("PARAM_SET refused: {e}"));
+                // The old value answers the set; the reason follows (kept
+                // under 50 bytes so that it is one STATUSTEXT).
                 if let Some(m) = param_service::param_value(self.backend.params(), index) {
                     self.send(m, Some(from));
                 }
+                self.text(Severity::Warning, &format!("Refused: {e}"));
             }
         }
     }

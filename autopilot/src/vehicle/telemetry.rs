@@ -127,6 +127,9 @@ fn sensor_bits(s: &VehicleSnapshot) -> [MavSysStatusSensor; 3] {
         (h.prearm, MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK),
     ];
     let mut out = [MavSysStatusSensor::empty(); 3];
+    if !h.fence_breached {
+        out[2] |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+    }
     for (sub, bit) in parts {
         if sub.present {
             out[0] |= bit;

@@ -1,0 +1,60 @@
+"""The boat under MAVProxy, run non-interactively as a script would: it sees
+the boat, downloads every parameter (MAVLink FTP is refused at once, so it
+falls back to PARAM_REQUEST_LIST without waiting) and switches its mode."""
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import wait_heartbeat
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def mavproxy_bin() -> str:
+    here = Path(sys.executable).parent / "mavproxy.py"
+    found = str(here) if here.exists() else shutil.which("mavproxy.py")
+    if not found:
+        pytest.fail("mavproxy.py not found: pip install --no-deps MAVProxy (see tests/run-all.sh)")
+    return found
+
+
+def test_mavproxy_sees_the_boat_reads_parameters_and_switches_mode(sitl_run, tmp_path):
+    s = sitl_run()
+    watch = s.udp_listen()
+    wait_heartbeat(watch)
+    logdir = tmp_path / "mavproxy"
+    logdir.mkdir()
+    # `mode` needs the vehicle type from a heartbeat first: repeat it until it takes.
+    proc = subprocess.Popen(
+        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
+         "--non-interactive", "--state-basedir", str(logdir), "--cmd", "repeat add 2 mode MANUAL"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+        cwd=tmp_path,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        manual = False
+        while time.monotonic() < deadline and not manual:
+            hb = watch.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+            manual = hb is not None and hb.get_srcSystem() == 1 and hb.custom_mode == 0
+        assert manual, "the boat never reported MANUAL"
+        parm = logdir / "mav.parm"
+        while time.monotonic() < deadline and not parm.exists():
+            time.sleep(0.2)
+    finally:
+        proc.terminate()
+        out = proc.communicate(timeout=20)[0]
+        watch.close()
+    assert "Detected vehicle 1:1" in out, out
+    assert "Got COMMAND_ACK: DO_SET_MODE: ACCEPTED" in out, out
+    assert "Received" in out and "parameters" in out, out
+    lines = [l for l in parm.read_text().splitlines() if l.strip() and not l.startswith("#")]
+    names = {l.split()[0] for l in lines}
+    assert {"SYSID_THISMAV", "WP_SPEED", "FS_ACTION", "FOLL_OFS_TYPE"} <= names
+    assert len(lines) > 30
+    assert "fence breach" not in out

@@ -1,0 +1,77 @@
+"""Small pymavlink helpers for the vehicle tests: commands with their ACK,
+parameter reads and sets, waiting for a condition in the stream."""
+import os
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+
+BOAT = 1  # system id of boat 0
+AUTOPILOT = 1  # its component id
+
+# Rover mode numbers (ArduPilot), and the ones this boat implements.
+ROVER_MODES = {
+    "MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5, "FOLLOW": 6, "SIMPLE": 7,
+    "DOCK": 8, "CIRCLE": 9, "AUTO": 10, "RTL": 11, "SMART_RTL": 12, "GUIDED": 15,
+}
+BOAT_MODES = {"MANUAL", "HOLD", "LOITER", "AUTO", "RTL", "GUIDED"}
+
+
+def gcs_heartbeat(conn):
+    conn.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0, mav2.MAV_STATE_ACTIVE)
+
+
+def wait_for(conn, mtype, cond=lambda m: True, timeout=10.0, what=None):
+    """The first `mtype` message from the boat that satisfies `cond`."""
+    deadline = time.monotonic() + timeout
+    next_hb = 0.0
+    while time.monotonic() < deadline:
+        if time.monotonic() >= next_hb:
+            gcs_heartbeat(conn)
+            next_hb = time.monotonic() + 1.0
+        m = conn.recv_match(type=mtype, blocking=True, timeout=0.2)
+        if m is not None and m.get_srcSystem() == BOAT and cond(m):
+            return m
+    pytest.fail(f"no {what or mtype} within {timeout} s")
+
+
+def command(conn, cmd, *params, timeout=5.0, int_frame=None):
+    """Sends COMMAND_LONG (or COMMAND_INT when `int_frame` is given) and
+    returns the COMMAND_ACK for it, addressed to us."""
+    p = list(params) + [0.0] * (7 - len(params))
+    if int_frame is None:
+        conn.mav.command_long_send(BOAT, AUTOPILOT, cmd, 0, *p)
+    else:
+        conn.mav.command_int_send(BOAT, AUTOPILOT, int_frame, cmd, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+    return wait_for(
+        conn, "COMMAND_ACK",
+        lambda a: a.command == cmd and a.target_system == conn.source_system,
+        timeout, f"COMMAND_ACK for command {cmd}",
+    )
+
+
+def param_read(conn, name, timeout=5.0):
+    conn.mav.param_request_read_send(BOAT, AUTOPILOT, name.encode(), -1)
+    return wait_for(conn, "PARAM_VALUE", lambda m: m.param_id == name, timeout, f"PARAM_VALUE {name}")
+
+
+def param_set(conn, name, value, timeout=5.0):
+    """Sets a parameter; returns the PARAM_VALUE that answers it (the new
+    value, or the old one when refused)."""
+    conn.mav.param_set_send(BOAT, AUTOPILOT, name.encode(), value, mav2.MAV_PARAM_TYPE_REAL32)
+    return wait_for(conn, "PARAM_VALUE", lambda m: m.param_id == name, timeout, f"PARAM_VALUE {name}")
+
+
+def wait_position_ok(conn, timeout=60.0):
+    """Waits until SYS_STATUS says the GPS is present, enabled and healthy
+    and HOME_POSITION has arrived (what MAVSDK waits for)."""
+    gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
+    wait_for(
+        conn, "SYS_STATUS",
+        lambda m: m.onboard_control_sensors_present & m.onboard_control_sensors_enabled
+        & m.onboard_control_sensors_health & gps,
+        timeout, "SYS_STATUS with a healthy GPS",
+    )
+    return wait_for(conn, "HOME_POSITION", timeout=timeout)
