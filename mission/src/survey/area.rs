@@ -304,16 +304,26 @@ impl Area {
     }
 }
 
-/// A local point back to WGS84 on the frame's tangent plane (down = 0 at the
-/// origin; the altitude is not meaningful for a boat and is set to 0).
+/// A local point back to WGS84: the point on the ellipsoid (altitude 0)
+/// whose NED north/east are `p`. The tangent plane rises above the
+/// ellipsoid away from the origin (about 8 m at 10 km), so the `down`
+/// component is found by iteration; [`to_local`] then returns `p` exactly
+/// (to well under a millimetre at 10 km).
 pub fn to_geo(frame: &LocalFrame, p: P2) -> Geo {
-    let mut g = frame.to_geo(Ned {
-        north: p[1],
-        east: p[0],
-        down: 0.0,
-    });
-    // The tangent plane lies above the ellipsoid away from the origin; keep
-    // the horizontal position, which is what a surface vessel follows.
+    let mut down = 0.0;
+    let mut g = frame.origin();
+    for _ in 0..5 {
+        g = frame.to_geo(Ned {
+            north: p[1],
+            east: p[0],
+            down,
+        });
+        if g.alt_m.abs() < 1e-6 {
+            break;
+        }
+        // Down is nearly the local normal: move down by the height.
+        down += g.alt_m;
+    }
     g.alt_m = 0.0;
     g
 }
@@ -466,6 +476,22 @@ mod tests {
         assert!(a.contains([50.0, 50.0]));
         assert!(!a.contains([15.0, 15.0]));
         assert!(!a.contains([150.0, 15.0]));
+    }
+
+    #[test]
+    fn local_plane_round_trip_within_a_millimetre_over_10_km() {
+        let frame = LocalFrame::new(Geo::new(57.05, 9.92, 0.0));
+        for p in [
+            [10_000.0, 0.0],
+            [0.0, -10_000.0],
+            [7_071.0, 7_071.0],
+            [-3.5, 2.25],
+        ] {
+            let g = to_geo(&frame, p);
+            assert_eq!(g.alt_m, 0.0);
+            let back = to_local(&frame, g);
+            assert!(dist(back, p) < 1e-4, "{p:?} -> {back:?}");
+        }
     }
 
     #[test]
