@@ -30,7 +30,7 @@ pub fn run(a: &ConvertArgs) -> Result<(), Box<dyn Error>> {
         );
     }
     format::write_text(&a.output, &text)?;
-    println!(
+    crate::say!(
         "wrote {} ({} mission items{})",
         a.output.display(),
         p.mission.len(),

@@ -92,25 +92,25 @@ pub fn run(a: &InfoArgs) -> Result<(), Box<dyn Error>> {
         return Err(format!("--speed must be a positive number of m/s, got {speed}").into());
     }
     let i = info(&p, a.swath)?;
-    println!("{}", a.plan.display());
+    crate::say!("{}", a.plan.display());
     if let Some(h) = p.home() {
-        println!("  home            {:.7}, {:.7}", h.lat_deg, h.lon_deg);
+        crate::say!("  home            {:.7}, {:.7}", h.lat_deg, h.lon_deg);
     }
-    println!("  mission items   {} (home included)", i.mission_items);
-    println!("  waypoints       {}", i.waypoints);
-    println!("  length          {:.1} m", i.length_m);
-    println!(
+    crate::say!("  mission items   {} (home included)", i.mission_items);
+    crate::say!("  waypoints       {}", i.waypoints);
+    crate::say!("  length          {:.1} m", i.length_m);
+    crate::say!(
         "  time            {:.1} min at {speed:.2} m/s",
         i.length_m / speed / 60.0
     );
-    println!("  fence items     {}", i.fence_items);
-    println!("  rally points    {}", i.rally_points);
+    crate::say!("  fence items     {}", i.fence_items);
+    crate::say!("  rally points    {}", i.rally_points);
     if let Some(a2) = i.area_m2 {
-        println!("  area            {:.0} m2", a2);
+        crate::say!("  area            {:.0} m2", a2);
     }
     match (i.coverage, &p.area) {
-        (Some(c), _) => println!("  coverage        {:.2} % of the area", 100.0 * c),
-        (None, Some(_)) => println!("  coverage        give --swath M to compute it"),
+        (Some(c), _) => crate::say!("  coverage        {:.2} % of the area", 100.0 * c),
+        (None, Some(_)) => crate::say!("  coverage        give --swath M to compute it"),
         (None, None) => {}
     }
     Ok(())

@@ -6,6 +6,7 @@ pub mod convert;
 pub mod download;
 pub mod info;
 pub mod link;
+pub mod out;
 pub mod survey;
 pub mod upload;
 

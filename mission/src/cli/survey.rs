@@ -174,7 +174,7 @@ fn summary(label: &str, s: &survey::Survey) {
         .sum();
     let total = p.leader.length();
     let c = s.coverage((p.spacing_m / 10.0).clamp(0.25, 5.0));
-    println!(
+    crate::say!(
         "{label}bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, path {:.0} m ({:.0} m on lines), \
          about {:.1} min at {:.2} m/s, leader turn radius {:.1} m at {:.2} m/s, coverage {:.2} %",
         p.bearing_deg,
@@ -190,7 +190,7 @@ fn summary(label: &str, s: &survey::Survey) {
         100.0 * c.fraction()
     );
     if p.dropped_passes > 0 {
-        println!(
+        crate::say!(
             "{label}{} passes left out: no inside turn fits into them",
             p.dropped_passes
         );
@@ -225,7 +225,7 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
             let out = boat_path(&a.out, i);
             write_survey(s, &out, home)?;
             summary(&format!("boat {}: ", i + 1), s);
-            println!("wrote {}", out.display());
+            crate::say!("wrote {}", out.display());
             let l = s.layers(tol);
             layers.lines.extend(l.lines);
             layers.turns.extend(l.turns);
@@ -240,14 +240,14 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
         }
         if let Some(p) = &a.picture {
             format::write_text(p, &format::svg::layers_to_string(&layers)?)?;
-            println!("wrote {}", p.display());
+            crate::say!("wrote {}", p.display());
         }
         return Ok(());
     }
     let s = survey::survey(&area, &params)?;
     write_survey(&s, &a.out, home)?;
     summary("", &s);
-    println!("wrote {}", a.out.display());
+    crate::say!("wrote {}", a.out.display());
     if a.boat_plans && s.plan.offsets_m.len() > 1 {
         for (i, f) in s.boat_plan_files(home, tol).iter().enumerate() {
             let out = boat_path(&a.out, i);
@@ -255,12 +255,12 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
                 Format::Plan | Format::Waypoints => format::write_any(&out, f)?,
                 _ => return Err("--boat-plans needs a .plan or .waypoints --out".into()),
             }
-            println!("wrote {}", out.display());
+            crate::say!("wrote {}", out.display());
         }
     }
     if let Some(p) = &a.picture {
         format::write_text(p, &format::svg::layers_to_string(&s.layers(tol))?)?;
-        println!("wrote {}", p.display());
+        crate::say!("wrote {}", p.display());
     }
     Ok(())
 }
