@@ -55,7 +55,10 @@ pub struct PortPlan {
     pub udp_out_base: Option<u16>,
     pub gcs: Option<SocketAddr>,
     pub udp_bind_base: u16,
+    /// 0: any free port.
     pub tcp_base: Option<u16>,
+    /// Further UDP destinations every boat sends to (`--udp-out`).
+    pub extra_destinations: Vec<SocketAddr>,
 }
 
 impl Default for PortPlan {
@@ -67,6 +70,7 @@ impl Default for PortPlan {
             gcs: Some(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 14550)),
             udp_bind_base: 18570,
             tcp_base: Some(5760),
+            extra_destinations: Vec::new(),
         }
     }
 }
@@ -104,8 +108,10 @@ impl PortPlan {
         if let Some(gcs) = self.gcs {
             c.udp_destinations.push(gcs);
         }
+        c.udp_destinations.extend(&self.extra_destinations);
         if let Some(base) = self.tcp_base {
-            c.tcp_listen = Some(SocketAddr::new(self.bind_ip, port(base, 10 * i)?));
+            let p = if base == 0 { 0 } else { port(base, 10 * i)? };
+            c.tcp_listen = Some(SocketAddr::new(self.bind_ip, p));
         }
         c.tlog = tlog;
         Ok(c)

@@ -61,6 +61,10 @@ pub struct RunArgs {
     /// Serve no TCP.
     #[arg(long)]
     pub no_tcp: bool,
+    /// A further UDP destination for every boat (repeatable), e.g. a
+    /// MAVProxy or a second ground station on another host.
+    #[arg(long = "udp-out", value_name = "ADDR")]
+    pub udp_out: Vec<SocketAddr>,
     /// Address the boats' sockets bind.
     #[arg(long, default_value = "0.0.0.0")]
     pub bind: std::net::IpAddr,
@@ -134,6 +138,7 @@ impl RunArgs {
             gcs: (!self.no_gcs).then_some(self.gcs),
             udp_bind_base: self.udp_bind_base_port,
             tcp_base: (!self.no_tcp).then_some(self.tcp_base_port),
+            extra_destinations: self.udp_out.clone(),
         };
         let tlog_dir = if self.no_tlog {
             None

@@ -113,7 +113,9 @@ pub struct Inbound {
     pub frame: Frame,
 }
 
-/// What the receive tasks tell the endpoint.
+/// What the receive tasks tell the endpoint. Frames are by far the most
+/// common event, so they travel unboxed (no allocation per frame).
+#[allow(clippy::large_enum_variant)]
 enum Event {
     Frame {
         from: Source,
@@ -605,7 +607,7 @@ async fn drain(
     stats: &LinkStats,
 ) -> bool {
     let skipped_before = decoder.skipped_bytes();
-    while let Some(result) = decoder.next() {
+    while let Some(result) = decoder.next_frame() {
         match result {
             Ok(frame) => {
                 stats.frame_in();

@@ -8,7 +8,7 @@
 //! unchanged (a signed frame stays valid only byte for byte).
 //!
 //! [`FrameDecoder`] is sans-IO: bytes go in with [`FrameDecoder::push`],
-//! frames and rejections come out of [`FrameDecoder::next`]. A transport
+//! frames and rejections come out of [`FrameDecoder::next_frame`]. A transport
 //! calls [`FrameDecoder::finish`] at a datagram's end or after a silence, so
 //! that a stray start byte near the end of a burst cannot hold back the real
 //! frames behind it.
@@ -297,7 +297,7 @@ impl FrameDecoder {
     }
 
     /// Declares that no more bytes follow for now (end of a datagram, or a
-    /// silence on a stream): the following calls to [`FrameDecoder::next`]
+    /// silence on a stream): the following calls to [`FrameDecoder::next_frame`]
     /// report an incomplete candidate as [`Reject::Truncated`] and go on
     /// searching the bytes behind its start byte, until the buffer is empty.
     pub fn finish(&mut self) {
@@ -305,34 +305,32 @@ impl FrameDecoder {
     }
 
     /// The next frame or rejection, or `None` when more bytes are needed.
-    pub fn next(&mut self) -> Option<Result<Frame, Rejected>> {
-        loop {
-            let rest = &self.buf[self.start..];
-            let Some(offset) = rest.iter().position(|&b| b == STX_V2 || b == STX_V1) else {
-                self.skipped_bytes += rest.len() as u64;
-                self.buf.clear();
-                self.start = 0;
-                return None;
-            };
-            self.skipped_bytes += offset as u64;
-            self.start += offset;
-            match self.candidate() {
-                Candidate::Incomplete if self.flushing => {
-                    self.start += 1;
-                    return Some(Err(Rejected {
-                        reason: Reject::Truncated,
-                        message_id: 0,
-                    }));
-                }
-                Candidate::Incomplete => return None,
-                Candidate::Reject { rejected, whole } => {
-                    self.start += whole.unwrap_or(1);
-                    return Some(Err(rejected));
-                }
-                Candidate::Frame(frame, len) => {
-                    self.start += len;
-                    return Some(Ok(*frame));
-                }
+    pub fn next_frame(&mut self) -> Option<Result<Frame, Rejected>> {
+        let rest = &self.buf[self.start..];
+        let Some(offset) = rest.iter().position(|&b| b == STX_V2 || b == STX_V1) else {
+            self.skipped_bytes += rest.len() as u64;
+            self.buf.clear();
+            self.start = 0;
+            return None;
+        };
+        self.skipped_bytes += offset as u64;
+        self.start += offset;
+        match self.candidate() {
+            Candidate::Incomplete if self.flushing => {
+                self.start += 1;
+                Some(Err(Rejected {
+                    reason: Reject::Truncated,
+                    message_id: 0,
+                }))
+            }
+            Candidate::Incomplete => None,
+            Candidate::Reject { rejected, whole } => {
+                self.start += whole.unwrap_or(1);
+                Some(Err(rejected))
+            }
+            Candidate::Frame(frame, len) => {
+                self.start += len;
+                Some(Ok(*frame))
             }
         }
     }

@@ -73,7 +73,7 @@ pub fn read_tlog(path: &Path) -> io::Result<(Vec<TlogRecord>, usize)> {
         // At most one frame follows; give the decoder the longest possible.
         let end = (at + 8 + super::frame::MAX_FRAME_LEN).min(bytes.len());
         decoder.push(&bytes[at + 8..end]);
-        match decoder.next() {
+        match decoder.next_frame() {
             Some(Ok(f)) if decoder.skipped_bytes() == 0 => {
                 at += 8 + f.raw.bytes().len();
                 records.push(TlogRecord {

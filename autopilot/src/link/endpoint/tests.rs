@@ -63,7 +63,7 @@ async fn read_frames<R: AsyncRead + Unpin>(rd: &mut R, n: usize) -> Vec<Frame> {
             .expect("read");
         assert!(k > 0, "stream closed early");
         d.push(&buf[..k]);
-        while let Some(r) = d.next() {
+        while let Some(r) = d.next_frame() {
             out.push(r.expect("valid frames only"));
         }
     }
@@ -78,7 +78,7 @@ async fn udp_frame(sock: &UdpSocket) -> (Frame, SocketAddr) {
         .expect("recv");
     let mut d = FrameDecoder::new();
     d.push(&buf[..n]);
-    (d.next().expect("a frame").expect("valid"), from)
+    (d.next_frame().expect("a frame").expect("valid"), from)
 }
 
 fn udp_config() -> EndpointConfig {

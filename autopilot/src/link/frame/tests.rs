@@ -69,7 +69,7 @@ fn decode_chunked(input: &[u8], chunk: usize) -> (Vec<Frame>, Vec<Rejected>, u64
     let mut d = FrameDecoder::new();
     let (mut ok, mut bad) = (Vec::new(), Vec::new());
     let mut drain = |d: &mut FrameDecoder| {
-        while let Some(r) = d.next() {
+        while let Some(r) = d.next_frame() {
             match r {
                 Ok(f) => ok.push(f),
                 Err(e) => bad.push(e),
@@ -172,12 +172,15 @@ fn a_frame_cut_short_waits_on_a_stream_and_is_reported_at_finish() {
     let mut d = FrameDecoder::new();
     d.push(frames[0].bytes());
     d.push(cut);
-    assert!(matches!(d.next(), Some(Ok(_))));
-    assert!(d.next().is_none(), "an incomplete frame is waited for");
+    assert!(matches!(d.next_frame(), Some(Ok(_))));
+    assert!(
+        d.next_frame().is_none(),
+        "an incomplete frame is waited for"
+    );
     assert_eq!(d.pending_len(), 20);
     d.finish();
     let mut rejected = Vec::new();
-    while let Some(r) = d.next() {
+    while let Some(r) = d.next_frame() {
         rejected.push(r.expect_err("no frame in a cut-off frame"));
     }
     assert_eq!(rejected[0].reason, Reject::Truncated);
