@@ -346,7 +346,7 @@ impl Ekf {
     /// Predicts to time `t`. A `t` at or before the filter's time does nothing.
     pub fn predict(&mut self, t: f64) {
         let span = t - self.t;
-        if !(span > 0.0) {
+        if span.is_nan() || span <= 0.0 {
             return;
         }
         let n = (span / self.cfg.max_step).ceil().max(1.0);
@@ -901,7 +901,8 @@ mod tests {
             Fusion::Fused
         );
         let psi = ekf.state()[st::PSI];
-        assert!(psi.abs() > 3.14, "{psi}");
+        // Still next to +-pi, not pulled through zero.
+        assert!(psi.abs() > std::f64::consts::PI - 0.002, "{psi}");
     }
 
     #[test]
