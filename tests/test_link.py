@@ -239,3 +239,36 @@ def test_capture_for_the_rust_decoder_test_is_current():
 
     committed = (ROOT / "autopilot/src/link/frame/pymavlink_capture.bin").read_bytes()
     assert gen_capture.capture() == committed
+
+
+def test_pymavlink_on_tcp_and_mavsdk_on_udp_are_served_together(sitl_run):
+    import asyncio
+
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.info import InfoAsync
+    from mavsdk.asyncio.plugins.param import ParamAsync
+
+    s = sitl_run()
+    tcp = s.tcp()
+    wait_heartbeat(tcp)
+
+    async def mavsdk_side():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as mavsdk:
+            await mavsdk.add_any_connection(f"udpin://127.0.0.1:{s.udp_out_port()}")
+            system = await mavsdk.first_autopilot(timeout_s=20.0)
+            assert system is not None, "MAVSDK found the boat"
+            radius = await asyncio.wait_for(ParamAsync(system).get_param_float("WP_RADIUS"), 20)
+            version = await asyncio.wait_for(InfoAsync(system).get_version(), 20)
+            return radius, version
+
+    radius, version = asyncio.run(mavsdk_side())
+    assert radius > 0
+    assert version is not None
+    # pymavlink on TCP was answered meanwhile and still is.
+    assert timesync_roundtrip(tcp, 424_242) is not None
+    tcp.mav.param_request_read_send(1, 1, b"WP_RADIUS", -1)
+    m = tcp.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+    assert m is not None and m.param_id == "WP_RADIUS"
+    assert abs(m.param_value - radius) < 1e-6
+    tcp.close()
