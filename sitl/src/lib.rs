@@ -19,3 +19,4 @@ pub mod vessel;
 pub mod nav_report;
 pub mod fleet;
 pub mod run;
+pub mod track_report;

@@ -142,6 +142,9 @@ pub struct MissionExecutor {
     speed_override: Option<f64>,
     /// The last waypoint reached: the start of the next line.
     last_wp: Option<Vector2<f64>>,
+    /// After MISSION_SET_CURRENT: the previous navigation item, where the
+    /// next line starts (the frame converts it on the next step).
+    resume_from: Option<Geo>,
     events: VecDeque<ExecEvent>,
 }
 
@@ -176,6 +179,7 @@ impl MissionExecutor {
             jumps_done: vec![0; n],
             speed_override: None,
             last_wp: None,
+            resume_from: None,
             events: VecDeque::new(),
         }
     }
@@ -226,6 +230,7 @@ impl MissionExecutor {
         }
         self.jumps_done.iter_mut().for_each(|j| *j = 0);
         self.last_wp = None;
+        self.resume_from = None;
         self.goto_item(self.first);
         Ok(())
     }
@@ -240,19 +245,30 @@ impl MissionExecutor {
             return self.start();
         }
         self.last_wp = None;
+        self.resume_from = None;
         self.phase = Phase::Begin;
         Ok(())
     }
 
     /// Makes `seq` the current item (MISSION_SET_CURRENT). Seq 0 of a plan
     /// whose item 0 is home means its first real item, as in ArduPilot.
+    ///
+    /// The line to the new item starts at the navigation item before it in
+    /// the plan, when there is one: a survey resumed at a line's end sails
+    /// on that line rather than on a diagonal from wherever the boat is.
     pub fn set_current(&mut self, seq: u16) -> Result<(), ExecError> {
         let len = self.plan.items.len();
         if seq as usize >= len {
             return Err(ExecError::NoSuchItem { seq, len });
         }
+        let i = (seq as usize).max(self.first);
         self.last_wp = None;
-        self.goto_item((seq as usize).max(self.first));
+        self.resume_from = self.plan.items[self.first..i]
+            .iter()
+            .rev()
+            .find(|it| is_nav(it.command))
+            .and_then(|it| it.global_position());
+        self.goto_item(i);
         Ok(())
     }
 
@@ -373,7 +389,10 @@ impl MissionExecutor {
         let d = ctx.defaults;
         let seq = item.seq;
         let nav_target = |it: &MissionItem| it.global_position().map(|g| to_vec(ctx.frame, g));
-        let from = self.last_wp.unwrap_or(ctx.pos);
+        let from = self
+            .last_wp
+            .or_else(|| self.resume_from.take().map(|g| to_vec(ctx.frame, g)))
+            .unwrap_or(ctx.pos);
         match item.command {
             cmd::NAV_WAYPOINT | cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TIME => {
                 let Some(to) = nav_target(&item) else {

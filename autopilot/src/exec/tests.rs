@@ -292,3 +292,26 @@ fn a_jump_loop_without_nav_items_does_not_hang_a_step() {
     let d = r.step_at(1.0, 0.0);
     assert!(matches!(d, NavDemand::Loiter { .. }));
 }
+
+#[test]
+fn set_current_resumes_on_the_line_from_the_previous_waypoint() {
+    let f = LocalFrame::new(ORIGIN);
+    let mut r = Run::new(vec![home_item(&f), wp(&f, 0.0, 0.0), wp(&f, 300.0, 0.0)]);
+    r.exec.start().unwrap();
+    r.exec.set_current(2).unwrap();
+    let d = r.step_at(0.0, -20.0);
+    let NavDemand::Line { from, to, .. } = d else {
+        panic!("{d:?}")
+    };
+    assert!(
+        from.norm() < 0.01,
+        "starts at item 1, not at the boat: {from:?}"
+    );
+    assert!((to - Vector2::new(300.0, 0.0)).norm() < 0.01);
+    // Setting the first item: no previous waypoint, the line starts at the boat.
+    r.exec.set_current(1).unwrap();
+    let NavDemand::Line { from, .. } = r.step_at(5.0, 5.0) else {
+        panic!()
+    };
+    assert!((from - Vector2::new(5.0, 5.0)).norm() < 1e-9);
+}

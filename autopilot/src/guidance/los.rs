@@ -73,7 +73,10 @@ pub struct Ilos {
 impl Ilos {
     /// One step: advances the integral by `dt` s and returns the desired
     /// course, rad. `sigma` is the integral gain (dimensionless);
-    /// `crab_max` (rad) bounds the correction the integral may hold.
+    /// `crab_max` (rad) bounds the correction the integral may hold; the
+    /// integral only runs when `integrate` is true (the caller's anti-windup
+    /// condition: not while the boat is still closing in on the line).
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         dt: f64,
@@ -82,15 +85,18 @@ impl Ilos {
         lookahead_m: f64,
         sigma: f64,
         crab_max: f64,
+        integrate: bool,
     ) -> f64 {
         if sigma <= 0.0 {
             self.y_int = 0.0;
             return los_course(psi_p, xtrack_m, lookahead_m);
         }
-        let k = xtrack_m + sigma * self.y_int;
-        let y_dot = lookahead_m * xtrack_m / (lookahead_m * lookahead_m + k * k);
-        let lim = lookahead_m * crab_max.tan() / sigma;
-        self.y_int = (self.y_int + y_dot * dt).clamp(-lim, lim);
+        if integrate {
+            let k = xtrack_m + sigma * self.y_int;
+            let y_dot = lookahead_m * xtrack_m / (lookahead_m * lookahead_m + k * k);
+            let lim = lookahead_m * crab_max.tan() / sigma;
+            self.y_int = (self.y_int + y_dot * dt).clamp(-lim, lim);
+        }
         psi_p - ((xtrack_m + sigma * self.y_int) / lookahead_m).atan()
     }
 
@@ -169,7 +175,7 @@ mod tests {
         let crab_max = 30f64.to_radians();
         let mut last = 0.0;
         for _ in 0..10_000 {
-            last = i.step(0.05, 0.0, 1.0, 5.0, 0.5, crab_max);
+            last = i.step(0.05, 0.0, 1.0, 5.0, 0.5, crab_max, true);
         }
         // The correction saturates at the crab limit on top of the LOS term.
         assert!((i.crab_tan(5.0, 0.5) - crab_max.tan()).abs() < 1e-9);
@@ -180,9 +186,20 @@ mod tests {
     #[test]
     fn ilos_without_gain_is_plain_los() {
         let mut i = Ilos { y_int: 3.0 };
-        let c = i.step(0.05, 0.2, 1.0, 5.0, 0.0, 0.5);
+        let c = i.step(0.05, 0.2, 1.0, 5.0, 0.0, 0.5, true);
         assert_eq!(c, los_course(0.2, 1.0, 5.0));
         assert_eq!(i.y_int, 0.0);
+    }
+
+    #[test]
+    fn ilos_integrates_only_when_allowed() {
+        let mut i = Ilos::default();
+        for _ in 0..100 {
+            i.step(0.05, 0.0, 10.0, 5.0, 0.5, 0.5, false);
+        }
+        assert_eq!(i.y_int, 0.0);
+        i.step(0.05, 0.0, 1.5, 5.0, 0.5, 0.5, true);
+        assert!(i.y_int > 0.0);
     }
 
     #[test]

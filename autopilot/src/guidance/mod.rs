@@ -42,7 +42,7 @@ pub const PARAMS: &[ParamDef] = &[
         "m",
         1.0,
         100.0,
-        8.0,
+        10.0,
         "LOS lookahead distance on the line",
     ),
     ParamDef::real(
@@ -50,7 +50,7 @@ pub const PARAMS: &[ParamDef] = &[
         "m",
         0.5,
         100.0,
-        4.0,
+        5.0,
         "Lookahead far from the line (shrinks towards this)",
     ),
     ParamDef::real(
@@ -58,7 +58,7 @@ pub const PARAMS: &[ParamDef] = &[
         "1/m^2",
         0.0,
         10.0,
-        0.02,
+        0.0,
         "How fast the lookahead shrinks with cross-track error (0 = constant)",
     ),
     ParamDef::int(
@@ -68,7 +68,7 @@ pub const PARAMS: &[ParamDef] = &[
         1.0,
         "0 plain LOS, 1 integral LOS (cancels a current's drift)",
     ),
-    ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 0.4, "ILOS integral gain sigma"),
+    ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 1.0, "ILOS integral gain sigma"),
     ParamDef::real(
         "LOS_CRAB_MAX",
         "deg",
@@ -76,6 +76,14 @@ pub const PARAMS: &[ParamDef] = &[
         60.0,
         35.0,
         "Largest crab angle the ILOS integral may hold",
+    ),
+    ParamDef::real(
+        "LOS_ILOS_RATE",
+        "m/s",
+        0.0,
+        2.0,
+        0.1,
+        "ILOS integrates only while the cross-track error changes slower than this",
     ),
     ParamDef::real(
         "PT_SLOW_DIST",
@@ -130,6 +138,8 @@ pub struct GuidanceConfig {
     pub integral: bool,
     pub ilos_sigma: f64,
     pub crab_max_rad: f64,
+    /// The ILOS integral runs only while |e_dot| is below this, m/s.
+    pub ilos_rate_m_s: f64,
     pub slow_dist_m: f64,
 }
 
@@ -142,6 +152,7 @@ impl GuidanceConfig {
             integral: p.get("LOS_MODE") >= 1.0,
             ilos_sigma: p.get("LOS_ILOS_K") as f64,
             crab_max_rad: (p.get("LOS_CRAB_MAX") as f64).to_radians(),
+            ilos_rate_m_s: p.get("LOS_ILOS_RATE") as f64,
             slow_dist_m: p.get("PT_SLOW_DIST") as f64,
         }
     }
@@ -170,7 +181,15 @@ pub struct Guidance {
     ilos: los::Ilos,
     /// The line the integral belongs to, and its path angle.
     line: Option<(Vector2<f64>, Vector2<f64>, f64)>,
+    /// Last cross-track error (m) and its low-passed rate (m/s).
+    last_xtrack: Option<f64>,
+    xtrack_rate: f64,
+    /// Time the rate filter has run on this line, s.
+    rate_age_s: f64,
 }
+
+/// Time constant of the cross-track rate filter, s.
+const XTRACK_RATE_TAU_S: f64 = 1.0;
 
 impl Guidance {
     pub fn new(config: GuidanceConfig) -> Self {
@@ -178,6 +197,9 @@ impl Guidance {
             config,
             ilos: los::Ilos::default(),
             line: None,
+            last_xtrack: None,
+            xtrack_rate: 0.0,
+            rate_age_s: 0.0,
         }
     }
 
@@ -185,6 +207,9 @@ impl Guidance {
     pub fn reset(&mut self) {
         self.ilos = los::Ilos::default();
         self.line = None;
+        self.last_xtrack = None;
+        self.xtrack_rate = 0.0;
+        self.rate_age_s = 0.0;
     }
 
     /// The crab correction the ILOS integral holds, rad (positive steers to port).
@@ -247,9 +272,26 @@ impl Guidance {
             c.lookahead_gamma,
         );
         let sigma = if c.integral { c.ilos_sigma } else { 0.0 };
-        let heading = self
-            .ilos
-            .step(dt, pe.psi_p, pe.xtrack_m, delta, sigma, c.crab_max_rad);
+        // Anti-windup: no integration while the boat is still closing in on
+        // (or leaving) the line; a steady offset has a small rate.
+        if let (Some(last), true) = (self.last_xtrack, dt > 0.0) {
+            let a = dt / (XTRACK_RATE_TAU_S + dt);
+            self.xtrack_rate += a * ((pe.xtrack_m - last) / dt - self.xtrack_rate);
+            self.rate_age_s += dt;
+        }
+        self.last_xtrack = Some(pe.xtrack_m);
+        // The rate is known once the filter has run for two time constants.
+        let integrate =
+            self.rate_age_s >= 2.0 * XTRACK_RATE_TAU_S && self.xtrack_rate.abs() <= c.ilos_rate_m_s;
+        let heading = self.ilos.step(
+            dt,
+            pe.psi_p,
+            pe.xtrack_m,
+            delta,
+            sigma,
+            c.crab_max_rad,
+            integrate,
+        );
         let rel = to - nav.pos;
         GuidanceOutput {
             heading,
@@ -282,6 +324,10 @@ impl Guidance {
         };
         self.ilos.set_crab_tan(carried, c.lookahead_m, c.ilos_sigma);
         self.line = Some((from, to, psi_p));
+        self.last_xtrack = None;
+        self.xtrack_rate = 0.0;
+        self.rate_age_s = 0.0;
+        self.rate_age_s = 0.0;
     }
 }
 
@@ -326,10 +372,10 @@ mod tests {
             to: Vector2::new(100.0, 0.0),
             speed: 1.0,
         };
-        // 8 m to starboard with the 8 m lookahead: 45 deg to port.
-        let o = g.step(0.05, &at(10.0, 8.0, 0.0), &line);
+        // 10 m to starboard with the 10 m lookahead: 45 deg to port.
+        let o = g.step(0.05, &at(10.0, 10.0, 0.0), &line);
         assert!((o.heading + std::f64::consts::FRAC_PI_4).abs() < 1e-12);
-        assert!((o.xtrack_m - 8.0).abs() < 1e-12);
+        assert!((o.xtrack_m - 10.0).abs() < 1e-12);
         // Speed scaled by cos(45 deg) while the boat still points north.
         assert!((o.speed - 0.5f64.sqrt()).abs() < 1e-12);
     }

@@ -1,8 +1,10 @@
 //! LOITER (5): keep position inside a radius. An under-actuated boat cannot
 //! hold a point against the wind or a current without circling it, so it
 //! station-keeps the way a skipper does: propellers stopped while it drifts
-//! inside the radius, and once outside, sail back towards the point until well
-//! inside again ([`ARRIVE_FRACTION`] of the radius), slowing on the way in.
+//! near the point, and once it has drifted [`DEPART_FRACTION`] of the radius
+//! away, sail back towards the point until well inside again
+//! ([`ARRIVE_FRACTION`] of the radius), slowing on the way in. Starting back
+//! before the edge leaves room for turning round while the drift goes on.
 
 use super::Demand;
 use crate::guidance::Target;
@@ -11,6 +13,9 @@ use nalgebra::Vector2;
 /// Sailing back stops this close to the point, as a fraction of the radius
 /// (the hysteresis that keeps the boat from hunting at the edge).
 pub const ARRIVE_FRACTION: f64 = 0.3;
+
+/// Sailing back starts this far from the point, as a fraction of the radius.
+pub const DEPART_FRACTION: f64 = 0.5;
 
 /// Station keeping around one point; also used by GUIDED, RTL and AUTO's
 /// loiter items.
@@ -41,7 +46,7 @@ impl StationKeeper {
 
     pub fn update(&mut self, pos: Vector2<f64>) -> Demand {
         let d = (pos - self.center).norm();
-        if d > self.radius_m {
+        if d > DEPART_FRACTION * self.radius_m {
             self.sailing = true;
         } else if d < ARRIVE_FRACTION * self.radius_m {
             self.sailing = false;
@@ -83,11 +88,11 @@ mod tests {
     #[test]
     fn drifts_inside_sails_back_outside_with_hysteresis() {
         let mut k = StationKeeper::new(Vector2::zeros(), 3.0, 0.5);
-        assert_eq!(k.update(Vector2::new(2.0, 0.0)), Demand::Stop);
-        let d = k.update(Vector2::new(3.5, 0.0));
+        assert_eq!(k.update(Vector2::new(1.5, 0.0)), Demand::Stop);
+        let d = k.update(Vector2::new(2.0, 0.0));
         assert!(matches!(d, Demand::Track(Target::Point { .. })));
-        // Back inside but not yet near the point: keep sailing.
-        assert!(matches!(k.update(Vector2::new(2.0, 0.0)), Demand::Track(_)));
+        // Closer but not yet near the point: keep sailing.
+        assert!(matches!(k.update(Vector2::new(1.5, 0.0)), Demand::Track(_)));
         assert_eq!(k.update(Vector2::new(0.5, 0.0)), Demand::Stop);
         assert!(!k.is_sailing());
     }
