@@ -2,6 +2,7 @@
 //! connection whose messages are fed, with real time, to a sans-IO
 //! [`MissionClient`].
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::sync::Arc;
 use std::thread;
@@ -71,6 +72,15 @@ pub struct Link {
     rx: Receiver<(MavHeader, MavMessage)>,
     start: Instant,
     last_heartbeat: Option<Instant>,
+    /// Tells the receive thread to let go of the connection (so that a TCP
+    /// socket closes when the link is dropped).
+    closed: Arc<AtomicBool>,
+}
+
+impl Drop for Link {
+    fn drop(&mut self) {
+        self.closed.store(true, Ordering::Relaxed);
+    }
 }
 
 impl Link {
@@ -86,7 +96,12 @@ impl Link {
         let conn: Conn = Arc::new(conn);
         let (tx, rx) = mpsc::channel();
         let reader = conn.clone();
+        let closed = Arc::new(AtomicBool::new(false));
+        let stop = closed.clone();
         thread::spawn(move || loop {
+            if stop.load(Ordering::Relaxed) {
+                return;
+            }
             match reader.recv() {
                 Ok(m) => {
                     if tx.send(m).is_err() {
@@ -111,6 +126,7 @@ impl Link {
             rx,
             start: Instant::now(),
             last_heartbeat: None,
+            closed,
         })
     }
 

@@ -32,15 +32,29 @@ fn free_port() -> u16 {
 
 impl Vehicle {
     /// Listen on a free loopback port; serve one client.
+    #[allow(dead_code)]
     pub fn spawn() -> Self {
+        Self::spawn_for(1)
+    }
+
+    /// Listen on a free loopback port; serve `clients` clients one after the
+    /// other, the plans kept from one to the next.
+    pub fn spawn_for(clients: usize) -> Self {
         let port = free_port();
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let thread = thread::spawn(move || {
-            let mut conn =
-                mavlink::connect::<MavMessage>(&format!("tcpin:127.0.0.1:{port}")).expect("listen");
-            conn.set_protocol_version(MavlinkVersion::V2);
-            serve(&conn, MissionServer::new(ServerConfig::new(1, 1)), &flag)
+            let mut server = MissionServer::new(ServerConfig::new(1, 1));
+            for _ in 0..clients {
+                let mut conn = mavlink::connect::<MavMessage>(&format!("tcpin:127.0.0.1:{port}"))
+                    .expect("listen");
+                conn.set_protocol_version(MavlinkVersion::V2);
+                server = serve(conn, server, &flag);
+                if flag.load(Ordering::Relaxed) {
+                    break;
+                }
+            }
+            server
         });
         Self {
             addr: format!("tcp:127.0.0.1:{port}"),
@@ -62,7 +76,14 @@ impl Vehicle {
         }
     }
 
+    /// The server once every client has come and gone.
+    #[allow(dead_code)]
+    pub fn join(mut self) -> MissionServer {
+        self.thread.take().unwrap().join().expect("vehicle thread")
+    }
+
     /// Stop serving; the server with the plans it stores.
+    #[allow(dead_code)]
     pub fn stop(mut self) -> MissionServer {
         self.stop.store(true, Ordering::Relaxed);
         self.thread.take().unwrap().join().expect("vehicle thread")
@@ -70,10 +91,31 @@ impl Vehicle {
 }
 
 fn serve(
-    conn: &impl MavConnection<MavMessage>,
+    conn: mavlink::Connection<MavMessage>,
     mut server: MissionServer,
     stop: &AtomicBool,
 ) -> MissionServer {
+    // A tcpin socket has no read timeout: read on a thread of its own, so
+    // that heartbeats, timers and `stop` do not wait for the client.
+    let conn = Arc::new(conn);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = conn.clone();
+    thread::spawn(move || loop {
+        match reader.recv() {
+            Ok(m) => {
+                if tx.send(m).is_err() {
+                    return;
+                }
+            }
+            Err(MessageReadError::Parse(_)) => {}
+            Err(MessageReadError::Io(e))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
+            Err(_) => return,
+        }
+    });
     let start = Instant::now();
     let now = || start.elapsed().as_secs_f64();
     let header = MavHeader {
@@ -97,17 +139,12 @@ fn serve(
                 break;
             }
         }
-        match conn.recv() {
+        match rx.recv_timeout(std::time::Duration::from_millis(20)) {
             Ok((h, m)) => {
                 server.handle(now(), (h.system_id as u8, h.component_id), &m);
             }
-            Err(MessageReadError::Io(e))
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) => {}
-            Err(MessageReadError::Parse(_)) => {}
-            Err(_) => break,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         }
         let t = now();
         if server.poll_timeout().is_some_and(|at| at <= t) {
