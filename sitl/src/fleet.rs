@@ -16,10 +16,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use autopilot::autopilot::Autopilot;
 use autopilot::link::{Endpoint, EndpointConfig, RejectReporter, Sender};
-use autopilot::params::{ParamStore, PARAM_FILE};
 use autopilot::sensors::{ActuatorCommand, Measurement};
 use autopilot::vehicle::backend::Severity;
-use autopilot::vehicle::boat::{boat_vehicle, param_defs};
+use autopilot::vehicle::storage::BoatStorage;
 use autopilot::vehicle::{Peer, Vehicle, VehicleEvent};
 use mavlink::dialects::ardupilotmega::{MavMessage, SIM_STATE_DATA};
 use mission::geo::{Geo, LocalFrame, Ned};
@@ -164,6 +163,7 @@ pub struct Boat {
     vehicle: Vehicle<Autopilot>,
     endpoint: Endpoint,
     state_dir: PathBuf,
+    storage: BoatStorage,
     cmd: ActuatorCommand,
     measurements: Vec<Measurement>,
     next_control_t: f64,
@@ -193,11 +193,11 @@ impl Boat {
         sim_config.dt = SIM_DT;
         sim_config.initial.psi = config.heading_rad;
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
-        let (params, problems) = load_params(&state_dir, sysid);
-        let mut vehicle = boat_vehicle(params, Vec::new(), sim.time());
+        // Parameters and plans of the last run; SYSID_THISMAV is the fleet's.
+        let storage = BoatStorage::new(&state_dir);
+        let (vehicle, problems) = storage.open_boat(Some(sysid), sim.time());
         for p in problems {
             tracing::warn!(sysid, "{p}");
-            vehicle.text(Severity::Warning, &p);
         }
         Ok(Self {
             index: i,
@@ -205,6 +205,7 @@ impl Boat {
             vehicle,
             endpoint,
             state_dir,
+            storage,
             cmd: ActuatorCommand::default(),
             measurements: Vec::with_capacity(16),
             next_control_t: 0.0,
@@ -290,23 +291,17 @@ impl Boat {
     /// Saves what the vehicle asks to keep. A failure is told to the
     /// operator and the log; the boat sails on with its state in memory.
     fn persist(&mut self, event: &VehicleEvent) {
-        match event {
-            VehicleEvent::ParamsChanged => {
-                let path = self.state_dir.join(PARAM_FILE);
-                if let Err(e) = self.vehicle.backend().params().save(&path) {
-                    let text = format!("Param save failed: {e}");
-                    tracing::error!(sysid = self.system_id(), path = %path.display(), "{text}");
-                    self.vehicle.text(Severity::Error, &text);
-                }
-            }
-            VehicleEvent::MissionChanged { mission_type, plan } => {
-                tracing::info!(
-                    sysid = self.system_id(),
-                    ?mission_type,
-                    items = plan.items.len(),
-                    "plan accepted"
-                );
-            }
+        if let Err(e) = self.storage.persist(&self.vehicle, event) {
+            tracing::error!(sysid = self.system_id(), "state not saved: {e}");
+            self.vehicle
+                .text(Severity::Error, &format!("State not saved: {e}"));
+        } else if let VehicleEvent::MissionChanged { mission_type, plan } = event {
+            tracing::info!(
+                sysid = self.system_id(),
+                ?mission_type,
+                items = plan.items.len(),
+                "plan accepted and saved"
+            );
         }
     }
 
@@ -323,36 +318,6 @@ impl Boat {
     pub fn flush(&mut self) {
         self.endpoint.flush();
     }
-}
-
-/// The boat's parameters: the defaults, overlaid with `params.txt` of its
-/// state directory when there is one, and its fleet system id. Problems
-/// (a corrupt file, a saved system id that is not this boat's) are returned
-/// for the operator; a corrupt file leaves the defaults in force.
-fn load_params(state_dir: &Path, sysid: u8) -> (ParamStore, Vec<String>) {
-    let mut params = ParamStore::new(param_defs());
-    let mut problems = Vec::new();
-    let path = state_dir.join(PARAM_FILE);
-    match params.load(&path) {
-        Ok(report) => {
-            for (name, _) in &report.unknown {
-                problems.push(format!("Unknown saved param {name} kept"));
-            }
-        }
-        Err(e) => problems.push(format!("Params not loaded: {e}")),
-    }
-    let saved = params.get("SYSID_THISMAV");
-    if saved != f32::from(sysid) {
-        if path.exists() && saved != 1.0 {
-            problems.push(format!(
-                "SYSID_THISMAV {saved} replaced by fleet id {sysid}"
-            ));
-        }
-        params
-            .set("SYSID_THISMAV", f32::from(sysid))
-            .expect("a fleet system id is in 1..=254");
-    }
-    (params, problems)
 }
 
 /// SIM_STATE: the vessel's truth. Attitude and rates from the model,
