@@ -169,6 +169,12 @@ impl Ahrs {
         self.t = Some(imu.t);
         let w = imu.gyro - self.bias;
         self.rate = w;
+        // Predict to the sample's time with the gyro first, so that the
+        // corrections compare the sample with the attitude at its own time
+        // (correcting the old attitude leads the truth by `w dt` in a turn).
+        self.q = UnitQuaternion::new_normalize(
+            (self.q * UnitQuaternion::from_scaled_axis(w * dt)).into_inner(),
+        );
 
         // Gravity: the specific force with known motion removed points up.
         let kin = motion.map_or(Vector3::zeros(), |m| m.acceleration(&w));
@@ -211,8 +217,7 @@ impl Ahrs {
         let lim = self.cfg.bias_limit;
         self.bias -= e * (self.cfg.ki * dt);
         self.bias = self.bias.map(|b| b.clamp(-lim, lim));
-        let omega = w + e * self.cfg.kp;
-        let dq = UnitQuaternion::from_scaled_axis(omega * dt);
+        let dq = UnitQuaternion::from_scaled_axis(e * (self.cfg.kp * dt));
         self.q = UnitQuaternion::new_normalize((self.q * dq).into_inner());
         Ok(())
     }
@@ -486,6 +491,51 @@ mod tests {
             "worst {} deg",
             worst.to_degrees()
         );
+    }
+
+    /// Turns a level boat at 0.2 rad/s for `secs` with a hard-iron offset
+    /// and returns the worst heading error of the last 10 s, rad.
+    fn turn_with_hard_iron(ahrs: &mut Ahrs, offset: Vector3<f64>, secs: f64) -> f64 {
+        let mut worst: f64 = 0.0;
+        let n = (secs * 20.0) as usize;
+        for k in 0..=n {
+            let t = k as f64 * 0.05;
+            let yaw = 0.2 * t;
+            let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+            let mut s = sample(t, &q, Vector3::new(0.0, 0.0, 0.2), field_ned());
+            s.mag += offset;
+            ahrs.update(&s, None).unwrap();
+            if t > secs - 10.0 {
+                worst = worst.max(wrap_pi(ahrs.euler().2 - yaw).abs());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn hard_iron_offset_is_learnt_while_turning() {
+        let offset = Vector3::new(0.003, -0.002, 0.001);
+        let mut off = Ahrs::new(AhrsConfig {
+            learn_mag: false,
+            ..AhrsConfig::default()
+        });
+        let untreated = turn_with_hard_iron(&mut off, offset, 60.0);
+        assert!(untreated > 1f64.to_radians(), "{}", untreated.to_degrees());
+        let mut ahrs = Ahrs::new(AhrsConfig::default());
+        let learnt = turn_with_hard_iron(&mut ahrs, offset, 60.0);
+        assert!(learnt < 0.1f64.to_radians(), "{} deg", learnt.to_degrees());
+        let b = ahrs.learned_mag_offset();
+        assert!(
+            (b.x - offset.x).abs() < 2e-4 && (b.y - offset.y).abs() < 2e-4,
+            "{b:?}"
+        );
+        // A calibrated offset given as a parameter does the same from the start.
+        let mut given = Ahrs::new(AhrsConfig {
+            learn_mag: false,
+            mag_offset: offset,
+            ..AhrsConfig::default()
+        });
+        assert!(turn_with_hard_iron(&mut given, offset, 20.0) < 0.05f64.to_radians());
     }
 
     #[test]
