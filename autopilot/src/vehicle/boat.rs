@@ -261,14 +261,11 @@ impl VehicleBackend for Autopilot {
                 AutopilotEvent::MissionItemReached(seq) => {
                     return Some(BackendEvent::MissionItemReached { seq })
                 }
-                AutopilotEvent::MissionFinished => {
-                    return Some(BackendEvent::StatusText {
-                        severity: Severity::Info,
-                        text: "Mission complete".into(),
-                    })
-                }
-                // Carried by HEARTBEAT and MISSION_CURRENT.
-                AutopilotEvent::ModeChanged(_) | AutopilotEvent::MissionCurrent(_) => {}
+                // Told by the autopilot's own text ("Mission complete"), or
+                // carried by HEARTBEAT and MISSION_CURRENT.
+                AutopilotEvent::MissionFinished
+                | AutopilotEvent::ModeChanged(_)
+                | AutopilotEvent::MissionCurrent(_) => {}
             }
         }
     }
