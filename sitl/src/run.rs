@@ -69,7 +69,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "0.0.0.0")]
     pub bind: std::net::IpAddr,
     /// Write one `.tlog` per boat (every frame in and out) into DIR;
-    /// default: each boat's state directory.
+    /// default: the state directory (`sys001.tlog`, ...).
     #[arg(long)]
     pub tlog: Option<PathBuf>,
     /// Write no tlog.
