@@ -12,14 +12,13 @@
 //! not in parallel with a navigation item as in ArduPilot). Anything else is
 //! skipped with a warning: an unknown item never stalls a mission.
 //!
-//! Item 0 is home unless [`home::first_item_is_home`] says it is a MAVSDK
-//! first waypoint.
-
-pub mod home;
+//! Item 0 is home unless [`first_item_is_home`] (the mission protocol's
+//! decision, shared with storage) says it is a MAVSDK first waypoint.
 
 use crate::guidance::switching;
 use mission::geo::{Geo, LocalFrame, Ned};
 use mission::item::{cmd, MissionItem, MissionPlan};
+use mission::protocol::first_item_is_home;
 use nalgebra::Vector2;
 use std::collections::VecDeque;
 
@@ -169,7 +168,7 @@ fn positive_or(v: f32, default: f64) -> f64 {
 
 impl MissionExecutor {
     pub fn new(plan: MissionPlan) -> Self {
-        let first = usize::from(home::first_item_is_home(&plan));
+        let first = usize::from(first_item_is_home(&plan));
         let n = plan.items.len();
         Self {
             plan,
