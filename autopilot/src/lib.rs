@@ -3,22 +3,30 @@
 //! - [`sensors`]: the narrow interface through which measurements reach the
 //!   autopilot and commands leave it; the simulator and real drivers both
 //!   implement it.
-//!
 //! - [`model`]: the seed's 5-DOF vessel model, thruster geometry and bollard map.
+//! - [`params`]: parameter declarations (name, unit, range, default), the store
+//!   and its atomic persistence.
+//! - [`nav`]: Mahony AHRS, the seed's 15-state EKF, health flags.
+//! - [`guidance`]: LOS and integral LOS on lines, point targets, waypoint switching.
+//! - [`control`]: heading autopilot, speed controller, thrust allocation.
+//! - [`modes`]: one file per mode, numbered as ArduPilot Rover numbers them.
+//! - [`exec`]: mission execution (storage and transfer live in `mission`).
+//! - [`autopilot`]: the [`autopilot::Autopilot`] facade that ties them together.
+//! - [`vehicle`]: the boat's MAVLink services (identity, telemetry, commands,
+//!   parameters, the mission protocol), sans-IO.
+//! - [`link`]: MAVLink 2 framing, UDP/TCP/serial endpoints, `.tlog`.
 //!
-//! - [`params`]: parameter declarations (name, unit, range, default) and the store.
-//!
-//! Estimation, guidance and control take time and inputs as arguments and
-//! never touch a socket or the wall clock.
+//! Everything but [`link`] takes time and inputs as arguments and never
+//! touches a socket or the wall clock.
 
+pub mod autopilot;
+pub mod control;
+pub mod exec;
+pub mod guidance;
+pub mod link;
 pub mod model;
+pub mod modes;
 pub mod nav;
 pub mod params;
 pub mod sensors;
-pub mod control;
-pub mod guidance;
-pub mod exec;
 pub mod vehicle;
-pub mod link;
-pub mod modes;
-pub mod autopilot;

@@ -2,14 +2,20 @@
 //!
 //! - [`geo`]: WGS84 geodesy, latitude/longitude/altitude to a local NED frame and back.
 //! - [`item`]: mission items exactly as they travel in `MISSION_ITEM_INT`, and plans.
+//! - [`protocol`]: the MAVLink mission protocol, vehicle and client sides, sans-IO.
+//! - [`store`]: atomic, content-checked persistence of accepted plans.
+//! - [`format`]: `.plan`, `.waypoints`, GeoJSON, KML and SVG files.
+//! - [`survey`]: from an area to a lawnmower path with feasible turns, for one
+//!   boat or a formation.
+//! - [`cli`]: the `mission` tool's subcommands.
 //!
-//! Nothing here opens a socket or reads a clock: protocol state machines take
-//! time and messages as arguments.
+//! Nothing but [`cli`] opens a socket or reads a clock: the protocol state
+//! machines take time and messages as arguments.
 
+pub mod cli;
+pub mod format;
 pub mod geo;
 pub mod item;
-pub mod format;
-pub mod survey;
 pub mod protocol;
 pub mod store;
-pub mod cli;
+pub mod survey;

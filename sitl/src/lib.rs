@@ -8,15 +8,19 @@
 //! - [`sensors`]: GPS, IMU, echosounder, battery monitor (and the battery).
 //! - [`boat`]: one simulated boat, stepped on its own clock.
 //! - [`model_cmd`]: `sitl model`, open-loop runs and the model report.
+//! - [`nav_report`]: `sitl nav-report`, closed-loop estimation scenarios.
+//! - [`track_report`]: `sitl track-report`, closed-loop path-following scenarios.
+//! - [`fleet`], [`run`]: `sitl run`, N boats with their MAVLink vehicles on one
+//!   clock; [`run`] is the only place that paces sim time to the wall clock.
 
 pub mod boat;
 pub mod environment;
+pub mod fleet;
 pub mod hull;
 pub mod model_cmd;
+pub mod nav_report;
+pub mod run;
 pub mod seabed;
 pub mod sensors;
-pub mod vessel;
-pub mod nav_report;
-pub mod fleet;
-pub mod run;
 pub mod track_report;
+pub mod vessel;

@@ -20,10 +20,10 @@ enum Command {
     Run(sitl::run::RunArgs),
     /// Open-loop runs of one boat for model verification (CSV), or `--report`.
     Model(sitl::model_cmd::ModelArgs),
-    /// Closed-loop path-following scenarios (lawnmower, offset start, cross current) and their figures.
-    TrackReport(sitl::track_report::TrackReportArgs),
     /// Closed-loop estimation: the standard navigation scenarios, their figures and limits.
     NavReport(sitl::nav_report::NavReportArgs),
+    /// Closed-loop path-following scenarios (lawnmower, offset start, cross current) and their figures.
+    TrackReport(sitl::track_report::TrackReportArgs),
 }
 
 fn main() {
@@ -31,8 +31,8 @@ fn main() {
     let result = match cli.command {
         Command::Run(args) => sitl::run::run(&args),
         Command::Model(args) => sitl::model_cmd::run(&args),
-        Command::TrackReport(args) => sitl::track_report::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),
+        Command::TrackReport(args) => sitl::track_report::run(&args),
     };
     match result {
         Ok(code) => std::process::exit(code),
