@@ -134,10 +134,6 @@ def test_mavsdk_uploads_downloads_and_sails_a_mission(sitl_run):
 # mission_state MISSION_STATE_COMPLETE (5); MISSION_ITEM_REACHED of the last
 # item is not enough (checked against a scripted vehicle: state 5 gives
 # progress 3/3 and is_mission_finished, state ACTIVE never does).
-@pytest.mark.xfail(strict=True, reason=(
-    "after the last waypoint the boat reports MISSION_CURRENT seq = count with mission_state "
-    "ACTIVE, never COMPLETE (autopilot/src/vehicle/boat.rs maps AUTO to ACTIVE whatever the "
-    "executor's state), so MAVSDK 4.1 never reports progress current == total"))
 def test_mavsdk_sees_the_mission_finished(sitl_run):
     s = sitl_run(speedup=SPEEDUP)
     run(s.udp_out_port(0), expect_finished=True)

@@ -554,6 +554,12 @@ impl Autopilot {
         self.executor.plan()
     }
 
+    /// True once the executor has run the plan to its end (until the mission
+    /// is started again, its current item is set, or a new plan arrives).
+    pub fn mission_finished(&self) -> bool {
+        self.executor.is_finished()
+    }
+
     /// Goes to `target` in GUIDED (switching to GUIDED if needed).
     pub fn guided_goto(&mut self, now: f64, target: Geo) -> Result<(), Refusal> {
         if Geo::checked(target.lat_deg, target.lon_deg, target.alt_m).is_err() {

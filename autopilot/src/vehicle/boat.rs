@@ -5,7 +5,7 @@
 //! A host builds one with [`boat_vehicle`]: the parameter store must hold the
 //! autopilot's groups and the vehicle's ([`param_defs`]).
 
-use mavlink::dialects::ardupilotmega::{MavMessage, MissionState};
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::Message;
 use mission::geo::Geo;
 use mission::item::{MissionPlan, MissionType};
@@ -125,11 +125,7 @@ impl VehicleBackend for Autopilot {
         s.mission = MissionStatus {
             current: self.mission_current(),
             count,
-            state: match (count, mode) {
-                (0, _) => MissionRunState::NoMission,
-                (_, Mode::Auto) => MissionRunState::Active,
-                _ => MissionRunState::NotStarted,
-            },
+            state: mission_run_state(self),
             ..MissionStatus::default()
         };
         let gps_healthy = s
@@ -343,17 +339,28 @@ impl MissionEndpoint<Autopilot> for MissionServer {
             }
         }
         self.report_current(ap.mission_current());
-        let (state, mission_mode) = match (ap.mission().len(), ap.mode()) {
-            (0, _) => (MissionState::MISSION_STATE_NO_MISSION, 0),
-            (_, Mode::Auto) => (MissionState::MISSION_STATE_ACTIVE, 1),
-            _ => (MissionState::MISSION_STATE_NOT_STARTED, 0),
-        };
-        self.set_execution_state(state, mission_mode);
+        let state = super::telemetry::mission_state(mission_run_state(ap));
+        self.set_execution_state(state, u8::from(ap.mode() == Mode::Auto));
         let _ = now;
     }
 
     fn mission_current(&self) -> Option<MavMessage> {
         Some(self.mission_current_msg())
+    }
+}
+
+/// Where the boat is in its mission, as MISSION_CURRENT reports it. MAVSDK
+/// calls a mission finished only on `MISSION_STATE_COMPLETE`, not on the last
+/// MISSION_ITEM_REACHED, so a finished plan must say so.
+fn mission_run_state(ap: &Autopilot) -> MissionRunState {
+    if ap.mission().is_empty() {
+        MissionRunState::NoMission
+    } else if ap.mission_finished() {
+        MissionRunState::Complete
+    } else if ap.mode() == Mode::Auto {
+        MissionRunState::Active
+    } else {
+        MissionRunState::NotStarted
     }
 }
 

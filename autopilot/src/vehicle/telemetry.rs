@@ -278,15 +278,20 @@ pub fn global_position_int(s: &VehicleSnapshot, cx: &Context) -> MavMessage {
     MavMessage::GLOBAL_POSITION_INT(d)
 }
 
-pub fn mission_current(s: &VehicleSnapshot) -> MavMessage {
-    let m = &s.mission;
-    let mission_state = match m.state {
+/// `MISSION_STATE` of a run state.
+pub fn mission_state(run: MissionRunState) -> MissionState {
+    match run {
         MissionRunState::NoMission => MissionState::MISSION_STATE_NO_MISSION,
         MissionRunState::NotStarted => MissionState::MISSION_STATE_NOT_STARTED,
         MissionRunState::Active => MissionState::MISSION_STATE_ACTIVE,
         MissionRunState::Paused => MissionState::MISSION_STATE_PAUSED,
         MissionRunState::Complete => MissionState::MISSION_STATE_COMPLETE,
-    };
+    }
+}
+
+pub fn mission_current(s: &VehicleSnapshot) -> MavMessage {
+    let m = &s.mission;
+    let mission_state = mission_state(m.state);
     MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
         seq: m.current,
         total: if m.count == 0 { u16::MAX } else { m.count },
