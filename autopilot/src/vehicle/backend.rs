@@ -46,18 +46,9 @@ impl Refusal {
     }
 }
 
-/// Severity of an operator message, numbered as `MAV_SEVERITY`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Severity {
-    Emergency = 0,
-    Alert = 1,
-    Critical = 2,
-    Error = 3,
-    Warning = 4,
-    Notice = 5,
-    Info = 6,
-    Debug = 7,
-}
+/// Severity of an operator message, numbered as `MAV_SEVERITY`: one type
+/// for the autopilot's events and the vehicle's STATUSTEXT.
+pub use crate::autopilot::Severity;
 
 /// Something the backend wants told to the ground.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,7 +11,7 @@ use mission::geo::Geo;
 use mission::item::{MissionPlan, MissionType};
 use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
 
-use crate::autopilot::{Autopilot, AutopilotEvent, Mode, Severity as ApSeverity};
+use crate::autopilot::{Autopilot, AutopilotEvent, Mode};
 use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::FixType;
 
@@ -55,19 +55,6 @@ pub fn boat_vehicle(
     let mut v = Vehicle::new(identity, autopilot, now);
     v.set_mission_endpoint(Box::new(server));
     v
-}
-
-fn severity(s: ApSeverity) -> Severity {
-    match s {
-        ApSeverity::Emergency => Severity::Emergency,
-        ApSeverity::Alert => Severity::Alert,
-        ApSeverity::Critical => Severity::Critical,
-        ApSeverity::Error => Severity::Error,
-        ApSeverity::Warning => Severity::Warning,
-        ApSeverity::Notice => Severity::Notice,
-        ApSeverity::Info => Severity::Info,
-        ApSeverity::Debug => Severity::Debug,
-    }
 }
 
 /// Autopilot refusals are pre-arm or mode-need failures: MAV_RESULT_FAILED,
@@ -248,11 +235,8 @@ impl VehicleBackend for Autopilot {
     fn poll_event(&mut self) -> Option<BackendEvent> {
         loop {
             match Autopilot::poll_event(self)? {
-                AutopilotEvent::Text { severity: s, text } => {
-                    return Some(BackendEvent::StatusText {
-                        severity: severity(s),
-                        text,
-                    })
+                AutopilotEvent::Text { severity, text } => {
+                    return Some(BackendEvent::StatusText { severity, text })
                 }
                 AutopilotEvent::MissionItemReached(seq) => {
                     return Some(BackendEvent::MissionItemReached { seq })
