@@ -243,29 +243,27 @@ impl Boat {
         &self.state_dir
     }
 
-    /// Advances this boat by one simulation step, to `self.sim.time() + SIM_DT`.
-    pub fn step(&mut self) {
+    /// Answers what the link brought since the last step, at the current sim
+    /// time and without advancing it: the runner calls this while it waits
+    /// for the wall clock, so that a request is answered in about a
+    /// millisecond rather than at the next step.
+    pub fn service_link(&mut self) {
         let now = self.sim.time();
+        self.receive(now);
+        self.transmit(now);
+    }
+
+    fn receive(&mut self, now: f64) {
         while let Some(inbound) = self.endpoint.try_recv() {
             let s = inbound.frame.raw.sender();
             let from = Peer::new(s.system_id, s.component_id);
             self.vehicle.handle(now, from, &inbound.frame.msg);
         }
-        self.sim.step(&self.cmd, &mut self.measurements);
-        for m in self.measurements.drain(..) {
-            self.vehicle.backend_mut().handle_measurement(&m);
-        }
-        let t = self.sim.time();
-        // Half a step of slack: times are multiples of SIM_DT up to rounding.
-        let due = |next: f64| t + 0.5 * SIM_DT >= next;
-        if due(self.next_control_t) {
-            self.cmd = self.vehicle.backend_mut().step(t);
-            self.next_control_t += CONTROL_DT;
-        }
-        if due(self.next_reject_check_t) {
-            self.next_reject_check_t += 1.0;
-            self.report_rejects(t);
-        }
+    }
+
+    /// Saves what the vehicle asks to keep, then sends what it has to send
+    /// (in that order, so a plan is on disk before its MISSION_ACK leaves).
+    fn transmit(&mut self, t: f64) {
         while let Some(event) = self.vehicle.poll_event() {
             self.persist(&event);
         }
@@ -281,6 +279,28 @@ impl Boat {
                 ),
             }
         }
+    }
+
+    /// Advances this boat by one simulation step, to `self.sim.time() + SIM_DT`.
+    pub fn step(&mut self) {
+        let now = self.sim.time();
+        self.receive(now);
+        self.sim.step(&self.cmd, &mut self.measurements);
+        for m in self.measurements.drain(..) {
+            self.vehicle.backend_mut().handle_measurement(&m);
+        }
+        let t = self.sim.time();
+        // Half a step of slack: times are multiples of SIM_DT up to rounding.
+        let due = |next: f64| t + 0.5 * SIM_DT >= next;
+        if due(self.next_control_t) {
+            self.cmd = self.vehicle.backend_mut().step(t);
+            self.next_control_t += CONTROL_DT;
+        }
+        if due(self.next_reject_check_t) {
+            self.next_reject_check_t += 1.0;
+            self.report_rejects(t);
+        }
+        self.transmit(t);
         if due(self.next_sim_state_t) {
             let s = sim_state(self.sim.truth());
             self.endpoint.send(&s);
@@ -392,6 +412,13 @@ impl Fleet {
             b.step();
         }
         self.steps += 1;
+    }
+
+    /// Answers every boat's link without advancing time ([`Boat::service_link`]).
+    pub fn service_link(&mut self) {
+        for b in &mut self.boats {
+            b.service_link();
+        }
     }
 
     /// Sim time, s.

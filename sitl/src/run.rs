@@ -221,7 +221,7 @@ async fn run_async(args: &RunArgs) -> anyhow::Result<i32> {
             next_status += args.status_every;
             status_line(&fleet, &pacer);
         }
-        pacer.pace(t, fleet.has_clients()).await;
+        pacer.pace(t, &mut fleet).await;
         if Instant::now() >= next_flush {
             fleet.flush();
             next_flush = Instant::now() + Duration::from_secs(1);
@@ -252,6 +252,9 @@ fn status_line(fleet: &Fleet, pacer: &Pacer) {
     );
 }
 
+/// How often a paced run answers its links between simulation steps.
+const LINK_SLICE: Duration = Duration::from_millis(1);
+
 /// Paces sim time against the wall clock.
 struct Pacer {
     speedup: Speedup,
@@ -280,8 +283,11 @@ impl Pacer {
         }
     }
 
-    async fn pace(&mut self, t: f64, clients: bool) {
-        let Some(factor) = self.factor(clients) else {
+    /// Waits until sim time `t` is due on the wall clock, answering the
+    /// fleet's links every [`LINK_SLICE`] meanwhile (a request that arrives
+    /// mid-step is answered at once, not at the next step).
+    async fn pace(&mut self, t: f64, fleet: &mut Fleet) {
+        let Some(factor) = self.factor(fleet.has_clients()) else {
             self.anchor = None;
             // Unpaced: still let the I/O tasks run now and then.
             self.steps_since_yield += 1;
@@ -302,7 +308,15 @@ impl Pacer {
         };
         let target = w0 + Duration::from_secs_f64(((t - t0) / factor).max(0.0));
         if target > now + Duration::from_millis(1) {
-            tokio::time::sleep_until(target.into()).await;
+            loop {
+                let slice_end = Instant::now() + LINK_SLICE;
+                if slice_end >= target {
+                    tokio::time::sleep_until(target.into()).await;
+                    break;
+                }
+                tokio::time::sleep_until(slice_end.into()).await;
+                fleet.service_link();
+            }
         } else if now > target + Duration::from_secs(1) {
             // More than a second behind: the machine cannot keep this pace.
             // Start over from here instead of racing to catch up.
