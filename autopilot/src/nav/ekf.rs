@@ -1,19 +1,31 @@
-//! The seed's 15-state extended Kalman filter (SPEC section 6, sec. 6.9).
+//! The seed's 15-state extended Kalman filter (SPEC section 6, sec. 6.9),
+//! with the water current as two more states.
 //!
 //! State `x = [x, y, phi, theta, psi, u, v, p, q, r, u_dot, v_dot, p_dot,
-//! q_dot, r_dot]`; input `tau = [X, Y, 0, 0, N]`; measurements, each group
-//! fused on its own when it arrives: GPS position `[x, y]`, heading `psi`
-//! (from the AHRS), body velocity `[u, v]` (from SOG/COG) and body
-//! acceleration `[a_x, a_y]` (the accelerometer with gravity removed).
+//! q_dot, r_dot, c_n, c_e]`; input `tau = [X, Y, 0, 0, N]`; measurements,
+//! each group fused on its own when it arrives: GPS position `[x, y]`,
+//! heading `psi` (from the AHRS), velocity over ground (from SOG/COG) and
+//! body acceleration `[a_x, a_y]` (the accelerometer with gravity removed).
 //!
 //! The transition is the vessel model `M nu_dot + D nu + G eta = tau` with the
 //! full kinematics `eta_dot = J(eta) nu`, linearised about the estimate at
-//! every step. One step of length `h`:
+//! every step. The model moves the hull through the water; the boat moves
+//! over ground with the current added, `[x, y]_dot = J nu + c`. One step of
+//! length `h`:
 //! ```text
 //! nu'  = nu + h * nu_dot                   (the acceleration states, corrected by the accelerometer)
-//! eta' = eta + h * J(eta) nu'              (semi-implicit: stable for the 11 rad/s roll mode at 20 Hz)
+//! eta' = eta + h * (J(eta) nu' + c)        (semi-implicit: stable for the 11 rad/s roll mode at 20 Hz)
 //! nu_dot' = M^-1 (tau - D nu' - G eta')    (the model's acceleration at the new state)
+//! c'   = c                                 (a random walk)
 //! ```
+//! Why the current: the seed's filter (no current) drives its velocity by
+//! the model through the water, so in a current its position trails the
+//! boat by the drift the GPS has to pull back every fix: about 1.6 m in a
+//! 0.3 m/s current with the seed's noise. Guidance then holds the estimate
+//! on the line and the boat sails that far off it. With `c` the drift is
+//! explained and the position is unbiased. [`EkfConfig::seed`] gives the
+//! current no process noise and no initial variance, which is the seed's
+//! 15-state filter exactly.
 //! Long intervals are split into steps of at most `max_step`.
 //!
 //! Updates use the Joseph form, so `P` stays symmetric positive definite;
@@ -26,7 +38,7 @@ use nalgebra::{Matrix5, SMatrix, SVector, Vector2, Vector5};
 use super::ahrs::wrap_pi;
 
 /// Number of states.
-pub const N: usize = 15;
+pub const N: usize = 17;
 pub type StateVec = SVector<f64, N>;
 pub type StateMat = SMatrix<f64, N, N>;
 
@@ -47,6 +59,9 @@ pub mod st {
     pub const P_DOT: usize = 12;
     pub const Q_DOT: usize = 13;
     pub const R_DOT: usize = 14;
+    /// Water current over ground, north and east, m/s.
+    pub const C_N: usize = 15;
+    pub const C_E: usize = 16;
     /// First index of the generalised position eta (5 entries).
     pub const ETA: usize = 0;
     /// First index of the velocity nu (5 entries).
@@ -91,8 +106,11 @@ impl VesselMatrices {
 pub struct EkfConfig {
     /// Per-state process noise variances per [`Q_REF_DT`] step (SPEC: x, y
     /// 0.001; phi, theta 0.01; psi 1e-6; u, v 0.01 (tuned: 1e-4); p, q, r
-    /// 0.001; accelerations 0.01).
+    /// 0.001; accelerations 0.01; the current, not in the seed, 0).
     pub q: [f64; N],
+    /// Variance of the current when the filter starts, (m/s)^2 per axis
+    /// (0: the current stays at zero, as in the seed).
+    pub current_var0: f64,
     /// GPS position variance per axis, m^2 (SPEC: 3).
     pub r_pos: f64,
     /// Heading variance, rad^2 (SPEC: 13.6e-6).
@@ -125,6 +143,14 @@ pub struct EkfConfig {
 /// value, which still lets the velocity follow a 0.15 s motor lag.
 pub const Q_VEL_TUNED: f64 = 1e-4;
 
+/// Process noise of the current per [`Q_REF_DT`] step, (m/s)^2: a current
+/// that may change by about 0.02 m/s a minute.
+pub const Q_CURRENT: f64 = 3e-7;
+
+/// Initial variance of the current, (m/s)^2: a standard deviation of 0.5 m/s,
+/// a strong harbour current.
+pub const CURRENT_VAR0: f64 = 0.25;
+
 impl EkfConfig {
     /// Exactly the seed's values (SPEC section 6).
     pub fn seed() -> Self {
@@ -139,11 +165,12 @@ impl EkfConfig {
         q[st::P] = 0.001;
         q[st::Q] = 0.001;
         q[st::R] = 0.001;
-        for qi in &mut q[st::NU_DOT..] {
+        for qi in &mut q[st::NU_DOT..st::NU_DOT + 5] {
             *qi = 0.01;
         }
         Self {
             q,
+            current_var0: 0.0,
             r_pos: 3.0,
             r_hdg: 13.6e-6,
             r_vel: 0.2,
@@ -161,11 +188,15 @@ impl EkfConfig {
 }
 
 impl Default for EkfConfig {
-    /// The seed's values with the velocity process noise of [`Q_VEL_TUNED`].
+    /// The seed's values with the velocity process noise of [`Q_VEL_TUNED`],
+    /// and the current estimated ([`Q_CURRENT`], [`CURRENT_VAR0`]).
     fn default() -> Self {
         let mut c = Self::seed();
         c.q[st::U] = Q_VEL_TUNED;
         c.q[st::V] = Q_VEL_TUNED;
+        c.q[st::C_N] = Q_CURRENT;
+        c.q[st::C_E] = Q_CURRENT;
+        c.current_var0 = CURRENT_VAR0;
         c
     }
 }
@@ -269,6 +300,7 @@ impl Ekf {
             st::PSI => psi_var,
             st::U | st::V => vel_var,
             st::PHI | st::THETA => 0.01,
+            st::C_N | st::C_E => cfg.current_var0,
             _ => 0.01,
         };
         for i in 0..N {
@@ -310,10 +342,47 @@ impl Ekf {
         &self.stats[group_index(g)]
     }
 
-    /// Velocity over ground, north and east (m/s), with the full rotation.
+    /// Velocity over ground, north and east (m/s): through the water with
+    /// the full rotation, plus the current.
     pub fn ned_velocity(&self) -> [f64; 2] {
         let (eta_dot, _, _) = kinematics(&self.x);
-        [eta_dot[0], eta_dot[1]]
+        [eta_dot[0] + self.x[st::C_N], eta_dot[1] + self.x[st::C_E]]
+    }
+
+    /// Sets the current (north, east, m/s) with variance `var` per axis,
+    /// forgetting its correlations.
+    pub fn set_current(&mut self, c: [f64; 2], var: f64) {
+        self.reset_pair([st::C_N, st::C_E], c, var.max(0.0));
+    }
+
+    /// Sets the body velocity `[u, v]` with variance `var` per axis,
+    /// forgetting its correlations.
+    fn reset_body_velocity(&mut self, uv: [f64; 2], var: f64) {
+        self.reset_pair([st::U, st::V], uv, var);
+    }
+
+    fn reset_pair(&mut self, idx: [usize; 2], value: [f64; 2], var: f64) {
+        for (k, &i) in idx.iter().enumerate() {
+            self.x[i] = value[k];
+            self.p.row_mut(i).fill(0.0);
+            self.p.column_mut(i).fill(0.0);
+            self.p[(i, i)] = var;
+        }
+    }
+
+    /// The estimated current, north and east, m/s.
+    pub fn current(&self) -> [f64; 2] {
+        [self.x[st::C_N], self.x[st::C_E]]
+    }
+
+    /// Acceleration over ground, north and east (m/s^2), in the horizontal
+    /// plane: `R(psi) [u_dot - r v, v_dot + r u]` (the current is steady).
+    pub fn ned_acceleration(&self) -> [f64; 2] {
+        let x = &self.x;
+        let ax = x[st::U_DOT] - x[st::R] * x[st::V];
+        let ay = x[st::V_DOT] + x[st::R] * x[st::U];
+        let (s, c) = x[st::PSI].sin_cos();
+        [c * ax - s * ay, s * ax + c * ay]
     }
 
     /// Updates that were refused for numerical reasons (should stay 0).
@@ -370,13 +439,17 @@ impl Ekf {
             x1[st::NU + i] += h * x[st::NU_DOT + i];
             f1[(st::NU + i, st::NU_DOT + i)] = h;
         }
-        // 2. eta' = eta + h J(eta) nu'
+        // 2. eta' = eta + h (J(eta) nu' + c)
         let (eta_dot, j, dj) = kinematics(&x1);
         let mut x2 = x1;
         let mut f2 = StateMat::identity();
         for i in 0..5 {
             x2[st::ETA + i] += h * eta_dot[i];
         }
+        x2[st::X] += h * x1[st::C_N];
+        x2[st::Y] += h * x1[st::C_E];
+        f2[(st::X, st::C_N)] = h;
+        f2[(st::Y, st::C_E)] = h;
         x2[st::PSI] = wrap_pi(x2[st::PSI]);
         let mut eta_block = f2.fixed_view_mut::<5, 5>(st::ETA, st::ETA);
         eta_block += dj * h;
@@ -457,26 +530,65 @@ impl Ekf {
         }
     }
 
-    /// Fuses speed over ground (m/s) and course over ground (rad) as body
-    /// velocity, SPEC section 4: `beta = chi - psi`, `[u, v] = U [cos beta, sin beta]`.
-    /// `var` is the per-axis velocity variance. Below `cog_min_speed` the
-    /// course is noise: the velocity is fused as `[0, 0]` with the speed
-    /// spread over both axes as extra variance (`var + U^2 / 2`, the variance
-    /// of a vector of length U in an unknown direction).
+    /// Fuses speed over ground (m/s) and course over ground (rad) as the
+    /// velocity over ground `U [cos chi, sin chi]` (SPEC section 4 turns it
+    /// into body velocity with `beta = chi - psi`; over ground the current
+    /// is part of it, so it is fused as `J nu + c`). `var` is the per-axis
+    /// variance. Below `cog_min_speed` the course is taken as noise: the
+    /// velocity is fused as `[0, 0]` with the speed spread over both axes as
+    /// extra variance (`var + U^2 / 2`, the variance of a vector of length U
+    /// in an unknown direction).
     pub fn fuse_sog_cog(&mut self, sog: f64, cog: f64, var: f64) -> Fusion {
-        let (z, r) = if sog >= self.cfg.cog_min_speed {
-            let beta = cog - self.x[st::PSI];
-            (Vector2::new(sog * beta.cos(), sog * beta.sin()), var)
+        let (z, r) = self.sog_cog_measurement(sog, cog, var);
+        self.fuse_ground_velocity(z, r)
+    }
+
+    /// The velocity over ground and its variance per axis that a SOG/COG
+    /// pair stands for (see [`Ekf::fuse_sog_cog`]).
+    pub fn sog_cog_measurement(&self, sog: f64, cog: f64, var: f64) -> (Vector2<f64>, f64) {
+        if sog >= self.cfg.cog_min_speed {
+            (Vector2::new(sog * cog.cos(), sog * cog.sin()), var)
         } else {
             (
                 Vector2::zeros(),
                 var + 0.5 * sog * sog + 0.5 * self.cfg.cog_min_speed.powi(2),
             )
-        };
-        self.fuse_velocity(z, r)
+        }
     }
 
-    /// Fuses a body velocity `[u, v]` (m/s) with variance `var` per axis.
+    /// Fuses a velocity over ground `[v_n, v_e]` (m/s) with variance `var`
+    /// per axis: `h(x) = J(eta) nu + c`.
+    pub fn fuse_ground_velocity(&mut self, z: Vector2<f64>, var: f64) -> Fusion {
+        let (eta_dot, j, dj) = kinematics(&self.x);
+        let mut h = SMatrix::<f64, 2, N>::zeros();
+        for row in 0..2 {
+            for col in 0..5 {
+                h[(row, st::ETA + col)] = dj[(row, col)];
+                h[(row, st::NU + col)] = j[(row, col)];
+            }
+        }
+        h[(0, st::C_N)] = 1.0;
+        h[(1, st::C_E)] = 1.0;
+        let pred = Vector2::new(eta_dot[0] + self.x[st::C_N], eta_dot[1] + self.x[st::C_E]);
+        let innov = z - pred;
+        let ratio = self.test(Group::Velocity, &innov, &h, var, self.cfg.vel_gate);
+        if ratio > 1.0 {
+            return self.reject_or_reset(Group::Velocity, |ekf| {
+                // Through the water: what is over ground less the current.
+                let water = z - Vector2::new(ekf.x[st::C_N], ekf.x[st::C_E]);
+                let (s, c) = ekf.x[st::PSI].sin_cos();
+                let body = [c * water[0] + s * water[1], -s * water[0] + c * water[1]];
+                ekf.reset_body_velocity(body, var);
+            });
+        }
+        match self.update(&innov, &h, var) {
+            true => self.accept(Group::Velocity, Fusion::Fused),
+            false => Fusion::Numerical,
+        }
+    }
+
+    /// Fuses a body velocity through the water `[u, v]` (m/s, a log or a
+    /// Doppler velocity log on water track) with variance `var` per axis.
     pub fn fuse_velocity(&mut self, z: Vector2<f64>, var: f64) -> Fusion {
         let mut h = SMatrix::<f64, 2, N>::zeros();
         h[(0, st::U)] = 1.0;
@@ -485,12 +597,7 @@ impl Ekf {
         let ratio = self.test(Group::Velocity, &innov, &h, var, self.cfg.vel_gate);
         if ratio > 1.0 {
             return self.reject_or_reset(Group::Velocity, |ekf| {
-                for (k, &i) in [st::U, st::V].iter().enumerate() {
-                    ekf.x[i] = z[k];
-                    ekf.p.row_mut(i).fill(0.0);
-                    ekf.p.column_mut(i).fill(0.0);
-                    ekf.p[(i, i)] = var;
-                }
+                ekf.reset_body_velocity([z[0], z[1]], var)
             });
         }
         match self.update(&innov, &h, var) {
@@ -672,8 +779,14 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     fn ekf_at_rest() -> Ekf {
+        at_rest_with(EkfConfig::default(), 0.2)
+    }
+
+    /// At the origin, heading 0.3 rad, still; `vel_var` is the initial
+    /// variance of the body velocity.
+    fn at_rest_with(cfg: EkfConfig, vel_var: f64) -> Ekf {
         Ekf::new(
-            EkfConfig::default(),
+            cfg,
             VesselMatrices::aauship(),
             0.0,
             [0.0, 0.0],
@@ -906,26 +1019,100 @@ mod tests {
     }
 
     #[test]
-    fn sog_cog_become_body_velocity_and_slow_course_is_ignored() {
-        let mut ekf = ekf_at_rest();
+    fn sog_cog_is_velocity_over_ground_and_slow_course_is_ignored() {
+        // Without the current (the seed's filter) SOG/COG becomes body
+        // velocity through beta = chi - psi.
+        let mut ekf = at_rest_with(EkfConfig::seed(), 0.2);
         let psi = ekf.state()[st::PSI];
         for _ in 0..20 {
             ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01);
         }
-        assert!(
-            (ekf.state()[st::U] - 0.1f64.cos()).abs() < 0.02,
-            "{}",
-            ekf.state()[st::U]
-        );
-        assert!(
-            (ekf.state()[st::V] - 0.1f64.sin()).abs() < 0.02,
-            "{}",
-            ekf.state()[st::V]
-        );
+        let x = ekf.state();
+        assert!((x[st::U] - 0.1f64.cos()).abs() < 0.02, "{}", x[st::U]);
+        assert!((x[st::V] - 0.1f64.sin()).abs() < 0.02, "{}", x[st::V]);
+        assert_eq!(ekf.current(), [0.0, 0.0]);
+        // With it, the same measurements are shared between the hull's
+        // velocity and the current, and together they explain them.
+        let mut ekf = ekf_at_rest();
+        for _ in 0..20 {
+            ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01);
+        }
+        let [vn, ve] = ekf.ned_velocity();
+        assert!((vn - (psi + 0.1).cos()).abs() < 0.02, "{vn}");
+        assert!((ve - (psi + 0.1).sin()).abs() < 0.02, "{ve}");
+        assert!(ekf.current()[0].abs() > 0.05, "{:?}", ekf.current());
         // At 0.1 m/s a course at right angles says nothing about the direction.
         let mut ekf = converged();
         ekf.fuse_sog_cog(0.1, psi + 1.5, 0.01);
         assert!(ekf.state()[st::V].abs() < 0.01);
+        assert!(ekf.current()[1].abs() < 0.01, "{:?}", ekf.current());
+    }
+
+    /// A hull at rest in the water drifting with `current` for `seconds`:
+    /// GPS at 5 Hz with the seed's noise, heading and accelerometer at 20 Hz.
+    /// Returns the filter and the true position at the end.
+    fn drift(cfg: EkfConfig, current: [f64; 2], seconds: f64, seed: u64) -> (Ekf, [f64; 2]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pos_n = Normal::new(0.0, 3f64.sqrt()).unwrap();
+        let vel_n = Normal::new(0.0, 0.2f64.sqrt()).unwrap();
+        // A still hull: its velocity through the water is known to be small.
+        let mut ekf = at_rest_with(cfg, 0.01);
+        let steps = (seconds / 0.05) as usize;
+        let mut truth = [0.0, 0.0];
+        for k in 1..=steps {
+            let t = k as f64 * 0.05;
+            truth = [current[0] * t, current[1] * t];
+            ekf.predict(t);
+            ekf.fuse_heading(0.3, 13.6e-6);
+            ekf.fuse_accel([0.0, 0.0], 0.00033);
+            if k % 4 == 0 {
+                let z = [
+                    truth[0] + pos_n.sample(&mut rng),
+                    truth[1] + pos_n.sample(&mut rng),
+                ];
+                ekf.fuse_position(z, 3.0);
+                let (vn, ve) = (
+                    current[0] + vel_n.sample(&mut rng),
+                    current[1] + vel_n.sample(&mut rng),
+                );
+                ekf.fuse_sog_cog(vn.hypot(ve), ve.atan2(vn), 0.2);
+            }
+        }
+        (ekf, truth)
+    }
+
+    #[test]
+    fn a_steady_current_is_learned_and_the_position_does_not_trail() {
+        let current = [0.1, 0.3];
+        let (mut lag_seed, mut lag_now) = (0.0, 0.0);
+        for seed in 0..5 {
+            let (ekf, truth) = drift(EkfConfig::default(), current, 120.0, seed);
+            let c = ekf.current();
+            assert!(
+                (c[0] - current[0]).abs() < 0.05 && (c[1] - current[1]).abs() < 0.05,
+                "seed {seed}: current {c:?}"
+            );
+            let x = ekf.state();
+            lag_now += (x[st::Y] - truth[1]) / 5.0;
+            assert!(is_positive_definite(ekf.covariance()));
+            // The seed's filter has no current: its position trails the drift.
+            let (old, truth) = drift(EkfConfig::seed(), current, 120.0, seed);
+            assert_eq!(old.current(), [0.0, 0.0]);
+            lag_seed += (old.state()[st::Y] - truth[1]) / 5.0;
+        }
+        assert!(lag_now.abs() < 0.3, "mean lag {lag_now:.3} m");
+        assert!(
+            lag_seed < -0.5,
+            "the seed's filter trails by {lag_seed:.3} m"
+        );
+    }
+
+    #[test]
+    fn current_states_leave_the_rest_of_the_filter_alone_in_still_water() {
+        let (ekf, _) = drift(EkfConfig::default(), [0.0, 0.0], 120.0, 7);
+        let c = ekf.current();
+        assert!(c[0].hypot(c[1]) < 0.05, "{c:?}");
+        assert!(ekf.state()[st::U].abs() < 0.05);
     }
 
     #[test]

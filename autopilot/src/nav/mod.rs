@@ -157,6 +157,22 @@ pub const PARAMS: &[ParamDef] = &[
         "process noise u, v per 0.05 s (seed: 0.01)",
     ),
     ParamDef::real(
+        "EK_Q_CUR",
+        "m^2/s^2",
+        0.0,
+        1e-3,
+        ekf::Q_CURRENT as f32,
+        "process noise of the water current per 0.05 s (0: current held at its start value)",
+    ),
+    ParamDef::real(
+        "EK_CUR_VAR",
+        "m^2/s^2",
+        0.0,
+        4.0,
+        ekf::CURRENT_VAR0 as f32,
+        "variance of the water current at start (0 with EK_Q_CUR 0: no current, the seed's filter)",
+    ),
+    ParamDef::real(
         "EK_Q_RATE",
         "rad^2/s^2",
         0.0,
@@ -257,6 +273,10 @@ pub const PARAMS: &[ParamDef] = &[
 /// longer silence it is re-initialised from the next GPS fix.
 const MAX_COAST: f64 = 10.0;
 
+/// Initial variance of the velocity through the water of a hull whose
+/// propellers are still, (m/s)^2: wind and the last of a wake.
+const STILL_WATER_VEL_VAR: f64 = 0.01;
+
 /// Initial heading variance when the filter starts from the AHRS, rad^2.
 const INIT_HDG_VAR: f64 = 0.01;
 
@@ -308,11 +328,12 @@ impl NavConfig {
         e.r_hdg = g("EK_HDG_VAR");
         e.r_vel = g("EK_VEL_VAR");
         e.r_acc = g("EK_ACC_VAR");
-        let groups: [(&[usize], &str); 6] = [
+        let groups: [(&[usize], &str); 7] = [
             (&[st::X, st::Y], "EK_Q_POS"),
             (&[st::PHI, st::THETA], "EK_Q_ATT"),
             (&[st::PSI], "EK_Q_HDG"),
             (&[st::U, st::V], "EK_Q_VEL"),
+            (&[st::C_N, st::C_E], "EK_Q_CUR"),
             (&[st::P, st::Q, st::R], "EK_Q_RATE"),
             (
                 &[st::U_DOT, st::V_DOT, st::P_DOT, st::Q_DOT, st::R_DOT],
@@ -331,6 +352,7 @@ impl NavConfig {
         e.reset_timeout = g("EK_RST_TIMEOUT");
         e.max_pos_step = g("EK_POS_STEP");
         e.cog_min_speed = g("EK_COG_MIN_SPD");
+        e.current_var0 = g("EK_CUR_VAR");
         cfg.gps_timeout = g("EK_GPS_TIMEOUT");
         cfg.gps_max_age = g("EK_GPS_MAX_AGE");
         cfg.use_accel = p.get("EK_ACC_USE") != 0.0;
@@ -366,6 +388,9 @@ pub struct NavEstimate {
     /// Speed and course over ground, m/s and rad (0..2pi).
     pub sog: f64,
     pub cog: f64,
+    /// Estimated water current, north and east, m/s.
+    pub current_n: f64,
+    pub current_e: f64,
     /// Diagonal of the EKF covariance in state order ([`ekf::st`]); zeros before start.
     pub cov_diag: [f64; ekf::N],
 }
@@ -455,18 +480,23 @@ impl Navigator {
     }
 
     fn handle_imu(&mut self, s: &ImuSample) {
-        // The AHRS removes the centripetal acceleration of a turn (r u, up to
-        // 0.3 m/s^2, 1.7 deg of false roll) using the filter's velocity.
-        // Linear accelerations are left in: they are small and brief for
-        // this boat, and the filter's estimates of them are measured with
-        // the AHRS tilt and move with its unobserved roll and pitch states,
-        // so feeding them back would let tilt errors sustain themselves.
+        // The AHRS removes the boat's own acceleration from the
+        // accelerometer before it takes the rest as gravity: the centripetal
+        // part of a turn (r u, up to 0.3 m/s^2, 1.7 deg of false roll) from
+        // the filter's velocity, the linear part from the vessel model
+        // (thrust less damping). Left in, a speed-up at 0.09 m/s^2 tilts the
+        // AHRS 0.5 deg nose-up, the gravity-free acceleration it hands the
+        // filter reads zero, and the filter takes "less acceleration than
+        // the thrust explains" for "faster than thought": 0.1 m/s too fast
+        // in every speed-up. The model's acceleration, not the filter's
+        // accelerometer-corrected one, so that no tilt error feeds itself.
         let motion = self.ekf.as_ref().map(|e| {
             let x = e.state();
+            let acc = e.model_acceleration();
             BodyMotion {
                 u: x[st::U],
                 v: x[st::V],
-                u_dot: 0.0,
+                u_dot: acc[0],
                 v_dot: 0.0,
             }
         });
@@ -528,10 +558,19 @@ impl Navigator {
             self.stale_fixes += 1;
             return;
         }
-        // The fix is `age` old: carry it forward with the estimated velocity.
+        // The fix is `age` old: carry it forward with the estimated velocity
+        // and acceleration (in a turn at 0.3 rad/s a 0.1 s old velocity
+        // points 1.7 deg off, 0.03 m/s across at 1 m/s).
         let [vn, ve] = ekf.ned_velocity();
+        let [an, ae] = ekf.ned_acceleration();
         ekf.fuse_position([ned.north + vn * age, ned.east + ve * age], pos_var);
-        ekf.fuse_sog_cog(f.sog, f.cog, vel_var);
+        let (z, r) = ekf.sog_cog_measurement(f.sog, f.cog, vel_var);
+        let moved = if f.sog >= self.cfg.ekf.cog_min_speed {
+            z + nalgebra::Vector2::new(an, ae) * age
+        } else {
+            z
+        };
+        ekf.fuse_ground_velocity(moved, r);
     }
 
     /// Starts the filter at a first fix, heading from the AHRS.
@@ -540,11 +579,28 @@ impl Navigator {
             return;
         }
         let psi = self.ahrs.euler().2;
-        let vel = if f.sog >= self.cfg.ekf.cog_min_speed {
-            let beta = f.cog - psi;
-            [f.sog * beta.cos(), f.sog * beta.sin()]
+        let moving = f.sog >= self.cfg.ekf.cog_min_speed;
+        let over_ground = if moving {
+            [f.sog * f.cog.cos(), f.sog * f.cog.sin()]
         } else {
             [0.0, 0.0]
+        };
+        // A hull with its propellers still moves with the water: with the
+        // current estimated, its velocity through the water starts at zero
+        // and what the GPS sees is current. Otherwise (propellers running,
+        // or no current state) the GPS velocity is the body velocity.
+        let unpowered = self.tau.iter().all(|f| f.abs() < 1e-6);
+        let current = self.cfg.ekf.current_var0 > 0.0 && unpowered;
+        let (vel, vel0_var) = if current {
+            ([0.0, 0.0], STILL_WATER_VEL_VAR)
+        } else {
+            let beta = f.cog - psi;
+            let body = if moving {
+                [f.sog * beta.cos(), f.sog * beta.sin()]
+            } else {
+                [0.0, 0.0]
+            };
+            (body, vel_var.max(f.sog * f.sog))
         };
         let t = f.t.max(self.t);
         let mut ekf = Ekf::new(
@@ -554,8 +610,11 @@ impl Navigator {
             pos,
             psi,
             vel,
-            (pos_var, INIT_HDG_VAR, vel_var.max(f.sog * f.sog)),
+            (pos_var, INIT_HDG_VAR, vel0_var),
         );
+        if current {
+            ekf.set_current(over_ground, self.cfg.ekf.current_var0);
+        }
         ekf.set_thrust(self.tau);
         self.ekf = Some(ekf);
     }
@@ -595,6 +654,7 @@ impl Navigator {
         e.vel_e = ve;
         e.sog = vn.hypot(ve);
         e.cog = ve.atan2(vn).rem_euclid(std::f64::consts::TAU);
+        [e.current_n, e.current_e] = ekf.current();
         let p = ekf.covariance();
         for (i, c) in e.cov_diag.iter_mut().enumerate() {
             *c = p[(i, i)];
