@@ -218,6 +218,7 @@ impl Autopilot {
             u: e.u,
             v: e.v,
             r: e.r,
+            current: Vector2::new(e.current_n, e.current_e),
         })
     }
 
@@ -274,6 +275,7 @@ impl Autopilot {
                 u: e.u,
                 v: e.v,
                 r: e.r,
+                current: Vector2::new(e.current_n, e.current_e),
             }
         });
         let alloc = match (self.armed, demand) {

@@ -238,7 +238,7 @@ pub struct LawnmowerSpec {
     pub speed_m_s: f64,
     /// Current, m/s north and east.
     pub current_ned: [f64; 2],
-    /// LOS_MODE: 0 plain LOS, 1 ILOS.
+    /// LOS_MODE: 0 plain LOS, 1 ILOS, 2 ILOS crabbing into the estimated current.
     pub los_mode: u8,
     /// Skipped at the start of each line, m.
     pub lead_in_m: f64,
@@ -255,7 +255,7 @@ impl LawnmowerSpec {
             spacing_m: 10.0,
             speed_m_s: 1.0,
             current_ned: [0.0, 0.0],
-            los_mode: 1,
+            los_mode: 2,
             lead_in_m: 20.0,
             wp_radius_m: 2.0,
         }
@@ -377,23 +377,42 @@ pub struct ConvergeReport {
     /// From the mission start until the true cross-track error first comes
     /// within 1 m, s.
     pub time_to_1m_s: Option<f64>,
-    /// Largest excursion past the line to the other side, m.
+    /// From the mission start until the boat first crosses the line, s.
+    pub time_to_cross_s: Option<f64>,
+    /// The approach's overshoot: the largest excursion past the line from
+    /// the start until [`APPROACH_SETTLE_S`] after the first crossing, m.
     pub overshoot_m: f64,
-    /// Largest |cross-track error| after first coming within 1 m, m.
+    /// Largest |cross-track error| from [`APPROACH_SETTLE_S`] after the
+    /// first crossing to the end of the line, m: how far the boat wanders
+    /// on a line it holds (GPS noise through the estimate).
     pub max_after_m: f64,
-    /// Peak-to-peak of the cross-track error from 20 s after coming within
-    /// 1 m to the end of the line, m.
-    pub swing_after_m: f64,
+    /// RMS of the cross-track error over the same stretch, m.
+    pub rms_after_m: f64,
 }
 
+/// How long after the first crossing of the line the approach is taken to
+/// last, s: about two periods of the slowest heading-path mode (a lookahead
+/// of 10 m at 1 m/s).
+pub const APPROACH_SETTLE_S: f64 = 20.0;
+
 /// Starts `offset_m` to port of a 400 m line (heading along it, at rest) and
-/// sails it in AUTO.
-pub fn offset_start(seed: u64, offset_m: f64, los_mode: u8) -> Result<ConvergeReport, String> {
+/// sails it in AUTO. `perfect_gps` removes the GPS noise (0.01 m^2 and
+/// 0.001 (m/s)^2), so that what is left is guidance and control.
+pub fn offset_start(
+    seed: u64,
+    offset_m: f64,
+    los_mode: u8,
+    perfect_gps: bool,
+) -> Result<ConvergeReport, String> {
     let init = InitialState {
         y: -offset_m,
         ..Default::default()
     };
-    let cfg = sim_config(seed, init, [0.0, 0.0]);
+    let mut cfg = sim_config(seed, init, [0.0, 0.0]);
+    if perfect_gps {
+        cfg.sensors.gps.position_var_m2 = [0.01, 0.01];
+        cfg.sensors.gps.velocity_var = 0.001;
+    }
     let mut cl =
         ClosedLoop::new(cfg, scenario_params(1.0, los_mode)?).map_err(|e| e.to_string())?;
     let (a, b) = (Vector2::new(0.0, 0.0), Vector2::new(400.0, 0.0));
@@ -404,31 +423,36 @@ pub fn offset_start(seed: u64, offset_m: f64, los_mode: u8) -> Result<ConvergeRe
     cl.ap.start_mission(t0).map_err(|r| r.reason)?;
     // Sail the line a -> b itself, not a diagonal to its start.
     cl.ap.set_mission_current(2).map_err(|r| r.reason)?;
-    let mut t_in: Option<f64> = None;
+    let (mut t_in, mut t_cross): (Option<f64>, Option<f64>) = (None, None);
     let (mut overshoot, mut max_after) = (0.0f64, 0.0f64);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut sum2, mut n_after) = (0.0f64, 0usize);
     cl.run_until(600.0, |c| {
         let (e, s) = line_errors(a, b, c.true_pos());
-        // Started to port (negative e): past the line is positive e.
-        overshoot = overshoot.max(e);
+        let t = c.t() - t0;
         if t_in.is_none() && e.abs() <= 1.0 {
-            t_in = Some(c.t() - t0);
+            t_in = Some(t);
         }
-        if let Some(ti) = t_in {
-            max_after = max_after.max(e.abs());
-            if c.t() - t0 > ti + 20.0 {
-                lo = lo.min(e);
-                hi = hi.max(e);
+        // Started to port (negative e): past the line is positive e.
+        if t_cross.is_none() && e >= 0.0 {
+            t_cross = Some(t);
+        }
+        match t_cross {
+            Some(tc) if t > tc + APPROACH_SETTLE_S => {
+                max_after = max_after.max(e.abs());
+                sum2 += e * e;
+                n_after += 1;
             }
+            _ => overshoot = overshoot.max(e),
         }
         s >= 390.0 || c.mission_finished()
     });
     Ok(ConvergeReport {
         offset_m,
         time_to_1m_s: t_in,
+        time_to_cross_s: t_cross,
         overshoot_m: overshoot,
         max_after_m: max_after,
-        swing_after_m: if hi >= lo { hi - lo } else { 0.0 },
+        rms_after_m: (sum2 / n_after.max(1) as f64).sqrt(),
     })
 }
 
@@ -440,8 +464,11 @@ pub struct TrackReport {
     /// The same lawnmower with WP_RADIUS 5 m: earlier switching, less turn overshoot.
     pub lawnmower_r5: LawnmowerReport,
     pub converge: ConvergeReport,
+    /// The same start with a noiseless GPS: guidance and control alone.
+    pub converge_perfect_gps: ConvergeReport,
     pub current_los: LawnmowerReport,
     pub current_ilos: LawnmowerReport,
+    pub current_ff: LawnmowerReport,
 }
 
 /// The targets.
@@ -475,9 +502,11 @@ pub fn run_all(seed: u64) -> Result<TrackReport, String> {
                 ..std
             },
         )?,
-        converge: offset_start(seed, 20.0, 1)?,
+        converge: offset_start(seed, 20.0, 2, false)?,
+        converge_perfect_gps: offset_start(seed, 20.0, 2, true)?,
         current_los: lawnmower(seed, &current(0))?,
         current_ilos: lawnmower(seed, &current(1))?,
+        current_ff: lawnmower(seed, &current(2))?,
     })
 }
 
@@ -505,10 +534,10 @@ impl TrackReport {
             ),
             (
                 format!(
-                    "offset start: overshoot past the line {:.3} m <= {} m (swing from 20 s later {:.3} m peak to peak)",
+                    "offset start: overshoot past the line {:.3} m <= {} m (with a noiseless GPS {:.3} m)",
                     c.overshoot_m,
                     target::OSCILLATION_M,
-                    c.swing_after_m
+                    self.converge_perfect_gps.overshoot_m
                 ),
                 c.overshoot_m <= target::OSCILLATION_M,
             ),
@@ -522,6 +551,15 @@ impl TrackReport {
                     self.current_los.est_mean_downstream_m
                 ),
                 self.current_ilos.mean_downstream_m.abs() < target::CURRENT_MEAN_M,
+            ),
+            (
+                format!(
+                    "cross current: ILOS with the estimated current mean offset {:.3} m < {} m (RMS {:.3} m)",
+                    self.current_ff.mean_downstream_m,
+                    target::CURRENT_MEAN_M,
+                    self.current_ff.rms_m,
+                ),
+                self.current_ff.mean_downstream_m.abs() < target::CURRENT_MEAN_M,
             ),
         ]
     }
@@ -575,16 +613,22 @@ impl TrackReport {
             &self.lawnmower,
         );
         table(&mut s, "the same with WP_RADIUS 5 m", &self.lawnmower_r5);
-        let c = &self.converge;
-        let _ = writeln!(
-            s,
-            "\noffset start {} m to port: within 1 m after {}, overshoot {:.3} m, max |e| afterwards {:.3} m, swing from 20 s later {:.3} m",
-            c.offset_m,
-            c.time_to_1m_s.map_or("never".into(), |t| format!("{t:.1} s")),
-            c.overshoot_m,
-            c.max_after_m,
-            c.swing_after_m
-        );
+        let fmt_t = |t: Option<f64>| t.map_or("never".into(), |t| format!("{t:.1} s"));
+        for (name, c) in [
+            ("", &self.converge),
+            (" (noiseless GPS)", &self.converge_perfect_gps),
+        ] {
+            let _ = writeln!(
+                s,
+                "\noffset start {} m to port{name}: within 1 m after {}, crosses the line after {}, overshoot {:.3} m; from {APPROACH_SETTLE_S} s after the crossing to the end of the line: RMS {:.3} m, max |e| {:.3} m",
+                c.offset_m,
+                fmt_t(c.time_to_1m_s),
+                fmt_t(c.time_to_cross_s),
+                c.overshoot_m,
+                c.rms_after_m,
+                c.max_after_m,
+            );
+        }
         table(
             &mut s,
             "0.3 m/s current across the lines, plain LOS",
@@ -594,6 +638,11 @@ impl TrackReport {
             &mut s,
             "0.3 m/s current across the lines, ILOS",
             &self.current_ilos,
+        );
+        table(
+            &mut s,
+            "0.3 m/s current across the lines, ILOS crabbing into the estimated current (LOS_MODE 2, default)",
+            &self.current_ff,
         );
         let _ = writeln!(s, "\ntargets:");
         for (text, ok) in self.checks() {

@@ -20,31 +20,45 @@ fn lawnmower_holds_its_lines_and_reaches_every_waypoint_in_order() {
 }
 
 #[test]
-fn an_offset_start_converges_in_every_seed() {
-    // The target for the overshoot past the line is 0.5 m: on the
-    // true position it is met with seed 1 (0.31 m) and missed with seeds
-    // 2..5 (0.61 to 0.89 m; `sitl track-report --seed N`), the estimate's
-    // own error being part of it. This test pins what holds for every seed.
+fn an_offset_start_converges_without_ringing_in_every_seed() {
+    // The approach's overshoot on the TRUE position is guidance and control
+    // plus the estimate's own error at that moment (GPS noise of 1.7 m per
+    // axis). Without GPS noise every seed stays under the 0.5 m;
+    // with it seeds 1, 3, 4, 5 do and seed 2 overshoots 0.61 m (its estimate
+    // lies 0.6 m off just after the crossing).
+    let mut sum = 0.0;
     for seed in 1..=5 {
-        let c = offset_start(seed, 20.0, 1).expect("runs");
+        let c = offset_start(seed, 20.0, 2, false).expect("runs");
         let t = c.time_to_1m_s.expect("comes within 1 m");
-        assert!(t < 60.0, "seed {seed}: within 1 m after {t:.1} s");
+        assert!(t < 45.0, "seed {seed}: within 1 m after {t:.1} s");
         assert!(
-            c.overshoot_m < 1.0,
+            c.overshoot_m < 0.7,
             "seed {seed}: overshoot {:.3} m",
             c.overshoot_m
         );
+        assert!(
+            c.rms_after_m < 0.3,
+            "seed {seed}: RMS {:.3} m on the line",
+            c.rms_after_m
+        );
+        sum += c.overshoot_m;
+        let q = offset_start(seed, 20.0, 2, true).expect("runs");
+        assert!(
+            q.overshoot_m <= target::OSCILLATION_M,
+            "seed {seed}, noiseless GPS: overshoot {:.3} m",
+            q.overshoot_m
+        );
+        assert!(q.max_after_m < 0.3, "seed {seed}: {:.3} m", q.max_after_m);
     }
-    let c = offset_start(1, 20.0, 1).expect("runs");
     assert!(
-        c.overshoot_m <= target::OSCILLATION_M,
-        "seed 1: {:.3} m",
-        c.overshoot_m
+        sum / 5.0 <= target::OSCILLATION_M,
+        "mean overshoot {:.3} m",
+        sum / 5.0
     );
 }
 
 #[test]
-fn ilos_cancels_the_cross_current_offset_that_plain_los_keeps() {
+fn ilos_and_the_current_estimate_cancel_the_cross_current_offset_that_plain_los_keeps() {
     let spec = |mode| LawnmowerSpec {
         current_ned: CROSS_CURRENT_NED,
         los_mode: mode,
@@ -52,20 +66,21 @@ fn ilos_cancels_the_cross_current_offset_that_plain_los_keeps() {
     };
     let los = lawnmower(3, &spec(0)).expect("runs");
     let ilos = lawnmower(3, &spec(1)).expect("runs");
+    let crab = lawnmower(3, &spec(2)).expect("runs");
     // Plain LOS settles where atan(e / lookahead) equals the crab angle the
-    // current needs: about 10 m * 0.3 = 3 m downstream on its estimate.
-    assert!(
-        los.est_mean_downstream_m > 2.0,
-        "{:.3}",
-        los.est_mean_downstream_m
-    );
-    // ILOS brings guidance's own cross-track error under the target.
-    assert!(
-        ilos.est_mean_downstream_m.abs() < target::CURRENT_MEAN_M,
-        "{:.3}",
-        ilos.est_mean_downstream_m
-    );
-    // On the true position the gain is smaller: the estimate itself lies
-    // upstream of the boat in a current (an estimator matter, reported).
-    assert!(ilos.mean_downstream_m < los.mean_downstream_m - 2.0);
+    // current needs: about 10 m * 0.3 = 3 m downstream.
+    assert!(los.mean_downstream_m > 2.0, "{:.3}", los.mean_downstream_m);
+    // ILOS and LOS crabbing into the estimated current bring it under the
+    // target on the true position (the EKF estimates the current, so its
+    // position no longer trails the boat).
+    for (name, r) in [("ILOS", &ilos), ("crab", &crab)] {
+        assert!(
+            r.mean_downstream_m.abs() < target::CURRENT_MEAN_M,
+            "{name}: {:.3} m",
+            r.mean_downstream_m
+        );
+        assert!(r.in_order() && r.finished, "{name}: {:?}", r.reached);
+    }
+    // Crabbing holds the line in the current as well as in still water.
+    assert!(crab.rms_m <= target::XTRACK_RMS_M, "{:.3}", crab.rms_m);
 }

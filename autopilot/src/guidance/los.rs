@@ -63,6 +63,21 @@ pub fn los_course(psi_p: f64, xtrack_m: f64, lookahead_m: f64) -> f64 {
     psi_p + (-xtrack_m / lookahead_m).atan()
 }
 
+/// The crab angle, rad, that makes a hull sailing at `water_speed` m/s
+/// through a `current` (north, east m/s) move over ground along `course`:
+/// the heading is `course - crab`. With `n` the starboard normal of the
+/// course, the current's cross-flow `c . n` must be cancelled by the hull's,
+/// `U sin(psi - course) + c . n = 0`. Bounded by `crab_max` (rad), and 0
+/// when the hull is (nearly) still.
+pub fn current_crab(course: f64, current: Vector2<f64>, water_speed: f64, crab_max: f64) -> f64 {
+    if water_speed < 0.05 {
+        return 0.0;
+    }
+    let n = Vector2::new(-course.sin(), course.cos());
+    let s = (current.dot(&n) / water_speed).clamp(-crab_max.sin(), crab_max.sin());
+    s.asin()
+}
+
 /// The integral state of ILOS along one path.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Ilos {
@@ -207,5 +222,25 @@ mod tests {
         let mut i = Ilos::default();
         i.set_crab_tan(0.3, 6.0, 0.4);
         assert!((i.crab_tan(6.0, 0.4) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn crab_cancels_the_cross_flow_of_a_current() {
+        // Course north, current 0.3 m/s east at 1 m/s through the water:
+        // head asin(0.3) to port of the course.
+        let crab = current_crab(0.0, v(0.0, 0.3), 1.0, 1.0);
+        assert!((crab - 0.3f64.asin()).abs() < 1e-12);
+        // Over ground the hull then moves along the course.
+        let psi = 0.0 - crab;
+        let ground = v(psi.cos(), psi.sin()) + v(0.0, 0.3);
+        assert!(ground.y.abs() < 1e-12 && ground.x > 0.9);
+        // A current along the course needs no crab; one from starboard on a
+        // southward course is to port of it and needs the other sign.
+        assert!(current_crab(0.0, v(0.5, 0.0), 1.0, 1.0).abs() < 1e-12);
+        let south = std::f64::consts::PI;
+        assert!((current_crab(south, v(0.0, 0.3), 1.0, 1.0) + 0.3f64.asin()).abs() < 1e-12);
+        // Bounded, and nothing for a hull that is not moving.
+        assert!((current_crab(0.0, v(0.0, 2.0), 1.0, 0.5) - 0.5).abs() < 1e-12);
+        assert_eq!(current_crab(0.0, v(0.0, 0.3), 0.0, 1.0), 0.0);
     }
 }

@@ -64,11 +64,11 @@ pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
         "LOS_MODE",
         0.0,
-        1.0,
-        1.0,
-        "0 plain LOS, 1 integral LOS (cancels a current's drift)",
+        2.0,
+        2.0,
+        "0 plain LOS, 1 integral LOS (cancels a current's drift), 2 integral LOS on the course over ground, crabbing into the estimated current",
     ),
-    ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 1.0, "ILOS integral gain sigma"),
+    ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 1.0, "ILOS integral gain sigma (LOS_MODE 1)"),
     ParamDef::real(
         "LOS_CRAB_MAX",
         "deg",
@@ -109,6 +109,8 @@ pub struct NavState {
     pub v: f64,
     /// Yaw rate, rad/s.
     pub r: f64,
+    /// Estimated water current, north and east, m/s (zero when unknown).
+    pub current: Vector2<f64>,
 }
 
 /// What guidance is asked to do.
@@ -136,6 +138,9 @@ pub struct GuidanceConfig {
     pub lookahead_min_m: f64,
     pub lookahead_gamma: f64,
     pub integral: bool,
+    /// Steer the LOS course over ground: crab into the navigator's current
+    /// estimate (LOS_MODE 2).
+    pub current_ff: bool,
     pub ilos_sigma: f64,
     pub crab_max_rad: f64,
     /// The ILOS integral runs only while |e_dot| is below this, m/s.
@@ -149,7 +154,8 @@ impl GuidanceConfig {
             lookahead_m: p.get("LOS_LOOKAHEAD") as f64,
             lookahead_min_m: p.get("LOS_LOOK_MIN") as f64,
             lookahead_gamma: p.get("LOS_LOOK_GAMMA") as f64,
-            integral: p.get("LOS_MODE") >= 1.0,
+            integral: p.get("LOS_MODE") == 1.0,
+            current_ff: p.get("LOS_MODE") == 2.0,
             ilos_sigma: p.get("LOS_ILOS_K") as f64,
             crab_max_rad: (p.get("LOS_CRAB_MAX") as f64).to_radians(),
             ilos_rate_m_s: p.get("LOS_ILOS_RATE") as f64,
@@ -283,7 +289,7 @@ impl Guidance {
         // The rate is known once the filter has run for two time constants.
         let integrate =
             self.rate_age_s >= 2.0 * XTRACK_RATE_TAU_S && self.xtrack_rate.abs() <= c.ilos_rate_m_s;
-        let heading = self.ilos.step(
+        let course = self.ilos.step(
             dt,
             pe.psi_p,
             pe.xtrack_m,
@@ -292,6 +298,11 @@ impl Guidance {
             c.crab_max_rad,
             integrate,
         );
+        let heading = if c.current_ff {
+            course - los::current_crab(course, nav.current, nav.u.max(0.2), c.crab_max_rad)
+        } else {
+            course
+        };
         let rel = to - nav.pos;
         GuidanceOutput {
             heading,
@@ -416,5 +427,26 @@ mod tests {
         };
         g.step(0.0, &at(200.0, 10.0, std::f64::consts::PI), &south);
         assert!((g.crab_rad() + crab).abs() < 1e-9);
+    }
+
+    #[test]
+    fn course_mode_crabs_into_the_estimated_current_on_the_line() {
+        let mut p = ParamStore::new([PARAMS]);
+        p.set("LOS_MODE", 2.0).unwrap();
+        let mut g = Guidance::new(GuidanceConfig::from_params(&p));
+        let line = Target::Line {
+            from: Vector2::new(0.0, 0.0),
+            to: Vector2::new(100.0, 0.0),
+            speed: 1.0,
+        };
+        let mut nav = at(10.0, 0.0, 0.0);
+        nav.u = 1.0;
+        nav.current = Vector2::new(0.0, 0.3);
+        let o = g.step(0.05, &nav, &line);
+        // On the line, heading asin(0.3) to port: over ground along the line.
+        assert!((o.heading + 0.3f64.asin()).abs() < 1e-9, "{}", o.heading);
+        // Plain LOS ignores the estimate.
+        let mut plain = guidance(false);
+        assert!(plain.step(0.05, &nav, &line).heading.abs() < 1e-12);
     }
 }
