@@ -9,8 +9,12 @@
 //!   the straight parts (after the first 20 m of each line), waypoints
 //!   reached in order, turn overshoot;
 //! - a start 20 m off the first line: time to come within 1 m, overshoot;
-//! - the lawnmower in a 0.3 m/s current across the lines, with plain LOS and
-//!   with ILOS: the mean downstream offset.
+//! - the lawnmower in a 0.3 m/s current across the lines, with plain LOS,
+//!   with ILOS and with LOS on the course over ground crabbing into the
+//!   EKF's current estimate (LOS_MODE 2, the default): the mean downstream
+//!   offset;
+//! - the offset start again with a noiseless GPS, which leaves guidance and
+//!   control alone.
 
 use std::fmt::Write as _;
 
@@ -554,7 +558,7 @@ impl TrackReport {
             ),
             (
                 format!(
-                    "cross current: ILOS with the estimated current mean offset {:.3} m < {} m (RMS {:.3} m)",
+                    "cross current: LOS crabbing into the estimated current: mean offset {:.3} m < {} m (RMS {:.3} m)",
                     self.current_ff.mean_downstream_m,
                     target::CURRENT_MEAN_M,
                     self.current_ff.rms_m,
@@ -609,7 +613,7 @@ impl TrackReport {
         };
         table(
             &mut s,
-            "lawnmower 6 x 200 m, 10 m apart, 1 m/s, ILOS, WP_RADIUS 2 m (default)",
+            "lawnmower 6 x 200 m, 10 m apart, 1 m/s, LOS_MODE 2 (default), WP_RADIUS 2 m (default)",
             &self.lawnmower,
         );
         table(&mut s, "the same with WP_RADIUS 5 m", &self.lawnmower_r5);
@@ -636,12 +640,12 @@ impl TrackReport {
         );
         table(
             &mut s,
-            "0.3 m/s current across the lines, ILOS",
+            "0.3 m/s current across the lines, ILOS (LOS_MODE 1)",
             &self.current_ilos,
         );
         table(
             &mut s,
-            "0.3 m/s current across the lines, ILOS crabbing into the estimated current (LOS_MODE 2, default)",
+            "0.3 m/s current across the lines, LOS on the course crabbing into the estimated current (LOS_MODE 2, default)",
             &self.current_ff,
         );
         let _ = writeln!(s, "\ntargets:");

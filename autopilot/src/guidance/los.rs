@@ -12,6 +12,11 @@
 //! ILOS: `psi_d = psi_p - atan((e + sigma y_int) / Delta)` with
 //! `y_int_dot = Delta e / (Delta^2 + (e + sigma y_int)^2)`. In steady state
 //! `sigma y_int / Delta` is the tangent of the crab angle the current needs.
+//!
+//! With the current known (the navigator estimates it), the LOS angle is
+//! taken as the desired course over ground and the heading crabs into the
+//! current by [`current_crab`]: no integral to wind up, and the crab is right
+//! from the first metre of a line and through the turns.
 
 use nalgebra::Vector2;
 

@@ -1,8 +1,9 @@
 //! Guidance: where to steer and how fast, from the boat's state and a
 //! target. Two kinds of target cover every mode:
 //!
-//! - [`Target::Line`]: follow the straight line between two waypoints (LOS or
-//!   ILOS, [`los`]), as AUTO and RTL do;
+//! - [`Target::Line`]: follow the straight line between two waypoints (LOS,
+//!   ILOS, or LOS on the course over ground crabbing into the navigator's
+//!   current estimate, [`los`]), as AUTO and RTL do;
 //! - [`Target::Point`]: go to, or keep up with, a reference point that may
 //!   move ([`point`]), as GUIDED and LOITER do with a still point and FOLLOW
 //!   will do with a formation slot.
@@ -66,7 +67,7 @@ pub const PARAMS: &[ParamDef] = &[
         0.0,
         2.0,
         2.0,
-        "0 plain LOS, 1 integral LOS (cancels a current's drift), 2 integral LOS on the course over ground, crabbing into the estimated current",
+        "0 plain LOS, 1 integral LOS (cancels a current's drift), 2 LOS on the course over ground, crabbing into the navigator's current estimate",
     ),
     ParamDef::real("LOS_ILOS_K", "", 0.0, 5.0, 1.0, "ILOS integral gain sigma (LOS_MODE 1)"),
     ParamDef::real(

@@ -743,6 +743,8 @@ mod tests {
         at: [f64; 2],
         psi: f64,
         rng: ChaCha8Rng,
+        /// The water's velocity, which carries the still hull, m/s north, east.
+        drift: [f64; 2],
     }
 
     impl Still {
@@ -765,18 +767,24 @@ mod tests {
         fn gps(&mut self, t: f64) -> Measurement {
             let n = Normal::new(0.0, 3f64.sqrt()).unwrap();
             let g = self.frame.to_geo(Ned {
-                north: self.at[0] + n.sample(&mut self.rng),
-                east: self.at[1] + n.sample(&mut self.rng),
+                north: self.at[0] + self.drift[0] * t + n.sample(&mut self.rng),
+                east: self.at[1] + self.drift[1] * t + n.sample(&mut self.rng),
                 down: 0.0,
             });
+            let [dn, de] = self.drift;
+            let (sog, cog) = if dn.hypot(de) > 0.0 {
+                (dn.hypot(de), de.atan2(dn).rem_euclid(std::f64::consts::TAU))
+            } else {
+                (0.05, 1.0)
+            };
             Measurement::Gps(GpsFix {
                 t,
                 fix: FixType::Fix3d,
                 lat_deg: g.lat_deg,
                 lon_deg: g.lon_deg,
                 alt_m: g.alt_m,
-                sog: 0.05,
-                cog: 1.0,
+                sog,
+                cog,
                 satellites: 10,
                 hdop: 1.0,
                 h_acc: 1.7,
@@ -806,7 +814,33 @@ mod tests {
             at: [30.0, -20.0],
             psi: -2.0,
             rng: ChaCha8Rng::seed_from_u64(1),
+            drift: [0.0, 0.0],
         }
+    }
+
+    #[test]
+    fn a_drifting_still_hull_is_at_rest_in_the_water_and_the_drift_is_current() {
+        let mut s = Still {
+            drift: [0.2, -0.3],
+            ..still()
+        };
+        let mut nav = Navigator::new(&store());
+        s.run(&mut nav, 0.0, 90.0, true);
+        let e = nav.estimate();
+        assert!(e.valid);
+        assert!(
+            (e.current_n - 0.2).abs() < 0.05 && (e.current_e + 0.3).abs() < 0.05,
+            "current {} {}",
+            e.current_n,
+            e.current_e
+        );
+        assert!(e.u.abs() < 0.05 && e.v.abs() < 0.05, "u {} v {}", e.u, e.v);
+        assert!((e.vel_n - 0.2).abs() < 0.05 && (e.vel_e + 0.3).abs() < 0.05);
+        // The position keeps up with the drift (the origin is the first fix).
+        let truth = s.frame.to_ned(nav.frame.unwrap().to_geo(e.ned));
+        let (tn, te) = (30.0 + 0.2 * 90.0, -20.0 - 0.3 * 90.0);
+        let err = (truth.north - tn).hypot(truth.east - te);
+        assert!(err < 1.0, "position error {err:.2} m");
     }
 
     #[test]
