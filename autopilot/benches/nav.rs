@@ -74,7 +74,7 @@ fn bench_ekf(c: &mut Criterion) {
             ekf.predict(black_box(t));
             let x = *ekf.state();
             ekf.fuse_position(black_box([x[0] + 0.5, x[1] - 0.5]), 3.0);
-            ekf.fuse_sog_cog(black_box(1.0), x[4], 0.2);
+            ekf.fuse_sog_cog(black_box(1.0), x[4], 0.2, 0.1);
         })
     });
 }

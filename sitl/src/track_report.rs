@@ -242,7 +242,7 @@ pub struct LawnmowerSpec {
     pub speed_m_s: f64,
     /// Current, m/s north and east.
     pub current_ned: [f64; 2],
-    /// LOS_MODE: 0 plain LOS, 1 ILOS, 2 ILOS crabbing into the estimated current.
+    /// LOS_MODE: 0 plain LOS, 1 ILOS, 2 LOS on the course crabbing into the estimated current.
     pub los_mode: u8,
     /// Skipped at the start of each line, m.
     pub lead_in_m: f64,

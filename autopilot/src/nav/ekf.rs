@@ -355,12 +355,8 @@ impl Ekf {
         self.reset_pair([st::C_N, st::C_E], c, var.max(0.0));
     }
 
-    /// Sets the body velocity `[u, v]` with variance `var` per axis,
-    /// forgetting its correlations.
-    fn reset_body_velocity(&mut self, uv: [f64; 2], var: f64) {
-        self.reset_pair([st::U, st::V], uv, var);
-    }
-
+    /// Sets two states to `value` with variance `var` each, forgetting their
+    /// correlations.
     fn reset_pair(&mut self, idx: [usize; 2], value: [f64; 2], var: f64) {
         for (k, &i) in idx.iter().enumerate() {
             self.x[i] = value[k];
@@ -378,10 +374,8 @@ impl Ekf {
     /// Acceleration over ground, north and east (m/s^2), in the horizontal
     /// plane: `R(psi) [u_dot - r v, v_dot + r u]` (the current is steady).
     pub fn ned_acceleration(&self) -> [f64; 2] {
-        let x = &self.x;
-        let ax = x[st::U_DOT] - x[st::R] * x[st::V];
-        let ay = x[st::V_DOT] + x[st::R] * x[st::U];
-        let (s, c) = x[st::PSI].sin_cos();
+        let [ax, ay] = kinematic_acceleration(&self.x);
+        let (s, c) = self.x[st::PSI].sin_cos();
         [c * ax - s * ay, s * ax + c * ay]
     }
 
@@ -534,30 +528,27 @@ impl Ekf {
     /// velocity over ground `U [cos chi, sin chi]` (SPEC section 4 turns it
     /// into body velocity with `beta = chi - psi`; over ground the current
     /// is part of it, so it is fused as `J nu + c`). `var` is the per-axis
-    /// variance. Below `cog_min_speed` the course is taken as noise: the
-    /// velocity is fused as `[0, 0]` with the speed spread over both axes as
-    /// extra variance (`var + U^2 / 2`, the variance of a vector of length U
-    /// in an unknown direction).
-    pub fn fuse_sog_cog(&mut self, sog: f64, cog: f64, var: f64) -> Fusion {
-        let (z, r) = self.sog_cog_measurement(sog, cog, var);
-        self.fuse_ground_velocity(z, r)
-    }
-
-    /// The velocity over ground and its variance per axis that a SOG/COG
-    /// pair stands for (see [`Ekf::fuse_sog_cog`]).
-    pub fn sog_cog_measurement(&self, sog: f64, cog: f64, var: f64) -> (Vector2<f64>, f64) {
-        if sog >= self.cfg.cog_min_speed {
-            (Vector2::new(sog * cog.cos(), sog * cog.sin()), var)
-        } else {
-            (
-                Vector2::zeros(),
-                var + 0.5 * sog * sog + 0.5 * self.cfg.cog_min_speed.powi(2),
-            )
+    /// variance. The fix is `age` s old: the velocity is carried forward by
+    /// the estimated acceleration over ground (in a turn at 0.3 rad/s a
+    /// 0.1 s old velocity points 1.7 deg off, 0.03 m/s across at 1 m/s).
+    /// Below `cog_min_speed` the course is taken as noise: the velocity is
+    /// fused as `[0, 0]` with the speed spread over both axes as extra
+    /// variance (`var + U^2 / 2`, the variance of a vector of length U in an
+    /// unknown direction).
+    pub fn fuse_sog_cog(&mut self, sog: f64, cog: f64, var: f64, age: f64) -> Fusion {
+        let min = self.cfg.cog_min_speed;
+        if sog < min {
+            let r = var + 0.5 * sog * sog + 0.5 * min * min;
+            return self.fuse_ground_velocity(Vector2::zeros(), r);
         }
+        let [an, ae] = self.ned_acceleration();
+        let z = Vector2::new(sog * cog.cos() + an * age, sog * cog.sin() + ae * age);
+        self.fuse_ground_velocity(z, var)
     }
 
     /// Fuses a velocity over ground `[v_n, v_e]` (m/s) with variance `var`
-    /// per axis: `h(x) = J(eta) nu + c`.
+    /// per axis: `h(x) = J(eta) nu + c`. A group that keeps failing its gate
+    /// resets the velocity through the water to it less the current.
     pub fn fuse_ground_velocity(&mut self, z: Vector2<f64>, var: f64) -> Fusion {
         let (eta_dot, j, dj) = kinematics(&self.x);
         let mut h = SMatrix::<f64, 2, N>::zeros();
@@ -574,30 +565,9 @@ impl Ekf {
         let ratio = self.test(Group::Velocity, &innov, &h, var, self.cfg.vel_gate);
         if ratio > 1.0 {
             return self.reject_or_reset(Group::Velocity, |ekf| {
-                // Through the water: what is over ground less the current.
-                let water = z - Vector2::new(ekf.x[st::C_N], ekf.x[st::C_E]);
-                let (s, c) = ekf.x[st::PSI].sin_cos();
-                let body = [c * water[0] + s * water[1], -s * water[0] + c * water[1]];
-                ekf.reset_body_velocity(body, var);
-            });
-        }
-        match self.update(&innov, &h, var) {
-            true => self.accept(Group::Velocity, Fusion::Fused),
-            false => Fusion::Numerical,
-        }
-    }
-
-    /// Fuses a body velocity through the water `[u, v]` (m/s, a log or a
-    /// Doppler velocity log on water track) with variance `var` per axis.
-    pub fn fuse_velocity(&mut self, z: Vector2<f64>, var: f64) -> Fusion {
-        let mut h = SMatrix::<f64, 2, N>::zeros();
-        h[(0, st::U)] = 1.0;
-        h[(1, st::V)] = 1.0;
-        let innov = Vector2::new(z[0] - self.x[st::U], z[1] - self.x[st::V]);
-        let ratio = self.test(Group::Velocity, &innov, &h, var, self.cfg.vel_gate);
-        if ratio > 1.0 {
-            return self.reject_or_reset(Group::Velocity, |ekf| {
-                ekf.reset_body_velocity([z[0], z[1]], var)
+                let water = [z[0] - ekf.x[st::C_N], z[1] - ekf.x[st::C_E]];
+                let body = ned_to_body(ekf.x[st::PSI], water);
+                ekf.reset_pair([st::U, st::V], body, var);
             });
         }
         match self.update(&innov, &h, var) {
@@ -613,10 +583,7 @@ impl Ekf {
     /// accelerometer that disagrees for long is a sensor problem.
     pub fn fuse_accel(&mut self, z: [f64; 2], var: f64) -> Fusion {
         let x = &self.x;
-        let pred = Vector2::new(
-            x[st::U_DOT] - x[st::R] * x[st::V],
-            x[st::V_DOT] + x[st::R] * x[st::U],
-        );
+        let pred = Vector2::from(kinematic_acceleration(x));
         let mut h = SMatrix::<f64, 2, N>::zeros();
         h[(0, st::U_DOT)] = 1.0;
         h[(0, st::R)] = -x[st::V];
@@ -719,6 +686,22 @@ impl Ekf {
         self.p = p;
         true
     }
+}
+
+/// The body acceleration an accelerometer sees with gravity removed, in
+/// the horizontal plane: `nu_dot + omega x v = [u_dot - r v, v_dot + r u]`.
+fn kinematic_acceleration(x: &StateVec) -> [f64; 2] {
+    [
+        x[st::U_DOT] - x[st::R] * x[st::V],
+        x[st::V_DOT] + x[st::R] * x[st::U],
+    ]
+}
+
+/// A horizontal vector `[north, east]` in the body frame of heading `psi`
+/// (rad): `[forward, starboard]`.
+pub fn ned_to_body(psi: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = psi.sin_cos();
+    [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
 }
 
 fn symmetrise(p: &mut StateMat) {
@@ -882,7 +865,7 @@ mod tests {
                         truth[1] + pos_n.sample(&mut rng),
                     ];
                     assert!(ekf.fuse_position(z, 3.0).used());
-                    ekf.fuse_sog_cog(0.0, 0.0, 0.2);
+                    ekf.fuse_sog_cog(0.0, 0.0, 0.2, 0.0);
                 }
             }
             let e = Vector2::new(ekf.state()[st::X] - truth[0], ekf.state()[st::Y] - truth[1]);
@@ -934,7 +917,7 @@ mod tests {
                     [x[st::X] + n.sample(&mut rng), x[st::Y] + n.sample(&mut rng)],
                     3.0,
                 );
-                ekf.fuse_sog_cog(x[st::U].abs(), x[st::PSI], 0.2);
+                ekf.fuse_sog_cog(x[st::U].abs(), x[st::PSI], 0.2, 0.0);
             }
             if k % 1000 == 0 {
                 let p = ekf.covariance();
@@ -966,7 +949,7 @@ mod tests {
             ekf.fuse_heading(0.3, 13.6e-6);
             if k % 4 == 0 {
                 ekf.fuse_position([n.sample(&mut rng), n.sample(&mut rng)], 3.0);
-                ekf.fuse_sog_cog(0.0, 0.0, 0.2);
+                ekf.fuse_sog_cog(0.0, 0.0, 0.2, 0.0);
             }
         }
         ekf
@@ -1025,7 +1008,7 @@ mod tests {
         let mut ekf = at_rest_with(EkfConfig::seed(), 0.2);
         let psi = ekf.state()[st::PSI];
         for _ in 0..20 {
-            ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01);
+            ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01, 0.0);
         }
         let x = ekf.state();
         assert!((x[st::U] - 0.1f64.cos()).abs() < 0.02, "{}", x[st::U]);
@@ -1035,7 +1018,7 @@ mod tests {
         // velocity and the current, and together they explain them.
         let mut ekf = ekf_at_rest();
         for _ in 0..20 {
-            ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01);
+            ekf.fuse_sog_cog(1.0, psi + 0.1, 0.01, 0.0);
         }
         let [vn, ve] = ekf.ned_velocity();
         assert!((vn - (psi + 0.1).cos()).abs() < 0.02, "{vn}");
@@ -1043,9 +1026,34 @@ mod tests {
         assert!(ekf.current()[0].abs() > 0.05, "{:?}", ekf.current());
         // At 0.1 m/s a course at right angles says nothing about the direction.
         let mut ekf = converged();
-        ekf.fuse_sog_cog(0.1, psi + 1.5, 0.01);
+        ekf.fuse_sog_cog(0.1, psi + 1.5, 0.01, 0.0);
         assert!(ekf.state()[st::V].abs() < 0.01);
         assert!(ekf.current()[1].abs() < 0.01, "{:?}", ekf.current());
+    }
+
+    #[test]
+    fn an_old_velocity_fix_is_carried_forward_through_the_turn() {
+        let mut ekf = ekf_at_rest();
+        ekf.x[st::U] = 1.0;
+        ekf.x[st::R] = 0.3;
+        ekf.x[st::U_DOT] = 0.0;
+        ekf.x[st::V_DOT] = 0.0;
+        let now = ekf.ned_velocity();
+        let a = ekf.ned_acceleration();
+        // Turning at 0.3 rad/s at 1 m/s: 0.3 m/s^2 to starboard.
+        assert!((a[0].hypot(a[1]) - 0.3).abs() < 1e-12);
+        // What the GPS measured 0.1 s ago, delivered now.
+        let then = [now[0] - 0.1 * a[0], now[1] - 0.1 * a[1]];
+        let (sog, cog) = (then[0].hypot(then[1]), then[1].atan2(then[0]));
+        let mut carried = ekf.clone();
+        carried.fuse_sog_cog(sog, cog, 0.2, 0.1);
+        let innov = carried.stats(Group::Velocity).innovation;
+        assert!(innov[0].hypot(innov[1]) < 1e-12, "{innov:?}");
+        // Taken as current, it would be 0.03 m/s off.
+        let mut fresh = ekf.clone();
+        fresh.fuse_sog_cog(sog, cog, 0.2, 0.0);
+        let innov = fresh.stats(Group::Velocity).innovation;
+        assert!((innov[0].hypot(innov[1]) - 0.03).abs() < 1e-9, "{innov:?}");
     }
 
     /// A hull at rest in the water drifting with `current` for `seconds`:
@@ -1075,7 +1083,7 @@ mod tests {
                     current[0] + vel_n.sample(&mut rng),
                     current[1] + vel_n.sample(&mut rng),
                 );
-                ekf.fuse_sog_cog(vn.hypot(ve), ve.atan2(vn), 0.2);
+                ekf.fuse_sog_cog(vn.hypot(ve), ve.atan2(vn), 0.2, 0.0);
             }
         }
         (ekf, truth)

@@ -558,19 +558,11 @@ impl Navigator {
             self.stale_fixes += 1;
             return;
         }
-        // The fix is `age` old: carry it forward with the estimated velocity
-        // and acceleration (in a turn at 0.3 rad/s a 0.1 s old velocity
-        // points 1.7 deg off, 0.03 m/s across at 1 m/s).
+        // The fix is `age` old: carried forward with the estimated velocity
+        // (position) and acceleration (velocity).
         let [vn, ve] = ekf.ned_velocity();
-        let [an, ae] = ekf.ned_acceleration();
         ekf.fuse_position([ned.north + vn * age, ned.east + ve * age], pos_var);
-        let (z, r) = ekf.sog_cog_measurement(f.sog, f.cog, vel_var);
-        let moved = if f.sog >= self.cfg.ekf.cog_min_speed {
-            z + nalgebra::Vector2::new(an, ae) * age
-        } else {
-            z
-        };
-        ekf.fuse_ground_velocity(moved, r);
+        ekf.fuse_sog_cog(f.sog, f.cog, vel_var, age);
     }
 
     /// Starts the filter at a first fix, heading from the AHRS.
@@ -579,8 +571,7 @@ impl Navigator {
             return;
         }
         let psi = self.ahrs.euler().2;
-        let moving = f.sog >= self.cfg.ekf.cog_min_speed;
-        let over_ground = if moving {
+        let over_ground = if f.sog >= self.cfg.ekf.cog_min_speed {
             [f.sog * f.cog.cos(), f.sog * f.cog.sin()]
         } else {
             [0.0, 0.0]
@@ -594,13 +585,10 @@ impl Navigator {
         let (vel, vel0_var) = if current {
             ([0.0, 0.0], STILL_WATER_VEL_VAR)
         } else {
-            let beta = f.cog - psi;
-            let body = if moving {
-                [f.sog * beta.cos(), f.sog * beta.sin()]
-            } else {
-                [0.0, 0.0]
-            };
-            (body, vel_var.max(f.sog * f.sog))
+            (
+                ekf::ned_to_body(psi, over_ground),
+                vel_var.max(f.sog * f.sog),
+            )
         };
         let t = f.t.max(self.t);
         let mut ekf = Ekf::new(
