@@ -20,12 +20,14 @@ use nalgebra::Vector2;
 use crate::control::allocation::allocate;
 use crate::control::plant::Plant;
 use crate::control::{self, Controller};
-use crate::exec::{ExecContext, ExecDefaults, ExecEvent, MissionExecutor};
-use crate::guidance::{self, Guidance, GuidanceConfig, NavState};
-use crate::modes::{
-    self, auto::Auto, guided::Guided, hold::Hold, loiter::Loiter, manual::Manual, rtl::Rtl,
+use crate::exec::{ExecEvent, MissionExecutor};
+use crate::formation::{
+    self, Formation, FormationConfig, FormationStatus, PeerReport, SlotAssignment,
+    VirtualLeaderState,
 };
-use crate::modes::{Demand, ModeSettings};
+use crate::guidance::{self, Guidance, GuidanceConfig, NavState};
+use crate::modes::{self, auto::Auto, hold::Hold, manual::Manual};
+use crate::modes::{Demand, EntryContext, ModeBehaviour, ModeContext, ModeSettings};
 use crate::nav::{self, Navigator};
 use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::{ActuatorCommand, BatterySample, DepthSample, GpsFix, Measurement};
@@ -78,32 +80,8 @@ pub struct NavControllerState {
     pub active: bool,
 }
 
-/// The active mode and its state.
-#[derive(Debug, Clone)]
-enum ActiveMode {
-    Manual,
-    Hold(Hold),
-    Loiter(Loiter),
-    Auto(Auto),
-    Rtl(Rtl),
-    Guided(Guided),
-}
-
-impl ActiveMode {
-    fn mode(&self) -> Mode {
-        match self {
-            ActiveMode::Manual => Mode::Manual,
-            ActiveMode::Hold(_) => Mode::Hold,
-            ActiveMode::Loiter(_) => Mode::Loiter,
-            ActiveMode::Auto(_) => Mode::Auto,
-            ActiveMode::Rtl(_) => Mode::Rtl,
-            ActiveMode::Guided(_) => Mode::Guided,
-        }
-    }
-}
-
 /// One boat.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Autopilot {
     params: ParamStore,
     settings: ModeSettings,
@@ -112,7 +90,9 @@ pub struct Autopilot {
     guidance: Guidance,
     control: Controller,
     executor: MissionExecutor,
-    mode: ActiveMode,
+    formation: Formation,
+    /// The active mode and its state.
+    mode: Box<dyn ModeBehaviour>,
     manual: Manual,
     armed: bool,
     home: Option<Geo>,
@@ -127,17 +107,17 @@ pub struct Autopilot {
     battery: Option<BatterySample>,
     depth: Option<DepthSample>,
     gps: Option<GpsFix>,
+    /// Texts the modes asked for on the last step.
+    mode_texts: Vec<(Severity, String)>,
 }
 
 impl Autopilot {
     /// Every parameter group the autopilot reads, for building its store.
     pub fn param_defs() -> Vec<&'static [ParamDef]> {
-        vec![
-            nav::PARAMS,
-            guidance::PARAMS,
-            control::PARAMS,
-            modes::PARAMS,
-        ]
+        let mut g = vec![nav::PARAMS, guidance::PARAMS, control::PARAMS];
+        g.extend(modes::PARAM_GROUPS);
+        g.push(formation::PARAMS);
+        g
     }
 
     /// A store with every parameter at its default.
@@ -152,12 +132,16 @@ impl Autopilot {
         let plant = Plant::aauship();
         Self {
             settings: ModeSettings::from_params(&params),
+            formation: Formation::new(FormationConfig::from_params(
+                &params,
+                plant.mass_kg / plant.surge_damping,
+            )),
             nav: Navigator::new(&params),
             plant,
             guidance: Guidance::new(GuidanceConfig::from_params(&params)),
             control: Controller::new(plant, &params),
             executor: MissionExecutor::default(),
-            mode: ActiveMode::Hold(Hold),
+            mode: Box::new(Hold),
             manual: Manual::default(),
             armed: false,
             home: None,
@@ -172,6 +156,7 @@ impl Autopilot {
             battery: None,
             depth: None,
             gps: None,
+            mode_texts: Vec::new(),
             params,
         }
     }
@@ -188,6 +173,9 @@ impl Autopilot {
         self.settings = ModeSettings::from_params(&self.params);
         self.guidance.config = GuidanceConfig::from_params(&self.params);
         self.control.apply_params(&self.params);
+        let p = &self.control.plant();
+        self.formation.config =
+            FormationConfig::from_params(&self.params, p.mass_kg / p.surge_damping);
         Ok(v)
     }
 
@@ -258,7 +246,7 @@ impl Autopilot {
         }
         if nav.is_none() && self.mode.mode().needs_position() {
             let m = self.mode.mode();
-            self.enter(Mode::Hold, ActiveMode::Hold(Hold));
+            self.enter(Box::new(Hold));
             self.text(
                 Severity::Critical,
                 format!("Position estimate lost: {m} -> HOLD"),
@@ -329,51 +317,29 @@ impl Autopilot {
         cmd
     }
 
+    /// What the active mode demands on this step, with everything a mode
+    /// may read or drive lent to it.
     fn mode_demand(&mut self, now: f64, nav: Option<NavState>) -> Demand {
-        let s = self.settings;
-        let pos = nav.map(|n| n.pos);
-        match (&mut self.mode, pos) {
-            (ActiveMode::Manual, _) => self.manual.demand(),
-            (ActiveMode::Hold(h), _) => h.demand(),
-            (ActiveMode::Loiter(l), Some(p)) => l.demand(p),
-            (ActiveMode::Guided(g), Some(p)) => {
-                let speed = self.guided_speed.unwrap_or(s.wp_speed);
-                let (d, reached) = g.demand(p, speed, &s);
-                if reached {
-                    self.text(Severity::Info, "Reached destination");
-                }
-                d
-            }
-            (ActiveMode::Rtl(r), Some(p)) => {
-                let (d, reached) = r.demand(p, &s);
-                if reached {
-                    self.text(Severity::Info, "Reached home");
-                }
-                d
-            }
-            (ActiveMode::Auto(a), Some(p)) => {
-                let Some(frame) = self.frame else {
-                    return Demand::Stop;
-                };
-                let ctx = ExecContext {
-                    now,
-                    frame: &frame,
-                    pos: p,
-                    home: self.home,
-                    defaults: ExecDefaults {
-                        wp_radius_m: s.wp_radius_m,
-                        wp_speed_m_s: s.wp_speed,
-                        loiter_radius_m: s.loiter_radius_m,
-                    },
-                };
-                let d = a.demand(&mut self.executor, &ctx, &s);
-                self.drain_exec_events();
-                d
-            }
-            // A position mode without a position: stopped (the caller has
-            // already switched to HOLD).
-            _ => Demand::Stop,
+        let mut texts = std::mem::take(&mut self.mode_texts);
+        let mut cx = ModeContext::new(
+            now,
+            nav,
+            &self.settings,
+            self.frame.as_ref(),
+            self.home,
+            self.guided_speed,
+            &self.manual,
+            &mut self.executor,
+            &mut self.formation,
+            &mut texts,
+        );
+        let d = self.mode.demand(&mut cx);
+        for (severity, text) in texts.drain(..) {
+            self.text(severity, text);
         }
+        self.mode_texts = texts;
+        self.drain_exec_events();
+        d
     }
 
     fn drain_exec_events(&mut self) {
@@ -445,7 +411,8 @@ impl Autopilot {
         Refusal::new(reason)
     }
 
-    fn enter(&mut self, mode: Mode, state: ActiveMode) {
+    fn enter(&mut self, state: Box<dyn ModeBehaviour>) {
+        let mode = state.mode();
         let changed = self.mode.mode() != mode;
         self.mode = state;
         self.tracking = false;
@@ -456,36 +423,29 @@ impl Autopilot {
     }
 
     /// Changes mode; a mode whose needs are unmet refuses with a reason.
-    pub fn set_mode(&mut self, _now: f64, mode: Mode) -> Result<(), Refusal> {
+    pub fn set_mode(&mut self, now: f64, mode: Mode) -> Result<(), Refusal> {
         let pos = self.position();
-        if mode.needs_position() && pos.is_none() {
+        let def = mode.def();
+        if def.needs_position && pos.is_none() {
             return Err(self.refuse(&format!("{mode}: position estimate not usable")));
         }
-        let p = pos.unwrap_or_else(Vector2::zeros);
-        let s = self.settings;
-        let state = match mode {
-            Mode::Manual => ActiveMode::Manual,
-            Mode::Hold => ActiveMode::Hold(Hold),
-            Mode::Loiter => ActiveMode::Loiter(Loiter::new(p, s.loiter_radius_m, s.loiter_speed)),
-            Mode::Guided => ActiveMode::Guided(Guided::new(p, &s)),
-            Mode::Rtl => {
-                let Some(home) = self.home.and_then(|h| self.to_local(h)) else {
-                    return Err(self.refuse("RTL: home position not set"));
-                };
-                ActiveMode::Rtl(Rtl::new(p, home))
-            }
-            Mode::Auto => {
-                if self.executor.resume().is_err() {
-                    return Err(self.refuse("AUTO: mission has no navigation items"));
-                }
-                ActiveMode::Auto(Auto::default())
-            }
+        let home = self.home.and_then(|h| self.to_local(h));
+        let mut cx = EntryContext {
+            now,
+            pos,
+            settings: &self.settings,
+            home,
+            executor: &mut self.executor,
+            manual: &mut self.manual,
+            formation: &mut self.formation,
         };
-        if mode == Mode::Manual {
-            self.manual = Manual::default();
+        match (def.enter)(&mut cx) {
+            Ok(state) => {
+                self.enter(state);
+                Ok(())
+            }
+            Err(r) => Err(self.refuse(&r.reason)),
         }
-        self.enter(mode, state);
-        Ok(())
     }
 
     pub fn mode(&self) -> Mode {
@@ -510,7 +470,7 @@ impl Autopilot {
             if self.executor.start().is_ok() {
                 self.guidance.reset();
             } else {
-                self.enter(Mode::Hold, ActiveMode::Hold(Hold));
+                self.enter(Box::new(Hold));
                 self.text(
                     Severity::Warning,
                     "New mission has no navigation items: HOLD",
@@ -529,7 +489,7 @@ impl Autopilot {
             return Err(self.refuse("AUTO: mission has no navigation items"));
         }
         if self.mode() != Mode::Auto {
-            self.enter(Mode::Auto, ActiveMode::Auto(Auto::default()));
+            self.enter(Box::new(Auto::default()));
         }
         self.guidance.reset();
         self.drain_exec_events();
@@ -573,8 +533,8 @@ impl Autopilot {
         let (Some(pos), Some(t)) = (self.position(), self.to_local(target)) else {
             return Err(self.refuse("GUIDED: position estimate not usable"));
         };
-        if let ActiveMode::Guided(g) = &mut self.mode {
-            g.goto(pos, t);
+        if !self.mode.goto(pos, t) {
+            return Err(self.refuse("GUIDED: the mode takes no target"));
         }
         self.guidance.reset();
         Ok(())
@@ -638,6 +598,37 @@ impl Autopilot {
 
     pub fn latest_gps(&self) -> Option<GpsFix> {
         self.gps
+    }
+
+    /// The formation layer: heard neighbours, this boat's slot, the last step.
+    pub fn formation(&self) -> &Formation {
+        &self.formation
+    }
+
+    /// Another system's position (GLOBAL_POSITION_INT, FOLLOW_TARGET),
+    /// heard at `now`.
+    pub fn handle_peer(&mut self, now: f64, r: &PeerReport) {
+        self.formation.heard(now, r);
+    }
+
+    /// A virtual leader's state from `system_id`, heard at `now`.
+    pub fn handle_leader_state(&mut self, now: f64, system_id: u8, s: &VirtualLeaderState) {
+        self.formation.heard_leader_state(now, system_id, s);
+    }
+
+    /// A slot assignment heard on the network: this boat's when `own`
+    /// (its `target_system` is this boat), another boat's otherwise.
+    pub fn handle_slot_assignment(&mut self, a: SlotAssignment, own: bool) {
+        if own {
+            self.formation.assign(a);
+        } else {
+            self.formation.heard_assignment(a);
+        }
+    }
+
+    /// This boat's formation status at `now`, while FOLLOW runs.
+    pub fn formation_status(&self, now: f64) -> Option<FormationStatus> {
+        self.formation.status(now)
     }
 }
 

@@ -11,6 +11,8 @@
 //! - [`control`]: heading autopilot, speed controller, thrust allocation.
 //! - [`modes`]: one file per mode, numbered as ArduPilot Rover numbers them.
 //! - [`exec`]: mission execution (storage and transfer live in `mission`).
+//! - [`formation`]: the formation layer: the seed's potential field,
+//!   duckling and echelon, heard neighbours, the virtual leader.
 //! - [`autopilot`]: the [`autopilot::Autopilot`] facade that ties them together.
 //! - [`vehicle`]: the boat's MAVLink services (identity, telemetry, commands,
 //!   parameters, the mission protocol), sans-IO.
@@ -22,6 +24,7 @@
 pub mod autopilot;
 pub mod control;
 pub mod exec;
+pub mod formation;
 pub mod guidance;
 pub mod link;
 pub mod model;

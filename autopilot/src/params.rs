@@ -7,6 +7,8 @@
 //! another meaning.
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// One parameter's declaration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +118,10 @@ pub struct ParamStore {
     /// parameter of a newer or older build): kept and written back on save,
     /// so that nothing the user set is lost by running another version.
     unknown: BTreeMap<String, f32>,
+    /// Which parameters code has read ([`ParamStore::get`]), shared by the
+    /// clones of a store: a parameter shown to users that nothing reads is
+    /// a lie, and [`ParamStore::unread`] finds it.
+    read: Arc<[AtomicBool]>,
 }
 
 impl ParamStore {
@@ -145,11 +151,13 @@ impl ParamStore {
             }
         }
         let values = defs.iter().map(|d| d.default).collect();
+        let read = defs.iter().map(|_| AtomicBool::new(false)).collect();
         Self {
             defs,
             values,
             index,
             unknown: BTreeMap::new(),
+            read,
         }
     }
 
@@ -176,9 +184,23 @@ impl ParamStore {
     /// programming error, caught by the first test that runs that code.
     pub fn get(&self, name: &str) -> f32 {
         match self.index_of(name) {
-            Some(i) => self.values[i],
+            Some(i) => {
+                self.read[i].store(true, Ordering::Relaxed);
+                self.values[i]
+            }
             None => panic!("parameter {name} is not declared"),
         }
+    }
+
+    /// The declared parameters no code has read with [`ParamStore::get`]
+    /// since this store (or the store it was cloned from) was built.
+    pub fn unread(&self) -> Vec<&'static str> {
+        self.defs
+            .iter()
+            .zip(self.read.iter())
+            .filter(|(_, r)| !r.load(Ordering::Relaxed))
+            .map(|(d, _)| d.name)
+            .collect()
     }
 
     pub fn get_index(&self, index: usize) -> Option<(&ParamDef, f32)> {

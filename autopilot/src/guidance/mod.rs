@@ -5,8 +5,9 @@
 //!   ILOS, or LOS on the course over ground crabbing into the navigator's
 //!   current estimate, [`los`]), as AUTO and RTL do;
 //! - [`Target::Point`]: go to, or keep up with, a reference point that may
-//!   move ([`point`]), as GUIDED and LOITER do with a still point and FOLLOW
-//!   will do with a formation slot.
+//!   move ([`point`]), as GUIDED and LOITER do with a still point;
+//! - [`Target::Velocity`]: sail a velocity over ground, as FOLLOW does with
+//!   the velocity its formation law asks for.
 //!
 //! The output is a desired heading and surge speed for the controllers, and
 //! the figures NAV_CONTROLLER_OUTPUT reports. Guidance knows nothing about
@@ -114,6 +115,15 @@ pub struct NavState {
     pub current: Vector2<f64>,
 }
 
+impl NavState {
+    /// Velocity over ground, north and east, m/s: the hull's through the
+    /// water turned by the heading, plus the current.
+    pub fn ground_velocity(&self) -> Vector2<f64> {
+        let (s, c) = self.psi.sin_cos();
+        Vector2::new(c * self.u - s * self.v, s * self.u + c * self.v) + self.current
+    }
+}
+
 /// What guidance is asked to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Target {
@@ -130,6 +140,10 @@ pub enum Target {
         velocity: Vector2<f64>,
         speed: f64,
     },
+    /// Sail `velocity` over ground (NED m/s): the heading of the velocity
+    /// through the water that gives it (crabbing into the estimated current
+    /// with LOS_MODE 2) at its speed.
+    Velocity { velocity: Vector2<f64> },
 }
 
 /// Guidance settings, read from the parameters.
@@ -251,6 +265,27 @@ impl Guidance {
                     xtrack_m: 0.0,
                     dist_m: rel.norm(),
                     bearing: rel.y.atan2(rel.x),
+                }
+            }
+            Target::Velocity { velocity } => {
+                self.line = None;
+                let through_water = if self.config.current_ff {
+                    velocity - nav.current
+                } else {
+                    velocity
+                };
+                let speed = through_water.norm();
+                let heading = if speed > 0.05 {
+                    through_water.y.atan2(through_water.x)
+                } else {
+                    nav.psi
+                };
+                GuidanceOutput {
+                    heading,
+                    speed,
+                    xtrack_m: 0.0,
+                    dist_m: 0.0,
+                    bearing: heading,
                 }
             }
         };
@@ -404,6 +439,26 @@ mod tests {
         assert!((o.heading.abs() - std::f64::consts::PI).abs() < 1e-9);
         assert_eq!(o.speed, 0.0);
         assert!((o.dist_m - 50.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_velocity_target_steers_its_direction_through_the_water() {
+        let mut p = ParamStore::new([PARAMS]);
+        p.set("LOS_MODE", 2.0).unwrap();
+        let mut g = Guidance::new(GuidanceConfig::from_params(&p));
+        let mut nav = at(0.0, 0.0, 0.0);
+        let t = Target::Velocity {
+            velocity: Vector2::new(1.0, 0.0),
+        };
+        let o = g.step(0.05, &nav, &t);
+        assert!(o.heading.abs() < 1e-12 && (o.speed - 1.0).abs() < 1e-12);
+        // A current from the west: head a little west of north, faster.
+        nav.current = Vector2::new(0.0, 0.3);
+        let o = g.step(0.05, &nav, &t);
+        assert!((o.heading + 0.3f64.atan()).abs() < 1e-12, "{}", o.heading);
+        assert!(o.speed > 1.0);
+        let v = nav.ground_velocity();
+        assert!((v - Vector2::new(0.0, 0.3)).norm() < 1e-12);
     }
 
     #[test]

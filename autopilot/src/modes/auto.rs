@@ -3,10 +3,27 @@
 //! loiter items, for hold times and after the mission (MIS_DONE_BEHAVE).
 
 use super::loiter::StationKeeper;
-use super::{Demand, ModeSettings};
-use crate::exec::{ExecContext, MissionExecutor, NavDemand};
+use super::{
+    Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, ModeSettings, Refusal,
+};
+use crate::exec::{ExecContext, ExecDefaults, MissionExecutor, NavDemand};
 use crate::guidance::Target;
 use nalgebra::Vector2;
+
+pub const DEF: ModeDef = ModeDef {
+    mode: Mode::Auto,
+    name: "AUTO",
+    needs_position: true,
+    enter,
+};
+
+/// Entering AUTO resumes the mission where it was.
+fn enter(cx: &mut EntryContext<'_>) -> Result<Box<dyn ModeBehaviour>, Refusal> {
+    if cx.executor.resume().is_err() {
+        return Err(Refusal::new("AUTO: mission has no navigation items"));
+    }
+    Ok(Box::new(Auto::default()))
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Auto {
@@ -48,5 +65,30 @@ impl Auto {
             self.keeper = Some(StationKeeper::new(center, radius_m, s.loiter_speed));
         }
         self.keeper.as_mut().map_or(Demand::Stop, |k| k.update(pos))
+    }
+}
+
+impl ModeBehaviour for Auto {
+    fn mode(&self) -> Mode {
+        Mode::Auto
+    }
+
+    fn demand(&mut self, cx: &mut ModeContext<'_>) -> Demand {
+        let (Some(p), Some(frame)) = (cx.pos(), cx.frame) else {
+            return Demand::Stop;
+        };
+        let s = cx.settings;
+        let ecx = ExecContext {
+            now: cx.now,
+            frame,
+            pos: p,
+            home: cx.home,
+            defaults: ExecDefaults {
+                wp_radius_m: s.wp_radius_m,
+                wp_speed_m_s: s.wp_speed,
+                loiter_radius_m: s.loiter_radius_m,
+            },
+        };
+        Auto::demand(self, cx.executor, &ecx, s)
     }
 }

@@ -3,9 +3,24 @@
 //! keep station there. Without a point it keeps station where it entered.
 
 use super::loiter::StationKeeper;
-use super::{Demand, ModeSettings};
+use super::{
+    Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, ModeSettings, Refusal,
+};
+use crate::autopilot::Severity;
 use crate::guidance::{switching, Target};
 use nalgebra::Vector2;
+
+pub const DEF: ModeDef = ModeDef {
+    mode: Mode::Guided,
+    name: "GUIDED",
+    needs_position: true,
+    enter,
+};
+
+fn enter(cx: &mut EntryContext<'_>) -> Result<Box<dyn ModeBehaviour>, Refusal> {
+    let p = cx.pos.unwrap_or_else(Vector2::zeros);
+    Ok(Box::new(Guided::new(p, cx.settings)))
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -66,5 +81,28 @@ impl Guided {
             Phase::Keeping(k) => k.update(pos),
         };
         (d, reached_now)
+    }
+}
+
+impl ModeBehaviour for Guided {
+    fn mode(&self) -> Mode {
+        Mode::Guided
+    }
+
+    fn demand(&mut self, cx: &mut ModeContext<'_>) -> Demand {
+        let Some(p) = cx.pos() else {
+            return Demand::Stop;
+        };
+        let speed = cx.guided_speed.unwrap_or(cx.settings.wp_speed);
+        let (d, reached) = Guided::demand(self, p, speed, cx.settings);
+        if reached {
+            cx.text(Severity::Info, "Reached destination");
+        }
+        d
+    }
+
+    fn goto(&mut self, from: Vector2<f64>, to: Vector2<f64>) -> bool {
+        Guided::goto(self, from, to);
+        true
     }
 }

@@ -6,9 +6,22 @@
 //! ([`ARRIVE_FRACTION`] of the radius), slowing on the way in. Starting back
 //! before the edge leaves room for turning round while the drift goes on.
 
-use super::Demand;
+use super::{Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, Refusal};
 use crate::guidance::Target;
 use nalgebra::Vector2;
+
+pub const DEF: ModeDef = ModeDef {
+    mode: Mode::Loiter,
+    name: "LOITER",
+    needs_position: true,
+    enter,
+};
+
+fn enter(cx: &mut EntryContext<'_>) -> Result<Box<dyn ModeBehaviour>, Refusal> {
+    let p = cx.pos.unwrap_or_else(Vector2::zeros);
+    let s = cx.settings;
+    Ok(Box::new(Loiter::new(p, s.loiter_radius_m, s.loiter_speed)))
+}
 
 /// Sailing back stops this close to the point, as a fraction of the radius
 /// (the hysteresis that keeps the boat from hunting at the edge).
@@ -78,6 +91,16 @@ impl Loiter {
 
     pub fn demand(&mut self, pos: Vector2<f64>) -> Demand {
         self.keeper.update(pos)
+    }
+}
+
+impl ModeBehaviour for Loiter {
+    fn mode(&self) -> Mode {
+        Mode::Loiter
+    }
+
+    fn demand(&mut self, cx: &mut ModeContext<'_>) -> Demand {
+        cx.pos().map_or(Demand::Stop, |p| self.keeper.update(p))
     }
 }
 

@@ -2,7 +2,34 @@
 //! allocation, as fractions of the surge force and yaw moment available.
 //! Input outside -1..1 is clamped; NaN counts as 0.
 
-use super::Demand;
+use super::{Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, Refusal};
+
+pub const DEF: ModeDef = ModeDef {
+    mode: Mode::Manual,
+    name: "MANUAL",
+    needs_position: false,
+    enter,
+};
+
+/// Entering MANUAL forgets the last stick input: the boat starts stopped.
+fn enter(cx: &mut EntryContext<'_>) -> Result<Box<dyn ModeBehaviour>, Refusal> {
+    *cx.manual = Manual::default();
+    Ok(Box::new(ManualMode))
+}
+
+/// MANUAL as a mode: the facade keeps the stick input ([`Manual`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ManualMode;
+
+impl ModeBehaviour for ManualMode {
+    fn mode(&self) -> Mode {
+        Mode::Manual
+    }
+
+    fn demand(&mut self, cx: &mut ModeContext<'_>) -> Demand {
+        cx.manual.demand()
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Manual {

@@ -2,9 +2,27 @@
 //! RTL_SPEED, then keep station at home within LOIT_RADIUS.
 
 use super::loiter::StationKeeper;
-use super::{Demand, ModeSettings};
+use super::{
+    Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, ModeSettings, Refusal,
+};
+use crate::autopilot::Severity;
 use crate::guidance::{switching, Target};
 use nalgebra::Vector2;
+
+pub const DEF: ModeDef = ModeDef {
+    mode: Mode::Rtl,
+    name: "RTL",
+    needs_position: true,
+    enter,
+};
+
+fn enter(cx: &mut EntryContext<'_>) -> Result<Box<dyn ModeBehaviour>, Refusal> {
+    let Some(home) = cx.home else {
+        return Err(Refusal::new("RTL: home position not set"));
+    };
+    let p = cx.pos.unwrap_or_else(Vector2::zeros);
+    Ok(Box::new(Rtl::new(p, home)))
+}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -56,5 +74,22 @@ impl Rtl {
             Phase::AtHome(k) => k.update(pos),
         };
         (d, reached_now)
+    }
+}
+
+impl ModeBehaviour for Rtl {
+    fn mode(&self) -> Mode {
+        Mode::Rtl
+    }
+
+    fn demand(&mut self, cx: &mut ModeContext<'_>) -> Demand {
+        let Some(p) = cx.pos() else {
+            return Demand::Stop;
+        };
+        let (d, reached) = Rtl::demand(self, p, cx.settings);
+        if reached {
+            cx.text(Severity::Info, "Reached home");
+        }
+        d
     }
 }

@@ -7,6 +7,7 @@
 
 use mission::geo::Geo;
 
+use crate::formation::PeerReport;
 use crate::params::{ParamError, ParamStore};
 use crate::sensors::{BatterySample, DepthSample, GpsFix};
 
@@ -262,4 +263,7 @@ pub trait VehicleBackend {
     fn set_param(&mut self, now: f64, name: &str, value: f32) -> Result<f32, ParamError>;
     /// The next thing the backend wants told to the ground.
     fn poll_event(&mut self) -> Option<BackendEvent>;
+    /// Another system's position (its GLOBAL_POSITION_INT or
+    /// FOLLOW_TARGET), heard at `now`: the formation layer's input.
+    fn heard_peer(&mut self, _now: f64, _report: &PeerReport) {}
 }

@@ -232,6 +232,10 @@ impl VehicleBackend for Autopilot {
         Autopilot::set_param(self, name, value)
     }
 
+    fn heard_peer(&mut self, now: f64, report: &crate::formation::PeerReport) {
+        Autopilot::handle_peer(self, now, report);
+    }
+
     fn poll_event(&mut self) -> Option<BackendEvent> {
         loop {
             match Autopilot::poll_event(self)? {
@@ -536,8 +540,8 @@ mod tests {
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
         for m in Mode::ALL {
-            if m == Mode::Auto {
-                continue; // needs a mission: below
+            if m == Mode::Auto || m == Mode::Follow {
+                continue; // need a mission and FOLL_ENABLE: below
             }
             r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, m.number() as f32));
             assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED, "{m}");
@@ -605,5 +609,105 @@ mod tests {
         }));
         assert_eq!(r.v.backend().params().get("WP_SPEED"), 1.5);
         assert!(r.events.contains(&VehicleEvent::ParamsChanged));
+    }
+
+    fn position_of(north_m: f64, vx_cm_s: i16) -> MavMessage {
+        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            lat: 570_500_000 + (north_m / 111_320.0 * 1e7).round() as i32,
+            lon: 99_200_000,
+            vx: vx_cm_s,
+            hdg: 0,
+            ..GLOBAL_POSITION_INT_DATA::DEFAULT
+        })
+    }
+
+    fn param_set(name: &str, v: f32) -> MavMessage {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: v,
+            target_system: 3,
+            target_component: 1,
+            param_id: encode_param_id(name).into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    }
+
+    #[test]
+    fn every_parameter_the_boat_declares_is_read_by_some_code() {
+        let mut r = Run::new();
+        r.run_until(5.0);
+        let unread = r.v.backend().params().unread();
+        assert!(
+            unread.is_empty(),
+            "declared, shown to users, read by nobody: {unread:?}"
+        );
+        // The GCS failsafe's parameters wait for the failsafe (issue 15).
+        for name in ["FS_ACTION", "FS_TIMEOUT", "FS_GCS_ENABLE", "SYSID_MYGCS"] {
+            assert!(r.v.backend().params().index_of(name).is_none(), "{name}");
+        }
+    }
+
+    #[test]
+    fn follow_needs_foll_enable_then_follows_foll_sysid_at_the_separation_of_entry() {
+        let leader = Peer::new(1, 1);
+        let mut r = Run::new();
+        r.run_until(20.0);
+        r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+        r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::FOLLOW as f32));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
+        assert!(r.texts().iter().any(|t| t.contains("FOLL_ENABLE is 0")));
+        r.send(param_set("FOLL_ENABLE", 1.0));
+        r.send(param_set("FOLL_SYSID", 1.0));
+        // Another boat, not the one FOLL_SYSID names, is heard first.
+        r.v.handle(r.t, Peer::new(2, 1), &position_of(-40.0, 0));
+        r.v.handle(r.t, leader, &position_of(20.0, 100));
+        r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::FOLLOW as f32));
+        assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(r.v.backend().mode(), Mode::Follow);
+        let t0 = r.t;
+        for k in 1..=8 {
+            let t = t0 + 0.25 * k as f64;
+            r.v.handle(r.t, leader, &position_of(20.0 + (r.t - t0), 100));
+            r.run_until(t);
+        }
+        let step = *r.v.backend().formation().last_step().expect("FOLLOW ran");
+        assert_eq!(step.leader_system, 1);
+        // FOLL_OFS_* all zero: the slot is where the boat was at entry,
+        // 20 m behind, and it moves with the leader at 1 m/s north.
+        let v = step.output.velocity;
+        let nav = r.v.backend().nav_state().unwrap();
+        assert!(
+            (0.9..1.3).contains(&v.x) && v.y.abs() < 0.05,
+            "{step:?} at {:?}",
+            nav.pos
+        );
+        // The simulated boat lies still: it lags by what the leader moved.
+        assert!(step.output.error.norm() < 2.5, "{}", step.output.error);
+        assert!(r.v.backend().formation_status(r.t).is_some());
+    }
+
+    #[test]
+    fn once_follow_target_is_heard_the_leaders_global_position_is_ignored() {
+        let leader = Peer::new(1, 1);
+        let mut r = Run::new();
+        r.run_until(1.0);
+        let ft = MavMessage::FOLLOW_TARGET(FOLLOW_TARGET_DATA {
+            lat: 570_500_000 + 2695, // 30 m north
+            lon: 99_200_000,
+            est_capabilities: 1 | 2,
+            vel: [0.5, 0.0, 0.0],
+            ..FOLLOW_TARGET_DATA::DEFAULT
+        });
+        r.v.handle(r.t, leader, &ft);
+        r.v.handle(r.t + 0.1, leader, &position_of(100.0, 0));
+        let n = *r.v.backend().formation().neighbours().get(1).unwrap();
+        assert_eq!(n.report.kind, crate::formation::ReportKind::FollowTarget);
+        assert!((n.report.vel_ne[0] - 0.5).abs() < 1e-6);
+        // Without its position bit a FOLLOW_TARGET is not a position.
+        let blind = MavMessage::FOLLOW_TARGET(FOLLOW_TARGET_DATA {
+            est_capabilities: 2,
+            ..FOLLOW_TARGET_DATA::DEFAULT
+        });
+        r.v.handle(r.t, Peer::new(9, 1), &blind);
+        assert!(r.v.backend().formation().neighbours().get(9).is_none());
     }
 }

@@ -119,8 +119,11 @@ pub trait MissionEndpoint<B> {
     }
 }
 
-/// Vehicle-level parameters (declared here, read by their users: the
-/// failsafes, the formation layer, the battery monitor).
+/// Vehicle-level parameters (declared here, read by the vehicle and the
+/// battery monitor). FOLLOW's FOLL_* belong to `modes::follow`. The GCS
+/// failsafe's SYSID_MYGCS, FS_ACTION, FS_TIMEOUT and FS_GCS_ENABLE are not
+/// declared until issue 15 ("Nothing lost, nothing unsafe") builds the
+/// failsafe that reads them: a parameter shown to users must do what it says.
 pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
         "SYSID_THISMAV",
@@ -129,35 +132,6 @@ pub const PARAMS: &[ParamDef] = &[
         1.0,
         "MAVLink system id of this vehicle (applies at restart)",
     ),
-    ParamDef::int(
-        "SYSID_MYGCS",
-        1.0,
-        255.0,
-        255.0,
-        "system id of the ground station whose heartbeat counts for the GCS failsafe",
-    ),
-    ParamDef::int(
-        "FS_ACTION",
-        0.0,
-        4.0,
-        2.0,
-        "failsafe action: 0 nothing, 1 RTL, 2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold",
-    ),
-    ParamDef::real(
-        "FS_TIMEOUT",
-        "s",
-        1.0,
-        100.0,
-        5.0,
-        "how long a failsafe condition must last before its action",
-    ),
-    ParamDef::int(
-        "FS_GCS_ENABLE",
-        0.0,
-        2.0,
-        0.0,
-        "GCS heartbeat loss failsafe: 0 off, 1 on, 2 on but continue in AUTO",
-    ),
     ParamDef::real(
         "BATT_LOW_VOLT",
         "V",
@@ -165,36 +139,6 @@ pub const PARAMS: &[ParamDef] = &[
         30.0,
         14.0,
         "pack voltage below which a battery bank is low (4S: 3.5 V per cell)",
-    ),
-    ParamDef::int(
-        "FOLL_SYSID",
-        0.0,
-        255.0,
-        0.0,
-        "system id to follow in FOLLOW (0: the first one heard)",
-    ),
-    ParamDef::real(
-        "FOLL_OFS_X",
-        "m",
-        -1000.0,
-        1000.0,
-        0.0,
-        "follow offset, north or forward of the leader",
-    ),
-    ParamDef::real(
-        "FOLL_OFS_Y",
-        "m",
-        -1000.0,
-        1000.0,
-        0.0,
-        "follow offset, east or right of the leader",
-    ),
-    ParamDef::int(
-        "FOLL_OFS_TYPE",
-        0.0,
-        1.0,
-        0.0,
-        "follow offset frame: 0 NED, 1 relative to the leader's heading",
     ),
 ];
 
@@ -334,6 +278,9 @@ impl<B: VehicleBackend> Vehicle<B> {
         if self.systems.observe(now, from, msg) {
             let banner = self.identity.banner();
             self.text(Severity::Info, &banner);
+        }
+        if let Some(r) = systems::peer_report(from, msg) {
+            self.backend.heard_peer(now, &r);
         }
         if self.addressed_elsewhere(msg) {
             return;

@@ -1,6 +1,7 @@
 //! The other MAVLink systems this vehicle hears: ground stations, other
 //! boats, a coordinator. Kept for the formation layer (it needs the other
-//! boats' positions) and for GCS-loss failsafes (the last GCS heartbeat).
+//! boats' positions, [`peer_report`]) and for GCS-loss failsafes (the last
+//! GCS heartbeat).
 
 use std::collections::BTreeMap;
 
@@ -8,6 +9,56 @@ use mavlink::dialects::ardupilotmega::{MavMessage, MavType};
 use mission::geo::Geo;
 
 use super::Peer;
+use crate::formation::{PeerReport, ReportKind};
+
+/// FOLLOW_TARGET `est_capabilities` bits (MAVLink's, as ArduPilot reads them).
+const FT_POS: u8 = 1;
+const FT_VEL: u8 = 2;
+const FT_ACCEL: u8 = 4;
+const FT_ATT_RATES: u8 = 8;
+
+/// Another system's position in `msg`, for the formation layer:
+/// GLOBAL_POSITION_INT, or FOLLOW_TARGET with its position bit set (as
+/// ArduPilot requires).
+pub fn peer_report(from: Peer, msg: &MavMessage) -> Option<PeerReport> {
+    match msg {
+        MavMessage::GLOBAL_POSITION_INT(p) => Some(PeerReport {
+            system_id: from.system_id,
+            kind: ReportKind::GlobalPosition,
+            geo: Geo::from_e7(p.lat, p.lon, f64::from(p.alt) / 1000.0),
+            vel_ne: [f64::from(p.vx) / 100.0, f64::from(p.vy) / 100.0],
+            heading: (p.hdg != u16::MAX).then(|| (f64::from(p.hdg) / 100.0).to_radians()),
+            turn_rate: None,
+            accel_ne: None,
+        }),
+        MavMessage::FOLLOW_TARGET(f) if f.est_capabilities & FT_POS != 0 => {
+            let caps = f.est_capabilities;
+            let vel_ne = if caps & FT_VEL != 0 {
+                [f64::from(f.vel[0]), f64::from(f.vel[1])]
+            } else {
+                [0.0, 0.0]
+            };
+            let (heading, turn_rate) = if caps & FT_ATT_RATES != 0 {
+                let [w, x, y, z] = f.attitude_q.map(f64::from);
+                let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+                (Some(yaw), Some(f64::from(f.rates[2])))
+            } else {
+                (None, None)
+            };
+            Some(PeerReport {
+                system_id: from.system_id,
+                kind: ReportKind::FollowTarget,
+                geo: Geo::from_e7(f.lat, f.lon, f64::from(f.alt)),
+                vel_ne,
+                heading,
+                turn_rate,
+                accel_ne: (caps & FT_ACCEL != 0)
+                    .then(|| [f64::from(f.acc[0]), f64::from(f.acc[1])]),
+            })
+        }
+        _ => None,
+    }
+}
 
 /// What was last heard from one system.
 #[derive(Debug, Clone, Copy, PartialEq)]
