@@ -10,12 +10,17 @@
 //! - [`model_cmd`]: `sitl model`, open-loop runs and the model report.
 //! - [`nav_report`]: `sitl nav-report`, closed-loop estimation scenarios.
 //! - [`track_report`]: `sitl track-report`, closed-loop path-following scenarios.
+//! - [`flotilla`]: N closed-loop boats with their MAVLink vehicles and a
+//!   coordinator, joined by a simulated lossy network, on virtual time.
+//! - [`formation_report`]: `sitl formation-report`, the formation scenarios.
 //! - [`fleet`], [`run`]: `sitl run`, N boats with their MAVLink vehicles on one
 //!   clock; [`run`] is the only place that paces sim time to the wall clock.
 
 pub mod boat;
 pub mod environment;
 pub mod fleet;
+pub mod flotilla;
+pub mod formation_report;
 pub mod hull;
 pub mod model_cmd;
 pub mod nav_report;

@@ -24,6 +24,8 @@ enum Command {
     NavReport(sitl::nav_report::NavReportArgs),
     /// Closed-loop path-following scenarios (lawnmower, offset start, cross current) and their figures.
     TrackReport(sitl::track_report::TrackReportArgs),
+    /// Formation scenarios (potential field, echelon, duckling, failures, FOLLOW, seeded batch) and their figures.
+    FormationReport(sitl::formation_report::FormationReportArgs),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
         Command::Model(args) => sitl::model_cmd::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),
         Command::TrackReport(args) => sitl::track_report::run(&args),
+        Command::FormationReport(args) => sitl::formation_report::run(&args),
     };
     match result {
         Ok(code) => std::process::exit(code),

@@ -20,7 +20,13 @@
 //! removed by clustering them into one ([`cluster`], algorithm 1, eq.
 //! 7.15-7.16), repeated until no two are that close.
 //!
-//! Two choices of ours, where the seed leaves it open:
+//! Three choices of ours, where the seed leaves it open:
+//! - The speed in eq. 7.11 is the speed at which the agent closes on each
+//!   repulsor (its velocity relative to it, towards it), not the agent's
+//!   own speed: the radius is braking room, and two boats sailing abreast
+//!   at 1.5 m/s need none, while one closing head-on needs it all. With
+//!   the agent's own speed, a line abreast 8 m apart at 1.5 m/s would sit
+//!   inside each other's radius for any `K_r` above 3 s.
 //! - The attractive terms (`F_vl + F_ij`) are limited to `F_max` before the
 //!   repulsions are added, and the sum is limited again (7.12). Eq. 7.12
 //!   alone limits only the sum, so a slot 50 m away would pull with 50 m
@@ -28,9 +34,9 @@
 //!   inside the safety radius.
 //! - Clusters of unequal radii merge into the smallest circle holding both,
 //!   radius `(|p_a - p_b| + r_a + r_b) / 2`, which is eq. 7.16 for equal
-//!   radii; a pair is not merged when the agent itself lies inside the
-//!   merged circle (it is already between them, and the cluster's centre
-//!   would push it the wrong way).
+//!   radii; a pair is not merged when the agent is already between them
+//!   (closer to the segment joining their centres than `r_min`): the
+//!   cluster's centre would push it the wrong way.
 
 use nalgebra::Vector2;
 
@@ -45,7 +51,7 @@ pub struct FieldGains {
     pub k_oa: f64,
     /// Safety radius at rest, m.
     pub r_min: f64,
-    /// Growth of the safety radius with the agent's speed, s.
+    /// Growth of the safety radius with the speed of closing, s.
     pub k_r: f64,
     /// Limit of the field at rest, m, and its growth with speed, s.
     pub f_min: f64,
@@ -71,9 +77,10 @@ impl Default for FieldGains {
 }
 
 impl FieldGains {
-    /// The safety radius at speed `speed` m/s (eq. 7.11).
+    /// The safety radius when closing at `speed` m/s (eq. 7.11); opening
+    /// counts as zero.
     pub fn safety_radius(&self, speed: f64) -> f64 {
-        self.r_min + self.k_r * speed.abs()
+        self.r_min + self.k_r * speed.max(0.0)
     }
 
     /// The limit of the field at speed `speed` m/s (eq. 7.13).
@@ -89,12 +96,13 @@ pub enum RepulsorKind {
     Obstacle,
 }
 
-/// Something to keep clear of: its centre, and how much it adds to the
-/// agent's safety radius (an obstacle's own size, or the uncertainty of a
-/// position not heard for a while), m.
+/// Something to keep clear of: its centre and velocity, and how much it
+/// adds to the agent's safety radius (an obstacle's own size, or the
+/// uncertainty of a position not heard for a while), m.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Repulsor {
     pub pos: Vector2<f64>,
+    pub vel: Vector2<f64>,
     pub extra_radius: f64,
     pub kind: RepulsorKind,
 }
@@ -115,6 +123,21 @@ pub struct Circle {
     pub kind: RepulsorKind,
     /// How many repulsors it holds.
     pub members: usize,
+    /// Their mean velocity, m/s.
+    pub vel: Vector2<f64>,
+}
+
+impl Circle {
+    /// A repulsor as a circle of radius `r` (plus its extra radius).
+    pub fn of(k: &Repulsor, r: f64) -> Self {
+        Self {
+            c: k.pos,
+            r: r + k.extra_radius.max(0.0),
+            kind: k.kind,
+            members: 1,
+            vel: k.vel,
+        }
+    }
 }
 
 /// The field for one agent at one instant.
@@ -139,7 +162,7 @@ pub struct FieldOutput {
     /// `F~` (attraction limited, repulsions added) and `F_i` (7.12).
     pub raw: Vector2<f64>,
     pub force: Vector2<f64>,
-    /// The safety radius (7.11) and field limit (7.13) used, m.
+    /// The largest safety radius (7.11) used, and the field limit (7.13), m.
     pub r: f64,
     pub f_max: f64,
     /// Circles whose radius the agent is inside (repulsions acting).
@@ -170,8 +193,9 @@ fn limit(v: Vector2<f64>, max: f64) -> Vector2<f64> {
 
 /// Merges, until none is left, every pair of circles closer than the sum of
 /// their radii into the smallest circle holding both (algorithm 1), except
-/// where `agent` would end up inside the merged circle.
-pub fn cluster(circles: &mut Vec<Circle>, agent: Vector2<f64>) {
+/// a pair `agent` is already between (within `between_m` of the segment
+/// joining them).
+pub fn cluster(circles: &mut Vec<Circle>, agent: Vector2<f64>, between_m: f64) {
     loop {
         let mut merged = false;
         'outer: for a in 0..circles.len() {
@@ -181,10 +205,10 @@ pub fn cluster(circles: &mut Vec<Circle>, agent: Vector2<f64>) {
                 if d >= ca.r + cb.r {
                     continue;
                 }
-                let m = merge(ca, cb, d);
-                if (agent - m.c).norm() < m.r {
+                if segment_distance(agent, ca.c, cb.c) < between_m {
                     continue;
                 }
+                let m = merge(ca, cb, d);
                 circles[a] = m;
                 circles.swap_remove(b);
                 merged = true;
@@ -197,6 +221,18 @@ pub fn cluster(circles: &mut Vec<Circle>, agent: Vector2<f64>) {
     }
 }
 
+/// Distance from `p` to the segment `a`-`b`.
+fn segment_distance(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 1e-18 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
 fn merge(a: Circle, b: Circle, d: f64) -> Circle {
     let kind = if a.kind == RepulsorKind::Agent || b.kind == RepulsorKind::Agent {
         RepulsorKind::Agent
@@ -204,12 +240,23 @@ fn merge(a: Circle, b: Circle, d: f64) -> Circle {
         RepulsorKind::Obstacle
     };
     let members = a.members + b.members;
+    let vel = (a.vel * a.members as f64 + b.vel * b.members as f64) / members.max(1) as f64;
     // One inside the other: the larger one.
     if d + b.r <= a.r {
-        return Circle { members, kind, ..a };
+        return Circle {
+            members,
+            kind,
+            vel,
+            ..a
+        };
     }
     if d + a.r <= b.r {
-        return Circle { members, kind, ..b };
+        return Circle {
+            members,
+            kind,
+            vel,
+            ..b
+        };
     }
     let r = 0.5 * (d + a.r + b.r);
     let c = if d > 1e-12 {
@@ -222,6 +269,7 @@ fn merge(a: Circle, b: Circle, d: f64) -> Circle {
         r,
         kind,
         members,
+        vel,
     }
 }
 
@@ -229,8 +277,8 @@ fn merge(a: Circle, b: Circle, d: f64) -> Circle {
 /// once it has grown).
 pub fn evaluate(g: &FieldGains, input: &FieldInput<'_>, scratch: &mut Vec<Circle>) -> FieldOutput {
     let speed = input.v.norm();
-    let r = g.safety_radius(speed);
     let f_max = g.f_max(speed);
+    let mut r = g.r_min;
     let e_i = input.slot - input.p;
     let f_vl = g.k_vl * e_i;
     let mut f_ij = Vector2::zeros();
@@ -239,14 +287,19 @@ pub fn evaluate(g: &FieldGains, input: &FieldInput<'_>, scratch: &mut Vec<Circle
         f_ij += g.k_ij * (e_i - (m.slot - m.pos));
     }
     scratch.clear();
-    scratch.extend(input.repulsors.iter().map(|k| Circle {
-        c: k.pos,
-        r: r + k.extra_radius.max(0.0),
-        kind: k.kind,
-        members: 1,
-    }));
+    for k in input.repulsors {
+        let towards = k.pos - input.p;
+        let closing = if towards.norm() > 1e-9 {
+            (input.v - k.vel).dot(&(towards / towards.norm()))
+        } else {
+            0.0
+        };
+        let rk = g.safety_radius(closing);
+        r = r.max(rk);
+        scratch.push(Circle::of(k, rk));
+    }
     if g.cluster {
-        cluster(scratch, input.p);
+        cluster(scratch, input.p, g.r_min);
     }
     let (mut f_ca, mut f_oa) = (Vector2::zeros(), Vector2::zeros());
     let mut active = 0;
@@ -336,7 +389,7 @@ mod tests {
         // F_max = F_min + K_F |v| = 6 + 2 * 1 = 8 m.
         assert!((far.force.norm() - 8.0).abs() < 1e-12);
         assert_eq!(far.f_max, 8.0);
-        assert_eq!(far.r, 5.0, "r = r_min + K_r |v|");
+        assert_eq!(far.r, g.r_min, "nothing to close on");
         assert!(far.clearance_m.is_infinite());
     }
 
@@ -377,6 +430,7 @@ mod tests {
                     members: &[],
                     repulsors: &[Repulsor {
                         pos: at(d, 0.0),
+                        vel: Vector2::zeros(),
                         extra_radius: 0.0,
                         kind,
                     }],
@@ -400,6 +454,33 @@ mod tests {
     }
 
     #[test]
+    fn the_safety_radius_grows_with_the_speed_of_closing_only() {
+        let g = gains();
+        let f = |v: Vector2<f64>, other: Vector2<f64>| {
+            evaluate(
+                &g,
+                &FieldInput {
+                    p: at(0.0, 0.0),
+                    v,
+                    slot: at(0.0, 0.0),
+                    members: &[],
+                    repulsors: &[Repulsor {
+                        pos: at(0.0, 8.0),
+                        vel: other,
+                        extra_radius: 0.0,
+                        kind: RepulsorKind::Agent,
+                    }],
+                },
+                &mut Vec::new(),
+            )
+        };
+        // Abreast at the same speed: r_min; closing at 1.5 m/s: r_min + 3 m.
+        assert_eq!(f(at(1.5, 0.0), at(1.5, 0.0)).r, g.r_min);
+        assert!((f(at(0.0, 1.5), Vector2::zeros()).r - (g.r_min + 3.0)).abs() < 1e-12);
+        assert_eq!(f(at(0.0, -1.5), Vector2::zeros()).r, g.r_min);
+    }
+
+    #[test]
     fn inside_the_radius_the_repulsion_beats_any_attraction() {
         // Slot 100 m beyond an agent 1 m ahead: the raw attraction is
         // limited to F_max first, so the sum points back.
@@ -413,6 +494,7 @@ mod tests {
                 members: &[],
                 repulsors: &[Repulsor {
                     pos: at(1.0, 0.0),
+                    vel: Vector2::zeros(),
                     extra_radius: 0.0,
                     kind: RepulsorKind::Agent,
                 }],
@@ -430,11 +512,12 @@ mod tests {
             r: 3.0,
             kind: RepulsorKind::Agent,
             members: 1,
+            vel: Vector2::zeros(),
         };
         // Two agents 4 m apart (< 2r = 6 m): one circle at the midpoint,
         // radius 4/2 + 3 = 5 m (eq. 7.15-7.16).
         let mut v = vec![c(10.0, -2.0), c(10.0, 2.0)];
-        cluster(&mut v, at(0.0, 0.0));
+        cluster(&mut v, at(0.0, 0.0), 3.0);
         assert_eq!(v.len(), 1);
         assert!((v[0].c - at(10.0, 0.0)).norm() < 1e-12);
         assert!((v[0].r - 5.0).abs() < 1e-12);
@@ -442,16 +525,20 @@ mod tests {
         // A third one 7 m from the pair's centre is close to the merged
         // circle (7 < 5 + 3): it joins on the next pass.
         let mut v = vec![c(10.0, -2.0), c(10.0, 2.0), c(10.0, 7.0)];
-        cluster(&mut v, at(0.0, 0.0));
+        cluster(&mut v, at(0.0, 0.0), 3.0);
         assert_eq!(v.len(), 1);
         assert_eq!(v[0].members, 3);
         // Far apart: untouched.
         let mut v = vec![c(0.0, 0.0), c(0.0, 20.0)];
-        cluster(&mut v, at(-10.0, 0.0));
+        cluster(&mut v, at(-10.0, 0.0), 3.0);
         assert_eq!(v.len(), 2);
         // The agent between the two: not merged around it.
         let mut v = vec![c(0.0, -2.5), c(0.0, 2.5)];
-        cluster(&mut v, at(0.0, 0.0));
+        cluster(&mut v, at(0.0, 0.0), 3.0);
         assert_eq!(v.len(), 2);
+        // In front of the pair, even inside the merged circle: merged.
+        let mut v = vec![c(0.0, -2.5), c(0.0, 2.5)];
+        cluster(&mut v, at(-4.0, 0.0), 3.0);
+        assert_eq!(v.len(), 1);
     }
 }

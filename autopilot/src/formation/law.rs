@@ -12,7 +12,21 @@
 //!   is inside the radius of (the field alone decides how to get out).
 //!
 //! The result is limited to the boat's top speed; a limited demand is
-//! reported, so that the leader can slow down.
+//! reported, so that the leader can slow down. In the potential field,
+//! a barrier comes last: the speed at which the demand closes on any
+//! repulsor is limited to what the boat can still brake away before
+//! [`BARRIER_MARGIN_M`] outside its safety radius at rest,
+//! `sqrt(2 a (d - r_min - margin))`, and to nothing inside. The seed's
+//! repulsion is zero at the radius and balances the attraction somewhere
+//! inside it, and an under-actuated boat at 1.7 m/s needs metres to stop;
+//! the barrier keeps both outside `r_min`, so that no two boats come
+//! closer than the safety radius even when a slot lies beyond another.
+//! The barrier sees what the field sees: the repulsors at their radius at
+//! rest, clustered by algorithm 1 when clustering is on, and the demand is
+//! the velocity nearest to the field's that breaks none of the limits
+//! (a small quadratic programme, solved exactly in the plane). Without
+//! clustering, a pocket between two close boats is then a true local
+//! minimum, as in the seed's fig. 7.4.
 
 use nalgebra::Vector2;
 
@@ -21,6 +35,12 @@ use super::geometry::{LeaderMotion, Offset};
 use super::messages::Strategy;
 use super::trail::Trail;
 
+/// The barrier acts from this far outside `r_min` (plus a repulsor's
+/// extra radius), m: the estimates of two boats' positions differ from
+/// the truth by up to about a metre (GPS noise through the EKF), and a
+/// boat stopping coasts on a little.
+pub const BARRIER_MARGIN_M: f64 = 2.0;
+
 /// The settings of the law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawConfig {
@@ -28,6 +48,8 @@ pub struct LawConfig {
     pub pos_p: f64,
     /// FORM_SPD_MAX, m/s.
     pub speed_max: f64,
+    /// The deceleration the barrier counts on, m/s^2.
+    pub brake_m_s2: f64,
     pub gains: FieldGains,
 }
 
@@ -54,6 +76,9 @@ pub struct LawInput<'a> {
 pub struct LawOutput {
     /// Desired velocity over ground, m/s, within the speed limit.
     pub velocity: Vector2<f64>,
+    /// The rate at which that velocity turns with the leader, rad/s: fed
+    /// forward to the heading loop, which otherwise lags a turn.
+    pub turn_rate: f64,
     /// The point the boat should be at and how it moves.
     pub slot: Vector2<f64>,
     pub slot_vel: Vector2<f64>,
@@ -95,9 +120,110 @@ fn no_closing(v: Vector2<f64>, p: Vector2<f64>, circles: &[Circle]) -> Vector2<f
     v
 }
 
-/// The desired velocity now; `scratch` holds the field's circles (kept for
-/// the caller to read, and reused).
-pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Vec<Circle>) -> LawOutput {
+/// Working space of the law, reused from step to step (no allocation once
+/// grown).
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    /// The field's circles after clustering (speed-dependent radii).
+    pub circles: Vec<Circle>,
+    /// The barrier's circles (radii at rest), after clustering.
+    pub barrier: Vec<Circle>,
+    constraints: Vec<(Vector2<f64>, f64)>,
+}
+
+/// Satisfies `v . n >= b` within a millimetre per second.
+fn feasible(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> bool {
+    cons.iter().all(|(n, b)| v.dot(n) >= b - 1e-6)
+}
+
+/// The velocity nearest to `v` with `v . n >= b` for every constraint
+/// (unit `n`): `v` itself, its projection on one constraint's line, or
+/// the crossing of two. When no velocity meets them all (boxed in by boats
+/// closing from several sides) the constraints are met one after the other.
+pub fn nearest_feasible(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> Vector2<f64> {
+    if feasible(v, cons) {
+        return v;
+    }
+    let mut best: Option<(f64, Vector2<f64>)> = None;
+    let mut consider = |c: Vector2<f64>| {
+        if feasible(c, cons) {
+            let d = (c - v).norm_squared();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, c));
+            }
+        }
+    };
+    for (n, b) in cons {
+        consider(v + (b - v.dot(n)) * n);
+    }
+    for i in 0..cons.len() {
+        for j in (i + 1)..cons.len() {
+            let ((n1, b1), (n2, b2)) = (cons[i], cons[j]);
+            let det = n1.x * n2.y - n1.y * n2.x;
+            if det.abs() < 1e-9 {
+                continue;
+            }
+            consider(Vector2::new(
+                (b1 * n2.y - b2 * n1.y) / det,
+                (n1.x * b2 - n2.x * b1) / det,
+            ));
+        }
+    }
+    match best {
+        Some((_, c)) => c,
+        None => {
+            let mut w = v;
+            for (n, b) in cons {
+                let s = w.dot(n);
+                if s < *b {
+                    w += (b - s) * n;
+                }
+            }
+            w
+        }
+    }
+}
+
+/// The barrier: the demand nearest to `v` that closes on no circle faster
+/// than the boat can still brake away outside its radius at rest plus the
+/// margin.
+fn barrier(
+    cfg: &LawConfig,
+    p: Vector2<f64>,
+    v: Vector2<f64>,
+    repulsors: &[Repulsor],
+    s: &mut Scratch,
+) -> Vector2<f64> {
+    let g = &cfg.gains;
+    s.barrier.clear();
+    s.barrier
+        .extend(repulsors.iter().map(|k| Circle::of(k, g.r_min)));
+    if g.cluster {
+        field::cluster(&mut s.barrier, p, g.r_min);
+    }
+    s.constraints.clear();
+    for c in &s.barrier {
+        let away = p - c.c;
+        let d = away.norm();
+        if d < 1e-9 {
+            continue;
+        }
+        let n = away / d;
+        let room = d - c.r - BARRIER_MARGIN_M;
+        let allowed = (2.0 * cfg.brake_m_s2 * room.max(0.0)).sqrt();
+        // Closing -(v - v_c) . n <= allowed  <=>  v . n >= v_c . n - allowed.
+        let b = c.vel.dot(&n) - allowed;
+        // A constraint no demand within the speed limit can break is left out.
+        if b > -cfg.speed_max - 1e-9 {
+            s.constraints.push((n, b));
+        }
+    }
+    nearest_feasible(v, &s.constraints)
+}
+
+/// The desired velocity now; `scratch` holds the field's and the
+/// barrier's circles (kept for the caller to read, and reused).
+pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> LawOutput {
     let (slot, slot_vel) = match (input.strategy, input.trail) {
         (Strategy::Duckling, Some(trail)) => {
             let behind = (-input.offset.x).max(0.0);
@@ -120,20 +246,29 @@ pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Vec<Circle>) 
                     members: input.members,
                     repulsors: input.repulsors,
                 },
-                scratch,
+                &mut scratch.circles,
             );
-            let ff = no_closing(slot_vel, input.p, scratch);
+            let ff = no_closing(slot_vel, input.p, &scratch.circles);
             (f.reference(input.p), ff, Some(f), f.active > 0)
         }
         _ => {
-            scratch.clear();
+            scratch.circles.clear();
+            scratch.barrier.clear();
             (slot, slot_vel, None, false)
         }
     };
     let raw = ff + cfg.pos_p * (reference - input.p);
-    let (velocity, speed_limited) = limit(raw, cfg.speed_max);
+    let (mut velocity, speed_limited) = limit(raw, cfg.speed_max);
+    if input.strategy == Strategy::PotentialField {
+        velocity = barrier(cfg, input.p, velocity, input.repulsors, scratch);
+    }
+    let turn_rate = match input.strategy {
+        Strategy::Duckling => 0.0,
+        _ => input.leader.turn_rate,
+    };
     LawOutput {
         velocity,
+        turn_rate,
         slot,
         slot_vel,
         reference,
@@ -153,6 +288,7 @@ mod tests {
         LawConfig {
             pos_p: 0.2,
             speed_max: 1.7,
+            brake_m_s2: 0.15,
             gains: FieldGains::default(),
         }
     }
@@ -187,7 +323,7 @@ mod tests {
             let o = follow(
                 &cfg(),
                 &input(Vector2::new(0.0, 8.0), s, &[]),
-                &mut Vec::new(),
+                &mut Scratch::default(),
             );
             assert!(
                 (o.velocity - Vector2::new(1.0, 0.0)).norm() < 1e-12,
@@ -203,14 +339,14 @@ mod tests {
         let o = follow(
             &cfg(),
             &input(Vector2::new(-2.0, 8.0), Strategy::Echelon, &[]),
-            &mut Vec::new(),
+            &mut Scratch::default(),
         );
         // 1 m/s + 0.2 * 2 m.
         assert!((o.velocity.x - 1.4).abs() < 1e-12);
         let far = follow(
             &cfg(),
             &input(Vector2::new(-50.0, 8.0), Strategy::Echelon, &[]),
-            &mut Vec::new(),
+            &mut Scratch::default(),
         );
         assert!((far.velocity.norm() - 1.7).abs() < 1e-12);
         assert!(far.speed_limited);
@@ -221,23 +357,93 @@ mod tests {
         // A stopped boat 2 m ahead of the slot, inside the safety radius.
         let rep = [Repulsor {
             pos: Vector2::new(2.0, 8.0),
+            vel: Vector2::zeros(),
             extra_radius: 0.0,
             kind: RepulsorKind::Agent,
         }];
         let o = follow(
             &cfg(),
             &input(Vector2::new(0.0, 8.0), Strategy::PotentialField, &rep),
-            &mut Vec::new(),
+            &mut Scratch::default(),
         );
         assert!(o.blocked);
         assert!(o.velocity.x < 0.0, "backs off: {}", o.velocity);
+        // A slot beyond a stopped boat 3.5 m ahead (inside the barrier):
+        // nothing that closes on it, whatever the field says.
+        let rep = [Repulsor {
+            pos: Vector2::new(3.5, 8.0),
+            vel: Vector2::zeros(),
+            extra_radius: 0.0,
+            kind: RepulsorKind::Obstacle,
+        }];
+        let mut i = input(Vector2::new(0.0, 8.0), Strategy::PotentialField, &rep);
+        i.offset = Offset::heading(50.0, 8.0);
+        let o = follow(&cfg(), &i, &mut Scratch::default());
+        assert!(o.velocity.x <= 1e-12, "{}", o.velocity);
         // Echelon has no field: it sails on.
         let e = follow(
             &cfg(),
             &input(Vector2::new(0.0, 8.0), Strategy::Echelon, &rep),
-            &mut Vec::new(),
+            &mut Scratch::default(),
         );
         assert!(e.velocity.x > 0.9);
+    }
+
+    #[test]
+    fn the_barrier_stops_in_a_pocket_and_slides_round_a_single_circle() {
+        let c = |n: f64, e: f64| Repulsor {
+            pos: Vector2::new(n, e),
+            vel: Vector2::zeros(),
+            extra_radius: 0.0,
+            kind: RepulsorKind::Agent,
+        };
+        let mut cfg = cfg();
+        cfg.gains.cluster = false;
+        let g = cfg.gains;
+        let d0 = g.r_min + BARRIER_MARGIN_M;
+        // In the mouth of a pocket between two boats 3 m apart, wanting to
+        // go straight through: nothing is allowed.
+        let pair = [c(0.0, -1.5), c(0.0, 1.5)];
+        let p = Vector2::new(-(d0 * d0 - 2.25f64).sqrt(), 0.0);
+        let v = barrier(
+            &cfg,
+            p,
+            Vector2::new(1.0, 0.1),
+            &pair,
+            &mut Scratch::default(),
+        );
+        assert!(v.norm() < 1e-6, "{v}");
+        // Clustered, the pair is one circle: the part along its edge stays.
+        cfg.gains.cluster = true;
+        let p = Vector2::new(-(1.5 + g.r_min + BARRIER_MARGIN_M), 0.0);
+        let mut s = Scratch::default();
+        let v = barrier(&cfg, p, Vector2::new(1.0, 0.3), &pair, &mut s);
+        assert_eq!(s.barrier.len(), 1);
+        assert!(v.x.abs() < 1e-6 && (v.y - 0.3).abs() < 1e-6, "{v}");
+        // Far away: untouched.
+        let v = barrier(
+            &cfg,
+            Vector2::new(-40.0, 0.0),
+            Vector2::new(1.5, 0.0),
+            &pair,
+            &mut s,
+        );
+        assert_eq!(v, Vector2::new(1.5, 0.0));
+    }
+
+    #[test]
+    fn nearest_feasible_solves_the_small_programme() {
+        // v . (1, 0) >= 1 and v . (0, 1) >= 2: from the origin, (1, 2).
+        let cons = [(Vector2::new(1.0, 0.0), 1.0), (Vector2::new(0.0, 1.0), 2.0)];
+        let v = nearest_feasible(Vector2::zeros(), &cons);
+        assert!((v - Vector2::new(1.0, 2.0)).norm() < 1e-12);
+        // Only one binds: the projection on it.
+        let v = nearest_feasible(Vector2::new(0.0, 5.0), &cons);
+        assert!((v - Vector2::new(1.0, 5.0)).norm() < 1e-12);
+        assert_eq!(
+            nearest_feasible(Vector2::new(3.0, 3.0), &cons),
+            Vector2::new(3.0, 3.0)
+        );
     }
 
     #[test]
@@ -254,7 +460,7 @@ mod tests {
         let mut i = input(Vector2::new(-5.0, 0.0), Strategy::Duckling, &[]);
         i.offset = Offset::heading(-5.0, 0.0);
         i.trail = Some(&trail);
-        let o = follow(&cfg(), &i, &mut Vec::new());
+        let o = follow(&cfg(), &i, &mut Scratch::default());
         assert!(
             (o.slot - Vector2::new(-5.0, 0.0)).norm() < 1e-9,
             "{}",

@@ -42,7 +42,7 @@ pub use messages::{
 pub use neighbours::{NeighbourRules, Neighbours, PeerReport, ReportKind};
 pub use virtual_leader::{VirtualLeader, VlConfig};
 
-use field::{Circle, Member, Repulsor, RepulsorKind};
+use field::{Circle, Member, Repulsor};
 use trail::Trail;
 
 /// Parameters of the formation layer (the seed's field and the rules for
@@ -176,6 +176,9 @@ pub struct FormationConfig {
     pub gains: FieldGains,
     pub rules: NeighbourRules,
     pub speed_max: f64,
+    /// The deceleration the barrier counts on: half the speed reference's
+    /// own limit (ATC_ACCEL_MAX), so that the reference can follow, m/s^2.
+    pub brake_m_s2: f64,
     pub in_position_m: f64,
     pub member_error_max_m: f64,
 }
@@ -202,6 +205,11 @@ impl FormationConfig {
                 coast_tau_s,
             },
             speed_max: g("FORM_SPD_MAX"),
+            brake_m_s2: if p.index_of("ATC_ACCEL_MAX").is_some() {
+                0.5 * g("ATC_ACCEL_MAX")
+            } else {
+                0.05
+            },
             in_position_m: g("FORM_IN_POS"),
             member_error_max_m: g("FORM_IJ_MAX"),
         }
@@ -232,7 +240,7 @@ pub struct Formation {
     /// Every other boat's slot heard, by system id.
     others: BTreeMap<u8, SlotAssignment>,
     trail: Option<(u8, Trail)>,
-    scratch: Vec<Circle>,
+    scratch: law::Scratch,
     members: Vec<Member>,
     repulsors: Vec<Repulsor>,
     last: Option<FormationStep>,
@@ -251,7 +259,7 @@ impl Formation {
             assignment: None,
             others: BTreeMap::new(),
             trail: None,
-            scratch: Vec::new(),
+            scratch: law::Scratch::default(),
             members: Vec::new(),
             repulsors: Vec::new(),
             last: None,
@@ -385,6 +393,7 @@ impl Formation {
             &LawConfig {
                 pos_p,
                 speed_max: cfg.speed_max,
+                brake_m_s2: cfg.brake_m_s2,
                 gains: cfg.gains,
             },
             &law::LawInput {
@@ -410,7 +419,12 @@ impl Formation {
 
     /// The circles of the last field evaluation (after clustering).
     pub fn circles(&self) -> &[Circle] {
-        &self.scratch
+        &self.scratch.circles
+    }
+
+    /// The circles the barrier of the last step kept clear of.
+    pub fn barrier_circles(&self) -> &[Circle] {
+        &self.scratch.barrier
     }
 
     /// The repulsors of the last step, before clustering.
@@ -475,6 +489,7 @@ impl Formation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use field::RepulsorKind;
     use mission::geo::{Geo, Ned};
 
     const HOME: Geo = Geo::new(57.0, 10.0, 0.0);

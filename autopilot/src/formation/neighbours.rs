@@ -162,6 +162,7 @@ impl NeighbourRules {
                 age_s: age,
                 repulsor: Repulsor {
                     pos: e.pos,
+                    vel: e.vel,
                     extra_radius: 0.0,
                     kind: RepulsorKind::Agent,
                 },
@@ -170,14 +171,16 @@ impl NeighbourRules {
             let tau = self.coast_tau_s.max(1e-3);
             let pos = m.pos + m.vel * tau * (1.0 - (-age / tau).exp());
             let extra = (self.grow_m_s * age).min(self.max_extra_m).max(0.0);
+            let vel = m.vel * (-age / tau).exp();
             Seen {
                 system_id: n.report.system_id,
                 pos,
-                vel: m.vel * (-age / tau).exp(),
+                vel,
                 fresh: false,
                 age_s: age,
                 repulsor: Repulsor {
                     pos,
+                    vel,
                     extra_radius: extra,
                     kind: RepulsorKind::Obstacle,
                 },

@@ -65,6 +65,9 @@ pub struct VlConfig {
     /// The leader slows from this slot error on and stops at `stop_error_m`, m.
     pub slow_error_m: f64,
     pub stop_error_m: f64,
+    /// Once under way, a boat farther than this from its slot is left out
+    /// (it has stopped or is giving way far off; the others sail on), m.
+    pub drop_error_m: f64,
     /// The slots, for the speed limit in turns.
     pub slots: Vec<Offset>,
 }
@@ -80,7 +83,7 @@ impl VlConfig {
             lookahead_m: 8.0,
             min_radius_m: 8.0,
             course_gain: 0.5,
-            turn_accel_rad_s2: 0.01,
+            turn_accel_rad_s2: 0.006,
             boat_speed_max_m_s: 1.7,
             boat_speed_min_m_s: 0.5,
             acceptance_m: 2.0,
@@ -88,6 +91,7 @@ impl VlConfig {
             status_timeout_s: 3.0,
             slow_error_m: 2.0,
             stop_error_m: 8.0,
+            drop_error_m: 15.0,
             slots,
         }
     }
@@ -109,6 +113,8 @@ pub struct VirtualLeader {
     /// Holding at the start or at a reached waypoint until the formation is
     /// in place.
     hold: bool,
+    /// It has left its first waypoint.
+    started: bool,
     /// Slowdown factor while a boat says it is at its limit.
     limited_scale: f64,
     statuses: BTreeMap<u8, (f64, FormationStatus)>,
@@ -153,6 +159,7 @@ impl VirtualLeader {
             turn_rate: 0.0,
             phase: LeaderPhase::Waiting,
             hold: true,
+            started: false,
             limited_scale: 1.0,
             statuses: BTreeMap::new(),
             last_t: None,
@@ -195,12 +202,18 @@ impl VirtualLeader {
         }
     }
 
-    /// The statuses heard within the timeout.
+    /// The statuses that count: heard within the timeout, and, once the
+    /// leader has left its start, within `drop_error_m` of their slot.
     fn fresh(&self, now: f64) -> impl Iterator<Item = &FormationStatus> {
         let timeout = self.cfg.status_timeout_s;
+        let drop = if self.started {
+            self.cfg.drop_error_m
+        } else {
+            f64::INFINITY
+        };
         self.statuses
             .values()
-            .filter(move |(t, _)| now - t <= timeout)
+            .filter(move |(t, s)| now - t <= timeout && s.error_m() <= drop)
             .map(|(_, s)| s)
     }
 
@@ -367,6 +380,7 @@ impl VirtualLeader {
                 return;
             }
             self.hold = false;
+            self.started = true;
         }
         let (from, to) = (self.wps[self.seg - 1], self.wps[self.seg]);
         let pe = los::path_errors(from, to, self.pos);
@@ -515,7 +529,7 @@ mod tests {
         assert!(min_inner > 0.0, "{min_inner}");
         assert!(min_turn_speed < 1.5);
         // Turn rate changes smoothly.
-        assert!(max_rate <= 0.01 + 1e-6, "{max_rate}");
+        assert!(max_rate <= 0.006 + 1e-6, "{max_rate}");
     }
 
     #[test]

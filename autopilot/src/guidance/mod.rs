@@ -142,8 +142,14 @@ pub enum Target {
     },
     /// Sail `velocity` over ground (NED m/s): the heading of the velocity
     /// through the water that gives it (crabbing into the estimated current
-    /// with LOS_MODE 2) at its speed.
-    Velocity { velocity: Vector2<f64> },
+    /// with LOS_MODE 2) at its speed. `turn_rate` (rad/s) is how fast that
+    /// velocity turns: the heading is led by it times the heading
+    /// reference's lag, `2 zeta / omega_n` (HDG_REF_ZETA, HDG_REF_WN), so
+    /// that a steady turn is tracked without lagging.
+    Velocity {
+        velocity: Vector2<f64>,
+        turn_rate: f64,
+    },
 }
 
 /// Guidance settings, read from the parameters.
@@ -161,6 +167,8 @@ pub struct GuidanceConfig {
     /// The ILOS integral runs only while |e_dot| is below this, m/s.
     pub ilos_rate_m_s: f64,
     pub slow_dist_m: f64,
+    /// Lag of the heading reference model to a steady turn, s.
+    pub heading_lag_s: f64,
 }
 
 impl GuidanceConfig {
@@ -175,6 +183,11 @@ impl GuidanceConfig {
             crab_max_rad: (p.get("LOS_CRAB_MAX") as f64).to_radians(),
             ilos_rate_m_s: p.get("LOS_ILOS_RATE") as f64,
             slow_dist_m: p.get("PT_SLOW_DIST") as f64,
+            heading_lag_s: if p.index_of("HDG_REF_WN").is_some() {
+                2.0 * f64::from(p.get("HDG_REF_ZETA")) / f64::from(p.get("HDG_REF_WN"))
+            } else {
+                0.0
+            },
         }
     }
 }
@@ -208,6 +221,10 @@ pub struct Guidance {
     /// Time the rate filter has run on this line, s.
     rate_age_s: f64,
 }
+
+/// A velocity target slower than this is not steered for (its direction
+/// means nothing at that speed): the boat holds its heading and drifts, m/s.
+pub const VELOCITY_STEER_MIN_M_S: f64 = 0.1;
 
 /// Time constant of the cross-track rate filter, s.
 const XTRACK_RATE_TAU_S: f64 = 1.0;
@@ -267,17 +284,22 @@ impl Guidance {
                     bearing: rel.y.atan2(rel.x),
                 }
             }
-            Target::Velocity { velocity } => {
+            Target::Velocity {
+                velocity,
+                turn_rate,
+            } => {
                 self.line = None;
                 let through_water = if self.config.current_ff {
                     velocity - nav.current
                 } else {
                     velocity
                 };
-                let speed = through_water.norm();
-                let heading = if speed > 0.05 {
-                    through_water.y.atan2(through_water.x)
+                let mut speed = through_water.norm();
+                // Too slow to steer by: hold the heading, stop the propellers.
+                let heading = if speed > VELOCITY_STEER_MIN_M_S {
+                    through_water.y.atan2(through_water.x) + turn_rate * self.config.heading_lag_s
                 } else {
+                    speed = 0.0;
                     nav.psi
                 };
                 GuidanceOutput {
@@ -449,6 +471,7 @@ mod tests {
         let mut nav = at(0.0, 0.0, 0.0);
         let t = Target::Velocity {
             velocity: Vector2::new(1.0, 0.0),
+            turn_rate: 0.0,
         };
         let o = g.step(0.05, &nav, &t);
         assert!(o.heading.abs() < 1e-12 && (o.speed - 1.0).abs() < 1e-12);

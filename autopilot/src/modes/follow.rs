@@ -310,6 +310,7 @@ impl ModeBehaviour for Follow {
         self.keeper = None;
         Demand::Track(Target::Velocity {
             velocity: out.velocity,
+            turn_rate: out.turn_rate,
         })
     }
 }
