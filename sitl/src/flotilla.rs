@@ -526,7 +526,11 @@ impl Flotilla {
                     b.cmd = b.vehicle.backend_mut().step(t);
                 }
             }
-            self.transmit(i);
+            // The vehicle's streams run at 10 Hz at most: serviced with the
+            // control step, replies leave within 50 ms.
+            if control {
+                self.transmit(i);
+            }
             if self.steps % STATUS_EVERY == 0 && self.coordinator.is_some() {
                 let b = &self.boats[i];
                 if let Some(s) = b.autopilot().formation_status(t) {

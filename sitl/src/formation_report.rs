@@ -117,8 +117,8 @@ pub fn harbour_lawnmower() -> Result<Lawnmower, String> {
 pub enum Layout {
     /// All four around the virtual leader by the seed's potential field.
     PotentialField,
-    /// Boat 1 at its slot from the virtual leader; boats 2-4 at fixed
-    /// offsets (turning with its heading) from boat 1.
+    /// Boat 2 (next to the middle) at its slot from the virtual leader;
+    /// the others at fixed offsets from boat 2, turning with its heading.
     Echelon,
     /// Boat 1 on the virtual leader; each other boat 8 m behind the one
     /// ahead, on its track.
@@ -134,6 +134,12 @@ impl Layout {
         }
     }
 }
+
+/// The boat the others of the echelon keep their offsets from: one of
+/// the middle two, so that no offset is more than two spacings and the
+/// leader is never the innermost boat of a turn (where it is slowest and
+/// steers worst).
+pub const ECHELON_LEADER: usize = 1;
 
 /// Distance between ducklings, m.
 pub const DUCKLING_GAP_M: f64 = 8.0;
@@ -158,8 +164,15 @@ fn assignment(layout: Layout, lateral: &[f64], i: usize) -> SlotAssignment {
         (Layout::PotentialField, _) => {
             (Strategy::PotentialField, 0.0, lateral[i], COORDINATOR_SYSID)
         }
-        (Layout::Echelon, 0) => (Strategy::Echelon, 0.0, lateral[0], COORDINATOR_SYSID),
-        (Layout::Echelon, _) => (Strategy::Echelon, 0.0, lateral[i] - lateral[0], 1),
+        (Layout::Echelon, ECHELON_LEADER) => {
+            (Strategy::Echelon, 0.0, lateral[i], COORDINATOR_SYSID)
+        }
+        (Layout::Echelon, _) => (
+            Strategy::Echelon,
+            0.0,
+            lateral[i] - lateral[ECHELON_LEADER],
+            ECHELON_LEADER as u8 + 1,
+        ),
         (Layout::Duckling, 0) => (Strategy::Echelon, 0.0, 0.0, COORDINATOR_SYSID),
         (Layout::Duckling, _) => (Strategy::Duckling, -DUCKLING_GAP_M, 0.0, i as u8),
     };
@@ -407,14 +420,15 @@ fn errors(f: &Flotilla, layout: Layout, lateral: &[f64], trails: &[Trail], out: 
     for (i, b) in f.boats.iter().enumerate() {
         let p = b.true_pos();
         let slot = match (layout, i) {
-            (Layout::PotentialField, _) | (Layout::Echelon, 0) => {
+            (Layout::PotentialField, _) | (Layout::Echelon, ECHELON_LEADER) => {
                 vl.slot(&Offset::heading(0.0, lateral[i])).0
             }
             (Layout::Duckling, 0) => vl.pos,
             (Layout::Echelon, _) => {
-                let l = &f.boats[0];
+                let l = &f.boats[ECHELON_LEADER];
                 let psi = l.truth().eta[4];
-                l.true_pos() + Offset::heading(0.0, lateral[i] - lateral[0]).to_ned(psi)
+                l.true_pos()
+                    + Offset::heading(0.0, lateral[i] - lateral[ECHELON_LEADER]).to_ned(psi)
             }
             (Layout::Duckling, _) => {
                 let ahead = f.boats[i - 1].true_pos();
@@ -740,24 +754,29 @@ impl BatchRun {
     }
 }
 
-/// The batch runs' short path: 100 m north, a 180 deg turn of the
-/// planner's radius for four boats, 60 m back south.
-fn batch_path() -> Vec<Vector2<f64>> {
+/// The batch runs' short path: 80 m north, a 180 deg turn of the
+/// planner's radius for four boats, 40 m back south.
+pub fn batch_path() -> Vec<Vector2<f64>> {
     let r = 22.0;
-    let mut w = vec![Vector2::new(0.0, 0.0), Vector2::new(100.0, 0.0)];
+    let mut w = vec![Vector2::new(0.0, 0.0), Vector2::new(80.0, 0.0)];
     for k in 1..=36 {
         let a = (k as f64 * 5.0).to_radians();
-        w.push(Vector2::new(100.0 + r * a.sin(), r - r * a.cos()));
+        w.push(Vector2::new(80.0 + r * a.sin(), r - r * a.cos()));
     }
     w.push(Vector2::new(40.0, 2.0 * r));
     w
 }
 
-/// One batch run: four boats in random places and headings near the start
-/// (at least 8 m apart), message loss drawn from 0..30 %, one boat's radio
-/// dead for 10..40 s at a random time; the potential-field formation
-/// forms up and sails [`batch_path`]. Every separation is checked at 20 Hz.
-pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
+/// Simulated time a batch run may take, s.
+pub const BATCH_RUN_S: f64 = 360.0;
+
+/// One batch run: four boats in random places and headings in a 50 x 50 m
+/// box behind the start (at least 8 m apart), message loss drawn from
+/// 0..30 %, one boat's radio dead for 10..40 s at a random time in the
+/// first 150 s; the potential-field formation forms up and sails
+/// [`batch_path`]. Every separation is checked at 20 Hz.
+/// A batch run's flotilla, in FOLLOW, with its draws: loss and blackout.
+pub fn batch_setup(seed: u64) -> Result<(Flotilla, f64, (usize, f64, f64)), String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xBA7C_0000);
     let loss = rng.gen_range(0.0..0.3);
     let mut pts: Vec<Vector2<f64>> = Vec::new();
@@ -816,9 +835,14 @@ pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
     for i in 0..SHIPS {
         arm_and_follow(&mut f, i)?;
     }
+    Ok((f, loss, (victim, b_start, b_len)))
+}
+
+pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
+    let (mut f, loss, blackout) = batch_setup(seed)?;
     let r_min = f64::from(f.boats[0].autopilot().params().get("FORM_R_MIN"));
     let mut min_sep = f.min_separation().0;
-    let finished = f.run_until(400.0, |f| {
+    let finished = f.run_until(BATCH_RUN_S, |f| {
         min_sep = min_sep.min(f.min_separation().0);
         f.coordinator
             .as_ref()
@@ -827,7 +851,7 @@ pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
     Ok(BatchRun {
         seed,
         loss,
-        blackout: (victim, b_start, b_len),
+        blackout,
         min_separation_m: min_sep,
         r_min_m: r_min,
         finished,
@@ -1076,7 +1100,7 @@ impl FormationReport {
             seps.sort_by(f64::total_cmp);
             let _ = writeln!(
                 s,
-                "\nbatch: {} runs, closest approach: min {:.2} m, 1st percentile {:.2} m, median {:.2} m; {} of them sailed the whole path in 400 s",
+                "\nbatch: {} runs, closest approach: min {:.2} m, 1st percentile {:.2} m, median {:.2} m; {} of them sailed the whole path in {BATCH_RUN_S} s",
                 self.batch.len(),
                 seps[0],
                 percentile(&seps, 0.01),

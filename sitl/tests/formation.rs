@@ -1,104 +1,225 @@
 //! The formation figures of `sitl formation-report`, as tests: every boat
-//! in closed loop with its MAVLink vehicle, the seed's GPS noise, errors
-//! on the TRUE positions.
+//! in closed loop with its MAVLink vehicle, boats joined by the simulated
+//! network, the seed's GPS noise, errors on the TRUE positions. The
+//! lawnmower tests sail the first 900 m of the harbour survey (two run
+//! lines and the turn between, and the start of the third); the report
+//! sails all of it.
 
-use sitl::flotilla::NetConfig;
+use sitl::flotilla::{BoatSpec, Flotilla, FlotillaConfig, NetConfig};
 use sitl::formation_report::*;
 
-#[test]
-fn probe_follow() {
-    let r = plain_follow(1, NetConfig::default()).unwrap();
-    eprintln!("{r:?}");
+const LEGS_M: f64 = 900.0;
+
+fn legs(layout: Layout) -> LawnmowerReport {
+    let lm = harbour_lawnmower().expect("plans");
+    lawnmower(
+        &LawnmowerSpec {
+            length_m: Some(LEGS_M),
+            ..LawnmowerSpec::new(layout, 1)
+        },
+        &lm,
+    )
+    .expect("runs")
 }
 
 #[test]
-fn probe_minimum() {
-    for c in [false, true] {
-        let r = local_minimum(1, c).unwrap();
-        eprintln!("{r:?}");
-    }
+fn the_planner_gives_the_four_boat_lawnmower_of_the_harbour() {
+    let lm = harbour_lawnmower().expect("plans");
+    assert_eq!(lm.lateral_m, vec![12.0, 4.0, -4.0, -12.0]);
+    // R = 12 (1.7 + 0.5) / (1.7 - 0.5) = 22 m, at 1.7 * 22 / 34 = 1.1 m/s.
+    assert!((lm.leader_radius_m - 22.0).abs() < 1e-9);
+    assert!((lm.turn_speed_m_s - 1.1).abs() < 1e-9);
+    assert!(lm.length_m > 5000.0 && lm.waypoints.len() > 50);
 }
 
 #[test]
-fn probe_lawn() {
-    let lm = harbour_lawnmower().unwrap();
-    eprintln!(
-        "{} wps {:.0} m R {:.1} v {:.2} lateral {:?}",
-        lm.waypoints.len(),
-        lm.length_m,
-        lm.leader_radius_m,
-        lm.turn_speed_m_s,
-        lm.lateral_m
+fn the_potential_field_holds_four_boats_abreast_through_lines_and_a_turn() {
+    let r = legs(Layout::PotentialField);
+    assert!(r.finished, "the leader reached the end of the legs");
+    assert!(r.all.straight.len() > 10_000 && r.all.turn.len() > 5_000);
+    assert!(
+        r.all.straight_rms() <= target::STRAIGHT_RMS_M,
+        "straight RMS {:.3} m",
+        r.all.straight_rms()
     );
-    let mut spec = LawnmowerSpec::new(Layout::PotentialField, 1);
-    spec.length_m = Some(900.0);
-    let r = lawnmower(&spec, &lm).unwrap();
-    eprintln!("straight {:.3} ({}) turn p95 {:.3} ({}) max {:.2} minsep {:.2} at {:.0} fin {} dur {:.0} {:?}", r.all.straight_rms(), r.all.straight.len(), r.all.turn_p95(), r.all.turn.len(), r.all.max(), r.min_separation_m, r.min_separation_t, r.finished, r.duration_s, r.net);
-    for b in &r.per_boat {
-        eprintln!(
-            "  {:.3} {:.3} {:.2}",
-            b.straight_rms(),
-            b.turn_p95(),
-            b.max()
+    assert!(
+        r.all.turn_p95() <= target::TURN_P95_M,
+        "turn p95 {:.3} m",
+        r.all.turn_p95()
+    );
+    assert!(
+        r.min_separation_m >= r.r_min_m,
+        "closest {:.2} m at {:.0} s",
+        r.min_separation_m,
+        r.min_separation_t
+    );
+    // The messages really travelled, and every frame decoded.
+    assert!(r.net.delivered > 100_000);
+    assert_eq!(r.net.undecodable, 0);
+}
+
+#[test]
+fn echelon_and_duckling_sail_the_same_legs_with_larger_errors_in_the_turn() {
+    let field = legs(Layout::PotentialField);
+    for layout in [Layout::Echelon, Layout::Duckling] {
+        let r = legs(layout);
+        assert!(r.finished, "{layout:?}");
+        assert!(
+            r.all.straight_rms() < 1.5,
+            "{layout:?}: {:.3}",
+            r.all.straight_rms()
+        );
+        // Leader-follower passes on its leader's errors and lags its turns
+        // (the seed's "improper path" in table 4.1).
+        assert!(
+            r.all.turn_p95() > field.all.turn_p95(),
+            "{layout:?}: {:.3} vs {:.3}",
+            r.all.turn_p95(),
+            field.all.turn_p95()
         );
     }
 }
 
 #[test]
-fn probe_debug_min() {
-    use autopilot::formation::*;
-    use mission::geo::LocalFrame;
-    use nalgebra::Vector2;
-    use sitl::flotilla::*;
-    let home = sitl::track_report::HOME;
-    let frame = LocalFrame::new(home);
-    let mut boats = vec![BoatSpec::at(0.0, 0.0, 0.0)];
-    boats[0].params = formation_params();
-    boats[0].params.push(("FORM_CLUSTER", 0.0));
-    for (n, e) in MOORED {
-        boats.push(BoatSpec::at(n, e, 0.0));
+fn a_boat_that_goes_silent_or_stops_dead_is_kept_clear_of_and_the_others_sail_on() {
+    let lm = harbour_lawnmower().expect("plans");
+    for kind in [FailureKind::Blackout, FailureKind::StopDead] {
+        let spec = LawnmowerSpec {
+            length_m: Some(LEGS_M),
+            ..failure_spec(1, kind)
+        };
+        let r = lawnmower(&spec, &lm).expect("runs");
+        assert!(r.finished, "{kind:?}: the survey goes on");
+        assert!(
+            r.all.straight_rms() <= target::STRAIGHT_RMS_M,
+            "{kind:?}: {:.3}",
+            r.all.straight_rms()
+        );
+        assert!(
+            r.all.turn_p95() <= target::TURN_P95_M,
+            "{kind:?}: {:.3}",
+            r.all.turn_p95()
+        );
+        assert!(
+            r.min_to_failed_m >= r.r_min_m && r.min_separation_m >= r.r_min_m,
+            "{kind:?}: {:.2} / {:.2}",
+            r.min_to_failed_m,
+            r.min_separation_m
+        );
+        // The failed boat's samples are left out after it failed.
+        assert!(r.per_boat[1].straight.len() < r.per_boat[0].straight.len());
     }
-    let mut f = Flotilla::new(&FlotillaConfig {
-        home,
-        seed: 1,
-        net: NetConfig::default(),
-        boats,
-    })
-    .unwrap();
-    let slot = Vector2::new(SLOT.0, SLOT.1);
-    let vl = VirtualLeader::new(
-        VlConfig::new(1, 0.5, vec![Offset::ZERO]),
-        frame,
-        vec![slot, slot + Vector2::new(1.0, 0.0)],
-        0.0,
-    )
-    .unwrap();
-    let a = SlotAssignment {
-        target_system: 1,
-        formation_id: 1,
-        strategy: Strategy::PotentialField,
-        slot: 0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-        offset_frame: OffsetFrame::Ned,
-        leader_system: 250,
-    };
-    f.set_coordinator(vl, vec![a]);
-    f.run_for(15.0, |_| {});
-    arm_and_follow(&mut f, 0).unwrap();
-    for _ in 0..160 {
-        f.run_for(0.5, |_| {});
-        if f.boats[0].true_pos().x < 28.0 {
-            continue;
+}
+
+#[test]
+fn the_local_minimum_of_fig_7_4_traps_the_field_and_clustering_frees_it() {
+    for seed in 1..=3 {
+        let stuck = local_minimum(seed, false).expect("runs");
+        let free = local_minimum(seed, true).expect("runs");
+        assert!(
+            !stuck.passed && stuck.closest_to_slot_m > 20.0,
+            "seed {seed}: without clustering {stuck:?}"
+        );
+        assert!(
+            stuck.end_pos.x < 40.0,
+            "in front of the pair: {:?}",
+            stuck.end_pos
+        );
+        assert!(free.passed, "seed {seed}: with clustering {free:?}");
+        assert_eq!(free.largest_cluster, 2, "the pair seen as one");
+        for r in [&stuck, &free] {
+            assert!(
+                r.min_to_moored_m >= 3.0,
+                "seed {seed}: {:.2}",
+                r.min_to_moored_m
+            );
         }
-        let b = &f.boats[0];
-        let ap = b.autopilot();
-        let s = ap.formation().last_step();
-        let d: Vec<f64> = f.boats[1..]
-            .iter()
-            .map(|m| (m.true_pos() - b.true_pos()).norm())
-            .collect();
-        let n = ap.nav_state().unwrap();
-        eprintln!("t {:.1} true ({:.2},{:.2}) d {:.2} {:.2} est ({:.2},{:.2}) u {:.2} psi {:.0} vdem {:?}", f.t(), b.true_pos().x, b.true_pos().y, d[0], d[1], n.pos.x, n.pos.y, n.u, n.psi.to_degrees(), s.map(|s| (s.output.velocity.x * 100.0).round() / 100.0));
     }
+}
+
+#[test]
+fn follow_with_plain_ardupilot_parameters_keeps_its_offset_from_a_boat_in_guided() {
+    let r = plain_follow(1, NetConfig::default()).expect("runs");
+    assert!(r.accepted, "every PARAM_SET and command accepted");
+    assert!(r.samples > 1000);
+    assert!(r.rms_m <= 1.0 && r.max_m <= 2.5, "{r:?}");
+    // The same over a lossy link (20 % of the leader's messages lost).
+    let lossy = plain_follow(
+        2,
+        NetConfig {
+            loss: 0.2,
+            latency_max_s: 0.2,
+            ..NetConfig::default()
+        },
+    )
+    .expect("runs");
+    assert!(lossy.rms_m <= 1.2, "{lossy:?}");
+}
+
+#[test]
+fn fifty_seeded_runs_with_loss_and_a_blackout_never_come_closer_than_the_safety_radius() {
+    let runs = batch(7_000, 50, 2).expect("runs");
+    assert_eq!(runs.len(), 50);
+    let bad: Vec<_> = runs.iter().filter(|r| r.violated()).collect();
+    assert!(bad.is_empty(), "{bad:?}");
+    let finished = runs.iter().filter(|r| r.finished).count();
+    assert!(finished >= 45, "{finished} of 50 sailed the whole path");
+    // The draws cover the range the issue asks for.
+    assert!(runs.iter().any(|r| r.loss > 0.25) && runs.iter().any(|r| r.loss < 0.05));
+}
+
+#[test]
+fn the_network_loses_what_it_is_told_to_and_the_run_repeats_bit_for_bit() {
+    let run = || {
+        let boats = vec![BoatSpec::at(0.0, 0.0, 0.0), BoatSpec::at(0.0, 10.0, 0.0)];
+        let mut f = Flotilla::new(&FlotillaConfig {
+            home: sitl::track_report::HOME,
+            seed: 5,
+            net: NetConfig {
+                loss: 0.25,
+                ..NetConfig::default()
+            },
+            boats,
+        })
+        .expect("builds");
+        f.run_for(60.0, |_| {});
+        let heard = f.boats[1]
+            .autopilot()
+            .formation()
+            .neighbours()
+            .get(1)
+            .map(|n| n.report.geo);
+        (f.stats, f.boats[0].true_pos(), heard)
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b, "same seed, same run");
+    let s = a.0;
+    let lost = s.lost as f64 / (s.lost + s.delivered) as f64;
+    assert!((lost - 0.25).abs() < 0.02, "{lost}");
+    assert!(a.2.is_some(), "boat 2 heard boat 1's position");
+}
+
+#[test]
+fn probe_batch_many() {
+    let first: u64 = std::env::var("PROBE_FIRST")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    if first == 0 {
+        return;
+    }
+    let runs = batch(first, 200, 1).unwrap();
+    let mut seps: Vec<_> = runs
+        .iter()
+        .map(|r| (r.min_separation_m, r.seed, r.finished))
+        .collect();
+    seps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    eprintln!("worst {:?}", &seps[..5]);
+    eprintln!(
+        "unfinished {:?}",
+        runs.iter()
+            .filter(|r| !r.finished)
+            .map(|r| r.seed)
+            .collect::<Vec<_>>()
+    );
 }

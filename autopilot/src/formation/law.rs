@@ -56,9 +56,10 @@ pub struct LawConfig {
 /// What the law needs besides its settings.
 #[derive(Debug, Clone, Copy)]
 pub struct LawInput<'a> {
-    /// The boat's position and velocity over ground.
+    /// The boat's position and velocity over ground, and its heading, rad.
     pub p: Vector2<f64>,
     pub v: Vector2<f64>,
+    pub heading: f64,
     /// The leader, carried forward to now.
     pub leader: LeaderMotion,
     pub offset: Offset,
@@ -79,6 +80,11 @@ pub struct LawOutput {
     /// The rate at which that velocity turns with the leader, rad/s: fed
     /// forward to the heading loop, which otherwise lags a turn.
     pub turn_rate: f64,
+    /// The most the boat may sail ahead along its present heading while it
+    /// turns to `velocity`, m/s: an under-actuated boat goes where it
+    /// points, and the barrier's limits hold for that too (infinite when
+    /// nothing limits it).
+    pub speed_cap: f64,
     /// The point the boat should be at and how it moves.
     pub slot: Vector2<f64>,
     pub slot_vel: Vector2<f64>,
@@ -136,20 +142,32 @@ fn feasible(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> bool {
     cons.iter().all(|(n, b)| v.dot(n) >= b - 1e-6)
 }
 
+/// How much `v` breaks the worst of the constraints, m/s (0: none).
+fn violation(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> f64 {
+    cons.iter().map(|(n, b)| b - v.dot(n)).fold(0.0, f64::max)
+}
+
 /// The velocity nearest to `v` with `v . n >= b` for every constraint
 /// (unit `n`): `v` itself, its projection on one constraint's line, or
 /// the crossing of two. When no velocity meets them all (boxed in by boats
-/// closing from several sides) the constraints are met one after the other.
+/// closing from several sides) it is the candidate, standing still
+/// included, that breaks the worst of them least.
 pub fn nearest_feasible(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> Vector2<f64> {
     if feasible(v, cons) {
         return v;
     }
     let mut best: Option<(f64, Vector2<f64>)> = None;
+    let mut least_bad = (violation(Vector2::zeros(), cons), Vector2::zeros());
     let mut consider = |c: Vector2<f64>| {
         if feasible(c, cons) {
             let d = (c - v).norm_squared();
             if best.is_none_or(|(bd, _)| d < bd) {
                 best = Some((d, c));
+            }
+        } else {
+            let bad = violation(c, cons);
+            if bad < least_bad.0 {
+                least_bad = (bad, c);
             }
         }
     };
@@ -169,31 +187,37 @@ pub fn nearest_feasible(v: Vector2<f64>, cons: &[(Vector2<f64>, f64)]) -> Vector
             ));
         }
     }
-    match best {
-        Some((_, c)) => c,
-        None => {
-            let mut w = v;
-            for (n, b) in cons {
-                let s = w.dot(n);
-                if s < *b {
-                    w += (b - s) * n;
-                }
-            }
-            w
+    best.map_or(least_bad.1, |(_, c)| c)
+}
+
+/// The fastest a boat may sail along `heading` without breaking any of
+/// the constraints, m/s (0 when pointing at a circle it may not close on).
+fn cap_along(heading: f64, cons: &[(Vector2<f64>, f64)]) -> f64 {
+    let h = Vector2::new(heading.cos(), heading.sin());
+    let mut cap = f64::INFINITY;
+    for (n, b) in cons {
+        let k = h.dot(n);
+        if k < -1e-9 {
+            // s k >= b  <=>  s <= b / k  (k < 0).
+            cap = cap.min((b / k).max(0.0));
+        } else if k.abs() <= 1e-9 && *b > 0.0 {
+            cap = 0.0;
         }
     }
+    cap
 }
 
 /// The barrier: the demand nearest to `v` that closes on no circle faster
 /// than the boat can still brake away outside its radius at rest plus the
-/// margin.
+/// margin, and the speed cap along the boat's heading.
 fn barrier(
     cfg: &LawConfig,
     p: Vector2<f64>,
+    heading: f64,
     v: Vector2<f64>,
     repulsors: &[Repulsor],
     s: &mut Scratch,
-) -> Vector2<f64> {
+) -> (Vector2<f64>, f64) {
     let g = &cfg.gains;
     s.barrier.clear();
     s.barrier
@@ -218,7 +242,9 @@ fn barrier(
             s.constraints.push((n, b));
         }
     }
-    nearest_feasible(v, &s.constraints)
+    // Never faster than the boat may sail, whatever the barrier asks.
+    let v = limit(nearest_feasible(v, &s.constraints), cfg.speed_max).0;
+    (v, cap_along(heading, &s.constraints))
 }
 
 /// The desired velocity now; `scratch` holds the field's and the
@@ -259,8 +285,16 @@ pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> L
     };
     let raw = ff + cfg.pos_p * (reference - input.p);
     let (mut velocity, speed_limited) = limit(raw, cfg.speed_max);
+    let mut speed_cap = f64::INFINITY;
     if input.strategy == Strategy::PotentialField {
-        velocity = barrier(cfg, input.p, velocity, input.repulsors, scratch);
+        (velocity, speed_cap) = barrier(
+            cfg,
+            input.p,
+            input.heading,
+            velocity,
+            input.repulsors,
+            scratch,
+        );
     }
     let turn_rate = match input.strategy {
         Strategy::Duckling => 0.0,
@@ -269,6 +303,7 @@ pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> L
     LawOutput {
         velocity,
         turn_rate,
+        speed_cap,
         slot,
         slot_vel,
         reference,
@@ -308,6 +343,7 @@ mod tests {
         LawInput {
             p,
             v: Vector2::new(1.0, 0.0),
+            heading: 0.0,
             leader: leader_north(1.0),
             offset: Offset::heading(0.0, 8.0),
             strategy,
@@ -405,9 +441,10 @@ mod tests {
         // go straight through: nothing is allowed.
         let pair = [c(0.0, -1.5), c(0.0, 1.5)];
         let p = Vector2::new(-(d0 * d0 - 2.25f64).sqrt(), 0.0);
-        let v = barrier(
+        let (v, _) = barrier(
             &cfg,
             p,
+            0.0,
             Vector2::new(1.0, 0.1),
             &pair,
             &mut Scratch::default(),
@@ -417,17 +454,21 @@ mod tests {
         cfg.gains.cluster = true;
         let p = Vector2::new(-(1.5 + g.r_min + BARRIER_MARGIN_M), 0.0);
         let mut s = Scratch::default();
-        let v = barrier(&cfg, p, Vector2::new(1.0, 0.3), &pair, &mut s);
+        let (v, cap) = barrier(&cfg, p, 0.0, Vector2::new(1.0, 0.3), &pair, &mut s);
+        // Pointing at the circle: no speed ahead until it has turned.
+        assert_eq!(cap, 0.0);
         assert_eq!(s.barrier.len(), 1);
         assert!(v.x.abs() < 1e-6 && (v.y - 0.3).abs() < 1e-6, "{v}");
         // Far away: untouched.
-        let v = barrier(
+        let (v, cap) = barrier(
             &cfg,
             Vector2::new(-40.0, 0.0),
+            0.0,
             Vector2::new(1.5, 0.0),
             &pair,
             &mut s,
         );
+        assert!(cap.is_infinite());
         assert_eq!(v, Vector2::new(1.5, 0.0));
     }
 
@@ -444,6 +485,13 @@ mod tests {
             nearest_feasible(Vector2::new(3.0, 3.0), &cons),
             Vector2::new(3.0, 3.0)
         );
+        // Boxed in from both sides: the least bad, here standing still.
+        let boxed = [
+            (Vector2::new(1.0, 0.0), 0.5),
+            (Vector2::new(-1.0, 0.0), 0.5),
+        ];
+        let v = nearest_feasible(Vector2::new(2.0, 0.0), &boxed);
+        assert!(v.x.abs() < 1e-12, "{v}");
     }
 
     #[test]

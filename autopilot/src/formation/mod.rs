@@ -323,8 +323,9 @@ impl Formation {
             .then(|| (n.motion(frame).extrapolate(now, timeout_s), n.best_kind))
     }
 
-    /// One step of the law for a boat at `p` moving at `v` (over ground),
-    /// keeping `offset` from `leader` (system `leader_system`) by `strategy`.
+    /// One step of the law for a boat at `p` moving at `v` (over ground)
+    /// and heading `heading` (rad), keeping `offset` from `leader` (system
+    /// `leader_system`) by `strategy`.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
@@ -332,6 +333,7 @@ impl Formation {
         frame: &LocalFrame,
         p: Vector2<f64>,
         v: Vector2<f64>,
+        heading: f64,
         leader_system: u8,
         leader: &LeaderMotion,
         leader_kind: ReportKind,
@@ -399,6 +401,7 @@ impl Formation {
             &law::LawInput {
                 p,
                 v,
+                heading,
                 leader: *leader,
                 offset,
                 strategy,
@@ -554,6 +557,7 @@ mod tests {
             &frame,
             Vector2::new(0.0, 0.0),
             Vector2::new(1.0, 0.0),
+            0.0,
             100,
             &leader,
             kind,

@@ -69,8 +69,11 @@ pub struct Neighbour {
     pub heard_t: f64,
     /// When this system was first heard, s.
     pub first_t: f64,
-    /// Turn rate estimated from successive headings when the sender gives
-    /// none, rad/s.
+    /// Heading and turn rate smoothed from successive headings (an
+    /// alpha-beta tracker), for senders that give no turn rate: a boat's
+    /// heading wobbles with its steering, and a slot 24 m abeam swings
+    /// with it. rad, rad/s.
+    pub est_heading: Option<f64>,
     pub est_turn_rate: f64,
     /// The richest kind heard from it so far.
     pub best_kind: ReportKind,
@@ -78,10 +81,14 @@ pub struct Neighbour {
     pub phase: Option<LeaderPhase>,
 }
 
-/// Time constant of the turn-rate estimate, s.
-const TURN_RATE_TAU_S: f64 = 1.0;
-/// Reports closer together than this do not update the turn-rate estimate, s.
-const TURN_RATE_MIN_DT_S: f64 = 0.05;
+/// Gains of the heading tracker per report (10 Hz reports: about 1 s to
+/// follow a heading step, 5 s for the turn rate).
+const TRACK_ALPHA: f64 = 0.2;
+const TRACK_BETA: f64 = 0.01;
+/// Largest turn rate the tracker believes, rad/s.
+const TRACK_RATE_MAX: f64 = 0.5;
+/// Reports closer together than this do not update the tracker, s.
+const TURN_RATE_MIN_DT_S: f64 = 0.02;
 
 impl Neighbour {
     /// The report's turn rate, or the estimate.
@@ -97,7 +104,11 @@ impl Neighbour {
             0.0,
         ));
         let vel = Vector2::new(self.report.vel_ne[0], self.report.vel_ne[1]);
-        let course = self.report.heading.unwrap_or_else(|| {
+        let heading = match self.report.turn_rate {
+            Some(_) => self.report.heading,
+            None => self.est_heading.or(self.report.heading),
+        };
+        let course = heading.unwrap_or_else(|| {
             if vel.norm() > 0.1 {
                 vel.y.atan2(vel.x)
             } else {
@@ -212,6 +223,7 @@ impl Neighbours {
                         report: *r,
                         heard_t: now,
                         first_t: now,
+                        est_heading: r.heading,
                         est_turn_rate: 0.0,
                         best_kind: r.kind,
                         phase,
@@ -223,12 +235,19 @@ impl Neighbours {
                     return;
                 }
                 let dt = now - n.heard_t;
-                if let (Some(h1), Some(h0), true) =
-                    (r.heading, n.report.heading, dt >= TURN_RATE_MIN_DT_S)
-                {
-                    let rate = crate::control::angle::diff(h1, h0) / dt;
-                    let a = dt / (TURN_RATE_TAU_S + dt);
-                    n.est_turn_rate += a * (rate - n.est_turn_rate);
+                match (r.heading, n.est_heading) {
+                    (Some(h), Some(est)) if dt >= TURN_RATE_MIN_DT_S => {
+                        let predicted = est + n.est_turn_rate * dt;
+                        let residual = crate::control::angle::diff(h, predicted);
+                        n.est_heading = Some(crate::control::angle::wrap_pi(
+                            predicted + TRACK_ALPHA * residual,
+                        ));
+                        n.est_turn_rate = (n.est_turn_rate + TRACK_BETA * residual / dt)
+                            .clamp(-TRACK_RATE_MAX, TRACK_RATE_MAX);
+                    }
+                    (Some(h), None) => n.est_heading = Some(h),
+                    (None, _) => n.est_heading = None,
+                    _ => {}
                 }
                 n.report = *r;
                 n.heard_t = now;
@@ -363,5 +382,19 @@ mod tests {
         }
         let w = t.get(3).unwrap().turn_rate();
         assert!((w - 0.05).abs() < 1e-3, "{w}");
+        // A heading that wobbles by a degree either way at 10 Hz (as a
+        // boat's does with its steering) gives a steady turn rate.
+        let mut t = Neighbours::default();
+        let mut worst = 0.0f64;
+        for k in 0..600 {
+            let time = k as f64 * 0.1;
+            let mut r = report(4, ReportKind::GlobalPosition, 0.0, [1.0, 0.0]);
+            r.heading = Some(1f64.to_radians() * (k as f64 * 2.399_963).sin());
+            t.heard(time, &r, None);
+            if k > 100 {
+                worst = worst.max(t.get(4).unwrap().turn_rate().abs());
+            }
+        }
+        assert!(worst < 0.01, "{worst}");
     }
 }

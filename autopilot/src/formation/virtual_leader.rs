@@ -47,6 +47,9 @@ pub struct VlConfig {
     pub min_radius_m: f64,
     /// Gain from course error to turn rate, 1/s.
     pub course_gain: f64,
+    /// The turn rate follows the gain's demand with this lag, s (with the
+    /// LOS lookahead `Delta`, stable for a lag under `Delta / v`).
+    pub turn_lag_s: f64,
     /// Largest change of turn rate, rad/s^2: a slot `d` m out changes
     /// speed by at most `d` times this per second.
     pub turn_accel_rad_s2: f64,
@@ -80,9 +83,10 @@ impl VlConfig {
             formation_id,
             cruise_m_s,
             accel_m_s2: 0.05,
-            lookahead_m: 8.0,
+            lookahead_m: 12.0,
             min_radius_m: 8.0,
-            course_gain: 0.5,
+            course_gain: 0.3,
+            turn_lag_s: 1.0,
             turn_accel_rad_s2: 0.006,
             boat_speed_max_m_s: 1.7,
             boat_speed_min_m_s: 0.5,
@@ -96,6 +100,9 @@ impl VlConfig {
         }
     }
 }
+
+/// Turns are slowed for as if they were this much tighter than planned.
+const TURN_HEADROOM: f64 = 0.8;
 
 /// The virtual leader.
 #[derive(Debug, Clone)]
@@ -254,7 +261,10 @@ impl VirtualLeader {
             return self.cfg.cruise_m_s;
         }
         let out = speed::outermost(self.cfg.slots.iter().map(|o| o.lateral()), starboard);
-        speed::leader_speed_limit(r, out, self.cfg.boat_speed_max_m_s).min(self.cfg.cruise_m_s)
+        // Planned for a turn a fifth tighter than the path's, so that the
+        // turn-rate limit leaves room to correct.
+        speed::leader_speed_limit(TURN_HEADROOM * r, out, self.cfg.boat_speed_max_m_s)
+            .min(self.cfg.cruise_m_s)
     }
 
     /// The fastest it may go now: turns ahead (and the one it is in), the
@@ -344,7 +354,8 @@ impl VirtualLeader {
             0.0
         };
         let da = self.cfg.turn_accel_rad_s2 * dt;
-        self.turn_rate += (target_rate - self.turn_rate).clamp(-da, da);
+        let lagged = (target_rate - self.turn_rate) * (dt / (self.cfg.turn_lag_s + dt));
+        self.turn_rate += lagged.clamp(-da, da);
         // Never beyond what the speed allows now (it may have dropped).
         let bound = self.max_turn_rate(self.turn_rate > 0.0);
         self.turn_rate = self.turn_rate.clamp(-bound, bound);
@@ -504,6 +515,7 @@ mod tests {
         let mut vl = leader(wps);
         let (mut t, mut min_turn_speed, mut max_rate) = (0.0, f64::INFINITY, 0.0f64);
         let (mut max_slot, mut min_inner) = (0.0f64, f64::INFINITY);
+        let mut wobble = 0.0f64;
         let mut last = vl.state(0.0);
         while vl.phase() != LeaderPhase::Done && t < 400.0 {
             t += 0.05;
@@ -511,6 +523,10 @@ mod tests {
             let s = vl.step(t);
             let m = vl.motion();
             max_rate = max_rate.max((s.turn_rate - last.turn_rate).abs() as f64 / 0.05);
+            // On the last 60 m of the eastward leg: straight, no wobble.
+            if m.pos.y > 65.0 && m.pos.y < 125.0 {
+                wobble = wobble.max(s.turn_rate.abs() as f64);
+            }
             if s.turn_rate.abs() > 0.01 {
                 min_turn_speed = min_turn_speed.min(m.speed());
                 let (_, v) = m.slot(&Offset::heading(0.0, -12.0));
@@ -527,6 +543,7 @@ mod tests {
         // The outer slot never needs more than the boats' top speed.
         assert!(max_slot <= 1.7 + 1e-6, "{max_slot}");
         assert!(min_inner > 0.0, "{min_inner}");
+        assert!(wobble < 1e-3, "turn rate on the straight leg {wobble}");
         assert!(min_turn_speed < 1.5);
         // Turn rate changes smoothly.
         assert!(max_rate <= 0.006 + 1e-6, "{max_rate}");

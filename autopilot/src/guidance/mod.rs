@@ -145,10 +145,13 @@ pub enum Target {
     /// with LOS_MODE 2) at its speed. `turn_rate` (rad/s) is how fast that
     /// velocity turns: the heading is led by it times the heading
     /// reference's lag, `2 zeta / omega_n` (HDG_REF_ZETA, HDG_REF_WN), so
-    /// that a steady turn is tracked without lagging.
+    /// that a steady turn is tracked without lagging. The surge speed
+    /// never exceeds `speed_cap` (m/s; infinite for none): what the boat may
+    /// sail along its present heading while it turns.
     Velocity {
         velocity: Vector2<f64>,
         turn_rate: f64,
+        speed_cap: f64,
     },
 }
 
@@ -287,6 +290,7 @@ impl Guidance {
             Target::Velocity {
                 velocity,
                 turn_rate,
+                speed_cap,
             } => {
                 self.line = None;
                 let through_water = if self.config.current_ff {
@@ -304,7 +308,7 @@ impl Guidance {
                 };
                 GuidanceOutput {
                     heading,
-                    speed,
+                    speed: speed.min(speed_cap.max(0.0)),
                     xtrack_m: 0.0,
                     dist_m: 0.0,
                     bearing: heading,
@@ -472,6 +476,7 @@ mod tests {
         let t = Target::Velocity {
             velocity: Vector2::new(1.0, 0.0),
             turn_rate: 0.0,
+            speed_cap: f64::INFINITY,
         };
         let o = g.step(0.05, &nav, &t);
         assert!(o.heading.abs() < 1e-12 && (o.speed - 1.0).abs() < 1e-12);

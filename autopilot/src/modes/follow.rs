@@ -311,6 +311,7 @@ impl ModeBehaviour for Follow {
         Demand::Track(Target::Velocity {
             velocity: out.velocity,
             turn_rate: out.turn_rate,
+            speed_cap: out.speed_cap,
         })
     }
 }
@@ -332,6 +333,7 @@ fn step(
         frame,
         nav.pos,
         nav.ground_velocity(),
+        nav.psi,
         id,
         leader,
         kind,
