@@ -30,3 +30,24 @@ def test_readme_names_the_two_commands():
     assert "cargo run --release -p sitl -- run" in readme
     assert "bash tests/run-all.sh" in readme
     assert "bash tests/run-all.sh" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_every_module_is_placed():
+    """Every Rust module of the three crates is named in ARCHITECTURE.md,
+    by its own path or by the directory that holds it (so a new module
+    cannot land without the map saying where it belongs)."""
+    named = set(_paths_in(ROOT / "ARCHITECTURE.md"))
+    unplaced = []
+    for crate in ("autopilot", "mission", "sitl"):
+        for f in sorted((ROOT / crate / "src").rglob("*.rs")):
+            rel = f.relative_to(ROOT)
+            if f.name in ("lib.rs", "main.rs"):
+                continue
+            candidates = {str(rel)}
+            for parent in rel.parents:
+                if parent == Path(crate, "src") or parent == Path("."):
+                    break
+                candidates.add(f"{parent}/")
+            if not candidates & named:
+                unplaced.append(str(rel))
+    assert not unplaced, f"modules ARCHITECTURE.md does not place: {unplaced}"

@@ -55,6 +55,6 @@ def test_mavproxy_sees_the_boat_reads_parameters_and_switches_mode(sitl_run, tmp
     assert "Received" in out and "parameters" in out, out
     lines = [l for l in parm.read_text().splitlines() if l.strip() and not l.startswith("#")]
     names = {l.split()[0] for l in lines}
-    assert {"SYSID_THISMAV", "WP_SPEED", "FS_ACTION", "FOLL_OFS_TYPE"} <= names
+    assert {"SYSID_THISMAV", "WP_SPEED", "FOLL_ENABLE", "FOLL_OFS_TYPE"} <= names
     assert len(lines) > 30
     assert "fence breach" not in out

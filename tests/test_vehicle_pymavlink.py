@@ -101,7 +101,7 @@ def test_full_parameter_list_with_contiguous_indices(sitl_run):
     assert sorted(values) == list(range(count))
     names = [values[i].param_id for i in range(count)]
     assert len(set(names)) == count
-    for name in ("SYSID_THISMAV", "WP_SPEED", "WP_RADIUS", "FS_ACTION", "BATT_LOW_VOLT",
+    for name in ("SYSID_THISMAV", "WP_SPEED", "WP_RADIUS", "FOLL_ENABLE", "BATT_LOW_VOLT",
                  "FOLL_SYSID", "FOLL_OFS_X", "FOLL_OFS_Y", "FOLL_OFS_TYPE", "SR0_POSITION"):
         assert name in names, name
     assert values[names.index("SYSID_THISMAV")].param_value == 1.0
@@ -158,11 +158,12 @@ def test_arm_and_do_set_mode_to_each_mode(sitl_run):
     wait_for(c, "HEARTBEAT", lambda h: h.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED, what="armed HEARTBEAT")
     for name, number in ROVER_MODES.items():
         ack = command(c, mav2.MAV_CMD_DO_SET_MODE, mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number)
-        if name in BOAT_MODES and name != "AUTO":
+        if name in BOAT_MODES and name not in ("AUTO", "FOLLOW"):
             assert ack.result == mav2.MAV_RESULT_ACCEPTED, name
             wait_for(c, "HEARTBEAT", lambda h: h.custom_mode == number, what=f"HEARTBEAT in {name}")
         else:
-            # AUTO has no mission yet; the others are not on this boat.
+            # AUTO has no mission yet, FOLLOW waits for FOLL_ENABLE (as
+            # ArduPilot's); the others are not on this boat.
             assert ack.result == mav2.MAV_RESULT_FAILED, name
     # pymavlink's own set_mode (the SET_MODE message) works too.
     c.target_system, c.target_component = 1, 1

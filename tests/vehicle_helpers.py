@@ -16,7 +16,7 @@ ROVER_MODES = {
     "MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5, "FOLLOW": 6, "SIMPLE": 7,
     "DOCK": 8, "CIRCLE": 9, "AUTO": 10, "RTL": 11, "SMART_RTL": 12, "GUIDED": 15,
 }
-BOAT_MODES = {"MANUAL", "HOLD", "LOITER", "AUTO", "RTL", "GUIDED"}
+BOAT_MODES = {"MANUAL", "HOLD", "LOITER", "FOLLOW", "AUTO", "RTL", "GUIDED"}
 
 
 def gcs_heartbeat(conn):

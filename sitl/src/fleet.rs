@@ -9,6 +9,12 @@
 //! caller's business ([`crate::run`]); nothing here sleeps.
 //!
 //! Ports: see [`PortPlan`].
+//!
+//! The boats of one fleet hear each other on a local bus ([`BusConfig`]):
+//! what each broadcasts that another boat acts on (HEARTBEAT,
+//! GLOBAL_POSITION_INT, FOLLOW_TARGET) reaches the others one step later,
+//! with a seeded loss and an optional range, as on the seed's shared Wi-Fi
+//! (sec. 8). Boats in other processes are heard through their links.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
@@ -22,6 +28,8 @@ use autopilot::vehicle::storage::BoatStorage;
 use autopilot::vehicle::{Peer, Vehicle, VehicleEvent};
 use mavlink::dialects::ardupilotmega::{MavMessage, SIM_STATE_DATA};
 use mission::geo::{Geo, LocalFrame, Ned};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::boat::{SimBoat, SimConfig, Truth};
 
@@ -155,6 +163,37 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
 }
 
+/// The local bus between the boats of one fleet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BusConfig {
+    pub enabled: bool,
+    /// Probability that one delivery is lost, 0..1.
+    pub loss: f64,
+    /// Boats farther apart than this (true positions) do not hear each
+    /// other, m; `None`: everyone hears everyone.
+    pub range_m: Option<f64>,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            loss: 0.0,
+            range_m: None,
+        }
+    }
+}
+
+/// Whether another boat acts on `msg`: the bus carries only these.
+fn for_the_bus(msg: &MavMessage) -> bool {
+    matches!(
+        msg,
+        MavMessage::HEARTBEAT(_)
+            | MavMessage::GLOBAL_POSITION_INT(_)
+            | MavMessage::FOLLOW_TARGET(_)
+    )
+}
+
 /// One boat: the simulated vessel, its autopilot behind the MAVLink vehicle
 /// services, and its link.
 pub struct Boat {
@@ -170,6 +209,8 @@ pub struct Boat {
     next_sim_state_t: f64,
     rejects: RejectReporter,
     next_reject_check_t: f64,
+    /// What it broadcast on this step for the other boats of the fleet.
+    bus_out: Vec<MavMessage>,
 }
 
 impl Boat {
@@ -212,6 +253,7 @@ impl Boat {
             next_sim_state_t: 0.0,
             rejects: RejectReporter::new(REJECT_REPORT_DT),
             next_reject_check_t: 1.0,
+            bus_out: Vec::new(),
         })
     }
 
@@ -269,7 +311,12 @@ impl Boat {
         }
         while let Some(out) = self.vehicle.poll_transmit(t) {
             match out.target {
-                None => self.endpoint.send(&out.msg),
+                None => {
+                    if for_the_bus(&out.msg) {
+                        self.bus_out.push(out.msg.clone());
+                    }
+                    self.endpoint.send(&out.msg)
+                }
                 Some(p) => self.endpoint.send_to_sender(
                     Sender {
                         system_id: p.system_id,
@@ -384,6 +431,8 @@ pub fn sim_state(truth: &Truth) -> MavMessage {
 pub struct Fleet {
     boats: Vec<Boat>,
     steps: u64,
+    bus: BusConfig,
+    bus_rng: ChaCha8Rng,
 }
 
 impl Fleet {
@@ -403,15 +452,68 @@ impl Fleet {
         for i in 0..config.ships {
             boats.push(Boat::open(config, i).await?);
         }
-        Ok(Self { boats, steps: 0 })
+        Ok(Self {
+            boats,
+            steps: 0,
+            bus: BusConfig::default(),
+            bus_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6275_7300),
+        })
     }
 
-    /// Advances every boat by one [`SIM_DT`].
+    /// Sets the local bus between the boats (on, lossless, unlimited range
+    /// by default).
+    pub fn set_bus(&mut self, bus: BusConfig) {
+        self.bus = bus;
+    }
+
+    /// Advances every boat by one [`SIM_DT`], then carries what they
+    /// broadcast to each other.
     pub fn step(&mut self) {
         for b in &mut self.boats {
             b.step();
         }
         self.steps += 1;
+        self.deliver_bus();
+    }
+
+    fn deliver_bus(&mut self) {
+        if !self.bus.enabled {
+            for b in &mut self.boats {
+                b.bus_out.clear();
+            }
+            return;
+        }
+        let t = self.time();
+        for i in 0..self.boats.len() {
+            if self.boats[i].bus_out.is_empty() {
+                continue;
+            }
+            let out = std::mem::take(&mut self.boats[i].bus_out);
+            let from = Peer::new(self.boats[i].system_id(), 1);
+            let p = self.boats[i].truth().geo;
+            for j in 0..self.boats.len() {
+                if j == i {
+                    continue;
+                }
+                let q = self.boats[j].truth().geo;
+                if self
+                    .bus
+                    .range_m
+                    .is_some_and(|r| mission::geo::haversine_m(p, q) > r)
+                {
+                    continue;
+                }
+                for msg in &out {
+                    if self.bus.loss > 0.0 && self.bus_rng.gen::<f64>() < self.bus.loss {
+                        continue;
+                    }
+                    self.boats[j].vehicle.handle(t, from, msg);
+                }
+            }
+            let mut out = out;
+            out.clear();
+            self.boats[i].bus_out = out;
+        }
     }
 
     /// Answers every boat's link without advancing time ([`Boat::service_link`]).

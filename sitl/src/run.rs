@@ -78,6 +78,38 @@ pub struct RunArgs {
     /// Print a status line every this many simulated seconds (0: never).
     #[arg(long, default_value_t = 10.0)]
     pub status_every: f64,
+    /// The boats of this process do not hear each other (no local bus).
+    #[arg(long)]
+    pub no_bus: bool,
+    /// Probability that the local bus loses a message between two boats, 0..1.
+    #[arg(long, default_value_t = 0.0)]
+    pub bus_loss: f64,
+    /// Boats farther apart than this (m) do not hear each other on the bus.
+    #[arg(long)]
+    pub bus_range: Option<f64>,
+}
+
+impl RunArgs {
+    /// The local bus between the boats, from `--no-bus`, `--bus-loss`,
+    /// `--bus-range`.
+    fn bus(&self) -> anyhow::Result<fleet::BusConfig> {
+        anyhow::ensure!(
+            (0.0..=1.0).contains(&self.bus_loss),
+            "--bus-loss must be within 0..1, got {}",
+            self.bus_loss
+        );
+        if let Some(r) = self.bus_range {
+            anyhow::ensure!(
+                r.is_finite() && r > 0.0,
+                "--bus-range must be > 0 m, got {r}"
+            );
+        }
+        Ok(fleet::BusConfig {
+            enabled: !self.no_bus,
+            loss: self.bus_loss,
+            range_m: self.bus_range,
+        })
+    }
 }
 
 /// `--speedup`.
@@ -183,7 +215,9 @@ async fn run_async(args: &RunArgs) -> anyhow::Result<i32> {
     }
     raise_open_file_limit();
     let config = args.fleet_config();
+    let bus = args.bus()?;
     let mut fleet = Fleet::open(&config).await?;
+    fleet.set_bus(bus);
     for b in fleet.boats() {
         let e = b.endpoint();
         tracing::info!(

@@ -198,28 +198,3 @@ fn the_network_loses_what_it_is_told_to_and_the_run_repeats_bit_for_bit() {
     assert!((lost - 0.25).abs() < 0.02, "{lost}");
     assert!(a.2.is_some(), "boat 2 heard boat 1's position");
 }
-
-#[test]
-fn probe_batch_many() {
-    let first: u64 = std::env::var("PROBE_FIRST")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0);
-    if first == 0 {
-        return;
-    }
-    let runs = batch(first, 200, 1).unwrap();
-    let mut seps: Vec<_> = runs
-        .iter()
-        .map(|r| (r.min_separation_m, r.seed, r.finished))
-        .collect();
-    seps.sort_by(|a, b| a.0.total_cmp(&b.0));
-    eprintln!("worst {:?}", &seps[..5]);
-    eprintln!(
-        "unfinished {:?}",
-        runs.iter()
-            .filter(|r| !r.finished)
-            .map(|r| r.seed)
-            .collect::<Vec<_>>()
-    );
-}

@@ -36,10 +36,11 @@ use super::messages::Strategy;
 use super::trail::Trail;
 
 /// The barrier acts from this far outside `r_min` (plus a repulsor's
-/// extra radius), m: the estimates of two boats' positions differ from
-/// the truth by up to about a metre (GPS noise through the EKF), and a
-/// boat stopping coasts on a little.
-pub const BARRIER_MARGIN_M: f64 = 2.0;
+/// extra radius), m: each boat's estimate of its position is off by up to
+/// a metre or more at times (the seed's GPS noise, 3 m^2 per axis, through
+/// the EKF), the two errors add, and a boat stopping coasts on a little.
+/// At 2 m, two of 200 seeded batch runs came within 2.7 and 2.95 m.
+pub const BARRIER_MARGIN_M: f64 = 3.0;
 
 /// The settings of the law.
 #[derive(Debug, Clone, Copy, PartialEq)]
