@@ -126,4 +126,5 @@ def test_boat_2_follows_boat_1_in_guided_with_plain_follow_parameters(sitl_run):
     assert len(errors) > 50, f"boat 1 did not get 180 m north ({len(errors)} samples)"
     errors.sort()
     median, worst = errors[len(errors) // 2], errors[-1]
+    print(f"boat 2 off its slot: median {median:.2f} m, worst {worst:.2f} m, {len(errors)} samples")
     assert median < 1.5 and worst < 4.0, (median, worst)
