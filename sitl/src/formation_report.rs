@@ -775,8 +775,12 @@ pub const BATCH_RUN_S: f64 = 360.0;
 /// 0..30 %, one boat's radio dead for 10..40 s at a random time in the
 /// first 150 s; the potential-field formation forms up and sails
 /// [`batch_path`]. Every separation is checked at 20 Hz.
-/// A batch run's flotilla, in FOLLOW, with its draws: loss and blackout.
-pub fn batch_setup(seed: u64) -> Result<(Flotilla, f64, (usize, f64, f64)), String> {
+/// A batch run's draws: message loss, and the boat blacked out, when and
+/// for how long (s).
+pub type BatchDraws = (f64, (usize, f64, f64));
+
+/// A batch run's flotilla, in FOLLOW, with its draws.
+pub fn batch_setup(seed: u64) -> Result<(Flotilla, BatchDraws), String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xBA7C_0000);
     let loss = rng.gen_range(0.0..0.3);
     let mut pts: Vec<Vector2<f64>> = Vec::new();
@@ -835,11 +839,11 @@ pub fn batch_setup(seed: u64) -> Result<(Flotilla, f64, (usize, f64, f64)), Stri
     for i in 0..SHIPS {
         arm_and_follow(&mut f, i)?;
     }
-    Ok((f, loss, (victim, b_start, b_len)))
+    Ok((f, (loss, (victim, b_start, b_len))))
 }
 
 pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
-    let (mut f, loss, blackout) = batch_setup(seed)?;
+    let (mut f, (loss, blackout)) = batch_setup(seed)?;
     let r_min = f64::from(f.boats[0].autopilot().params().get("FORM_R_MIN"));
     let mut min_sep = f.min_separation().0;
     let finished = f.run_until(BATCH_RUN_S, |f| {
