@@ -116,8 +116,8 @@ def wait_heartbeat(conn, timeout: float = 30.0, sysid: int = 1):
 
 
 def start_sitl(tmp_path: Path, ships: int = 1, speedup: str = "1", extra=(), state_dir=None,
-               wait: bool = True) -> Sitl:
-    tcp_base = free_port_block(socket.SOCK_STREAM, ships, 10)
+               wait: bool = True, tcp_base=None) -> Sitl:
+    tcp_base = tcp_base or free_port_block(socket.SOCK_STREAM, ships, 10)
     udp_out_base = free_port_block(socket.SOCK_DGRAM, ships + (10 if ships > 10 else 0))
     udp_bind_base = free_port_block(socket.SOCK_DGRAM, ships)
     gcs_port = free_port_block(socket.SOCK_DGRAM, 1)

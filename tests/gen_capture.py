@@ -1,11 +1,11 @@
 """Writes the byte stream that the Rust frame decoder test replays.
 
-    python tests/gen_capture.py autopilot/src/link/frame/pymavlink_capture.bin
+    python tests/gen_capture.py link/src/frame/pymavlink_capture.bin
 
 Every frame is encoded by pymavlink itself (ardupilotmega dialect, MAVLink 2),
 so the decoder is checked against an independent implementation: seven plain
 frames, one signed HEARTBEAT and one MAVLink 1 HEARTBEAT (which our decoder
-counts and drops). `test_capture_is_current` in tests/test_link.py checks that
+accepts, as ArduPilot does). `test_capture_is_current` in tests/test_link.py checks that
 the committed file is what this script writes.
 """
 import os

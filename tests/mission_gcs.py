@@ -107,8 +107,8 @@ class Trace:
         return "\n  ".join(["last messages:"] + self.seen)
 
 
-def _recv(conn, types, deadline, trace, hb):
-    """The next of `types` from the boat before `deadline`, or None;
+def _recv(conn, types, deadline, trace, hb, boat=BOAT):
+    """The next of `types` from `boat` before `deadline`, or None;
     keeps sending GCS heartbeats once a second."""
     while time.monotonic() < deadline:
         if time.monotonic() >= hb[0]:
@@ -116,24 +116,25 @@ def _recv(conn, types, deadline, trace, hb):
             hb[0] = time.monotonic() + 1.0
         m = conn.recv_match(type=types, blocking=True,
                             timeout=max(0.01, min(0.2, deadline - time.monotonic())))
-        if m is not None and m.get_srcSystem() == BOAT:
+        if m is not None and m.get_srcSystem() == boat:
             trace.add(m)
             return m
     return None
 
 
 def upload(conn, items, mission_type=MISSION, answer_plain=True, answer_int=True,
-           float_items=False, timeout=60.0):
+           float_items=False, timeout=60.0, boat=BOAT):
     """Uploads `items`; returns (MISSION_ACK, stats). The boat drives the
     transfer: every request is answered with the item it names (as
     MISSION_ITEM when `float_items`, else MISSION_ITEM_INT). A script that
     knows only the plain MISSION_REQUEST sets `answer_int=False`."""
     trace, hb = Trace(), [0.0]
     stats = {"MISSION_REQUEST": 0, "MISSION_REQUEST_INT": 0}
-    conn.mav.mission_count_send(BOAT, AUTOPILOT, len(items), mission_type)
+    conn.mav.mission_count_send(boat, AUTOPILOT, len(items), mission_type)
     deadline = time.monotonic() + timeout
     while True:
-        m = _recv(conn, ["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], deadline, trace, hb)
+        m = _recv(conn, ["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], deadline, trace,
+                  hb, boat)
         if m is None:
             raise ProtocolError(f"upload of {len(items)} items timed out\n  {trace}")
         if m.target_system != conn.source_system or m.mission_type != mission_type:
@@ -147,22 +148,22 @@ def upload(conn, items, mission_type=MISSION, answer_plain=True, answer_int=True
             continue
         if m.seq >= len(items):
             raise ProtocolError(f"boat requested seq {m.seq} of {len(items)}\n  {trace}")
-        send_item(conn, items[m.seq], float_items)
+        send_item(conn, items[m.seq], float_items, boat)
 
 
-def send_item(conn, it, float_items=False):
+def send_item(conn, it, float_items=False, boat=BOAT):
     p = (it["param1"], it["param2"], it["param3"], it["param4"])
     if float_items:
-        conn.mav.mission_item_send(BOAT, AUTOPILOT, it["seq"], it["frame"], it["command"],
+        conn.mav.mission_item_send(boat, AUTOPILOT, it["seq"], it["frame"], it["command"],
                                    it["current"], it["autocontinue"], *p, it["x"] / 1e7,
                                    it["y"] / 1e7, it["z"], it["mission_type"])
     else:
-        conn.mav.mission_item_int_send(BOAT, AUTOPILOT, it["seq"], it["frame"], it["command"],
+        conn.mav.mission_item_int_send(boat, AUTOPILOT, it["seq"], it["frame"], it["command"],
                                        it["current"], it["autocontinue"], *p, it["x"], it["y"],
                                        it["z"], it["mission_type"])
 
 
-def download(conn, mission_type=MISSION, timeout=60.0, retry_s=0.5):
+def download(conn, mission_type=MISSION, timeout=60.0, retry_s=0.5, boat=BOAT):
     """Downloads a plan with MISSION_REQUEST_LIST and MISSION_REQUEST_INT
     (re-requesting after `retry_s` without an answer), acknowledges it and
     returns the items as dicts."""
@@ -170,8 +171,9 @@ def download(conn, mission_type=MISSION, timeout=60.0, retry_s=0.5):
     deadline = time.monotonic() + timeout
     count = None
     while count is None:
-        conn.mav.mission_request_list_send(BOAT, AUTOPILOT, mission_type)
-        m = _recv(conn, "MISSION_COUNT", min(deadline, time.monotonic() + retry_s * 4), trace, hb)
+        conn.mav.mission_request_list_send(boat, AUTOPILOT, mission_type)
+        m = _recv(conn, "MISSION_COUNT", min(deadline, time.monotonic() + retry_s * 4), trace, hb,
+                  boat)
         if m is not None and m.target_system == conn.source_system and m.mission_type == mission_type:
             count = m.count
         elif time.monotonic() >= deadline:
@@ -179,13 +181,14 @@ def download(conn, mission_type=MISSION, timeout=60.0, retry_s=0.5):
     items = []
     while len(items) < count:
         seq = len(items)
-        conn.mav.mission_request_int_send(BOAT, AUTOPILOT, seq, mission_type)
-        m = _recv(conn, "MISSION_ITEM_INT", min(deadline, time.monotonic() + retry_s), trace, hb)
+        conn.mav.mission_request_int_send(boat, AUTOPILOT, seq, mission_type)
+        m = _recv(conn, "MISSION_ITEM_INT", min(deadline, time.monotonic() + retry_s), trace, hb,
+                  boat)
         if m is not None and m.seq == seq and m.mission_type == mission_type:
             items.append(to_item_int(m))
         elif time.monotonic() >= deadline:
             raise ProtocolError(f"download stuck at seq {seq} of {count}\n  {trace}")
-    conn.mav.mission_ack_send(BOAT, AUTOPILOT, mav2.MAV_MISSION_ACCEPTED, mission_type)
+    conn.mav.mission_ack_send(boat, AUTOPILOT, mav2.MAV_MISSION_ACCEPTED, mission_type)
     return items
 
 

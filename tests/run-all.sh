@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the project, from a fresh clone: Rust unit and integration
-# tests, then the end-to-end tests that drive the real `sitl` binary with the
-# real pymavlink, MAVSDK and MAVProxy over loopback.
+# tests, then the end-to-end tests that drive the real `sitl` and
+# `gcs-bridge` binaries with the real pymavlink, MAVSDK and MAVProxy over
+# loopback.
 #
 # Usage: bash tests/run-all.sh
 set -euo pipefail
@@ -12,7 +13,7 @@ echo "== cargo test (release: the simulation tests sail for minutes of sim time)
 cargo test --workspace --release
 
 echo "== build the binaries the end-to-end tests drive"
-cargo build --release -p sitl -p mission --bins
+cargo build --release -p sitl -p mission -p gcs-bridge --bins
 
 echo "== python environment for the end-to-end tests"
 venv="$root/.venv"
@@ -27,6 +28,7 @@ fi
 echo "== end-to-end tests"
 export SITL_BIN="$root/target/release/sitl"
 export MISSION_BIN="$root/target/release/mission"
+export BRIDGE_BIN="$root/target/release/gcs-bridge"
 set +e
 "$venv/bin/python" -m pytest -q tests
 rc=$?

@@ -237,7 +237,7 @@ def test_capture_for_the_rust_decoder_test_is_current():
     sys.path.insert(0, str(ROOT / "tests"))
     import gen_capture
 
-    committed = (ROOT / "autopilot/src/link/frame/pymavlink_capture.bin").read_bytes()
+    committed = (ROOT / "link/src/frame/pymavlink_capture.bin").read_bytes()
     assert gen_capture.capture() == committed
 
 

@@ -3,11 +3,11 @@
 //! full parameter list. The figure bounds how many boats one core serves.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mavlink::dialects::ardupilotmega::{MavMessage, PARAM_REQUEST_LIST_DATA};
+use fleet_link::dialect::{MavMessage, PARAM_REQUEST_LIST_DATA};
 
 use autopilot::params::ParamStore;
 use autopilot::vehicle::boat::{boat_vehicle, param_defs};
-use autopilot::vehicle::Peer;
+use fleet_link::Origin;
 
 fn one_second_of_telemetry(c: &mut Criterion) {
     let mut v = boat_vehicle(ParamStore::new(param_defs()), Vec::new(), 0.0);
@@ -30,7 +30,7 @@ fn one_second_of_telemetry(c: &mut Criterion) {
 fn full_parameter_list(c: &mut Criterion) {
     let mut v = boat_vehicle(ParamStore::new(param_defs()), Vec::new(), 0.0);
     let mut t = 0.0;
-    let gcs = Peer::new(255, 190);
+    let gcs = Origin::local(255, 190);
     let req = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
         target_system: 1,
         target_component: 0,
@@ -42,7 +42,7 @@ fn full_parameter_list(c: &mut Criterion) {
             while let Some(wake) = v.poll_timeout() {
                 t = t.max(wake);
                 while let Some(o) = v.poll_transmit(t) {
-                    n += usize::from(matches!(o.msg, MavMessage::PARAM_VALUE(_)));
+                    n += usize::from(matches!(o.msg.typed(), Some(MavMessage::PARAM_VALUE(_))));
                 }
                 if n >= v.backend().params().len() {
                     break;

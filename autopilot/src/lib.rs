@@ -6,7 +6,8 @@
 //! - [`model`]: the seed's 5-DOF vessel model, thruster geometry and bollard map.
 //! - [`params`]: parameter declarations (name, unit, range, default), the store
 //!   and its atomic persistence.
-//! - [`nav`]: Mahony AHRS, the seed's 15-state EKF, health flags.
+//! - [`nav`]: Mahony AHRS, the seed's EKF (15 states, plus 2 for the water
+//!   current), health flags.
 //! - [`guidance`]: LOS and integral LOS on lines, point targets, waypoint switching.
 //! - [`control`]: heading autopilot, speed controller, thrust allocation.
 //! - [`modes`]: one file per mode, numbered as ArduPilot Rover numbers them.
@@ -14,16 +15,15 @@
 //! - [`autopilot`]: the [`autopilot::Autopilot`] facade that ties them together.
 //! - [`vehicle`]: the boat's MAVLink services (identity, telemetry, commands,
 //!   parameters, the mission protocol), sans-IO.
-//! - [`link`]: MAVLink 2 framing, UDP/TCP/serial endpoints, `.tlog`.
 //!
-//! Everything but [`link`] takes time and inputs as arguments and never
-//! touches a socket or the wall clock.
+//! Everything here takes time and inputs as arguments and never touches a
+//! socket or the wall clock; bytes reach the vehicle through the
+//! `fleet-link` crate.
 
 pub mod autopilot;
 pub mod control;
 pub mod exec;
 pub mod guidance;
-pub mod link;
 pub mod model;
 pub mod modes;
 pub mod nav;

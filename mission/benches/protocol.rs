@@ -8,6 +8,7 @@
 mod vehicle;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use fleet_link::Addr;
 use mission::geo::Geo;
 use mission::item::{MissionItem, MissionPlan, MissionType};
 use mission::protocol::sim::{LinkConfig, Pair};
@@ -38,7 +39,7 @@ fn upload(plan: &MissionPlan) -> u32 {
         ..LinkConfig::perfect()
     };
     let mut p = Pair::new(
-        MissionClient::new((255, 190), (1, 1), Timing::default()),
+        MissionClient::new(Addr::new(255, 190), Addr::new(1, 1), Timing::default()),
         MissionServer::new(ServerConfig::new(1, 1)),
         link,
         link,
@@ -57,7 +58,7 @@ fn upload(plan: &MissionPlan) -> u32 {
 }
 
 fn upload_over_tcp(link: &mut mission::cli::link::Link, plan: &MissionPlan) {
-    let mut client = link.client((1, 1));
+    let mut client = link.client(Addr::new(1, 1));
     client
         .upload(link.now(), MissionType::Mission, plan)
         .unwrap();

@@ -4,15 +4,15 @@
 // MISSION_REQUEST and MISSION_SET_CURRENT are deprecated but still sent.
 #![allow(deprecated)]
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavCmd, MavFrame, MavMessage, MavMissionResult as R, MavMissionType, MissionState,
-    MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA,
-    MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
+    COMMAND_LONG_DATA, MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA,
+    MISSION_ITEM_INT_DATA, MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
 };
-use mavlink::{MavlinkVersion, Message};
+use fleet_link::{Addr, Origin, RawFrame};
 use mission::geo::Geo;
 use mission::item::{cmd, frame, MissionItem, MissionPlan, MissionType};
-use mission::protocol::server::{Address, UploadFailure};
+use mission::protocol::server::UploadFailure;
 use mission::protocol::sim::{LinkConfig, Node, Pair};
 use mission::protocol::wire::{float_msg, int_msg, item_from_float};
 use mission::protocol::{
@@ -20,15 +20,26 @@ use mission::protocol::{
     Timing, TransferError,
 };
 
-const GCS: Address = (255, 190);
-const BOAT: Address = (1, 1);
+const GCS_ADDR: Addr = Addr::new(255, 190);
+/// The ground station as the server sees it: its address and its link.
+const GCS: Origin = Origin::new(GCS_ADDR, 3);
+const BOAT: Addr = Addr::new(1, 1);
 
 fn server() -> MissionServer {
-    MissionServer::new(ServerConfig::new(BOAT.0, BOAT.1))
+    MissionServer::new(ServerConfig::new(BOAT.system_id, BOAT.component_id))
+}
+
+/// The server's next message; an answer must go back on the asker's link.
+fn sent(s: &mut MissionServer, now: f64) -> Option<MavMessage> {
+    let out = s.poll_transmit(now)?;
+    if let Some(to) = out.to {
+        assert_eq!(to, GCS, "answered on the link that asked");
+    }
+    Some(out.msg.typed().expect("a typed message").clone())
 }
 
 fn client() -> MissionClient {
-    MissionClient::new(GCS, BOAT, Timing::default())
+    MissionClient::new(GCS_ADDR, BOAT, Timing::default())
 }
 
 fn pair(up: LinkConfig, down: LinkConfig, seed: u64) -> Pair<MissionClient, MissionServer> {
@@ -300,11 +311,20 @@ fn a_frame_the_boat_cannot_use_is_unsupported_frame() {
     assert_eq!(ev, rejected(R::MAV_MISSION_UNSUPPORTED_FRAME));
 }
 
-#[test]
-fn a_frame_outside_the_dialect_is_unsupported_frame() {
-    // Frame 99 is no MAV_FRAME: the message cannot be decoded, so the vehicle
-    // hands the raw payload over.
-    let mut s = server();
+/// The fields of `msg` as a vehicle reads them from a frame it cannot
+/// decode, with `field` set to `value`.
+fn raw_with(msg: &MavMessage, field: &str, value: i64) -> fleet_link::RawMessage {
+    let mut raw = RawFrame::encode(GCS_ADDR, 0, msg).raw_message().unwrap();
+    raw.set_int(field, value).unwrap();
+    let frame = RawFrame::encode_raw(GCS_ADDR, 0, &raw);
+    assert!(
+        frame.decode().is_err(),
+        "{field} {value} is outside the dialect"
+    );
+    raw
+}
+
+fn start_upload(s: &mut MissionServer) {
     let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
         count: 2,
         target_system: 1,
@@ -313,20 +333,90 @@ fn a_frame_outside_the_dialect_is_unsupported_frame() {
         opaque_id: 0,
     });
     assert!(s.handle(0.0, GCS, &count));
-    let _request = s.poll_transmit(0.0).unwrap();
+    let _request = sent(s, 0.0).unwrap();
+}
+
+#[test]
+fn a_frame_outside_the_dialect_is_unsupported_frame_at_once() {
+    let mut s = server();
+    start_upload(&mut s);
     let it = MissionItem::waypoint(0, Geo::new(57.0, 9.9, 0.0));
     let msg = MavMessage::MISSION_ITEM_INT(int_msg(&it, BOAT).unwrap());
-    let mut payload = [0u8; 255];
-    let n = msg.ser(MavlinkVersion::V2, &mut payload);
-    payload[34] = 99;
-    assert!(MavMessage::parse(MavlinkVersion::V2, 73, &payload[..n]).is_err());
-    assert!(s.handle_undecodable(0.01, GCS, 73, &payload[..n]));
-    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+    assert!(s.handle_raw(0.01, GCS, &raw_with(&msg, "frame", 99)));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.01) else {
         panic!("an ack");
     };
     assert_eq!(a.mavtype, R::MAV_MISSION_UNSUPPORTED_FRAME);
-    assert_eq!((a.target_system, a.target_component), GCS);
+    assert_eq!(Addr::new(a.target_system, a.target_component), GCS_ADDR);
     assert!(s.upload_progress(MissionType::Mission).is_none());
+}
+
+#[test]
+fn a_command_outside_the_dialect_is_unsupported_at_once() {
+    let mut s = server();
+    start_upload(&mut s);
+    let it = MissionItem::waypoint(0, Geo::new(57.0, 9.9, 0.0));
+    let msg = MavMessage::MISSION_ITEM_INT(int_msg(&it, BOAT).unwrap());
+    assert!(s.handle_raw(0.01, GCS, &raw_with(&msg, "command", 31999)));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.01) else {
+        panic!("an ack");
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_UNSUPPORTED);
+    assert!(s.upload_progress(MissionType::Mission).is_none());
+}
+
+#[test]
+fn an_undefined_mission_type_is_answered_unsupported_with_that_type() {
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 2,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    });
+    let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    let clear = MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    for msg in [count, list, clear] {
+        let mut s = server();
+        assert!(s.handle_raw(0.0, GCS, &raw_with(&msg, "mission_type", 7)));
+        let out = s.poll_transmit(0.0).expect("an answer");
+        assert_eq!(out.to, Some(GCS));
+        let ack = out.msg.to_raw();
+        assert_eq!(ack.name(), "MISSION_ACK");
+        assert_eq!(
+            ack.int("mavtype").unwrap(),
+            R::MAV_MISSION_UNSUPPORTED as i64
+        );
+        assert_eq!(ack.int("mission_type").unwrap(), 7, "the type is echoed");
+        assert_eq!(ack.int("target_system").unwrap(), 255);
+        assert!(s.poll_transmit(0.0).is_none());
+    }
+}
+
+#[test]
+fn a_raw_message_for_another_vehicle_or_not_of_the_protocol_is_left_alone() {
+    let mut s = server();
+    let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+        target_system: 9,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    assert!(!s.handle_raw(0.0, GCS, &raw_with(&list, "mission_type", 7)));
+    let cmd = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        target_system: 1,
+        target_component: 1,
+        ..COMMAND_LONG_DATA::default()
+    });
+    assert!(!s.handle_raw(0.0, GCS, &raw_with(&cmd, "command", 31999)));
+    assert!(s.poll_transmit(0.0).is_none());
 }
 
 #[test]
@@ -356,7 +446,7 @@ fn count_msg(count: u16, t: MavMissionType) -> MavMessage {
 }
 
 fn item_msg(it: &MissionItem) -> MavMessage {
-    MavMessage::MISSION_ITEM_INT(int_msg(it, (1, 0)).unwrap())
+    MavMessage::MISSION_ITEM_INT(int_msg(it, Addr::new(1, 0)).unwrap())
 }
 
 fn requested_seq(m: Option<MavMessage>) -> (u16, bool) {
@@ -376,20 +466,20 @@ fn an_out_of_sequence_item_is_dropped_and_the_expected_one_re_requested() {
         GCS,
         &count_msg(4, MavMissionType::MAV_MISSION_TYPE_MISSION),
     );
-    assert_eq!(requested_seq(s.poll_transmit(0.0)), (0, true));
+    assert_eq!(requested_seq(sent(&mut s, 0.0)), (0, true));
     s.handle(0.01, GCS, &item_msg(&plan.items[0]));
-    assert_eq!(requested_seq(s.poll_transmit(0.01)), (1, true));
+    assert_eq!(requested_seq(sent(&mut s, 0.01)), (1, true));
     // Item 2 before item 1.
     s.handle(0.02, GCS, &item_msg(&plan.items[2]));
     assert_eq!(
-        requested_seq(s.poll_transmit(0.02)),
+        requested_seq(sent(&mut s, 0.02)),
         (1, true),
         "re-request 1 at once"
     );
     assert_eq!(s.upload_progress(MissionType::Mission), Some((1, 4)));
     for (i, it) in plan.items.iter().enumerate().skip(1) {
         s.handle(0.03 + i as f64 * 0.01, GCS, &item_msg(it));
-        s.poll_transmit(0.0);
+        sent(&mut s, 0.0);
     }
     assert!(s.plan(MissionType::Mission).same_bits(&plan));
     // A duplicate of item 0 now changes nothing.
@@ -406,9 +496,9 @@ fn an_item_beyond_the_count_is_invalid_sequence() {
         GCS,
         &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
     );
-    s.poll_transmit(0.0);
+    sent(&mut s, 0.0);
     s.handle(0.01, GCS, &item_msg(&plan.items[5]));
-    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.01) else {
         panic!("an ack");
     };
     assert_eq!(a.mavtype, R::MAV_MISSION_INVALID_SEQUENCE);
@@ -441,17 +531,17 @@ impl OldScript {
 }
 
 impl Node for OldScript {
-    fn address(&self) -> Address {
-        GCS
+    fn address(&self) -> Addr {
+        GCS_ADDR
     }
-    fn handle(&mut self, _now: f64, _from: Address, msg: &MavMessage) -> bool {
+    fn handle(&mut self, _now: f64, _from: Addr, msg: &MavMessage) -> bool {
         match msg {
             #[allow(deprecated)]
             MavMessage::MISSION_REQUEST(r) => {
                 let it = &self.items[r.seq as usize];
                 self.out.push(if self.float_items {
                     #[allow(deprecated)]
-                    MavMessage::MISSION_ITEM(float_msg(it, (1, 0)).unwrap())
+                    MavMessage::MISSION_ITEM(float_msg(it, Addr::new(1, 0)).unwrap())
                 } else {
                     item_msg(it)
                 });
@@ -507,8 +597,11 @@ fn a_script_that_waits_for_plain_mission_request_succeeds() {
             // Float degrees carry ~7 digits: stored as the script sent them,
             // rounded to 1e-7 degrees.
             for (s, it) in stored.items.iter().zip(&plan.items) {
-                let sent =
-                    item_from_float(&float_msg(it, (1, 0)).unwrap(), MissionType::Mission).unwrap();
+                let sent = item_from_float(
+                    &float_msg(it, Addr::new(1, 0)).unwrap(),
+                    MissionType::Mission,
+                )
+                .unwrap();
                 assert!(s.same_bits(&sent));
             }
         } else {
@@ -527,10 +620,10 @@ struct IntOnly {
 }
 
 impl Node for IntOnly {
-    fn address(&self) -> Address {
-        GCS
+    fn address(&self) -> Addr {
+        GCS_ADDR
     }
-    fn handle(&mut self, _now: f64, _from: Address, msg: &MavMessage) -> bool {
+    fn handle(&mut self, _now: f64, _from: Addr, msg: &MavMessage) -> bool {
         match msg {
             MavMessage::MISSION_REQUEST_INT(r) => {
                 self.out.push(item_msg(&self.items[r.seq as usize]))
@@ -797,17 +890,48 @@ fn a_second_client_is_denied_while_an_upload_runs() {
         GCS,
         &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
     );
-    s.poll_transmit(0.0);
+    sent(&mut s, 0.0);
+    let other = Origin::new(Addr::new(254, 1), 4);
     s.handle(
         0.01,
-        (254, 1),
+        other,
         &count_msg(2, MavMissionType::MAV_MISSION_TYPE_MISSION),
     );
-    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.01) else {
+    let out = s.poll_transmit(0.01).unwrap();
+    assert_eq!(out.to, Some(other));
+    let Some(MavMessage::MISSION_ACK(a)) = out.msg.typed() else {
         panic!()
     };
     assert_eq!((a.mavtype, a.target_system), (R::MAV_MISSION_DENIED, 254));
     assert_eq!(s.upload_progress(MissionType::Mission), Some((0, 3)));
+}
+
+#[test]
+fn a_second_client_with_the_same_ids_on_another_link_cannot_steal_an_upload() {
+    // Two pymavlink scripts are both 255/0: their links tell them apart.
+    let mut s = server();
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(3, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    assert_eq!(requested_seq(sent(&mut s, 0.0)), (0, true));
+    let twin = Origin::new(GCS_ADDR, 99);
+    s.handle(
+        0.01,
+        twin,
+        &count_msg(2, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    let out = s.poll_transmit(0.01).unwrap();
+    assert_eq!(out.to, Some(twin), "the twin's refusal goes to the twin");
+    // An item from the twin does not count for the upload either.
+    let plan = survey(3);
+    s.handle(0.02, twin, &item_msg(&plan.items[0]));
+    assert_eq!(s.upload_progress(MissionType::Mission), Some((0, 3)));
+    s.handle(0.03, GCS, &item_msg(&plan.items[0]));
+    assert_eq!(s.upload_progress(MissionType::Mission), Some((1, 3)));
+    let out = s.poll_transmit(0.03).unwrap();
+    assert_eq!(out.to, Some(GCS), "requests go to the uploader's link");
 }
 
 #[test]
@@ -875,7 +999,7 @@ fn clear_all_and_count_zero_clear() {
         })
     };
     assert!(s.handle(0.0, GCS, &clear(MavMissionType::MAV_MISSION_TYPE_RALLY)));
-    let Some(MavMessage::MISSION_ACK(a)) = s.poll_transmit(0.0) else {
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.0) else {
         panic!()
     };
     assert_eq!(a.mavtype, R::MAV_MISSION_ACCEPTED);
@@ -893,7 +1017,7 @@ fn clear_all_and_count_zero_clear() {
         &count_msg(0, MavMissionType::MAV_MISSION_TYPE_MISSION),
     );
     assert!(
-        matches!(s.poll_transmit(0.1), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == R::MAV_MISSION_ACCEPTED)
+        matches!(sent(&mut s, 0.1), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == R::MAV_MISSION_ACCEPTED)
     );
     assert!(s.plan(MissionType::Mission).is_empty());
     s.restore(MissionType::Fence, fence());
@@ -916,7 +1040,7 @@ fn set_current_by_message_broadcasts_mission_current() {
     assert!(s.handle(0.0, GCS, &set(3)));
     assert_eq!(s.current(), 3);
     assert!(
-        matches!(s.poll_transmit(0.0), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 3 && c.total == 5)
+        matches!(sent(&mut s, 0.0), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 3 && c.total == 5)
     );
     assert_eq!(server_events(&mut s), vec![MissionEvent::SetCurrent(3)]);
     assert!(s.handle(0.1, GCS, &set(6)));
@@ -928,7 +1052,7 @@ fn set_current_by_message_broadcasts_mission_current() {
     assert_eq!(s.set_current(9), Err(R::MAV_MISSION_INVALID_SEQUENCE));
     // Execution advancing reports without an event.
     s.report_current(4);
-    assert!(matches!(s.poll_transmit(0.2), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 4));
+    assert!(matches!(sent(&mut s, 0.2), Some(MavMessage::MISSION_CURRENT(c)) if c.seq == 4));
     assert!(s.poll_event().is_none());
     assert!(matches!(s.item_reached_msg(4), MavMessage::MISSION_ITEM_REACHED(r) if r.seq == 4));
 }
@@ -941,7 +1065,7 @@ fn messages_for_another_vehicle_are_not_consumed() {
         c.target_system = 2;
     }
     assert!(!s.handle(0.0, GCS, &m));
-    assert!(s.poll_transmit(0.0).is_none());
+    assert!(sent(&mut s, 0.0).is_none());
     let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
         target_system: 1,
         target_component: 1,
@@ -949,7 +1073,7 @@ fn messages_for_another_vehicle_are_not_consumed() {
     });
     assert!(s.handle(0.0, GCS, &list));
     assert!(
-        matches!(s.poll_transmit(0.0), Some(MavMessage::MISSION_COUNT(c)) if c.count == 0 && c.target_system == 255)
+        matches!(sent(&mut s, 0.0), Some(MavMessage::MISSION_COUNT(c)) if c.count == 0 && c.target_system == 255)
     );
 }
 

@@ -35,7 +35,7 @@ fn a_500_item_mission_round_trips_over_tcp() {
     let v = vehicle::Vehicle::spawn();
     let mut link = v.connect();
     let boat = link.wait_vehicle(None, 5.0).expect("heartbeat");
-    assert_eq!(boat, (1, 1));
+    assert_eq!(boat, fleet_link::Addr::new(1, 1));
 
     let p = plan(500);
     let mut client = link.client(boat);

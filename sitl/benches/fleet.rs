@@ -71,6 +71,7 @@ fn run_fleet(rt: &tokio::runtime::Runtime, boats: usize, sim_s: f64, dir: &Path)
         heading_rad: 0.0,
         seed: 1,
         ports: PortPlan {
+            first_sysid: 1,
             bind_ip: Ipv4Addr::LOCALHOST.into(),
             udp_out_ip: Ipv4Addr::LOCALHOST.into(),
             // Every boat's "MAVSDK port" is the one sink: the cost is in the
@@ -83,6 +84,7 @@ fn run_fleet(rt: &tokio::runtime::Runtime, boats: usize, sim_s: f64, dir: &Path)
         },
         state_dir: dir.join(format!("state-{boats}")),
         tlog_dir: None,
+        wake: None,
     };
     rt.block_on(async {
         let mut fleet = Fleet::open(&config).await.expect("fleet");

@@ -12,16 +12,18 @@
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::Context;
 use autopilot::autopilot::Autopilot;
-use autopilot::link::{Endpoint, EndpointConfig, RejectReporter, Sender};
 use autopilot::sensors::{ActuatorCommand, Measurement};
 use autopilot::vehicle::backend::Severity;
 use autopilot::vehicle::storage::BoatStorage;
-use autopilot::vehicle::{Peer, Vehicle, VehicleEvent};
-use mavlink::dialects::ardupilotmega::{MavMessage, SIM_STATE_DATA};
+use autopilot::vehicle::{Vehicle, VehicleEvent};
+use fleet_link::dialect::{MavMessage, SIM_STATE_DATA};
+use fleet_link::{Addr, DecodeError, Endpoint, EndpointConfig, RejectReporter, Transport};
 use mission::geo::{Geo, LocalFrame, Ned};
+use tokio::sync::Notify;
 
 use crate::boat::{SimBoat, SimConfig, Truth};
 
@@ -38,17 +40,23 @@ pub const SPACING_M: f64 = 5.0;
 /// Boats per row of the starting grid.
 const ROW: usize = 10;
 
-/// Which ports boat `i` (0-based, system id `i + 1`) uses.
+/// Which system id and ports boat `i` (0-based) of a process uses.
 ///
-/// - UDP out to `udp_out_base + i` for the first ten boats (MAVSDK's 14540
-///   convention), then `udp_out_base + 20 + (i - 10)`: boats 10 and up skip
+/// Boat `i` is system `first_sysid + i`; its ports follow from its slot
+/// `s = system id - 1`, so that several processes with distinct first
+/// system ids (`sitl run --first-sysid 5`) never share a port:
+///
+/// - UDP out to `udp_out_base + s` for slots 0-9 (MAVSDK's 14540
+///   convention), then `udp_out_base + 20 + (s - 10)`: slots 10 and up skip
 ///   the ten ports from 14550, so the GCS port is never a boat's.
 /// - UDP out to the GCS address, shared by every boat.
-/// - The boat's own UDP socket binds `udp_bind_base + i` (0: any free port);
+/// - The boat's own UDP socket binds `udp_bind_base + s` (0: any free port);
 ///   clients may also send to it directly.
-/// - TCP server on `tcp_base + 10 * i` (ArduPilot SITL's 5760 convention).
+/// - TCP server on `tcp_base + 10 * s` (ArduPilot SITL's 5760 convention).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PortPlan {
+    /// System id of boat 0.
+    pub first_sysid: u8,
     pub bind_ip: IpAddr,
     pub udp_out_ip: IpAddr,
     pub udp_out_base: Option<u16>,
@@ -63,7 +71,10 @@ pub struct PortPlan {
 impl Default for PortPlan {
     fn default() -> Self {
         Self {
-            bind_ip: IpAddr::V4(Ipv4Addr::UNSPECIFIED),
+            first_sysid: 1,
+            // Loopback: a boat's telemetry answers whoever sends it a frame,
+            // so reaching it from other hosts is a choice (`--bind 0.0.0.0`).
+            bind_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
             udp_out_ip: IpAddr::V4(Ipv4Addr::LOCALHOST),
             udp_out_base: Some(14540),
             gcs: Some(SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), 14550)),
@@ -82,47 +93,62 @@ fn port(base: u16, offset: usize) -> anyhow::Result<u16> {
 }
 
 impl PortPlan {
+    /// System id of boat `i`: `first_sysid + i`, at most 254 (255 is the
+    /// GCS's).
+    pub fn system_id(&self, i: usize) -> anyhow::Result<u8> {
+        let id = usize::from(self.first_sysid) + i;
+        u8::try_from(id)
+            .ok()
+            .filter(|s| (1..=254).contains(s))
+            .with_context(|| format!("boat {i} would need system id {id}, past 254"))
+    }
+
+    /// The port slot of boat `i`: its system id less one.
+    fn slot(&self, i: usize) -> anyhow::Result<usize> {
+        Ok(usize::from(self.system_id(i)?) - 1)
+    }
+
     /// The UDP destination (MAVSDK style) of boat `i`.
     pub fn udp_out_port(&self, i: usize) -> Option<anyhow::Result<u16>> {
         let base = self.udp_out_base?;
-        Some(port(base, if i < 10 { i } else { i + 10 }))
+        Some(
+            self.slot(i)
+                .and_then(|s| port(base, if s < 10 { s } else { s + 10 })),
+        )
     }
 
-    /// The endpoint configuration of boat `i`.
+    /// The endpoint configuration of boat `i`: one UDP socket (its own
+    /// port, sending to its destinations and answering whoever speaks to
+    /// it) and a TCP server.
     pub fn endpoint(&self, i: usize, tlog: Option<PathBuf>) -> anyhow::Result<EndpointConfig> {
-        let mut c = EndpointConfig::new(Sender {
-            system_id: system_id(i)?,
-            component_id: 1,
-        });
+        let slot = self.slot(i)?;
+        let mut c = EndpointConfig::new(Addr::new(self.system_id(i)?, 1));
         let bind_port = if self.udp_bind_base == 0 {
             0
         } else {
-            port(self.udp_bind_base, i)?
+            port(self.udp_bind_base, slot)?
         };
-        c.udp_bind = Some(SocketAddr::new(self.bind_ip, bind_port));
+        let mut destinations = Vec::new();
         if let Some(p) = self.udp_out_port(i) {
-            c.udp_destinations
-                .push(SocketAddr::new(self.udp_out_ip, p?));
+            destinations.push(SocketAddr::new(self.udp_out_ip, p?));
         }
         if let Some(gcs) = self.gcs {
-            c.udp_destinations.push(gcs);
+            destinations.push(gcs);
         }
-        c.udp_destinations.extend(&self.extra_destinations);
+        destinations.extend(&self.extra_destinations);
+        c.transports.push(Transport::Udp {
+            bind: SocketAddr::new(self.bind_ip, bind_port),
+            destinations,
+        });
         if let Some(base) = self.tcp_base {
-            let p = if base == 0 { 0 } else { port(base, 10 * i)? };
-            c.tcp_listen = Some(SocketAddr::new(self.bind_ip, p));
+            let p = if base == 0 { 0 } else { port(base, 10 * slot)? };
+            c.transports.push(Transport::TcpIn {
+                listen: SocketAddr::new(self.bind_ip, p),
+            });
         }
         c.tlog = tlog;
         Ok(c)
     }
-}
-
-/// System id of boat `i`: `i + 1`, at most 254 (255 is the GCS's).
-pub fn system_id(i: usize) -> anyhow::Result<u8> {
-    u8::try_from(i + 1)
-        .ok()
-        .filter(|s| *s <= 254)
-        .with_context(|| format!("boat {i} would need system id {}, past 254", i + 1))
 }
 
 /// Where boat `i` starts: a grid of rows of ten, [`SPACING_M`] apart,
@@ -153,6 +179,8 @@ pub struct FleetConfig {
     pub state_dir: PathBuf,
     /// Directory for one `.tlog` per boat; `None`: no tlog.
     pub tlog_dir: Option<PathBuf>,
+    /// Notified whenever a frame reaches any boat (the runner waits on it).
+    pub wake: Option<Arc<Notify>>,
 }
 
 /// One boat: the simulated vessel, its autopilot behind the MAVLink vehicle
@@ -176,7 +204,7 @@ impl Boat {
     /// Builds boat `i` of `config` and opens its endpoint (on the current
     /// tokio runtime).
     pub async fn open(config: &FleetConfig, i: usize) -> anyhow::Result<Self> {
-        let sysid = system_id(i)?;
+        let sysid = config.ports.system_id(i)?;
         let state_dir = config.state_dir.join(format!("sys{sysid:03}"));
         std::fs::create_dir_all(&state_dir)
             .with_context(|| format!("cannot create state directory {}", state_dir.display()))?;
@@ -184,7 +212,8 @@ impl Boat {
             .tlog_dir
             .as_ref()
             .map(|d| d.join(format!("sys{sysid:03}.tlog")));
-        let endpoint_config = config.ports.endpoint(i, tlog)?;
+        let mut endpoint_config = config.ports.endpoint(i, tlog)?;
+        endpoint_config.wake = config.wake.clone();
         let endpoint = Endpoint::open(endpoint_config)
             .await
             .with_context(|| format!("boat {sysid}"))?;
@@ -216,7 +245,7 @@ impl Boat {
     }
 
     pub fn system_id(&self) -> u8 {
-        self.endpoint.sender().system_id
+        self.endpoint.me().system_id
     }
 
     pub fn index(&self) -> usize {
@@ -255,9 +284,14 @@ impl Boat {
 
     fn receive(&mut self, now: f64) {
         while let Some(inbound) = self.endpoint.try_recv() {
-            let s = inbound.frame.raw.sender();
-            let from = Peer::new(s.system_id, s.component_id);
-            self.vehicle.handle(now, from, &inbound.frame.msg);
+            match self.vehicle.handle_frame(now, inbound.link, &inbound.frame) {
+                // Answered field by field: nothing lost.
+                Ok(()) | Err(DecodeError::InvalidEnum { .. }) => {}
+                Err(e) => {
+                    tracing::debug!(sysid = self.system_id(), "frame not decoded: {e}");
+                    self.endpoint.count_undecodable(inbound.transport);
+                }
+            }
         }
     }
 
@@ -268,15 +302,9 @@ impl Boat {
             self.persist(&event);
         }
         while let Some(out) = self.vehicle.poll_transmit(t) {
-            match out.target {
-                None => self.endpoint.send(&out.msg),
-                Some(p) => self.endpoint.send_to_sender(
-                    Sender {
-                        system_id: p.system_id,
-                        component_id: p.component_id,
-                    },
-                    &out.msg,
-                ),
+            match out.to {
+                None => self.endpoint.send_any(&out.msg),
+                Some(to) => self.endpoint.send_to(to.link, &out.msg),
             }
         }
     }
@@ -399,6 +427,7 @@ impl Fleet {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create tlog directory {}", dir.display()))?;
         }
+        config.ports.system_id(config.ships - 1)?;
         let mut boats = Vec::with_capacity(config.ships);
         for i in 0..config.ships {
             boats.push(Boat::open(config, i).await?);
@@ -460,18 +489,55 @@ mod tests {
             ]
         );
         let c = p.endpoint(2, None).unwrap();
-        assert_eq!(c.sender.system_id, 3);
-        assert_eq!(c.tcp_listen.unwrap().port(), 5780);
-        assert_eq!(c.udp_bind.unwrap().port(), 18572);
-        let dests: Vec<u16> = c.udp_destinations.iter().map(|a| a.port()).collect();
+        assert_eq!(c.me.system_id, 3);
+        let Transport::Udp { bind, destinations } = &c.transports[0] else {
+            panic!("UDP first")
+        };
+        assert_eq!(bind.port(), 18572);
+        assert!(
+            bind.ip().is_loopback(),
+            "loopback unless --bind says otherwise"
+        );
+        let dests: Vec<u16> = destinations.iter().map(|a| a.port()).collect();
         assert_eq!(dests, vec![14542, 14550]);
+        assert_eq!(
+            c.transports[1],
+            Transport::TcpIn {
+                listen: "127.0.0.1:5780".parse().unwrap()
+            }
+        );
+    }
+
+    #[test]
+    fn a_second_process_with_first_sysid_5_takes_the_next_slots() {
+        let p = PortPlan {
+            first_sysid: 5,
+            ..PortPlan::default()
+        };
+        assert_eq!(p.system_id(0).unwrap(), 5);
+        assert_eq!(p.udp_out_port(0).unwrap().unwrap(), 14544);
+        let c = p.endpoint(1, None).unwrap();
+        assert_eq!(c.me.system_id, 6);
+        assert_eq!(
+            c.transports[1],
+            Transport::TcpIn {
+                listen: "127.0.0.1:5810".parse().unwrap()
+            }
+        );
     }
 
     #[test]
     fn system_ids_stop_at_254() {
-        assert_eq!(system_id(0).unwrap(), 1);
-        assert_eq!(system_id(253).unwrap(), 254);
-        assert!(system_id(254).is_err());
+        let p = PortPlan::default();
+        assert_eq!(p.system_id(0).unwrap(), 1);
+        assert_eq!(p.system_id(253).unwrap(), 254);
+        assert!(p.system_id(254).is_err());
+        let late = PortPlan {
+            first_sysid: 250,
+            ..PortPlan::default()
+        };
+        assert!(late.system_id(4).is_ok());
+        assert!(late.system_id(5).is_err());
     }
 
     #[test]

@@ -14,15 +14,21 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Args;
 use mission::geo::Geo;
+use tokio::sync::Notify;
 
 use crate::fleet::{self, Fleet, FleetConfig, PortPlan};
 
 /// Options of `sitl run`.
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
-    /// Number of boats (system ids 1..=N, at most 254).
+    /// Number of boats (system ids FIRST..FIRST+N-1, at most 254).
     #[arg(long, default_value_t = 1)]
     pub ships: usize,
+    /// System id of the first boat; every port moves with it (boat with
+    /// system id S uses the ports of slot S-1), so that several `sitl run`
+    /// processes can sit behind one `gcs-bridge`.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=254))]
+    pub first_sysid: u8,
     /// Simulated seconds per wall-clock second; `max` (or 0): as fast as
     /// possible while no client is attached, real time while one is.
     #[arg(long, default_value = "1", value_parser = parse_speedup)]
@@ -65,8 +71,8 @@ pub struct RunArgs {
     /// MAVProxy or a second ground station on another host.
     #[arg(long = "udp-out", value_name = "ADDR")]
     pub udp_out: Vec<SocketAddr>,
-    /// Address the boats' sockets bind.
-    #[arg(long, default_value = "0.0.0.0")]
+    /// Address the boats' sockets bind (0.0.0.0: reachable from other hosts).
+    #[arg(long, default_value = "127.0.0.1")]
     pub bind: std::net::IpAddr,
     /// Write one `.tlog` per boat (every frame in and out) into DIR;
     /// default: the state directory (`sys001.tlog`, ...).
@@ -132,6 +138,7 @@ fn parse_home(s: &str) -> Result<Home, String> {
 impl RunArgs {
     fn fleet_config(&self) -> FleetConfig {
         let ports = PortPlan {
+            first_sysid: self.first_sysid,
             bind_ip: self.bind,
             udp_out_ip: self.gcs.ip(),
             udp_out_base: (!self.no_udp_out).then_some(self.udp_base_port),
@@ -153,6 +160,7 @@ impl RunArgs {
             ports,
             state_dir: self.state_dir.clone(),
             tlog_dir,
+            wake: Some(Arc::new(Notify::new())),
         }
     }
 }
@@ -162,9 +170,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<i32> {
     // Log lines go to stderr; RUST_LOG overrides the default level.
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    // Colour only on a terminal: a log file or pipe gets plain text.
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -193,21 +203,36 @@ async fn run_async(args: &RunArgs) -> anyhow::Result<i32> {
             "boat ready"
         );
     }
+    let first = &fleet.boats()[0];
+    let transports: Vec<String> = config
+        .ports
+        .endpoint(0, None)?
+        .transports
+        .iter()
+        .map(|t| t.to_string())
+        .collect();
     eprintln!(
-        "sitl: {} boat(s) ready; boat 1: UDP {} -> {:?}, TCP {:?}",
+        "sitl: {} boat(s) ready, system ids {}..={}; boat {}: UDP {} ({}), TCP {:?}",
         fleet.boats().len(),
-        fleet.boats()[0]
+        first.system_id(),
+        fleet.boats()[fleet.boats().len() - 1].system_id(),
+        first.system_id(),
+        first
             .endpoint()
             .local_udp_addr()
             .map_or("-".into(), |a| a.to_string()),
-        config.ports.endpoint(0, None)?.udp_destinations,
-        fleet.boats()[0].endpoint().local_tcp_addr(),
+        transports.join(", "),
+        first.endpoint().local_tcp_addr(),
     );
 
     let stop = Arc::new(AtomicBool::new(false));
     spawn_stop_on_signal(stop.clone());
 
-    let mut pacer = Pacer::new(args.speedup);
+    let wake = config
+        .wake
+        .clone()
+        .expect("the runner's fleet has a wake-up");
+    let mut pacer = Pacer::new(args.speedup, wake);
     let mut next_flush = Instant::now() + Duration::from_secs(1);
     let mut next_status = args.status_every;
     let end = args.duration;
@@ -252,12 +277,11 @@ fn status_line(fleet: &Fleet, pacer: &Pacer) {
     );
 }
 
-/// How often a paced run answers its links between simulation steps.
-const LINK_SLICE: Duration = Duration::from_millis(1);
-
 /// Paces sim time against the wall clock.
 struct Pacer {
     speedup: Speedup,
+    /// Notified by every boat's endpoint when a frame arrives.
+    wake: Arc<Notify>,
     started: Instant,
     /// Sim time and wall time at the last (re)anchoring.
     anchor: Option<(f64, Instant, f64)>,
@@ -265,9 +289,10 @@ struct Pacer {
 }
 
 impl Pacer {
-    fn new(speedup: Speedup) -> Self {
+    fn new(speedup: Speedup, wake: Arc<Notify>) -> Self {
         Self {
             speedup,
+            wake,
             started: Instant::now(),
             anchor: None,
             steps_since_yield: 0,
@@ -284,8 +309,8 @@ impl Pacer {
     }
 
     /// Waits until sim time `t` is due on the wall clock, answering the
-    /// fleet's links every [`LINK_SLICE`] meanwhile (a request that arrives
-    /// mid-step is answered at once, not at the next step).
+    /// fleet's links whenever a frame arrives meanwhile (a request that
+    /// arrives mid-step is answered at once, not at the next step).
     async fn pace(&mut self, t: f64, fleet: &mut Fleet) {
         let Some(factor) = self.factor(fleet.has_clients()) else {
             self.anchor = None;
@@ -307,15 +332,14 @@ impl Pacer {
             }
         };
         let target = w0 + Duration::from_secs_f64(((t - t0) / factor).max(0.0));
-        if target > now + Duration::from_millis(1) {
+        if target > now {
+            let deadline = tokio::time::sleep_until(target.into());
+            tokio::pin!(deadline);
             loop {
-                let slice_end = Instant::now() + LINK_SLICE;
-                if slice_end >= target {
-                    tokio::time::sleep_until(target.into()).await;
-                    break;
+                tokio::select! {
+                    _ = &mut deadline => break,
+                    _ = self.wake.notified() => fleet.service_link(),
                 }
-                tokio::time::sleep_until(slice_end.into()).await;
-                fleet.service_link();
             }
         } else if now > target + Duration::from_secs(1) {
             // More than a second behind: the machine cannot keep this pace.
@@ -395,9 +419,13 @@ mod tests {
 
     #[test]
     fn max_speed_runs_unpaced_only_without_clients() {
-        let p = Pacer::new(Speedup::Max);
+        let wake = Arc::new(Notify::new());
+        let p = Pacer::new(Speedup::Max, wake.clone());
         assert_eq!(p.factor(false), None);
         assert_eq!(p.factor(true), Some(1.0));
-        assert_eq!(Pacer::new(Speedup::Factor(3.0)).factor(true), Some(3.0));
+        assert_eq!(
+            Pacer::new(Speedup::Factor(3.0), wake).factor(true),
+            Some(3.0)
+        );
     }
 }

@@ -72,7 +72,7 @@ impl ClosedLoop {
             self.ap.handle_measurement(m);
         }
         self.steps += 1;
-        if self.steps % CONTROL_EVERY == 0 {
+        if self.steps.is_multiple_of(CONTROL_EVERY) {
             self.cmd = self.ap.step(self.sim.time());
             while let Some(e) = self.ap.poll_event() {
                 self.events.push(e);
@@ -86,7 +86,7 @@ impl ClosedLoop {
         let end = self.t() + seconds;
         while self.t() < end - 1e-9 {
             self.step();
-            if self.steps % CONTROL_EVERY == 0 {
+            if self.steps.is_multiple_of(CONTROL_EVERY) {
                 each(self);
             }
         }
@@ -98,7 +98,7 @@ impl ClosedLoop {
         let end = self.t() + max_s;
         while self.t() < end - 1e-9 {
             self.step();
-            if self.steps % CONTROL_EVERY == 0 && done(self) {
+            if self.steps.is_multiple_of(CONTROL_EVERY) && done(self) {
                 return true;
             }
         }
@@ -314,7 +314,7 @@ pub fn lawnmower(seed: u64, spec: &LawnmowerSpec) -> Result<LawnmowerReport, Str
     let lead_in = spec.lead_in_m;
     cl.run_until(budget, |c| {
         let seq = c.ap.mission_current() as usize;
-        if seq >= 2 && seq % 2 == 0 && c.ap.mode() == Mode::Auto && !c.mission_finished() {
+        if seq >= 2 && seq.is_multiple_of(2) && c.ap.mode() == Mode::Auto && !c.mission_finished() {
             let k = seq / 2 - 1;
             if k < acc.len() {
                 let (a, b) = (pts[2 * k], pts[2 * k + 1]);

@@ -4,8 +4,8 @@
 use std::net::{Ipv4Addr, SocketAddr};
 use std::time::Duration;
 
-use autopilot::link::FrameDecoder;
-use mavlink::dialects::ardupilotmega::{MavMessage, MavModeFlag, MavState, MavType};
+use fleet_link::dialect::{MavMessage, MavModeFlag, MavState, MavType};
+use fleet_link::FrameDecoder;
 use mission::geo::Geo;
 use sitl::fleet::{Fleet, FleetConfig, PortPlan, SIM_DT};
 use tokio::net::UdpSocket;
@@ -25,6 +25,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         heading_rad: 0.0,
         seed: 7,
         ports: PortPlan {
+            first_sysid: 1,
             bind_ip: Ipv4Addr::LOCALHOST.into(),
             udp_out_ip: Ipv4Addr::LOCALHOST.into(),
             udp_out_base: None,
@@ -35,6 +36,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         },
         state_dir: dir.clone(),
         tlog_dir: Some(dir.join("tlog")),
+        wake: None,
     };
     let mut fleet = Fleet::open(&config).await.unwrap();
     let sources: Vec<SocketAddr> = fleet
@@ -63,8 +65,8 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         let mut d = FrameDecoder::new();
         d.push(&buf[..n]);
         let f = d.next_frame().expect("one frame").expect("valid");
-        assert_eq!(usize::from(f.raw.sender().system_id), i + 1);
-        match f.msg {
+        assert_eq!(usize::from(f.sender().system_id), i + 1);
+        match f.decode().unwrap() {
             MavMessage::HEARTBEAT(h) => {
                 assert_eq!(h.mavtype, MavType::MAV_TYPE_SURFACE_BOAT);
                 assert!(h
@@ -94,7 +96,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
     assert_eq!(sim_states, [13, 13, 13]);
     for sysid in 1..=3 {
         let tlog = dir.join("tlog").join(format!("sys{sysid:03}.tlog"));
-        let (records, bad) = autopilot::link::tlog::read_tlog(&tlog).unwrap();
+        let (records, bad) = fleet_link::tlog::read_tlog(&tlog).unwrap();
         assert_eq!(bad, 0);
         assert!(records.len() > 16, "{} records", records.len());
         assert!(dir.join(format!("sys{sysid:03}")).is_dir());

@@ -5,8 +5,7 @@
 //! A host builds one with [`boat_vehicle`]: the parameter store must hold the
 //! autopilot's groups and the vehicle's ([`param_defs`]).
 
-use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::Message;
+use fleet_link::dialect::MavMessage;
 use mission::geo::Geo;
 use mission::item::{MissionPlan, MissionType};
 use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
@@ -17,7 +16,8 @@ use crate::sensors::FixType;
 
 use super::backend::*;
 use super::identity::Identity;
-use super::{modes, MissionEndpoint, MissionNote, Outgoing, Peer, Vehicle, VehicleEvent};
+use super::{modes, MissionEndpoint, MissionNote, Vehicle, VehicleEvent};
+use fleet_link::{Origin, Outgoing, RawMessage};
 
 /// The echosounder's working range (the seed's single-beam sounder, as the
 /// simulator models it), m.
@@ -252,18 +252,16 @@ impl VehicleBackend for Autopilot {
 }
 
 impl MissionEndpoint<Autopilot> for MissionServer {
-    fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool {
-        MissionServer::handle(self, now, (from.system_id, from.component_id), msg)
+    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
+        MissionServer::handle(self, now, from, msg)
+    }
+
+    fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) -> bool {
+        MissionServer::handle_raw(self, now, from, msg)
     }
 
     fn poll_transmit(&mut self, now: f64) -> Option<Outgoing> {
-        let msg = MissionServer::poll_transmit(self, now)?;
-        // Replies carry their addressee; broadcasts (MISSION_CURRENT) do not.
-        let target = match (msg.target_system_id(), msg.target_component_id()) {
-            (Some(s), c) if s != 0 => Some(Peer::new(s, c.unwrap_or(0))),
-            _ => None,
-        };
-        Some(Outgoing { msg, target })
+        MissionServer::poll_transmit(self, now)
     }
 
     fn handle_timeout(&mut self, now: f64) {
@@ -350,14 +348,14 @@ fn mission_run_state(ap: &Autopilot) -> MissionRunState {
 
 #[cfg(test)]
 mod tests {
-    use mavlink::dialects::ardupilotmega::*;
+    use fleet_link::dialect::*;
     use nalgebra::Vector3;
 
     use super::*;
     use crate::params::encode_param_id;
     use crate::sensors::{GpsFix, ImuSample, Measurement};
 
-    const GCS: Peer = Peer::new(255, 190);
+    const GCS: Origin = Origin::local(255, 190);
 
     /// A boat at rest in the harbour: IMU at 50 Hz, GPS at 5 Hz.
     fn measurements(t0: f64, t1: f64) -> Vec<Measurement> {
@@ -446,7 +444,7 @@ mod tests {
             self.sent
                 .iter()
                 .rev()
-                .find_map(|o| match &o.msg {
+                .find_map(|o| match o.msg.typed()? {
                     MavMessage::COMMAND_ACK(a) => Some(a.result),
                     _ => None,
                 })
@@ -456,7 +454,7 @@ mod tests {
         fn texts(&self) -> Vec<String> {
             self.sent
                 .iter()
-                .filter_map(|o| match &o.msg {
+                .filter_map(|o| match o.msg.typed()? {
                     MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_string()),
                     _ => None,
                 })
@@ -480,8 +478,7 @@ mod tests {
         let mut r = Run::new();
         r.drain();
         assert_eq!(r.v.identity().system_id, 3);
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_SURFACE_BOAT)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::HEARTBEAT(h)) if h.mavtype == MavType::MAV_TYPE_SURFACE_BOAT)));
         r.sent.clear();
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
@@ -507,7 +504,7 @@ mod tests {
             .sent
             .iter()
             .rev()
-            .find_map(|o| match &o.msg {
+            .find_map(|o| match o.msg.typed()? {
                 MavMessage::SYS_STATUS(s) => Some(s.clone()),
                 _ => None,
             })
@@ -521,7 +518,7 @@ mod tests {
             .sent
             .iter()
             .rev()
-            .find_map(|o| match &o.msg {
+            .find_map(|o| match o.msg.typed()? {
                 MavMessage::GLOBAL_POSITION_INT(p) => Some(p.clone()),
                 _ => None,
             })
@@ -531,7 +528,7 @@ mod tests {
         assert!(r
             .sent
             .iter()
-            .any(|o| matches!(o.msg, MavMessage::HOME_POSITION(_))));
+            .any(|o| matches!(o.msg.typed(), Some(MavMessage::HOME_POSITION(_)))));
 
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
@@ -561,9 +558,8 @@ mod tests {
         }));
         for seq in 0..2u16 {
             assert!(
-                r.sent.iter().any(|o| matches!(&o.msg,
-                    MavMessage::MISSION_REQUEST_INT(q) if q.seq == seq)
-                    && o.target == Some(GCS)),
+                r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_REQUEST_INT(q)) if q.seq == seq)
+                    && o.to == Some(GCS)),
                 "no request for {seq}"
             );
             r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
@@ -582,8 +578,7 @@ mod tests {
                 ..MISSION_ITEM_INT_DATA::DEFAULT
             }));
         }
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
         assert!(r.events.iter().any(|e| matches!(e,
             VehicleEvent::MissionChanged { mission_type: MissionType::Mission, plan } if plan.len() == 2)));
         assert_eq!(r.v.backend().mission().len(), 2);
@@ -593,8 +588,7 @@ mod tests {
         assert_eq!(r.v.backend().mode(), Mode::Auto);
         r.sent.clear();
         r.run_until(12.0);
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::MISSION_CURRENT(m) if m.total >= 1 && m.mission_state == MissionState::MISSION_STATE_ACTIVE)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_CURRENT(m)) if m.total >= 1 && m.mission_state == MissionState::MISSION_STATE_ACTIVE)));
         // Parameters set through the vehicle reach the autopilot's store.
         r.send(MavMessage::PARAM_SET(PARAM_SET_DATA {
             param_value: 1.5,

@@ -8,16 +8,19 @@
 //! running the command twice. A repeat with `confirmation` 0 runs again; every
 //! command here is idempotent, so the answer is the same.
 
-use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA,
+use fleet_link::dialect::{
+    MavCmd, MavMessage, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA,
     COMMAND_LONG_DATA, MESSAGE_INTERVAL_DATA, SET_MODE_DATA,
 };
+use fleet_link::{AnyMessage, RawMessage};
 use mission::geo::Geo;
+use num_traits::FromPrimitive;
 
 use super::backend::{Refusal, RefusalKind, Severity, VehicleBackend};
 use super::streams::RateError;
 use super::telemetry::{self, id};
-use super::{modes, Peer, Vehicle, VehicleEvent};
+use super::{modes, Vehicle, VehicleEvent};
+use fleet_link::Origin;
 
 /// How long a command's ACK is kept for retries, s.
 pub const RETRY_WINDOW_S: f64 = 3.0;
@@ -26,22 +29,29 @@ pub const FORCE_MAGIC: f32 = 21196.0;
 /// DO_REPOSITION param 2 bit: switch to GUIDED if not already in it.
 const REPOSITION_CHANGE_MODE: u32 = 1;
 
-/// A command from either message, normalised.
+/// ArduPilot acknowledges the SET_MODE message with a COMMAND_ACK whose
+/// command is SET_MODE's message id, 11; MAVProxy and pymavlink scripts wait
+/// for exactly that.
+const SET_MODE_ACK_COMMAND: u16 = 11;
+
+/// A command from either message, normalised. The command number is kept
+/// as sent: one the dialect does not define is answered UNSUPPORTED.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Cmd {
-    pub command: MavCmd,
+    pub command: u16,
     /// param1..param7; for COMMAND_INT, 5 and 6 are x and y as sent.
     pub p: [f32; 7],
     /// COMMAND_INT's x and y (degrees * 1e7 in global frames).
     pub xy_int: Option<(i32, i32)>,
-    pub frame: Option<MavFrame>,
+    /// COMMAND_INT's frame number (MAV_FRAME).
+    pub frame: Option<u8>,
     pub confirmation: u8,
 }
 
 impl Cmd {
     pub fn from_long(c: &COMMAND_LONG_DATA) -> Self {
         Self {
-            command: c.command,
+            command: c.command as u16,
             p: [
                 c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
             ],
@@ -53,13 +63,57 @@ impl Cmd {
 
     pub fn from_int(c: &COMMAND_INT_DATA) -> Self {
         Self {
-            command: c.command,
+            command: c.command as u16,
             p: [
                 c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
             ],
             xy_int: Some((c.x, c.y)),
-            frame: Some(c.frame),
+            frame: Some(c.frame as u8),
             confirmation: 0,
+        }
+    }
+
+    /// A COMMAND_LONG or COMMAND_INT read field by field (its command or
+    /// frame number is one the dialect does not define).
+    pub fn from_raw(m: &RawMessage) -> Option<Self> {
+        let f = |name: &str| m.float(name).unwrap_or(0.0) as f32;
+        let i = |name: &str| m.int(name).unwrap_or(0);
+        let command = i("command") as u16;
+        match m.name() {
+            "COMMAND_LONG" => Some(Self {
+                command,
+                p: [
+                    f("param1"),
+                    f("param2"),
+                    f("param3"),
+                    f("param4"),
+                    f("param5"),
+                    f("param6"),
+                    f("param7"),
+                ],
+                xy_int: None,
+                frame: None,
+                confirmation: i("confirmation") as u8,
+            }),
+            "COMMAND_INT" => {
+                let (x, y) = (i("x") as i32, i("y") as i32);
+                Some(Self {
+                    command,
+                    p: [
+                        f("param1"),
+                        f("param2"),
+                        f("param3"),
+                        f("param4"),
+                        x as f32,
+                        y as f32,
+                        f("z"),
+                    ],
+                    xy_int: Some((x, y)),
+                    frame: Some(i("frame") as u8),
+                    confirmation: 0,
+                })
+            }
+            _ => None,
         }
     }
 
@@ -95,7 +149,7 @@ impl Cmd {
 
 #[derive(Debug, Clone, Copy)]
 struct Answered {
-    peer: Peer,
+    peer: Origin,
     cmd: Cmd,
     t: f64,
     result: MavResult,
@@ -108,7 +162,7 @@ pub(super) struct RetryCache {
 }
 
 impl RetryCache {
-    fn lookup(&mut self, now: f64, peer: Peer, cmd: &Cmd) -> Option<MavResult> {
+    fn lookup(&mut self, now: f64, peer: Origin, cmd: &Cmd) -> Option<MavResult> {
         self.recent.retain(|a| now - a.t <= RETRY_WINDOW_S);
         self.recent
             .iter()
@@ -117,7 +171,7 @@ impl RetryCache {
             .map(|a| a.result)
     }
 
-    fn remember(&mut self, now: f64, peer: Peer, cmd: Cmd, result: MavResult) {
+    fn remember(&mut self, now: f64, peer: Origin, cmd: Cmd, result: MavResult) {
         const KEEP: usize = 32;
         if self.recent.len() >= KEEP {
             self.recent.remove(0);
@@ -151,18 +205,35 @@ const FAILED: MavResult = MavResult::MAV_RESULT_FAILED;
 const UNSUPPORTED: MavResult = MavResult::MAV_RESULT_UNSUPPORTED;
 
 impl<B: VehicleBackend> Vehicle<B> {
-    fn ack(&mut self, from: Peer, command: MavCmd, result: MavResult) {
-        self.send(
-            MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+    /// COMMAND_ACK to the sender, on its link; a command number the
+    /// dialect does not define is echoed all the same.
+    fn ack(&mut self, from: Origin, command: u16, result: MavResult) {
+        let msg: AnyMessage = match MavCmd::from_u16(command) {
+            Some(command) => MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                 command,
                 result,
                 progress: 0,
                 result_param2: 0,
-                target_system: from.system_id,
-                target_component: from.component_id,
-            }),
-            Some(from),
-        );
+                target_system: from.addr.system_id,
+                target_component: from.addr.component_id,
+            })
+            .into(),
+            None => {
+                let mut ack =
+                    RawMessage::named("COMMAND_ACK").expect("COMMAND_ACK is in the dialect");
+                for (name, value) in [
+                    ("command", i64::from(command)),
+                    ("result", result as i64),
+                    ("target_system", i64::from(from.addr.system_id)),
+                    ("target_component", i64::from(from.addr.component_id)),
+                ] {
+                    ack.set_int(name, value)
+                        .expect("COMMAND_ACK has these fields");
+                }
+                ack.into()
+            }
+        };
+        self.send(msg, Some(from));
     }
 
     /// Reports a refusal to the operator (unless the backend's own text
@@ -183,7 +254,7 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
     }
 
-    pub(super) fn command(&mut self, now: f64, from: Peer, cmd: Cmd) {
+    pub(super) fn command(&mut self, now: f64, from: Origin, cmd: Cmd) {
         if cmd.confirmation > 0 {
             if let Some(result) = self.commands.lookup(now, from, &cmd) {
                 self.ack(from, cmd.command, result);
@@ -199,9 +270,12 @@ impl<B: VehicleBackend> Vehicle<B> {
         self.outbox.extend(produced);
     }
 
-    fn run(&mut self, now: f64, from: Peer, c: &Cmd) -> MavResult {
+    fn run(&mut self, now: f64, from: Origin, c: &Cmd) -> MavResult {
         use MavCmd::*;
-        match c.command {
+        let Some(command) = MavCmd::from_u16(c.command) else {
+            return UNSUPPORTED; // a number no dialect we know defines
+        };
+        match command {
             MAV_CMD_COMPONENT_ARM_DISARM => self.arm_disarm(now, c),
             MAV_CMD_DO_SET_MODE => {
                 if (c.p[0] as u32) & MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as u32
@@ -342,7 +416,7 @@ impl<B: VehicleBackend> Vehicle<B> {
 
     /// Sends message `msg_id` built from the state at `now`; false when the
     /// vehicle has no data for it.
-    fn send_now(&mut self, now: f64, msg_id: u32, to: Option<Peer>) -> bool {
+    fn send_now(&mut self, now: f64, msg_id: u32, to: Option<Origin>) -> bool {
         let snap = self.backend.snapshot(now);
         let cx = self.context(now);
         let msgs = telemetry::build(msg_id, &snap, &cx);
@@ -486,7 +560,7 @@ impl<B: VehicleBackend> Vehicle<B> {
 
     /// SET_MODE (pymavlink's `set_mode` for ArduPilot): answered, as
     /// ArduPilot does, with a COMMAND_ACK for DO_SET_MODE.
-    pub(super) fn set_mode_message(&mut self, now: f64, from: Peer, m: &SET_MODE_DATA) {
+    pub(super) fn set_mode_message(&mut self, now: f64, from: Origin, m: &SET_MODE_DATA) {
         let result = if m
             .base_mode
             .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
@@ -499,12 +573,12 @@ impl<B: VehicleBackend> Vehicle<B> {
             );
             UNSUPPORTED
         };
-        self.ack(from, MavCmd::MAV_CMD_DO_SET_MODE, result);
+        self.ack(from, SET_MODE_ACK_COMMAND, result);
     }
 
     /// MISSION_SET_CURRENT (MAVSDK): no ACK in the protocol; MISSION_CURRENT
     /// with the new seq confirms, a STATUSTEXT explains a refusal.
-    pub(super) fn mission_set_current(&mut self, now: f64, _from: Peer, seq: u16) {
+    pub(super) fn mission_set_current(&mut self, now: f64, _from: Origin, seq: u16) {
         self.set_current(now, seq);
     }
 }

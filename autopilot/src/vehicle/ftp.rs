@@ -4,9 +4,9 @@
 //! back to PARAM_REQUEST_LIST only after a NAK or a timeout: a quick NAK saves
 //! every connect several seconds. This vehicle has no file system to serve.
 
-use mavlink::dialects::ardupilotmega::{MavMessage, FILE_TRANSFER_PROTOCOL_DATA};
+use fleet_link::dialect::{MavMessage, FILE_TRANSFER_PROTOCOL_DATA};
 
-use super::Peer;
+use fleet_link::Addr;
 
 /// FTP opcode of a negative answer.
 pub const OP_NAK: u8 = 129;
@@ -24,7 +24,7 @@ const OP_OPEN_FILE_RO: u8 = 4;
 
 /// The answer to one FTP request, or `None` for a frame that is itself an
 /// answer (ACK/NAK from someone else's server).
-pub fn answer(from: Peer, req: &FILE_TRANSFER_PROTOCOL_DATA) -> Option<MavMessage> {
+pub fn answer(from: Addr, req: &FILE_TRANSFER_PROTOCOL_DATA) -> Option<MavMessage> {
     let p = &req.payload;
     let seq = u16::from_le_bytes([p[0], p[1]]);
     let session = p[2];
@@ -72,7 +72,7 @@ mod tests {
             target_component: 1,
             payload,
         };
-        let Some(MavMessage::FILE_TRANSFER_PROTOCOL(a)) = answer(Peer::new(255, 190), &req) else {
+        let Some(MavMessage::FILE_TRANSFER_PROTOCOL(a)) = answer(Addr::new(255, 190), &req) else {
             panic!("no answer")
         };
         assert_eq!(u16::from_le_bytes([a.payload[0], a.payload[1]]), 42);
@@ -82,6 +82,6 @@ mod tests {
         assert_eq!((a.target_system, a.target_component), (255, 190));
         let mut nak = req;
         nak.payload[3] = OP_NAK;
-        assert!(answer(Peer::new(255, 190), &nak).is_none());
+        assert!(answer(Addr::new(255, 190), &nak).is_none());
     }
 }

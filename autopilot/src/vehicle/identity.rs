@@ -6,7 +6,7 @@
 //! MAVProxy and MAVSDK decode modes the same way. The software itself is
 //! identified honestly (own vendor and product ids, own version, banner).
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavAutopilot, MavMessage, MavModeFlag, MavProtocolCapability, MavState, MavType,
     AUTOPILOT_VERSION_DATA, HEARTBEAT_DATA, PROTOCOL_VERSION_DATA,
 };

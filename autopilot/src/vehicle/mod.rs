@@ -39,10 +39,11 @@ mod tests;
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::{
-    MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, PING_DATA, TIMESYNC_DATA,
+use fleet_link::dialect::{
+    MavMessage, MavMissionResult, MavMissionType, Message, MISSION_ACK_DATA, PING_DATA,
+    TIMESYNC_DATA,
 };
-use mavlink::Message;
+use fleet_link::{Addr, AnyMessage, DecodeError, LinkId, Origin, Outgoing, RawFrame, RawMessage};
 
 use mission::item::{MissionPlan, MissionType};
 
@@ -53,31 +54,6 @@ use identity::Identity;
 use param_service::{Lookup, ParamLists};
 use streams::Streams;
 use systems::Systems;
-
-/// A MAVLink endpoint: system and component id.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct Peer {
-    pub system_id: u8,
-    pub component_id: u8,
-}
-
-impl Peer {
-    pub const fn new(system_id: u8, component_id: u8) -> Self {
-        Self {
-            system_id,
-            component_id,
-        }
-    }
-}
-
-/// A message to send. `target: None` goes to every peer of the link
-/// (telemetry, STATUSTEXT); `Some(peer)` is a reply that the link layer should
-/// send to where it last heard `peer` from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outgoing {
-    pub msg: MavMessage,
-    pub target: Option<Peer>,
-}
 
 /// Something the host of the vehicle must act on. Drain these with
 /// [`Vehicle::poll_event`] *before* [`Vehicle::poll_transmit`]: an accepted
@@ -105,7 +81,11 @@ pub enum MissionNote {
 /// message is offered to it first. `B` is the backend it hands plans to.
 pub trait MissionEndpoint<B> {
     /// Handles `msg`; false when it is not a mission-protocol message.
-    fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool;
+    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool;
+    /// Handles a message whose fields the dialect's enums cannot hold (an
+    /// undefined frame or mission type); false when it is not one of the
+    /// mission protocol's.
+    fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) -> bool;
     fn poll_transmit(&mut self, now: f64) -> Option<Outgoing>;
     fn handle_timeout(&mut self, now: f64);
     fn poll_timeout(&self) -> Option<f64>;
@@ -302,8 +282,11 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
     }
 
-    fn send(&mut self, msg: MavMessage, target: Option<Peer>) {
-        self.outbox.push_back(Outgoing { msg, target });
+    fn send(&mut self, msg: impl Into<AnyMessage>, to: Option<Origin>) {
+        self.outbox.push_back(Outgoing {
+            msg: msg.into(),
+            to,
+        });
     }
 
     /// Queues a STATUSTEXT for everyone.
@@ -315,27 +298,52 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
     }
 
-    /// True when `msg` is addressed to some other system or component.
-    fn addressed_elsewhere(&self, msg: &MavMessage) -> bool {
-        let sys = msg.target_system_id().unwrap_or(0);
-        let comp = msg.target_component_id().unwrap_or(0);
-        (sys != 0 && sys != self.identity.system_id)
-            || (comp != 0 && comp != self.identity.component_id)
+    fn me(&self) -> Addr {
+        Addr::new(self.identity.system_id, self.identity.component_id)
+    }
+
+    /// Feeds one received frame from link `link`: decoded and handled, or,
+    /// when a field holds a value the dialect's enums do not define, handled
+    /// field by field so that the protocol's error answer still goes out.
+    /// The error tells the host what it could not use at all (an unknown
+    /// message id, a payload that fits nothing).
+    pub fn handle_frame(
+        &mut self,
+        now: f64,
+        link: LinkId,
+        frame: &RawFrame,
+    ) -> Result<(), DecodeError> {
+        let from = Origin::new(frame.sender(), link);
+        match frame.decode() {
+            Ok(msg) => {
+                self.handle(now, from, &msg);
+                Ok(())
+            }
+            Err(e @ DecodeError::InvalidEnum { .. }) => {
+                if let Some(raw) = frame.raw_message() {
+                    self.handle_raw(now, from, &raw);
+                }
+                Err(e)
+            }
+            Err(e) => Err(e),
+        }
     }
 
     /// Feeds one decoded message from `from`.
-    pub fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) {
+    pub fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) {
         self.last_now = self.last_now.max(now);
-        if from.system_id == self.identity.system_id
-            && from.component_id == self.identity.component_id
-        {
+        if from.addr == self.me() {
             return; // our own frame echoed back by a router
         }
         if self.systems.observe(now, from, msg) {
             let banner = self.identity.banner();
             self.text(Severity::Info, &banner);
         }
-        if self.addressed_elsewhere(msg) {
+        let target = Addr::new(
+            msg.target_system_id().unwrap_or(0),
+            msg.target_component_id().unwrap_or(0),
+        );
+        if !target.includes(self.me()) {
             return;
         }
         if let Some(m) = self.mission.as_mut() {
@@ -356,17 +364,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             MavMessage::SET_MODE(m) => self.set_mode_message(now, from, m),
             MavMessage::MISSION_SET_CURRENT(m) => self.mission_set_current(now, from, m.seq),
             MavMessage::PARAM_REQUEST_LIST(_) => self.lists.start(now, from),
-            MavMessage::PARAM_REQUEST_READ(r) => {
-                let store = self.backend.params();
-                match param_service::lookup(store, r.param_index, &r.param_id) {
-                    Lookup::Found(i) => {
-                        if let Some(m) = param_service::param_value(store, i) {
-                            self.send(m, Some(from));
-                        }
-                    }
-                    Lookup::NotFound(why) => self.text(Severity::Warning, &why),
-                }
-            }
+            MavMessage::PARAM_REQUEST_READ(r) => self.param_read(from, r.param_index, &r.param_id),
             MavMessage::PARAM_SET(p) => self.param_set(now, from, &p.param_id, p.param_value),
             MavMessage::REQUEST_DATA_STREAM(r) => self.streams.request_data_stream(
                 now,
@@ -379,8 +377,8 @@ impl<B: VehicleBackend> Vehicle<B> {
                     MavMessage::PING(PING_DATA {
                         time_usec: p.time_usec,
                         seq: p.seq,
-                        target_system: from.system_id,
-                        target_component: from.component_id,
+                        target_system: from.addr.system_id,
+                        target_component: from.addr.component_id,
                     }),
                     Some(from),
                 );
@@ -390,14 +388,14 @@ impl<B: VehicleBackend> Vehicle<B> {
                     MavMessage::TIMESYNC(TIMESYNC_DATA {
                         tc1: (now * 1e9) as i64,
                         ts1: t.ts1,
-                        target_system: from.system_id,
-                        target_component: from.component_id,
+                        target_system: from.addr.system_id,
+                        target_component: from.addr.component_id,
                     }),
                     Some(from),
                 );
             }
             MavMessage::FILE_TRANSFER_PROTOCOL(f) => {
-                if let Some(m) = ftp::answer(from, f) {
+                if let Some(m) = ftp::answer(from.addr, f) {
                     self.send(m, Some(from));
                 }
             }
@@ -406,9 +404,78 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
     }
 
+    /// Feeds a message that the typed decoder refused because a field holds
+    /// a value its enum does not define: ArduPilot answers these, and so
+    /// does this vehicle. A command with an unknown number gets COMMAND_ACK
+    /// UNSUPPORTED naming that number; the mission protocol's messages get
+    /// its errors; a PARAM_SET with an undefined type sets the value (the
+    /// parameter's own type decides, as in ArduPilot); a HEARTBEAT with an
+    /// undefined type still makes its sender known.
+    pub fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) {
+        self.last_now = self.last_now.max(now);
+        if from.addr == self.me() {
+            return;
+        }
+        let field = |name: &str| msg.int(name).unwrap_or(0);
+        if msg.name() == "HEARTBEAT" {
+            self.systems.observe_heartbeat(
+                now,
+                from,
+                field("mavtype") as u8,
+                field("custom_mode") as u32,
+            );
+            return;
+        }
+        let target = Addr::new(
+            field("target_system") as u8,
+            field("target_component") as u8,
+        );
+        if !target.includes(self.me()) {
+            return;
+        }
+        if let Some(m) = self.mission.as_mut() {
+            if m.handle_raw(now, from, msg) {
+                self.sync_mission(now);
+                return;
+            }
+        }
+        match msg.name() {
+            "COMMAND_LONG" | "COMMAND_INT" => {
+                if let Some(cmd) = commands::Cmd::from_raw(msg) {
+                    self.command(now, from, cmd);
+                }
+            }
+            "PARAM_SET" => {
+                if let Ok(id) = msg.text("param_id") {
+                    let mut raw_id = [0u8; 16];
+                    let n = id.len().min(16);
+                    raw_id[..n].copy_from_slice(&id.as_bytes()[..n]);
+                    let value = msg.float("param_value").unwrap_or(f64::NAN) as f32;
+                    self.param_set(now, from, &raw_id, value);
+                }
+            }
+            "MISSION_COUNT" | "MISSION_REQUEST_LIST" | "MISSION_CLEAR_ALL" => {
+                self.no_mission_protocol_raw(from, field("mission_type") as u8)
+            }
+            _ => {}
+        }
+    }
+
+    fn param_read(&mut self, from: Origin, index: i16, id: &[u8; 16]) {
+        let store = self.backend.params();
+        match param_service::lookup(store, index, id) {
+            Lookup::Found(i) => {
+                if let Some(m) = param_service::param_value(store, i) {
+                    self.send(m, Some(from));
+                }
+            }
+            Lookup::NotFound(why) => self.text(Severity::Warning, &why),
+        }
+    }
+
     /// Without an embedded mission endpoint, mission requests are refused
     /// at once rather than left to time out.
-    fn no_mission_protocol(&mut self, from: Peer, msg: &MavMessage) {
+    fn no_mission_protocol(&mut self, from: Origin, msg: &MavMessage) {
         let mission_type = match msg {
             MavMessage::MISSION_COUNT(m) => m.mission_type,
             MavMessage::MISSION_REQUEST_LIST(m) => m.mission_type,
@@ -417,8 +484,8 @@ impl<B: VehicleBackend> Vehicle<B> {
         };
         self.send(
             MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: from.system_id,
-                target_component: from.component_id,
+                target_system: from.addr.system_id,
+                target_component: from.addr.component_id,
                 mavtype: MavMissionResult::MAV_MISSION_UNSUPPORTED,
                 mission_type,
                 opaque_id: 0,
@@ -428,7 +495,25 @@ impl<B: VehicleBackend> Vehicle<B> {
         let _: MavMissionType = mission_type;
     }
 
-    fn param_set(&mut self, now: f64, from: Peer, id: &[u8; 16], value: f32) {
+    /// [`Self::no_mission_protocol`] for a mission type the dialect lacks.
+    fn no_mission_protocol_raw(&mut self, from: Origin, mission_type: u8) {
+        if self.mission.is_some() {
+            return;
+        }
+        let mut ack = RawMessage::named("MISSION_ACK").expect("MISSION_ACK is in the dialect");
+        for (name, value) in [
+            ("target_system", i64::from(from.addr.system_id)),
+            ("target_component", i64::from(from.addr.component_id)),
+            ("mavtype", MavMissionResult::MAV_MISSION_UNSUPPORTED as i64),
+            ("mission_type", i64::from(mission_type)),
+        ] {
+            ack.set_int(name, value)
+                .expect("MISSION_ACK has these fields");
+        }
+        self.send(ack, Some(from));
+    }
+
+    fn param_set(&mut self, now: f64, from: Origin, id: &[u8; 16], value: f32) {
         let index = match param_service::lookup_name(self.backend.params(), id) {
             Lookup::Found(i) => i,
             Lookup::NotFound(why) => {
@@ -474,7 +559,7 @@ impl<B: VehicleBackend> Vehicle<B> {
                 }
                 BackendEvent::MissionItemReached { seq } => self.send(
                     MavMessage::MISSION_ITEM_REACHED(
-                        mavlink::dialects::ardupilotmega::MISSION_ITEM_REACHED_DATA { seq },
+                        fleet_link::dialect::MISSION_ITEM_REACHED_DATA { seq },
                     ),
                     None,
                 ),
@@ -523,8 +608,8 @@ impl<B: VehicleBackend> Vehicle<B> {
         if !self.lists.is_idle() {
             let mut out = Vec::new();
             self.lists.poll(now, self.backend.params(), &mut out);
-            for (m, peer) in out {
-                self.send(m, Some(peer));
+            for (m, to) in out {
+                self.send(m, Some(to));
             }
         }
         if self.outbox.is_empty() {

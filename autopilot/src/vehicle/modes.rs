@@ -3,7 +3,7 @@
 //! `mode_mapping`, MAVSDK's ArduPilot quirks) all decode these numbers, so they
 //! are fixed by the profile, not by us.
 
-use mavlink::dialects::ardupilotmega::MavModeFlag;
+use fleet_link::dialect::MavModeFlag;
 
 pub const MANUAL: u32 = 0;
 pub const ACRO: u32 = 1;

@@ -10,11 +10,11 @@
 //! Values are C-cast encoded (the float carries the value, ArduPilot's
 //! scheme); integer parameters are typed INT32 so clients show whole numbers.
 
-use mavlink::dialects::ardupilotmega::{MavMessage, MavParamType, PARAM_VALUE_DATA};
+use fleet_link::dialect::{MavMessage, MavParamType, PARAM_VALUE_DATA};
 
 use crate::params::{decode_param_id, encode_param_id, ParamDef, ParamStore};
 
-use super::Peer;
+use fleet_link::Origin;
 
 /// Values sent per burst of a list transfer.
 pub const BURST: usize = 10;
@@ -45,7 +45,7 @@ pub fn param_value(store: &ParamStore, index: usize) -> Option<MavMessage> {
 /// A list transfer in progress for one peer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct ListTransfer {
-    peer: Peer,
+    peer: Origin,
     next: usize,
 }
 
@@ -91,7 +91,7 @@ pub struct ParamLists {
 
 impl ParamLists {
     /// Starts (or restarts, for a peer that asks again) a full list.
-    pub fn start(&mut self, now: f64, peer: Peer) {
+    pub fn start(&mut self, now: f64, peer: Origin) {
         self.transfers.retain(|t| t.peer != peer);
         self.transfers.push(ListTransfer { peer, next: 0 });
         if self.transfers.len() == 1 {
@@ -104,7 +104,7 @@ impl ParamLists {
     }
 
     /// Appends the values due at `now` to `out`, each addressed to its peer.
-    pub fn poll(&mut self, now: f64, store: &ParamStore, out: &mut Vec<(MavMessage, Peer)>) {
+    pub fn poll(&mut self, now: f64, store: &ParamStore, out: &mut Vec<(MavMessage, Origin)>) {
         if self.transfers.is_empty() || now < self.next_burst_t {
             return;
         }
@@ -194,8 +194,8 @@ mod tests {
             ParamDef::int("P11", 0.0, 1.0, 0.0, ""),
         ];
         let s = ParamStore::new([MANY]);
-        let a = Peer::new(255, 190);
-        let b = Peer::new(245, 0);
+        let a = Origin::local(255, 190);
+        let b = Origin::local(245, 0);
         let mut l = ParamLists::default();
         l.start(0.0, a);
         l.start(0.0, b);

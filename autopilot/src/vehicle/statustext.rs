@@ -1,6 +1,6 @@
 //! STATUSTEXT, split into MAVLink 2 chunks when longer than 50 bytes.
 
-use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity, STATUSTEXT_DATA};
+use fleet_link::dialect::{MavMessage, MavSeverity, STATUSTEXT_DATA};
 
 use super::backend::Severity;
 
@@ -48,7 +48,7 @@ pub fn statustext(severity: Severity, text: &str, chunk_id: u16) -> Vec<MavMessa
         .enumerate()
         .map(|(i, c)| one(c, id, i as u8))
         .collect();
-    if bytes.len() % 50 == 0 {
+    if bytes.len().is_multiple_of(50) {
         out.push(one(&[], id, out.len() as u8));
     }
     out

@@ -160,11 +160,11 @@ impl BoatStorage {
 
 #[cfg(test)]
 mod tests {
-    use mavlink::dialects::ardupilotmega::*;
+    use fleet_link::dialect::*;
 
     use super::*;
     use crate::params::encode_param_id;
-    use crate::vehicle::Peer;
+    use fleet_link::Origin;
 
     fn temp_dir(tag: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("boat-storage-{}-{tag}", std::process::id()));
@@ -175,7 +175,7 @@ mod tests {
     fn set(v: &mut Vehicle<Autopilot>, name: &str, value: f32) {
         v.handle(
             1.0,
-            Peer::new(255, 190),
+            Origin::local(255, 190),
             &MavMessage::PARAM_SET(PARAM_SET_DATA {
                 param_value: value,
                 target_system: 0,
@@ -224,7 +224,7 @@ mod tests {
         );
         let mut texts = Vec::new();
         while let Some(o) = v.poll_transmit(0.0) {
-            if let MavMessage::STATUSTEXT(s) = o.msg {
+            if let Some(MavMessage::STATUSTEXT(s)) = o.msg.typed() {
                 texts.push(s.severity);
             }
         }

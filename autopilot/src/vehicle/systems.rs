@@ -4,16 +4,24 @@
 
 use std::collections::BTreeMap;
 
-use mavlink::dialects::ardupilotmega::{MavMessage, MavType};
+use fleet_link::dialect::{MavMessage, MavType};
 use mission::geo::Geo;
 
-use super::Peer;
+use fleet_link::Origin;
+
+impl SystemInfo {
+    pub fn is_gcs(&self) -> bool {
+        self.mav_type == MavType::MAV_TYPE_GCS as u8
+    }
+}
 
 /// What was last heard from one system.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SystemInfo {
-    pub peer: Peer,
-    pub mav_type: MavType,
+    /// Its address and the link it was last heard on.
+    pub origin: Origin,
+    /// MAV_TYPE as sent (a number the dialect may not define is kept).
+    pub mav_type: u8,
     pub custom_mode: u32,
     /// Time of the last HEARTBEAT, s (vehicle clock).
     pub last_heartbeat: f64,
@@ -39,25 +47,13 @@ pub struct Systems {
 impl Systems {
     /// Records `msg` from `from`; returns true when it was the first
     /// HEARTBEAT heard from a ground station.
-    pub fn observe(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool {
+    pub fn observe(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
         match msg {
             MavMessage::HEARTBEAT(h) => {
-                let new = !self.by_id.contains_key(&from.system_id);
-                let e = self.by_id.entry(from.system_id).or_insert(SystemInfo {
-                    peer: from,
-                    mav_type: h.mavtype,
-                    custom_mode: h.custom_mode,
-                    last_heartbeat: now,
-                    position: None,
-                });
-                e.peer = from;
-                e.mav_type = h.mavtype;
-                e.custom_mode = h.custom_mode;
-                e.last_heartbeat = now;
-                new && h.mavtype == MavType::MAV_TYPE_GCS
+                self.observe_heartbeat(now, from, h.mavtype as u8, h.custom_mode)
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
-                if let Some(e) = self.by_id.get_mut(&from.system_id) {
+                if let Some(e) = self.by_id.get_mut(&from.addr.system_id) {
                     e.position = Some(HeardPosition {
                         geo: Geo::from_e7(p.lat, p.lon, f64::from(p.alt) / 1000.0),
                         vel_ned: [
@@ -76,6 +72,31 @@ impl Systems {
         }
     }
 
+    /// Records a HEARTBEAT given field by field (its type may be one the
+    /// dialect does not define: the sender is known all the same). Returns
+    /// true when it was the first heard from a ground station.
+    pub fn observe_heartbeat(
+        &mut self,
+        now: f64,
+        from: Origin,
+        mav_type: u8,
+        custom_mode: u32,
+    ) -> bool {
+        let new = !self.by_id.contains_key(&from.addr.system_id);
+        let e = self.by_id.entry(from.addr.system_id).or_insert(SystemInfo {
+            origin: from,
+            mav_type,
+            custom_mode,
+            last_heartbeat: now,
+            position: None,
+        });
+        e.origin = from;
+        e.mav_type = mav_type;
+        e.custom_mode = custom_mode;
+        e.last_heartbeat = now;
+        new && e.is_gcs()
+    }
+
     pub fn get(&self, system_id: u8) -> Option<&SystemInfo> {
         self.by_id.get(&system_id)
     }
@@ -88,7 +109,7 @@ impl Systems {
     pub fn last_gcs_heartbeat(&self) -> Option<f64> {
         self.by_id
             .values()
-            .filter(|s| s.mav_type == MavType::MAV_TYPE_GCS)
+            .filter(|s| s.is_gcs())
             .map(|s| s.last_heartbeat)
             .max_by(f64::total_cmp)
     }

@@ -3,7 +3,7 @@
 //! always set explicitly: the generated `Default`s of the bitflags types are
 //! their first flag, not empty.
 
-use mavlink::dialects::ardupilotmega::*;
+use fleet_link::dialect::*;
 
 use super::backend::{MissionRunState, Subsystem, VehicleSnapshot};
 use super::identity::{self, Identity};

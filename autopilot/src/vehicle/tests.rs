@@ -7,7 +7,7 @@
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::*;
+use fleet_link::dialect::*;
 use mission::geo::{haversine_m, Geo, LocalFrame, Ned};
 
 use super::backend::*;
@@ -17,8 +17,8 @@ use super::*;
 use crate::params::{encode_param_id, ParamDef, ParamError, ParamStore};
 use crate::sensors::{BatteryBank, BatterySample, DepthSample, FixType, GpsFix};
 
-const GCS: Peer = Peer::new(255, 190);
-const SCRIPT: Peer = Peer::new(255, 0);
+const GCS: Origin = Origin::local(255, 190);
+const SCRIPT: Origin = Origin::local(255, 0);
 const HARBOUR: Geo = Geo::new(57.05, 9.92, 0.0);
 
 const BOAT_PARAMS: &[ParamDef] = &[
@@ -308,7 +308,7 @@ impl Sim {
         }
     }
 
-    fn send(&mut self, from: Peer, msg: MavMessage) {
+    fn send(&mut self, from: Origin, msg: MavMessage) {
         let start = self.sent.len();
         self.v.handle(self.t, from, &msg);
         self.drain();
@@ -326,13 +326,22 @@ impl Sim {
         self.sent.clear();
     }
 
-    /// The COMMAND_ACKs sent, with their target.
-    fn acks(&self) -> Vec<(COMMAND_ACK_DATA, Option<Peer>)> {
+    /// The COMMAND_ACKs sent (typed or raw: the command number may be one
+    /// the dialect lacks), with their target.
+    fn acks(&self) -> Vec<(Ack, Option<Origin>)> {
         self.sent
             .iter()
-            .filter_map(|(_, o)| match &o.msg {
-                MavMessage::COMMAND_ACK(a) => Some((a.clone(), o.target)),
-                _ => None,
+            .filter(|(_, o)| o.msg.message_id() == 77)
+            .map(|(_, o)| {
+                let raw = o.msg.to_raw();
+                let f = |n: &str| raw.int(n).unwrap();
+                let ack = Ack {
+                    command: f("command") as u16,
+                    result: num_traits::FromPrimitive::from_i64(f("result")).unwrap(),
+                    target_system: f("target_system") as u8,
+                    target_component: f("target_component") as u8,
+                };
+                (ack, o.to)
             })
             .collect()
     }
@@ -340,7 +349,7 @@ impl Sim {
     fn texts(&self) -> Vec<String> {
         self.sent
             .iter()
-            .filter_map(|(_, o)| match &o.msg {
+            .filter_map(|(_, o)| match o.msg.typed()? {
                 MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_string()),
                 _ => None,
             })
@@ -389,15 +398,24 @@ fn gcs_heartbeat() -> MavMessage {
     })
 }
 
-fn last_ack(s: &Sim) -> COMMAND_ACK_DATA {
-    s.acks().last().expect("no COMMAND_ACK").0.clone()
+/// A COMMAND_ACK as sent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ack {
+    command: u16,
+    result: MavResult,
+    target_system: u8,
+    target_component: u8,
+}
+
+fn last_ack(s: &Sim) -> Ack {
+    s.acks().last().expect("no COMMAND_ACK").0
 }
 
 #[test]
 fn banner_first_then_heartbeat_with_rover_identity_at_1_hz() {
     let mut s = Sim::new();
     s.run_until(9.5);
-    match &s.sent[0].1.msg {
+    match s.sent[0].1.msg.typed().unwrap() {
         MavMessage::STATUSTEXT(t) => {
             assert!(t
                 .text
@@ -410,7 +428,7 @@ fn banner_first_then_heartbeat_with_rover_identity_at_1_hz() {
     let hbs: Vec<_> = s
         .sent
         .iter()
-        .filter_map(|(t, o)| match &o.msg {
+        .filter_map(|(t, o)| match o.msg.typed()? {
             MavMessage::HEARTBEAT(h) => Some((*t, h.clone())),
             _ => None,
         })
@@ -458,7 +476,7 @@ fn every_minimal_and_expected_message_arrives_within_5_s() {
     assert!(s
         .sent
         .iter()
-        .all(|(_, o)| o.target.is_none() || matches!(o.msg, MavMessage::STATUSTEXT(_))));
+        .all(|(_, o)| o.to.is_none() || matches!(o.msg.typed(), Some(MavMessage::STATUSTEXT(_)))));
 }
 
 #[test]
@@ -468,7 +486,7 @@ fn battery_status_one_per_bank_with_four_cells() {
     let banks: Vec<BATTERY_STATUS_DATA> = s
         .sent
         .iter()
-        .filter_map(|(_, o)| match &o.msg {
+        .filter_map(|(_, o)| match o.msg.typed()? {
             MavMessage::BATTERY_STATUS(b) => Some(b.clone()),
             _ => None,
         })
@@ -498,7 +516,7 @@ fn echosounder_as_distance_sensor_down_and_water_depth() {
     let d = s
         .sent
         .iter()
-        .find_map(|(_, o)| match &o.msg {
+        .find_map(|(_, o)| match o.msg.typed()? {
             MavMessage::DISTANCE_SENSOR(d) => Some(d.clone()),
             _ => None,
         })
@@ -513,7 +531,7 @@ fn echosounder_as_distance_sensor_down_and_water_depth() {
     let w = s
         .sent
         .iter()
-        .find_map(|(_, o)| match &o.msg {
+        .find_map(|(_, o)| match o.msg.typed()? {
             MavMessage::WATER_DEPTH(w) => Some(w.clone()),
             _ => None,
         })
@@ -531,7 +549,7 @@ fn sys_status_gps_bits_tell_the_truth() {
         s.sent
             .iter()
             .rev()
-            .find_map(|(_, o)| match &o.msg {
+            .find_map(|(_, o)| match o.msg.typed()? {
                 MavMessage::SYS_STATUS(x) => Some(x.clone()),
                 _ => None,
             })
@@ -564,13 +582,12 @@ fn qgc_connect_sequence() {
         .any(|t| t.starts_with(identity::SOFTWARE_NAME)));
     s.send(GCS, request_message(id::AUTOPILOT_VERSION));
     let a = last_ack(&s);
-    assert_eq!(a.command, MavCmd::MAV_CMD_REQUEST_MESSAGE);
+    assert_eq!(a.command, MavCmd::MAV_CMD_REQUEST_MESSAGE as u16);
     assert_eq!(a.result, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!((a.target_system, a.target_component), (255, 190));
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::AUTOPILOT_VERSION(v) if v.capabilities.contains(
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::AUTOPILOT_VERSION(v)) if v.capabilities.contains(
             MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT))
-        && o.target == Some(GCS)));
+        && o.to == Some(GCS)));
     // AVAILABLE_MODES (435) and COMPONENT_METADATA (397): UNSUPPORTED at once.
     for unsupported in [435, 397] {
         s.send(GCS, request_message(unsupported));
@@ -588,8 +605,7 @@ fn qgc_connect_sequence() {
             payload,
         }),
     );
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::FILE_TRANSFER_PROTOCOL(f) if f.payload[3] == ftp::OP_NAK)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::FILE_TRANSFER_PROTOCOL(f)) if f.payload[3] == ftp::OP_NAK)));
     // PARAM_REQUEST_LIST to component 0: every index 0..count-1, to QGC.
     let t0 = s.t;
     s.send(
@@ -602,8 +618,8 @@ fn qgc_connect_sequence() {
     s.run_until(t0 + 1.0);
     let values: Vec<PARAM_VALUE_DATA> = s
         .since(t0)
-        .filter_map(|o| match &o.msg {
-            MavMessage::PARAM_VALUE(p) if o.target == Some(GCS) => Some(p.clone()),
+        .filter_map(|o| match o.msg.typed()? {
+            MavMessage::PARAM_VALUE(p) if o.to == Some(GCS) => Some(p.clone()),
             _ => None,
         })
         .collect();
@@ -625,14 +641,14 @@ fn qgc_connect_sequence() {
     assert!(s
         .sent
         .iter()
-        .any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_ACK(_))));
+        .any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::MISSION_ACK(_)))));
 }
 
 #[test]
 fn mavsdk_connect_sequence() {
     let mut s = Sim::new();
     s.run_until(0.1);
-    let mavsdk = Peer::new(245, 190);
+    let mavsdk = Origin::local(245, 190);
     // Asked every 2 s until answered; home is not known before a GPS fix.
     s.send(mavsdk, request_message(id::HOME_POSITION));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_FAILED);
@@ -646,8 +662,8 @@ fn mavsdk_connect_sequence() {
         .sent
         .iter()
         .rev()
-        .find_map(|(_, o)| match &o.msg {
-            MavMessage::HOME_POSITION(h) if o.target == Some(mavsdk) => Some(h.clone()),
+        .find_map(|(_, o)| match o.msg.typed()? {
+            MavMessage::HOME_POSITION(h) if o.to == Some(mavsdk) => Some(h.clone()),
             _ => None,
         })
         .unwrap();
@@ -673,7 +689,7 @@ fn mavsdk_connect_sequence() {
     s.run_until(t0 + 1.0);
     let n = s
         .since(t0)
-        .filter(|o| matches!(o.msg, MavMessage::GLOBAL_POSITION_INT(_)))
+        .filter(|o| matches!(o.msg.typed(), Some(MavMessage::GLOBAL_POSITION_INT(_))))
         .count();
     assert!((10..=11).contains(&n), "{n} positions in 1 s at 10 Hz");
     s.send(
@@ -747,14 +763,17 @@ fn mavproxy_mode_switch_by_set_mode_message() {
         }),
     );
     let a = last_ack(&s);
-    assert_eq!(a.command, MavCmd::MAV_CMD_DO_SET_MODE);
+    assert_eq!(
+        a.command, 11,
+        "ArduPilot acknowledges SET_MODE as command 11"
+    );
     assert_eq!(a.result, MavResult::MAV_RESULT_ACCEPTED);
     s.run_until(1.1);
     let hb = s
         .sent
         .iter()
         .rev()
-        .find_map(|(_, o)| match &o.msg {
+        .find_map(|(_, o)| match o.msg.typed()? {
             MavMessage::HEARTBEAT(h) => Some(h.clone()),
             _ => None,
         })
@@ -787,7 +806,7 @@ fn arming_refused_with_a_reason_then_forced() {
         .sent
         .iter()
         .rev()
-        .find_map(|(_, o)| match &o.msg {
+        .find_map(|(_, o)| match o.msg.typed()? {
             MavMessage::HEARTBEAT(h) => Some(h.clone()),
             _ => None,
         })
@@ -857,7 +876,7 @@ fn unknown_command_is_unsupported() {
     let mut s = Sim::new();
     s.send(GCS, long(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7]));
     let a = last_ack(&s);
-    assert_eq!(a.command, MavCmd::MAV_CMD_NAV_TAKEOFF);
+    assert_eq!(a.command, MavCmd::MAV_CMD_NAV_TAKEOFF as u16);
     assert_eq!(a.result, MavResult::MAV_RESULT_UNSUPPORTED);
     s.send(GCS, long(MavCmd::MAV_CMD_DO_SET_RELAY, [0.0; 7]));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_UNSUPPORTED);
@@ -934,8 +953,7 @@ fn guided_reposition_by_command_int_sails_there() {
     s.run_until(s.t + 30.0);
     assert!(haversine_m(s.v.backend().pos, target) < 0.1);
     // NAV_CONTROLLER_OUTPUT and EXTENDED_SYS_STATE follow the boat underway.
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::EXTENDED_SYS_STATE(e) if e.landed_state == MavLandedState::MAV_LANDED_STATE_IN_AIR)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::EXTENDED_SYS_STATE(e)) if e.landed_state == MavLandedState::MAV_LANDED_STATE_IN_AIR)));
 }
 
 #[test]
@@ -958,8 +976,7 @@ fn home_speed_mission_current_and_rtl_commands() {
         ),
     );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::HOME_POSITION(h) if (h.latitude - 571_000_000).abs() < 100)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::HOME_POSITION(h)) if (h.latitude - 571_000_000).abs() < 100)));
     s.send(
         GCS,
         long(
@@ -1001,9 +1018,12 @@ fn home_speed_mission_current_and_rtl_commands() {
     );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     // The ACK comes first, then MISSION_CURRENT with the new seq.
-    assert!(matches!(s.sent[0].1.msg, MavMessage::COMMAND_ACK(_)));
+    assert!(matches!(
+        s.sent[0].1.msg.typed(),
+        Some(MavMessage::COMMAND_ACK(_))
+    ));
     assert!(
-        matches!(&s.sent[1].1.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 3 && m.total == 5)
+        matches!(s.sent[1].1.msg.typed(), Some(MavMessage::MISSION_CURRENT(m)) if m.seq == 3 && m.total == 5)
     );
     s.send(
         GCS,
@@ -1016,7 +1036,7 @@ fn home_speed_mission_current_and_rtl_commands() {
     assert!(s
         .sent
         .iter()
-        .any(|(_, o)| matches!(&o.msg, MavMessage::MISSION_CURRENT(m) if m.seq == 1)));
+        .any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::MISSION_CURRENT(m)) if m.seq == 1)));
     s.send(GCS, long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]));
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(s.v.backend().mode, modes::AUTO);
@@ -1041,8 +1061,8 @@ fn parameter_set_read_and_refusal() {
         s.sent
             .iter()
             .rev()
-            .find_map(|(_, o)| match &o.msg {
-                MavMessage::PARAM_VALUE(p) => Some((p.clone(), o.target)),
+            .find_map(|(_, o)| match o.msg.typed()? {
+                MavMessage::PARAM_VALUE(p) => Some((p.clone(), o.to)),
                 _ => None,
             })
             .unwrap()
@@ -1133,13 +1153,12 @@ fn stream_rates_by_command_and_message_interval_query() {
             [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         ),
     );
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::MESSAGE_INTERVAL(m) if m.message_id == 30 && m.interval_us == -1)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::MESSAGE_INTERVAL(m)) if m.message_id == 30 && m.interval_us == -1)));
     let t0 = s.t;
     s.run_until(t0 + 2.0);
     assert_eq!(
         s.since(t0)
-            .filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_)))
+            .filter(|o| matches!(o.msg.typed(), Some(MavMessage::ATTITUDE(_))))
             .count(),
         0
     );
@@ -1157,8 +1176,7 @@ fn stream_rates_by_command_and_message_interval_query() {
             [id::ATTITUDE as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         ),
     );
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::MESSAGE_INTERVAL(m) if m.message_id == 30 && m.interval_us == 250_000)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::MESSAGE_INTERVAL(m)) if m.message_id == 30 && m.interval_us == 250_000)));
     // A message the vehicle does not stream.
     s.send(
         GCS,
@@ -1183,7 +1201,7 @@ fn stream_rates_by_command_and_message_interval_query() {
     s.run_until(t0 + 2.0);
     let n = s
         .since(t0)
-        .filter(|o| matches!(o.msg, MavMessage::ATTITUDE(_)))
+        .filter(|o| matches!(o.msg.typed(), Some(MavMessage::ATTITUDE(_))))
         .count();
     assert!((4..=5).contains(&n), "{n}");
 }
@@ -1202,8 +1220,8 @@ fn ping_timesync_and_protocol_version_are_answered() {
             target_component: 0,
         }),
     );
-    assert!(matches!(&s.sent[0].1.msg,
-        MavMessage::PING(p) if p.seq == 9 && p.time_usec == 123 && p.target_system == 255));
+    assert!(matches!(s.sent[0].1.msg.typed(),
+        Some(MavMessage::PING(p)) if p.seq == 9 && p.time_usec == 123 && p.target_system == 255));
     s.send(
         GCS,
         MavMessage::TIMESYNC(TIMESYNC_DATA {
@@ -1213,8 +1231,7 @@ fn ping_timesync_and_protocol_version_are_answered() {
             target_component: 0,
         }),
     );
-    assert!(s.sent.iter().any(|(_, o)| matches!(&o.msg,
-        MavMessage::TIMESYNC(t) if t.ts1 == 777 && t.tc1 == 1_500_000_000)));
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::TIMESYNC(t)) if t.ts1 == 777 && t.tc1 == 1_500_000_000)));
     s.send(
         GCS,
         long(
@@ -1223,10 +1240,9 @@ fn ping_timesync_and_protocol_version_are_answered() {
         ),
     );
     assert_eq!(last_ack(&s).result, MavResult::MAV_RESULT_ACCEPTED);
-    assert!(s
-        .sent
-        .iter()
-        .any(|(_, o)| matches!(&o.msg, MavMessage::PROTOCOL_VERSION(p) if p.version == 200)));
+    assert!(s.sent.iter().any(
+        |(_, o)| matches!(o.msg.typed(), Some(MavMessage::PROTOCOL_VERSION(p)) if p.version == 200)
+    ));
     s.send(
         GCS,
         long(
@@ -1237,13 +1253,13 @@ fn ping_timesync_and_protocol_version_are_answered() {
     assert!(s
         .sent
         .iter()
-        .any(|(_, o)| matches!(&o.msg, MavMessage::AUTOPILOT_VERSION(_))));
+        .any(|(_, o)| matches!(o.msg.typed(), Some(MavMessage::AUTOPILOT_VERSION(_)))));
 }
 
 #[test]
 fn other_systems_are_tabled() {
     let mut s = Sim::new();
-    let boat2 = Peer::new(2, 1);
+    let boat2 = Origin::local(2, 1);
     s.v.handle(
         1.0,
         boat2,
@@ -1295,4 +1311,103 @@ fn poll_timeout_never_lies() {
         s.t = wake;
         s.drain();
     }
+}
+
+impl Sim {
+    /// Feeds `msg` as a frame from `from` on `link`, with `field` set to a
+    /// value the typed decoder refuses.
+    fn send_undecodable(&mut self, from: Origin, msg: &MavMessage, field: &str, value: i64) {
+        let mut raw = fleet_link::RawFrame::encode(from.addr, 0, msg)
+            .raw_message()
+            .unwrap();
+        raw.set_int(field, value).unwrap();
+        let frame = fleet_link::RawFrame::encode_raw(from.addr, 0, &raw);
+        assert!(matches!(
+            self.v.handle_frame(self.t, from.link, &frame),
+            Err(fleet_link::DecodeError::InvalidEnum { .. })
+        ));
+        self.drain();
+    }
+}
+
+#[test]
+fn a_command_number_outside_the_dialect_is_acked_unsupported_with_that_number() {
+    let mut s = Sim::new();
+    let on_link_7 = Origin::new(GCS.addr, 7);
+    let cmd = long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0; 7]);
+    s.send_undecodable(on_link_7, &cmd, "command", 31999);
+    let (a, to) = *s.acks().last().expect("an answer");
+    assert_eq!(a.command, 31999);
+    assert_eq!(a.result, MavResult::MAV_RESULT_UNSUPPORTED);
+    assert_eq!((a.target_system, a.target_component), (255, 190));
+    assert_eq!(to, Some(on_link_7), "answered on the link that asked");
+
+    let int = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+        command: MavCmd::MAV_CMD_DO_REPOSITION,
+        target_system: 1,
+        target_component: 1,
+        ..COMMAND_INT_DATA::default()
+    });
+    s.send_undecodable(on_link_7, &int, "command", 40000);
+    assert_eq!(s.acks().last().unwrap().0.command, 40000);
+    // A COMMAND_INT with an undefined frame is still a known command.
+    s.send_undecodable(on_link_7, &int, "frame", 99);
+    let a = s.acks().last().unwrap().0;
+    assert_eq!(a.command, MavCmd::MAV_CMD_DO_REPOSITION as u16);
+}
+
+#[test]
+fn a_raw_command_for_another_system_is_not_answered() {
+    let mut s = Sim::new();
+    let cmd = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        target_system: 9,
+        target_component: 1,
+        ..COMMAND_LONG_DATA::default()
+    });
+    s.send_undecodable(GCS, &cmd, "command", 31999);
+    assert!(s.acks().is_empty());
+}
+
+#[test]
+fn a_param_set_with_an_undefined_type_sets_the_value() {
+    let mut s = Sim::new();
+    let set = MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: 2.5,
+        target_system: 1,
+        target_component: 1,
+        param_id: encode_param_id("WP_SPEED").into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    s.send_undecodable(GCS, &set, "param_type", 77);
+    assert_eq!(s.v.backend().params().get("WP_SPEED"), 2.5);
+    assert!(s.sent.iter().any(|(_, o)| matches!(o.msg.typed(),
+        Some(MavMessage::PARAM_VALUE(p)) if p.param_value == 2.5)));
+}
+
+#[test]
+fn a_heartbeat_with_an_undefined_type_still_makes_its_sender_known() {
+    let mut s = Sim::new();
+    s.send_undecodable(Origin::local(42, 1), &gcs_heartbeat(), "mavtype", 200);
+    let seen = s.v.systems().get(42).expect("system 42 is known");
+    assert_eq!(seen.mav_type, 200);
+    assert_eq!(seen.last_heartbeat, s.t);
+}
+
+#[test]
+fn two_clients_with_the_same_ids_get_their_own_answers() {
+    // Two pymavlink scripts are both 255/0; each asks on its own link.
+    let mut s = Sim::new();
+    let a = Origin::new(SCRIPT.addr, 1);
+    let b = Origin::new(SCRIPT.addr, 2);
+    s.send(a, gcs_heartbeat());
+    s.send(b, request_message(id::AUTOPILOT_VERSION));
+    let (_, to) = *s.acks().last().unwrap();
+    assert_eq!(to, Some(b));
+    let version_to = s.sent.iter().rev().find_map(|(_, o)| match o.msg.typed()? {
+        MavMessage::AUTOPILOT_VERSION(_) => Some(o.to),
+        _ => None,
+    });
+    assert_eq!(version_to, Some(Some(b)));
+    s.send(a, request_message(id::AUTOPILOT_VERSION));
+    assert_eq!(s.acks().last().unwrap().1, Some(a));
 }

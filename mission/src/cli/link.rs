@@ -1,132 +1,86 @@
-//! The one place the `mission` tool touches a socket: a blocking MAVLink
-//! connection whose messages are fed, with real time, to a sans-IO
-//! [`MissionClient`].
+//! The one place the `mission` tool touches a socket: a `fleet-link`
+//! endpoint (on a small tokio runtime of its own) whose messages are fed,
+//! with real time, to a sans-IO [`MissionClient`].
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
-use std::sync::Arc;
-use std::thread;
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
 };
-use mavlink::error::MessageReadError;
-use mavlink::{MavConnection, MavHeader, MavlinkVersion};
+use fleet_link::{url, Addr, AnyMessage, Endpoint, EndpointConfig, LinkId, Transport};
 
-use crate::protocol::server::Address;
 use crate::protocol::{ClientEvent, MissionClient, Timing};
 
 /// This tool's MAVLink identity: a ground station (255) with the mission
 /// planner component id (190), as QGC uses.
-pub const OWN_ADDRESS: Address = (255, 190);
+pub const OWN_ADDRESS: Addr = Addr::new(255, 190);
 
 /// Why talking to a vehicle failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
-    #[error("address {0:?}: use tcp:HOST:PORT, udp:HOST:PORT (listen), udpout:HOST:PORT or a mavlink connection string (tcpout:, tcpin:, udpin:, udpout:)")]
+    #[error("address {0}: use tcp:HOST:PORT, udp:HOST:PORT (listen), udpout:HOST:PORT, or a URL (tcpout://, tcpin://, udpin://, udpout://, serial://DEVICE:BAUD)")]
     BadAddress(String),
-    #[error("cannot connect to {addr}: {source}")]
-    Connect {
+    #[error("cannot open {addr}: {source}")]
+    Open {
         addr: String,
         #[source]
-        source: std::io::Error,
+        source: fleet_link::LinkError,
     },
-    #[error("no vehicle heard on {addr} within {waited_s} s")]
-    NoVehicle { addr: String, waited_s: f64 },
+    #[error("cannot start the network runtime: {0}")]
+    Runtime(std::io::Error),
+    #[error("no vehicle heard on {addr} within {waited_s} s{why}")]
+    NoVehicle {
+        addr: String,
+        waited_s: f64,
+        why: &'static str,
+    },
     #[error("the connection closed")]
     Closed,
-    #[error("sending failed: {0}")]
-    Send(String),
 }
 
-/// Map a user address to a mavlink connection string: `tcp:H:P` connects
-/// out, `udp:H:P` listens (as MAVProxy and pymavlink read it), `udpout:H:P`
-/// sends to a vehicle that listens.
-pub fn connection_string(addr: &str) -> Result<String, LinkError> {
-    let (scheme, rest) = addr
-        .split_once(':')
-        .ok_or_else(|| LinkError::BadAddress(addr.into()))?;
-    let valid_rest = rest
-        .rsplit_once(':')
-        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
-    if !valid_rest {
-        return Err(LinkError::BadAddress(addr.into()));
-    }
-    let scheme = match scheme {
-        "tcp" | "tcpout" => "tcpout",
-        "tcpin" => "tcpin",
-        "udp" | "udpin" => "udpin",
-        "udpout" => "udpout",
-        _ => return Err(LinkError::BadAddress(addr.into())),
-    };
-    Ok(format!("{scheme}:{rest}"))
+/// The transport a user address names: MAVProxy's `tcp:H:P` connects out,
+/// `udp:H:P` listens (as MAVProxy and pymavlink read them); MAVSDK-style
+/// URLs are taken as they are.
+pub fn transport(addr: &str) -> Result<Transport, LinkError> {
+    url::parse(addr).map_err(|_| LinkError::BadAddress(addr.into()))
 }
-
-type Conn = Arc<dyn MavConnection<MavMessage> + Send + Sync>;
 
 /// A connection to one vehicle.
 pub struct Link {
     addr: String,
-    conn: Conn,
-    rx: Receiver<(MavHeader, MavMessage)>,
+    endpoint: Endpoint,
+    runtime: tokio::runtime::Runtime,
     start: Instant,
     last_heartbeat: Option<Instant>,
-    /// Tells the receive thread to let go of the connection (so that a TCP
-    /// socket closes when the link is dropped).
-    closed: Arc<AtomicBool>,
-}
-
-impl Drop for Link {
-    fn drop(&mut self) {
-        self.closed.store(true, Ordering::Relaxed);
-    }
+    /// The link the vehicle was heard on: answers go there only.
+    vehicle_link: Option<LinkId>,
 }
 
 impl Link {
-    /// Connect (the receive loop runs on its own thread).
+    /// Opens the endpoint (its receive tasks run on a runtime thread).
     pub fn open(addr: &str) -> Result<Self, LinkError> {
-        let cs = connection_string(addr)?;
-        let mut conn =
-            mavlink::connect::<MavMessage>(&cs).map_err(|source| LinkError::Connect {
-                addr: addr.into(),
-                source,
-            })?;
-        conn.set_protocol_version(MavlinkVersion::V2);
-        let conn: Conn = Arc::new(conn);
-        let (tx, rx) = mpsc::channel();
-        let reader = conn.clone();
-        let closed = Arc::new(AtomicBool::new(false));
-        let stop = closed.clone();
-        thread::spawn(move || loop {
-            if stop.load(Ordering::Relaxed) {
-                return;
-            }
-            match reader.recv() {
-                Ok(m) => {
-                    if tx.send(m).is_err() {
-                        return;
-                    }
-                }
-                Err(MessageReadError::Io(e))
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
-                    ) => {}
-                // A message this dialect cannot decode: the stream goes on.
-                Err(MessageReadError::Parse(_)) => {}
-                Err(_) => return, // closed: the sender drops and the link reports it
-            }
-        });
+        let transport = transport(addr)?;
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .map_err(LinkError::Runtime)?;
+        let mut config = EndpointConfig::new(OWN_ADDRESS);
+        config.transports.push(transport);
+        let endpoint =
+            runtime
+                .block_on(Endpoint::open(config))
+                .map_err(|source| LinkError::Open {
+                    addr: addr.into(),
+                    source,
+                })?;
         Ok(Self {
             addr: addr.into(),
-            conn,
-            rx,
+            endpoint,
+            runtime,
             start: Instant::now(),
             last_heartbeat: None,
-            closed,
+            vehicle_link: None,
         })
     }
 
@@ -135,62 +89,81 @@ impl Link {
         self.start.elapsed().as_secs_f64()
     }
 
-    pub fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
-        let header = MavHeader {
-            system_id: OWN_ADDRESS.0 as _,
-            component_id: OWN_ADDRESS.1,
-            sequence: 0,
-        };
-        self.conn
-            .send(&header, msg)
-            .map(|_| ())
-            .map_err(|e| LinkError::Send(e.to_string()))
+    /// Sends to the vehicle's link once it is known, else everywhere.
+    pub fn send(&mut self, msg: &MavMessage) {
+        let msg = AnyMessage::Typed(msg.clone());
+        match self.vehicle_link {
+            Some(link) => self.endpoint.send_to(link, &msg),
+            None => self.endpoint.send_any(&msg),
+        }
+    }
+
+    /// The next message within `wait`, with its sender and link.
+    fn recv(&mut self, wait: Duration) -> Result<Option<(Addr, LinkId, MavMessage)>, LinkError> {
+        let endpoint = &mut self.endpoint;
+        let got = self
+            .runtime
+            .block_on(async { tokio::time::timeout(wait, endpoint.recv()).await });
+        match got {
+            Err(_) => Ok(None),
+            Ok(None) => Err(LinkError::Closed),
+            // A frame this dialect cannot decode: the stream goes on.
+            Ok(Some(inbound)) => Ok(inbound
+                .frame
+                .decode()
+                .ok()
+                .map(|m| (inbound.frame.sender(), inbound.link, m))),
+        }
     }
 
     /// Our own ground-station HEARTBEAT once a second (a `udpout` vehicle
     /// learns our address from it; routers learn our ids).
-    fn heartbeat(&mut self) -> Result<(), LinkError> {
+    fn heartbeat(&mut self) {
         if self
             .last_heartbeat
             .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
         {
-            return Ok(());
+            return;
         }
         self.last_heartbeat = Some(Instant::now());
-        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        self.endpoint.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: 0,
             mavtype: MavType::MAV_TYPE_GCS,
             autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
             base_mode: MavModeFlag::empty(),
             system_status: MavState::MAV_STATE_ACTIVE,
             mavlink_version: 3,
-        }))
+        }));
     }
 
     /// Wait for a vehicle's HEARTBEAT (system `want`, or any that is not a
     /// ground station); returns its address.
-    pub fn wait_vehicle(&mut self, want: Option<u8>, wait_s: f64) -> Result<Address, LinkError> {
+    pub fn wait_vehicle(&mut self, want: Option<u8>, wait_s: f64) -> Result<Addr, LinkError> {
         let until = self.now() + wait_s;
         loop {
-            self.heartbeat()?;
+            self.heartbeat();
             let left = until - self.now();
             if left <= 0.0 {
+                let why = if self.endpoint.links().is_empty() {
+                    " (no connection could be made)"
+                } else {
+                    ""
+                };
                 return Err(LinkError::NoVehicle {
                     addr: self.addr.clone(),
                     waited_s: wait_s,
+                    why,
                 });
             }
-            match self.rx.recv_timeout(Duration::from_secs_f64(left.min(0.5))) {
-                Ok((h, MavMessage::HEARTBEAT(hb))) => {
-                    let sys = h.system_id as u8;
-                    let vehicle = hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
-                        && hb.mavtype != MavType::MAV_TYPE_GCS;
-                    if vehicle && want.is_none_or(|w| w == sys) {
-                        return Ok((sys, h.component_id));
-                    }
+            if let Some((from, link, MavMessage::HEARTBEAT(hb))) =
+                self.recv(Duration::from_secs_f64(left.min(0.5)))?
+            {
+                let vehicle = hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                    && hb.mavtype != MavType::MAV_TYPE_GCS;
+                if vehicle && want.is_none_or(|w| w == from.system_id) {
+                    self.vehicle_link = Some(link);
+                    return Ok(from);
                 }
-                Ok(_) | Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(LinkError::Closed),
             }
         }
     }
@@ -205,7 +178,7 @@ impl Link {
         loop {
             let now = self.now();
             while let Some(m) = client.poll_transmit(now) {
-                self.send(&m)?;
+                self.send(&m);
             }
             while let Some(ev) = client.poll_event() {
                 on_event(&ev);
@@ -213,20 +186,16 @@ impl Link {
             if client.is_idle() {
                 return Ok(());
             }
-            self.heartbeat()?;
+            self.heartbeat();
             let wake = client.poll_timeout().unwrap_or(now + 1.0).min(now + 1.0);
             let wait = Duration::from_secs_f64((wake - now).max(0.0));
-            match self.rx.recv_timeout(wait) {
-                Ok((h, m)) => {
-                    let now = self.now();
-                    client.handle(now, (h.system_id as u8, h.component_id), &m);
-                    // Drain what else has arrived before sending.
-                    while let Ok((h, m)) = self.rx.try_recv() {
-                        client.handle(now, (h.system_id as u8, h.component_id), &m);
-                    }
+            if let Some((from, _, m)) = self.recv(wait)? {
+                let now = self.now();
+                client.handle(now, from, &m);
+                // Handle what else has arrived before sending.
+                while let Some((from, _, m)) = self.recv(Duration::ZERO)? {
+                    client.handle(now, from, &m);
                 }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(LinkError::Closed),
             }
             let now = self.now();
             if client.poll_timeout().is_some_and(|t| t <= now) {
@@ -236,7 +205,7 @@ impl Link {
     }
 
     /// A client for the vehicle at `target`.
-    pub fn client(&self, target: Address) -> MissionClient {
+    pub fn client(&self, target: Addr) -> MissionClient {
         MissionClient::new(OWN_ADDRESS, target, Timing::default())
     }
 }
@@ -297,32 +266,37 @@ mod tests {
     use super::*;
 
     #[test]
-    fn addresses_map_to_connection_strings() {
+    fn addresses_map_to_transports() {
+        let sa = |s: &str| s.parse().unwrap();
         assert_eq!(
-            connection_string("tcp:127.0.0.1:5760").unwrap(),
-            "tcpout:127.0.0.1:5760"
+            transport("tcp:127.0.0.1:5760").unwrap(),
+            Transport::TcpOut {
+                connect: sa("127.0.0.1:5760")
+            }
         );
         assert_eq!(
-            connection_string("udp:0.0.0.0:14550").unwrap(),
-            "udpin:0.0.0.0:14550"
+            transport("udp:0.0.0.0:14550").unwrap(),
+            Transport::Udp {
+                bind: sa("0.0.0.0:14550"),
+                destinations: vec![]
+            }
         );
         assert_eq!(
-            connection_string("udpout:10.0.0.2:14555").unwrap(),
-            "udpout:10.0.0.2:14555"
+            transport("udpout:10.0.0.2:14555").unwrap(),
+            Transport::Udp {
+                bind: sa("0.0.0.0:0"),
+                destinations: vec![sa("10.0.0.2:14555")]
+            }
         );
         assert_eq!(
-            connection_string("tcpin:0.0.0.0:5760").unwrap(),
-            "tcpin:0.0.0.0:5760"
+            transport("tcpout://127.0.0.1:5761").unwrap(),
+            Transport::TcpOut {
+                connect: sa("127.0.0.1:5761")
+            }
         );
-        for bad in [
-            "127.0.0.1:5760",
-            "serial:/dev/ttyUSB0:57600",
-            "tcp:host",
-            "tcp::1",
-            "tcp:h:99999",
-        ] {
+        for bad in ["127.0.0.1:5760", "tcp:host", "tcp:h:99999", "ftp:h:21"] {
             assert!(
-                matches!(connection_string(bad), Err(LinkError::BadAddress(_))),
+                matches!(transport(bad), Err(LinkError::BadAddress(_))),
                 "{bad}"
             );
         }

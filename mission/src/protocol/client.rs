@@ -17,18 +17,18 @@
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavMessage, MavMissionResult as R, MavMissionType, MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA,
     MISSION_COUNT_DATA, MISSION_REQUEST_INT_DATA, MISSION_REQUEST_LIST_DATA,
 };
 
-use super::server::Address;
 use super::wire::{
     check_encodable, from_wire_type, int_msg, item_from_float, item_from_int, wire_type,
     EncodeError,
 };
 use super::Timing;
 use crate::item::{MissionItem, MissionPlan, MissionType};
+use fleet_link::Addr;
 
 /// Why an operation failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -110,8 +110,8 @@ struct Op {
 /// The ground side of the mission protocol (see the module docs).
 #[derive(Debug)]
 pub struct MissionClient {
-    me: Address,
-    target: Address,
+    me: Addr,
+    target: Addr,
     timing: Timing,
     op: Option<Op>,
     out: VecDeque<MavMessage>,
@@ -120,7 +120,7 @@ pub struct MissionClient {
 
 impl MissionClient {
     /// A client with address `me` talking to the vehicle at `target`.
-    pub fn new(me: Address, target: Address, timing: Timing) -> Self {
+    pub fn new(me: Addr, target: Addr, timing: Timing) -> Self {
         Self {
             me,
             target,
@@ -131,7 +131,7 @@ impl MissionClient {
         }
     }
 
-    pub fn address(&self) -> Address {
+    pub fn address(&self) -> Addr {
         self.me
     }
 
@@ -274,9 +274,9 @@ impl MissionClient {
     }
 
     /// Handle a received message; returns whether it belonged to this client.
-    pub fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
+    pub fn handle(&mut self, now: f64, from: Addr, msg: &MavMessage) -> bool {
         use MavMessage as M;
-        if from.0 != self.target.0 {
+        if from.system_id != self.target.system_id {
             return false;
         }
         match msg {
@@ -285,14 +285,14 @@ impl MissionClient {
                     now,
                     d.mission_type,
                     d.seq,
-                    (d.target_system, d.target_component),
+                    Addr::new(d.target_system, d.target_component),
                 ),
             M::MISSION_REQUEST(d) if self.for_me(d.target_system, d.target_component) => self
                 .on_request(
                     now,
                     d.mission_type,
                     d.seq,
-                    (d.target_system, d.target_component),
+                    Addr::new(d.target_system, d.target_component),
                 ),
             M::MISSION_ACK(d) if self.for_me(d.target_system, d.target_component) => {
                 self.on_ack(d.mission_type, d.mavtype, d.opaque_id)
@@ -317,7 +317,7 @@ impl MissionClient {
     }
 
     fn for_me(&self, sys: u8, comp: u8) -> bool {
-        (sys == self.me.0 || sys == 0) && (comp == self.me.1 || comp == 0)
+        Addr::new(sys, comp).includes(self.me)
     }
 
     fn finish(&mut self, ev: ClientEvent) {
@@ -337,8 +337,8 @@ impl MissionClient {
         self.out
             .push_back(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
                 count,
-                target_system: self.target.0,
-                target_component: self.target.1,
+                target_system: self.target.system_id,
+                target_component: self.target.component_id,
                 mission_type: wire_type(t),
                 opaque_id: 0,
             }));
@@ -347,8 +347,8 @@ impl MissionClient {
     fn send_request_list(&mut self, t: MissionType) {
         self.out.push_back(MavMessage::MISSION_REQUEST_LIST(
             MISSION_REQUEST_LIST_DATA {
-                target_system: self.target.0,
-                target_component: self.target.1,
+                target_system: self.target.system_id,
+                target_component: self.target.component_id,
                 mission_type: wire_type(t),
             },
         ));
@@ -358,8 +358,8 @@ impl MissionClient {
         self.out
             .push_back(MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                 seq,
-                target_system: self.target.0,
-                target_component: self.target.1,
+                target_system: self.target.system_id,
+                target_component: self.target.component_id,
                 mission_type: wire_type(t),
             }));
     }
@@ -367,8 +367,8 @@ impl MissionClient {
     fn send_clear(&mut self, t: MissionType) {
         self.out
             .push_back(MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
-                target_system: self.target.0,
-                target_component: self.target.1,
+                target_system: self.target.system_id,
+                target_component: self.target.component_id,
                 mission_type: wire_type(t),
             }));
     }
@@ -376,8 +376,8 @@ impl MissionClient {
     fn send_ack(&mut self, wt: MavMissionType, result: R) {
         self.out
             .push_back(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: self.target.0,
-                target_component: self.target.1,
+                target_system: self.target.system_id,
+                target_component: self.target.component_id,
                 mavtype: result,
                 mission_type: wt,
                 opaque_id: 0,
@@ -394,7 +394,7 @@ impl MissionClient {
         }
     }
 
-    fn on_request(&mut self, now: f64, wt: MavMissionType, seq: u16, to: Address) {
+    fn on_request(&mut self, now: f64, wt: MavMissionType, seq: u16, to: Addr) {
         let t = from_wire_type(wt);
         let give_up = self.timing.give_up_s();
         let item_timeout = self.timing.item_timeout_s;

@@ -30,16 +30,16 @@
 //! vehicle presents the ArduPilot profile. `ServerConfig::plain_request_fallback`
 //! turns the alternation off for other profiles.)
 //!
-//! # Items the dialect cannot decode
-//! A frame or command number outside the dialect's enums makes
-//! `MavMessage::parse` fail, so such an item never reaches `handle`. A
-//! vehicle that reads frames with `recv_raw` passes those payloads to
-//! [`MissionServer::handle_undecodable`], which answers `UNSUPPORTED_FRAME`
-//! (or `UNSUPPORTED` for the command) instead of letting the client time out.
+//! # Messages the dialect cannot decode
+//! A frame, command or mission type number outside the dialect's enums makes
+//! the typed decoder fail, so such a message never reaches `handle`. The
+//! vehicle passes it, read field by field, to [`MissionServer::handle_raw`],
+//! which answers with the protocol's error (`UNSUPPORTED_FRAME`,
+//! `UNSUPPORTED`) instead of letting the client time out.
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavMessage, MavMissionResult as R, MavMissionType, MissionState, MISSION_ACK_DATA,
     MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_REACHED_DATA, MISSION_REQUEST_DATA,
     MISSION_REQUEST_INT_DATA,
@@ -49,14 +49,11 @@ use super::home::first_item_is_home;
 use super::plan_id::plan_id;
 use super::validate::{check_item, check_plan};
 use super::wire::{
-    self, float_msg, from_wire_type, idx, int_msg, item_from_float, item_from_int, wire_type,
-    ALL_TYPES,
+    float_msg, from_wire_type, idx, int_msg, item_from_float, item_from_int, wire_type, ALL_TYPES,
 };
 use super::Timing;
 use crate::item::{MissionItem, MissionPlan, MissionType};
-
-/// A MAVLink (system id, component id) pair.
-pub type Address = (u8, u8);
+use fleet_link::{AnyMessage, Origin, Outgoing, RawMessage};
 
 /// Default capacities (items) of the mission, fence and rally stores.
 pub const DEFAULT_CAPACITY: [u16; 3] = [5000, 500, 100];
@@ -126,7 +123,7 @@ pub enum MissionEvent {
     UploadStarted {
         mission_type: MissionType,
         count: u16,
-        from: Address,
+        from: Origin,
     },
     /// An upload ended without replacing the stored plan.
     UploadFailed {
@@ -153,7 +150,7 @@ impl RequestKind {
 /// An upload in progress.
 #[derive(Debug)]
 struct Upload {
-    peer: Address,
+    peer: Origin,
     count: u16,
     items: Vec<MissionItem>,
     /// The request kind the client answers.
@@ -176,7 +173,7 @@ impl Upload {
 /// its last item because the final `MISSION_ACK` was lost.
 #[derive(Debug, Clone, Copy)]
 struct Finished {
-    peer: Address,
+    peer: Origin,
     last_seq: u16,
     result: R,
     opaque_id: u32,
@@ -193,7 +190,7 @@ pub struct MissionServer {
     current: u16,
     exec_state: MissionState,
     exec_mode: u8,
-    out: VecDeque<MavMessage>,
+    out: VecDeque<Outgoing>,
     events: VecDeque<MissionEvent>,
 }
 
@@ -254,7 +251,8 @@ impl MissionServer {
         }
         self.current = seq;
         self.events.push_back(MissionEvent::SetCurrent(seq));
-        self.out.push_back(self.mission_current_msg());
+        self.out
+            .push_back(Outgoing::broadcast(self.mission_current_msg()));
         Ok(())
     }
 
@@ -263,7 +261,8 @@ impl MissionServer {
     pub fn report_current(&mut self, seq: u16) {
         if seq != self.current {
             self.current = seq;
-            self.out.push_back(self.mission_current_msg());
+            self.out
+                .push_back(Outgoing::broadcast(self.mission_current_msg()));
         }
     }
 
@@ -301,7 +300,7 @@ impl MissionServer {
     }
 
     /// The next message to send (already addressed).
-    pub fn poll_transmit(&mut self, _now: f64) -> Option<MavMessage> {
+    pub fn poll_transmit(&mut self, _now: f64) -> Option<Outgoing> {
         self.out.pop_front()
     }
 
@@ -347,7 +346,7 @@ impl MissionServer {
 
     /// Handle a received message. Returns whether it was a mission-protocol
     /// message for this vehicle.
-    pub fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
+    pub fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
         use MavMessage as M;
         match msg {
             M::MISSION_COUNT(d) if self.for_us(d.target_system, d.target_component) => {
@@ -374,12 +373,13 @@ impl MissionServer {
                     Some(t) => {
                         let m = MISSION_COUNT_DATA {
                             count: self.plans[idx(t)].len() as u16,
-                            target_system: from.0,
-                            target_component: from.1,
+                            target_system: from.addr.system_id,
+                            target_component: from.addr.component_id,
                             mission_type: d.mission_type,
                             opaque_id: self.ids[idx(t)],
                         };
-                        self.out.push_back(M::MISSION_COUNT(m));
+                        self.out
+                            .push_back(Outgoing::reply(M::MISSION_COUNT(m), from));
                     }
                     None => self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0),
                 }
@@ -418,51 +418,99 @@ impl MissionServer {
         true
     }
 
-    /// Answer an item message whose frame or command number the dialect could
-    /// not decode (`msg_id` 39 or 73, `payload` as received). Returns whether
-    /// it was such a message for this vehicle.
-    pub fn handle_undecodable(
-        &mut self,
-        _now: f64,
-        from: Address,
-        msg_id: u32,
-        payload: &[u8],
-    ) -> bool {
-        if msg_id != wire::MSG_ID_MISSION_ITEM && msg_id != wire::MSG_ID_MISSION_ITEM_INT {
-            return false;
-        }
-        let h = wire::raw_item_header(payload);
-        if !self.for_us(h.target_system, h.target_component) {
-            return false;
-        }
-        let Some(t) = MissionType::from_u8(h.mission_type) else {
-            return true;
-        };
-        let result = if num_traits::FromPrimitive::from_u8(h.frame)
-            .map(|_: mavlink::dialects::ardupilotmega::MavFrame| ())
-            .is_none()
+    /// Answers a mission message whose fields hold a value the dialect's
+    /// enums do not define (read field by field, see [`RawMessage`]): an
+    /// undefined `mission_type` gets `MISSION_ACK` `UNSUPPORTED` echoing it,
+    /// an item with an undefined frame `UNSUPPORTED_FRAME`, one with an
+    /// undefined command `UNSUPPORTED` (both end the upload, as ArduPilot
+    /// ends it), a client's `MISSION_ACK` with an undefined result ends the
+    /// upload it answers. Returns whether it was a mission message for this
+    /// vehicle.
+    pub fn handle_raw(&mut self, _now: f64, from: Origin, msg: &RawMessage) -> bool {
+        let field = |name: &str| msg.int(name).unwrap_or(0);
+        let is_mission_message = matches!(
+            msg.name(),
+            "MISSION_COUNT"
+                | "MISSION_ITEM"
+                | "MISSION_ITEM_INT"
+                | "MISSION_REQUEST_LIST"
+                | "MISSION_REQUEST"
+                | "MISSION_REQUEST_INT"
+                | "MISSION_CLEAR_ALL"
+                | "MISSION_ACK"
+                | "MISSION_WRITE_PARTIAL_LIST"
+                | "MISSION_REQUEST_PARTIAL_LIST"
+        );
+        if !is_mission_message
+            || !self.for_us(
+                field("target_system") as u8,
+                field("target_component") as u8,
+            )
         {
-            R::MAV_MISSION_UNSUPPORTED_FRAME
-        } else {
-            R::MAV_MISSION_UNSUPPORTED
-        };
-        self.on_bad_item(from, t, h.seq, result);
+            return false;
+        }
+        let raw_type = field("mission_type") as u8;
+        let mission_type = MissionType::from_u8(raw_type);
+        match (msg.name(), mission_type) {
+            ("MISSION_ITEM" | "MISSION_ITEM_INT", Some(t)) => {
+                let frame_known = num_traits::FromPrimitive::from_i64(field("frame"))
+                    .map(|_: fleet_link::dialect::MavFrame| ())
+                    .is_some();
+                let result = if frame_known {
+                    R::MAV_MISSION_UNSUPPORTED
+                } else {
+                    R::MAV_MISSION_UNSUPPORTED_FRAME
+                };
+                self.on_bad_item(from, t, field("seq") as u16, result);
+            }
+            ("MISSION_ACK", Some(t)) => {
+                let ours = self.uploads[idx(t)]
+                    .as_ref()
+                    .is_some_and(|u| u.peer == from);
+                if ours {
+                    let result = R::MAV_MISSION_ERROR;
+                    self.fail(t, from, result, UploadFailure::CancelledByClient(result));
+                }
+            }
+            (_, None) => self.raw_ack(from, raw_type, R::MAV_MISSION_UNSUPPORTED),
+            // The other mission messages have no enum field but their
+            // mission type: this cannot happen with a known one.
+            (_, Some(_)) => self.raw_ack(from, raw_type, R::MAV_MISSION_ERROR),
+        }
         true
+    }
+
+    /// A `MISSION_ACK` whose mission type may be one the dialect lacks.
+    fn raw_ack(&mut self, to: Origin, mission_type: u8, result: R) {
+        let mut ack = RawMessage::named("MISSION_ACK").expect("MISSION_ACK is in the dialect");
+        for (name, value) in [
+            ("target_system", i64::from(to.addr.system_id)),
+            ("target_component", i64::from(to.addr.component_id)),
+            ("mavtype", result as i64),
+            ("mission_type", i64::from(mission_type)),
+        ] {
+            ack.set_int(name, value)
+                .expect("MISSION_ACK has these fields");
+        }
+        self.out
+            .push_back(Outgoing::reply(AnyMessage::Raw(ack), to));
     }
 
     fn for_us(&self, sys: u8, comp: u8) -> bool {
         (sys == self.cfg.system_id || sys == 0) && (comp == self.cfg.component_id || comp == 0)
     }
 
-    fn ack(&mut self, to: Address, t: MavMissionType, result: R, opaque_id: u32) {
-        self.out
-            .push_back(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: to.0,
-                target_component: to.1,
+    fn ack(&mut self, to: Origin, t: MavMissionType, result: R, opaque_id: u32) {
+        self.out.push_back(Outgoing::reply(
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: to.addr.system_id,
+                target_component: to.addr.component_id,
                 mavtype: result,
                 mission_type: t,
                 opaque_id,
-            }));
+            }),
+            to,
+        ));
     }
 
     /// Send the request for the upload's next item, and arm its timer.
@@ -477,21 +525,21 @@ impl MissionServer {
         let msg = match kind {
             RequestKind::Int => MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                 seq,
-                target_system: peer.0,
-                target_component: peer.1,
+                target_system: peer.addr.system_id,
+                target_component: peer.addr.component_id,
                 mission_type: wire_type(t),
             }),
             RequestKind::Plain => MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
                 seq,
-                target_system: peer.0,
-                target_component: peer.1,
+                target_system: peer.addr.system_id,
+                target_component: peer.addr.component_id,
                 mission_type: wire_type(t),
             }),
         };
-        self.out.push_back(msg);
+        self.out.push_back(Outgoing::reply(msg, peer));
     }
 
-    fn fail(&mut self, t: MissionType, peer: Address, result: R, failure: UploadFailure) {
+    fn fail(&mut self, t: MissionType, peer: Origin, result: R, failure: UploadFailure) {
         let last_seq = self.uploads[idx(t)].take().map_or(0, |u| u.next());
         if !matches!(failure, UploadFailure::CancelledByClient(_)) {
             self.ack(peer, wire_type(t), result, 0);
@@ -508,7 +556,7 @@ impl MissionServer {
         });
     }
 
-    fn on_count(&mut self, now: f64, from: Address, t: MissionType, count: u16) {
+    fn on_count(&mut self, now: f64, from: Origin, t: MissionType, count: u16) {
         if let Some(u) = self.uploads[idx(t)].as_mut() {
             if u.peer != from {
                 // One upload per type at a time; the first keeps going.
@@ -557,7 +605,7 @@ impl MissionServer {
     }
 
     /// A float item that cannot be stored, or an undecodable one.
-    fn on_bad_item(&mut self, from: Address, t: MissionType, seq: u16, result: R) {
+    fn on_bad_item(&mut self, from: Origin, t: MissionType, seq: u16, result: R) {
         if let Some(u) = &self.uploads[idx(t)] {
             if u.peer == from && seq == u.next() {
                 self.fail(t, from, result, UploadFailure::InvalidItem { seq, result });
@@ -568,7 +616,7 @@ impl MissionServer {
     fn on_item(
         &mut self,
         now: f64,
-        from: Address,
+        from: Origin,
         t: MissionType,
         mut item: MissionItem,
         float: bool,
@@ -662,7 +710,7 @@ impl MissionServer {
     /// Answer a download request: `MISSION_ITEM_INT` for `MISSION_REQUEST_INT`,
     /// the float `MISSION_ITEM` for a plain `MISSION_REQUEST`, as ArduPilot
     /// does (old scripts wait for `MISSION_ITEM` after a plain request).
-    fn serve(&mut self, from: Address, wt: MavMissionType, seq: u16, kind: RequestKind) {
+    fn serve(&mut self, from: Origin, wt: MavMissionType, seq: u16, kind: RequestKind) {
         let Some(t) = from_wire_type(wt) else {
             return self.ack(from, wt, R::MAV_MISSION_UNSUPPORTED, 0);
         };
@@ -670,17 +718,17 @@ impl MissionServer {
             return self.ack(from, wt, R::MAV_MISSION_INVALID_SEQUENCE, 0);
         };
         let msg = match kind {
-            RequestKind::Int => int_msg(item, from).map(MavMessage::MISSION_ITEM_INT),
-            RequestKind::Plain => float_msg(item, from).map(MavMessage::MISSION_ITEM),
+            RequestKind::Int => int_msg(item, from.addr).map(MavMessage::MISSION_ITEM_INT),
+            RequestKind::Plain => float_msg(item, from.addr).map(MavMessage::MISSION_ITEM),
         };
         match msg {
-            Ok(m) => self.out.push_back(m),
+            Ok(m) => self.out.push_back(Outgoing::reply(m, from)),
             // Only a hand-edited store can hold numbers the dialect lacks.
             Err(_) => self.ack(from, wt, R::MAV_MISSION_ERROR, 0),
         }
     }
 
-    fn on_clear(&mut self, from: Address, wt: MavMissionType) {
+    fn on_clear(&mut self, from: Origin, wt: MavMissionType) {
         let types = match from_wire_type(wt) {
             Some(t) => vec![t],
             None => ALL_TYPES.to_vec(),
@@ -694,7 +742,7 @@ impl MissionServer {
         self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
     }
 
-    fn on_client_ack(&mut self, from: Address, wt: MavMissionType, result: R) {
+    fn on_client_ack(&mut self, from: Origin, wt: MavMissionType, result: R) {
         let Some(t) = from_wire_type(wt) else {
             return;
         };

@@ -7,31 +7,39 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use mavlink::dialects::ardupilotmega::MavMessage;
+use fleet_link::dialect::MavMessage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::client::MissionClient;
-use super::server::{Address, MissionServer};
+use super::server::MissionServer;
+use fleet_link::{Addr, Origin};
 
 /// A sans-IO endpoint that [`Pair`] can drive.
 pub trait Node {
-    fn address(&self) -> Address;
-    fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool;
+    fn address(&self) -> Addr;
+    fn handle(&mut self, now: f64, from: Addr, msg: &MavMessage) -> bool;
     fn poll_transmit(&mut self, now: f64) -> Option<MavMessage>;
     fn poll_timeout(&self) -> Option<f64>;
     fn handle_timeout(&mut self, now: f64);
 }
 
 impl Node for MissionServer {
-    fn address(&self) -> Address {
-        (self.config().system_id, self.config().component_id)
+    fn address(&self) -> Addr {
+        Addr::new(self.config().system_id, self.config().component_id)
     }
-    fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
-        MissionServer::handle(self, now, from, msg)
+    fn handle(&mut self, now: f64, from: Addr, msg: &MavMessage) -> bool {
+        MissionServer::handle(self, now, Origin::new(from, 0), msg)
     }
     fn poll_transmit(&mut self, now: f64) -> Option<MavMessage> {
-        MissionServer::poll_transmit(self, now)
+        // One link here: every message goes to the other side. Only
+        // answers to undecodable messages are raw, and the pair sends none.
+        loop {
+            let out = MissionServer::poll_transmit(self, now)?;
+            if let Some(m) = out.msg.typed() {
+                return Some(m.clone());
+            }
+        }
     }
     fn poll_timeout(&self) -> Option<f64> {
         MissionServer::poll_timeout(self)
@@ -42,10 +50,10 @@ impl Node for MissionServer {
 }
 
 impl Node for MissionClient {
-    fn address(&self) -> Address {
+    fn address(&self) -> Addr {
         MissionClient::address(self)
     }
-    fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
+    fn handle(&mut self, now: f64, from: Addr, msg: &MavMessage) -> bool {
         MissionClient::handle(self, now, from, msg)
     }
     fn poll_transmit(&mut self, now: f64) -> Option<MavMessage> {

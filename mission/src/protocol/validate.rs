@@ -24,7 +24,7 @@
 //! of each polygon must be consecutive items of one command that all state the
 //! same count (`INVALID`).
 
-use mavlink::dialects::ardupilotmega::MavMissionResult as R;
+use fleet_link::dialect::MavMissionResult as R;
 
 use crate::item::{cmd, frame, MissionItem, MissionPlan, MissionType};
 

@@ -5,9 +5,10 @@
 //! latitude/longitude in degrees and local positions in metres, so it is
 //! converted with rounding to the integer encoding the store keeps.
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavCmd, MavFrame, MavMissionResult, MavMissionType, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA,
 };
+use fleet_link::Addr;
 use num_traits::FromPrimitive;
 
 use crate::item::{frame, MissionItem, MissionType};
@@ -151,7 +152,7 @@ pub fn check_encodable(it: &MissionItem) -> Result<(), EncodeError> {
 }
 
 /// A `MISSION_ITEM_INT` carrying `it` exactly, addressed to `target`.
-pub fn int_msg(it: &MissionItem, target: (u8, u8)) -> Result<MISSION_ITEM_INT_DATA, EncodeError> {
+pub fn int_msg(it: &MissionItem, target: Addr) -> Result<MISSION_ITEM_INT_DATA, EncodeError> {
     Ok(MISSION_ITEM_INT_DATA {
         param1: it.param1,
         param2: it.param2,
@@ -162,8 +163,8 @@ pub fn int_msg(it: &MissionItem, target: (u8, u8)) -> Result<MISSION_ITEM_INT_DA
         z: it.z,
         seq: it.seq,
         command: wire_cmd(it)?,
-        target_system: target.0,
-        target_component: target.1,
+        target_system: target.system_id,
+        target_component: target.component_id,
         frame: wire_frame(it)?,
         current: it.current,
         autocontinue: it.autocontinue,
@@ -172,7 +173,7 @@ pub fn int_msg(it: &MissionItem, target: (u8, u8)) -> Result<MISSION_ITEM_INT_DA
 }
 
 /// A float `MISSION_ITEM` carrying `it` (x/y scaled back to degrees or metres).
-pub fn float_msg(it: &MissionItem, target: (u8, u8)) -> Result<MISSION_ITEM_DATA, EncodeError> {
+pub fn float_msg(it: &MissionItem, target: Addr) -> Result<MISSION_ITEM_DATA, EncodeError> {
     let scale = xy_scale(it.frame);
     Ok(MISSION_ITEM_DATA {
         param1: it.param1,
@@ -184,48 +185,13 @@ pub fn float_msg(it: &MissionItem, target: (u8, u8)) -> Result<MISSION_ITEM_DATA
         z: it.z,
         seq: it.seq,
         command: wire_cmd(it)?,
-        target_system: target.0,
-        target_component: target.1,
+        target_system: target.system_id,
+        target_component: target.component_id,
         frame: wire_frame(it)?,
         current: it.current,
         autocontinue: it.autocontinue,
         mission_type: wire_type(it.mission_type),
     })
-}
-
-/// The fields of a `MISSION_ITEM_INT` or `MISSION_ITEM` payload that a
-/// receiver needs to answer an item it could not decode (a frame or command
-/// number outside the dialect's enums makes the whole message undecodable).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RawItemHeader {
-    pub seq: u16,
-    pub command: u16,
-    pub target_system: u8,
-    pub target_component: u8,
-    pub frame: u8,
-    pub mission_type: u8,
-}
-
-/// Message ids of the two item messages.
-pub const MSG_ID_MISSION_ITEM: u32 = 39;
-pub const MSG_ID_MISSION_ITEM_INT: u32 = 73;
-
-/// Read the header fields of an item payload (both item messages share the
-/// layout: four f32 params, x, y, z, then seq, command, targets, frame,
-/// current, autocontinue, mission_type). MAVLink 2 trims trailing zero bytes,
-/// so a short payload is padded with zeros.
-pub fn raw_item_header(payload: &[u8]) -> RawItemHeader {
-    let mut b = [0u8; 38];
-    let n = payload.len().min(b.len());
-    b[..n].copy_from_slice(&payload[..n]);
-    RawItemHeader {
-        seq: u16::from_le_bytes([b[28], b[29]]),
-        command: u16::from_le_bytes([b[30], b[31]]),
-        target_system: b[32],
-        target_component: b[33],
-        frame: b[34],
-        mission_type: b[37],
-    }
 }
 
 #[cfg(test)]
@@ -239,14 +205,14 @@ mod tests {
         let mut it = MissionItem::waypoint(4, Geo::new(57.0123456, 9.9876543, 2.5));
         it.frame = frame::GLOBAL_RELATIVE_ALT_INT;
         it.param2 = -0.0;
-        let m = int_msg(&it, (1, 1)).unwrap();
+        let m = int_msg(&it, Addr::new(1, 1)).unwrap();
         assert!(item_from_int(&m, MissionType::Mission).same_bits(&it));
     }
 
     #[test]
     fn float_item_rounds_to_e7() {
         let it = MissionItem::waypoint(1, Geo::new(57.05, 9.92, 0.0));
-        let f = float_msg(&it, (1, 1)).unwrap();
+        let f = float_msg(&it, Addr::new(1, 1)).unwrap();
         let back = item_from_float(&f, MissionType::Mission).unwrap();
         // f32 degrees carry about 7 significant digits: within 1e-5 degrees.
         assert!((back.x - it.x).abs() < 100, "{} vs {}", back.x, it.x);
@@ -256,7 +222,7 @@ mod tests {
     #[test]
     fn float_item_with_infinite_latitude_is_param5() {
         let it = MissionItem::waypoint(1, Geo::new(57.05, 9.92, 0.0));
-        let mut f = float_msg(&it, (1, 1)).unwrap();
+        let mut f = float_msg(&it, Addr::new(1, 1)).unwrap();
         f.x = f32::INFINITY;
         assert_eq!(
             item_from_float(&f, MissionType::Mission),
@@ -275,7 +241,7 @@ mod tests {
         let mut it = MissionItem::command(2, cmd::DO_CHANGE_SPEED, [0.0; 4]);
         it.frame = 77;
         assert_eq!(
-            int_msg(&it, (1, 1)).unwrap_err(),
+            int_msg(&it, Addr::new(1, 1)).unwrap_err(),
             EncodeError::Frame { seq: 2, frame: 77 }
         );
         it.frame = frame::MISSION;
@@ -284,17 +250,5 @@ mod tests {
             check_encodable(&it),
             Err(EncodeError::Command { command: 65000, .. })
         ));
-    }
-
-    #[test]
-    fn raw_header_reads_trimmed_payloads() {
-        let mut p = vec![0u8; 35];
-        p[28] = 7;
-        p[30] = 16;
-        p[32] = 1;
-        p[33] = 1;
-        p[34] = 99;
-        let h = raw_item_header(&p);
-        assert_eq!((h.seq, h.command, h.frame, h.mission_type), (7, 16, 99, 0));
     }
 }

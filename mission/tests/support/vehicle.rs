@@ -7,13 +7,12 @@ use std::net::TcpListener;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::{self, JoinHandle};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
 };
-use mavlink::error::MessageReadError;
-use mavlink::{MavConnection, MavHeader, MavlinkVersion};
+use fleet_link::{Addr, Endpoint, EndpointConfig, LinkEvent, Origin, Transport};
 use mission::protocol::{MissionServer, ServerConfig};
 
 pub struct Vehicle {
@@ -43,19 +42,29 @@ impl Vehicle {
         let port = free_port();
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
+        let (ready_tx, ready) = std::sync::mpsc::channel();
         let thread = thread::spawn(move || {
-            let mut server = MissionServer::new(ServerConfig::new(1, 1));
-            for _ in 0..clients {
-                let mut conn = mavlink::connect::<MavMessage>(&format!("tcpin:127.0.0.1:{port}"))
-                    .expect("listen");
-                conn.set_protocol_version(MavlinkVersion::V2);
-                server = serve(conn, server, &flag);
-                if flag.load(Ordering::Relaxed) {
-                    break;
-                }
-            }
-            server
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .expect("runtime");
+            runtime.block_on(async move {
+                let mut config = EndpointConfig::new(Addr::new(1, 1));
+                config.transports.push(Transport::TcpIn {
+                    listen: format!("127.0.0.1:{port}").parse().unwrap(),
+                });
+                let endpoint = Endpoint::open(config).await.expect("listen");
+                ready_tx.send(()).unwrap();
+                serve(
+                    endpoint,
+                    MissionServer::new(ServerConfig::new(1, 1)),
+                    clients,
+                    &flag,
+                )
+                .await
+            })
         });
+        ready.recv().expect("the vehicle listens");
         Self {
             addr: format!("tcp:127.0.0.1:{port}"),
             stop,
@@ -63,17 +72,10 @@ impl Vehicle {
         }
     }
 
-    /// Connect the `mission` tool's link, retrying while the listener starts.
+    /// Connect the `mission` tool's link.
     #[allow(dead_code)]
     pub fn connect(&self) -> mission::cli::link::Link {
-        let start = Instant::now();
-        loop {
-            match mission::cli::link::Link::open(&self.addr) {
-                Ok(l) => return l,
-                Err(e) if start.elapsed().as_secs() >= 5 => panic!("{e}"),
-                Err(_) => thread::sleep(std::time::Duration::from_millis(10)),
-            }
-        }
+        mission::cli::link::Link::open(&self.addr).expect("open the link")
     }
 
     /// The server once every client has come and gone.
@@ -90,70 +92,55 @@ impl Vehicle {
     }
 }
 
-fn serve(
-    conn: mavlink::Connection<MavMessage>,
+fn heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 4,
+        mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    })
+}
+
+/// Serves until `clients` connections have come and gone, or `stop`.
+async fn serve(
+    mut endpoint: Endpoint,
     mut server: MissionServer,
+    clients: usize,
     stop: &AtomicBool,
 ) -> MissionServer {
-    // A tcpin socket has no read timeout: read on a thread of its own, so
-    // that heartbeats, timers and `stop` do not wait for the client.
-    let conn = Arc::new(conn);
-    let (tx, rx) = std::sync::mpsc::channel();
-    let reader = conn.clone();
-    thread::spawn(move || loop {
-        match reader.recv() {
-            Ok(m) => {
-                if tx.send(m).is_err() {
-                    return;
-                }
-            }
-            Err(MessageReadError::Parse(_)) => {}
-            Err(MessageReadError::Io(e))
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) => {}
-            Err(_) => return,
-        }
-    });
     let start = Instant::now();
     let now = || start.elapsed().as_secs_f64();
-    let header = MavHeader {
-        system_id: 1,
-        component_id: 1,
-        sequence: 0,
-    };
     let mut next_heartbeat = 0.0;
-    while !stop.load(Ordering::Relaxed) {
+    let mut gone = 0;
+    while !stop.load(Ordering::Relaxed) && gone < clients {
         if now() >= next_heartbeat {
             next_heartbeat = now() + 1.0;
-            let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 4,
-                mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-                base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                system_status: MavState::MAV_STATE_STANDBY,
-                mavlink_version: 3,
-            });
-            if conn.send(&header, &hb).is_err() {
-                break;
-            }
+            endpoint.send(&heartbeat());
         }
-        match rx.recv_timeout(std::time::Duration::from_millis(20)) {
-            Ok((h, m)) => {
-                server.handle(now(), (h.system_id as u8, h.component_id), &m);
+        let wait = Duration::from_millis(20);
+        match tokio::time::timeout(wait, endpoint.event()).await {
+            Ok(Some(LinkEvent::Frame(inbound))) => {
+                if let Ok(m) = inbound.frame.decode() {
+                    let from = Origin::new(inbound.frame.sender(), inbound.link);
+                    server.handle(now(), from, &m);
+                }
             }
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            Ok(Some(LinkEvent::Up { .. })) => next_heartbeat = 0.0,
+            Ok(Some(LinkEvent::Down { .. })) => gone += 1,
+            Ok(None) => break,
+            Err(_) => {}
         }
         let t = now();
         if server.poll_timeout().is_some_and(|at| at <= t) {
             server.handle_timeout(t);
         }
         while server.poll_event().is_some() {}
-        while let Some(m) = server.poll_transmit(t) {
-            if conn.send(&header, &m).is_err() {
-                return server;
+        while let Some(out) = server.poll_transmit(t) {
+            match out.to {
+                Some(to) => endpoint.send_to(to.link, &out.msg),
+                None => endpoint.send_any(&out.msg),
             }
         }
     }

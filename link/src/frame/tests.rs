@@ -3,16 +3,19 @@
 //! frames, and a byte stream captured from pymavlink.
 
 use super::*;
-use mavlink::dialects::ardupilotmega::{
+use crate::dialect::{
     MavAutopilot, MavCmd, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA, HEARTBEAT_DATA,
     PARAM_REQUEST_LIST_DATA, SYSTEM_TIME_DATA,
 };
 use proptest::prelude::*;
 
-const GCS: Sender = Sender {
-    system_id: 255,
-    component_id: 190,
-};
+const GCS: Addr = Addr::new(255, 190);
+
+/// A frame with its decoded message.
+struct Frame {
+    raw: RawFrame,
+    msg: MavMessage,
+}
 
 fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -66,12 +69,22 @@ fn frames() -> Vec<RawFrame> {
 /// Feeds `input` in chunks of `chunk` bytes, then finishes, and returns
 /// everything the decoder produced.
 fn decode_chunked(input: &[u8], chunk: usize) -> (Vec<Frame>, Vec<Rejected>, u64) {
-    let mut d = FrameDecoder::new();
+    decode_chunked_with(FrameDecoder::new(), input, chunk)
+}
+
+fn decode_chunked_with(
+    mut d: FrameDecoder,
+    input: &[u8],
+    chunk: usize,
+) -> (Vec<Frame>, Vec<Rejected>, u64) {
     let (mut ok, mut bad) = (Vec::new(), Vec::new());
     let mut drain = |d: &mut FrameDecoder| {
         while let Some(r) = d.next_frame() {
             match r {
-                Ok(f) => ok.push(f),
+                Ok(raw) => {
+                    let msg = raw.decode().expect("these tests send decodable frames");
+                    ok.push(Frame { raw, msg })
+                }
                 Err(e) => bad.push(e),
             }
         }
@@ -226,23 +239,90 @@ fn unknown_message_id_is_counted_as_such() {
 }
 
 #[test]
-fn an_enum_value_out_of_range_is_counted_and_the_frame_skipped_whole() {
-    let mut raw = RawFrame::encode(GCS, 0, &heartbeat());
-    // HEARTBEAT payload: custom_mode u32, type u8 (offset 4) ...
-    raw.bytes[10 + 4] = 250;
+fn an_enum_value_out_of_range_reaches_the_user_as_raw_fields() {
+    let mut raw = RawFrame::encode(GCS, 0, &command());
+    // COMMAND_LONG: seven floats, then the u16 command at offset 28.
+    raw.bytes[10 + 28..10 + 30].copy_from_slice(&31999u16.to_le_bytes());
     raw.write_crc();
     let mut input = raw.bytes().to_vec();
-    input.extend_from_slice(RawFrame::encode(GCS, 1, &command()).bytes());
-    let (ok, bad, _) = decode_chunked(&input, usize::MAX);
+    input.extend_from_slice(RawFrame::encode(GCS, 1, &heartbeat()).bytes());
+    let mut d = FrameDecoder::new();
+    d.push(&input);
+    let first = d
+        .next_frame()
+        .unwrap()
+        .expect("a CRC-valid frame is a frame");
     assert_eq!(
-        bad,
-        vec![Rejected {
-            reason: Reject::InvalidEnum,
-            message_id: 0
-        }]
+        first.decode(),
+        Err(DecodeError::InvalidEnum {
+            enum_type: "MavCmd",
+            value: 31999
+        })
     );
-    assert_eq!(ok.len(), 1);
-    assert_eq!(ok[0].msg, command());
+    let fields = first.raw_message().unwrap();
+    assert_eq!(fields.int("command").unwrap(), 31999);
+    assert_eq!(fields.float("param1").unwrap(), 1.0);
+    assert_eq!(first.target(), Addr::new(1, 1));
+    assert_eq!(
+        d.next_frame().unwrap().unwrap().decode().unwrap(),
+        heartbeat()
+    );
+}
+
+#[test]
+fn a_raw_message_encodes_values_the_typed_structs_cannot_hold() {
+    let mut ack = RawMessage::named("COMMAND_ACK").unwrap();
+    ack.set_int("command", 11).unwrap();
+    ack.set_int("result", 0).unwrap();
+    ack.set_int("target_system", 255).unwrap();
+    let raw = RawFrame::encode_raw(Addr::new(1, 1), 4, &ack);
+    let mut d = FrameDecoder::new();
+    d.push(raw.bytes());
+    let back = d.next_frame().unwrap().unwrap();
+    assert_eq!(back, raw);
+    assert_eq!(back.message_id(), 77);
+    assert_eq!(back.raw_message().unwrap().int("command").unwrap(), 11);
+    assert_eq!(back.target(), Addr::new(255, 0));
+}
+
+#[test]
+fn a_forwarding_decoder_keeps_unknown_ids_that_are_followed_by_a_frame_or_the_end() {
+    let mut unknown = vec![STX_V2, 2, 0, 0, 9, 1, 1, 0x56, 0x34, 0x12, 7, 7, 0xAB, 0xCD];
+    let next = RawFrame::encode(GCS, 1, &heartbeat());
+    unknown.extend_from_slice(next.bytes());
+    let forwarding = || FrameDecoder::with_unknown_ids(UnknownIds::Forward);
+    for chunk in [1, 3, unknown.len()] {
+        let mut d = forwarding();
+        let mut got = Vec::new();
+        for part in unknown.chunks(chunk) {
+            d.push(part);
+            while let Some(r) = d.next_frame() {
+                got.push(r.unwrap());
+            }
+        }
+        d.finish();
+        while let Some(r) = d.next_frame() {
+            got.push(r.unwrap());
+        }
+        assert_eq!(got.len(), 2, "chunk {chunk}");
+        assert_eq!(got[0].message_id(), 0x123456);
+        assert!(!got[0].is_known());
+        assert_eq!(got[0].bytes(), &unknown[..14], "kept byte for byte");
+        assert_eq!(got[0].target(), Addr::BROADCAST);
+        assert_eq!(got[0].decode(), Err(DecodeError::UnknownMessage(0x123456)));
+        assert_eq!(got[1], next);
+    }
+    // Alone in a datagram: kept at its end.
+    let mut d = forwarding();
+    d.push(&unknown[..14]);
+    d.finish();
+    assert_eq!(d.next_frame().unwrap().unwrap().bytes(), &unknown[..14]);
+    // Followed by noise: not trusted.
+    let mut noisy = unknown[..14].to_vec();
+    noisy.push(0x42);
+    let (ok, bad, _) = decode_chunked_with(forwarding(), &noisy, usize::MAX);
+    assert!(ok.is_empty());
+    assert_eq!(bad[0].reason, Reject::UnknownMessage);
 }
 
 #[test]
@@ -267,8 +347,7 @@ fn a_payload_longer_than_its_message_is_accepted_as_extensions_from_a_newer_send
     assert_eq!(ok[0].raw.bytes(), &bytes[..], "kept whole for forwarding");
 }
 
-#[test]
-fn mavlink1_frames_are_recognised_counted_and_dropped() {
+fn heartbeat_v1() -> Vec<u8> {
     // A MAVLink 1 HEARTBEAT, built by hand: STX, len 9, seq, sys, comp, id 0.
     let raw2 = RawFrame::encode(GCS, 0, &heartbeat());
     let mut v1 = vec![STX_V1, 9, 5, 255, 190, 0];
@@ -278,16 +357,46 @@ fn mavlink1_frames_are_recognised_counted_and_dropped() {
     v1.extend_from_slice(&full);
     let crc = calculate_crc(&v1[1..], MavMessage::extra_crc(0));
     v1.extend_from_slice(&crc.to_le_bytes());
-    v1.extend_from_slice(raw2.bytes());
-    let (ok, bad, _) = decode_chunked(&v1, usize::MAX);
-    assert_eq!(
-        bad,
-        vec![Rejected {
-            reason: Reject::MavlinkV1,
-            message_id: 0
-        }]
+    v1
+}
+
+#[test]
+fn mavlink1_frames_are_accepted_and_decoded() {
+    let v1 = heartbeat_v1();
+    let mut input = v1.clone();
+    input.extend_from_slice(RawFrame::encode(GCS, 0, &heartbeat()).bytes());
+    let (ok, bad, _) = decode_chunked(&input, 3);
+    assert!(bad.is_empty(), "{bad:?}");
+    assert_eq!(ok.len(), 2);
+    assert_eq!(ok[0].raw.version(), MavlinkVersion::V1);
+    assert_eq!(ok[0].raw.bytes(), &v1[..]);
+    assert_eq!(ok[0].raw.sender(), GCS);
+    assert_eq!(ok[0].raw.sequence(), 5);
+    assert_eq!(ok[0].msg, heartbeat());
+    assert_eq!(ok[1].raw.version(), MavlinkVersion::V2);
+}
+
+#[test]
+fn a_frame_converts_to_mavlink1_for_a_mavlink1_peer() {
+    let v2 = RawFrame::encode(GCS, 5, &heartbeat());
+    let v1 = v2.to_v1().unwrap();
+    assert_eq!(v1.bytes(), &heartbeat_v1()[..]);
+    // Extensions are dropped, the base payload is untruncated.
+    let long = RawFrame::encode(GCS, 1, &param_list());
+    let long_v1 = long.to_v1().unwrap();
+    assert_eq!(long_v1.payload_len(), 2);
+    assert_eq!(long_v1.decode().unwrap(), param_list());
+    // MAVLink 1 cannot carry ids past 255.
+    let big = RawFrame::encode_raw(
+        GCS,
+        0,
+        &RawMessage::named("FLEET_FORMATION_STATUS").unwrap(),
     );
-    assert_eq!(ok.len(), 1);
+    assert!(big.to_v1().is_none());
+    let mut v1_again = v1.clone();
+    v1_again.set_sequence(9);
+    assert_eq!(v1_again.sequence(), 9);
+    assert_eq!(v1_again.decode().unwrap(), heartbeat());
 }
 
 #[test]
@@ -331,20 +440,15 @@ const PYMAVLINK_CAPTURE: &[u8] = include_bytes!("pymavlink_capture.bin");
 
 #[test]
 fn a_captured_pymavlink_stream_decodes_in_every_chunking() {
-    let expected_ids = [0u32, 76, 23, 73, 2, 253, 147, 0];
+    let expected_ids = [0u32, 76, 23, 73, 2, 253, 147, 0, 0];
     for chunk in [1, 2, 5, 13, 64, 255, PYMAVLINK_CAPTURE.len()] {
         let (ok, bad, skipped) = decode_chunked(PYMAVLINK_CAPTURE, chunk);
         let ids: Vec<u32> = ok.iter().map(|f| f.raw.message_id()).collect();
         assert_eq!(ids, expected_ids, "chunk {chunk}");
-        assert_eq!(
-            bad,
-            vec![Rejected {
-                reason: Reject::MavlinkV1,
-                message_id: 0
-            }]
-        );
+        assert!(bad.is_empty(), "{bad:?}");
         assert_eq!(skipped, 0);
         assert!(ok[7].raw.is_signed());
+        assert_eq!(ok[8].raw.version(), MavlinkVersion::V1);
         match &ok[1].msg {
             MavMessage::COMMAND_LONG(c) => {
                 assert_eq!(c.command, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
@@ -364,7 +468,10 @@ fn a_captured_pymavlink_stream_decodes_in_every_chunking() {
             other => panic!("expected STATUSTEXT, got {other:?}"),
         }
         // Re-encoding an unsigned frame with the crate gives pymavlink's bytes.
-        for f in ok.iter().filter(|f| !f.raw.is_signed()) {
+        for f in ok
+            .iter()
+            .filter(|f| !f.raw.is_signed() && f.raw.version() == MavlinkVersion::V2)
+        {
             let again = RawFrame::encode(f.raw.sender(), f.raw.sequence(), &f.msg);
             assert_eq!(again, f.raw, "{:?}", f.raw);
         }

@@ -8,12 +8,15 @@
 use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use super::frame::Reject;
+use std::ops::Add;
+
+use crate::frame::Reject;
 
 /// Shared counters of one endpoint.
 #[derive(Debug, Default)]
 pub struct LinkStats {
     frames_in: AtomicU64,
+    frames_in_v1: AtomicU64,
     frames_out: AtomicU64,
     bytes_in: AtomicU64,
     bytes_out: AtomicU64,
@@ -21,11 +24,16 @@ pub struct LinkStats {
     rejected: [AtomicU64; Reject::ALL.len()],
     send_errors: AtomicU64,
     send_dropped: AtomicU64,
+    peers_refused: AtomicU64,
 }
 
 impl LinkStats {
-    pub fn frame_in(&self) {
+    /// A frame received whole (`v1`: a MAVLink 1 frame).
+    pub fn frame_in(&self, v1: bool) {
         self.frames_in.fetch_add(1, Ordering::Relaxed);
+        if v1 {
+            self.frames_in_v1.fetch_add(1, Ordering::Relaxed);
+        }
     }
     pub fn bytes_in(&self, n: usize) {
         self.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
@@ -49,10 +57,17 @@ impl LinkStats {
         self.send_dropped.fetch_add(1, Ordering::Relaxed);
     }
 
+    /// A UDP sender refused because the peer table is full; true for the
+    /// first refusal (log it once).
+    pub fn peer_refused(&self) -> bool {
+        self.peers_refused.fetch_add(1, Ordering::Relaxed) == 0
+    }
+
     pub fn snapshot(&self) -> LinkCounts {
         let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
         LinkCounts {
             frames_in: get(&self.frames_in),
+            frames_in_v1: get(&self.frames_in_v1),
             frames_out: get(&self.frames_out),
             bytes_in: get(&self.bytes_in),
             bytes_out: get(&self.bytes_out),
@@ -60,6 +75,7 @@ impl LinkStats {
             rejected: std::array::from_fn(|i| get(&self.rejected[i])),
             send_errors: get(&self.send_errors),
             send_dropped: get(&self.send_dropped),
+            peers_refused: get(&self.peers_refused),
         }
     }
 }
@@ -68,6 +84,8 @@ impl LinkStats {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounts {
     pub frames_in: u64,
+    /// Of `frames_in`, the MAVLink 1 frames.
+    pub frames_in_v1: u64,
     pub frames_out: u64,
     pub bytes_in: u64,
     pub bytes_out: u64,
@@ -77,6 +95,27 @@ pub struct LinkCounts {
     pub rejected: [u64; Reject::ALL.len()],
     pub send_errors: u64,
     pub send_dropped: u64,
+    /// UDP senders not taken as links (the peer table was full).
+    pub peers_refused: u64,
+}
+
+impl Add for LinkCounts {
+    type Output = LinkCounts;
+
+    fn add(self, o: LinkCounts) -> LinkCounts {
+        LinkCounts {
+            frames_in: self.frames_in + o.frames_in,
+            frames_in_v1: self.frames_in_v1 + o.frames_in_v1,
+            frames_out: self.frames_out + o.frames_out,
+            bytes_in: self.bytes_in + o.bytes_in,
+            bytes_out: self.bytes_out + o.bytes_out,
+            noise_bytes: self.noise_bytes + o.noise_bytes,
+            rejected: std::array::from_fn(|i| self.rejected[i] + o.rejected[i]),
+            send_errors: self.send_errors + o.send_errors,
+            send_dropped: self.send_dropped + o.send_dropped,
+            peers_refused: self.peers_refused + o.peers_refused,
+        }
+    }
 }
 
 impl LinkCounts {
@@ -104,8 +143,9 @@ impl fmt::Display for LinkCounts {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "in {} frames/{} B, out {} frames/{} B, noise {} B, rejected {} [{}], send errors {}, dropped {}",
+            "in {} frames ({} v1)/{} B, out {} frames/{} B, noise {} B, rejected {} [{}], send errors {}, dropped {}, peers refused {}",
             self.frames_in,
+            self.frames_in_v1,
             self.bytes_in,
             self.frames_out,
             self.bytes_out,
@@ -113,7 +153,8 @@ impl fmt::Display for LinkCounts {
             self.rejected_total(),
             self.rejected_summary(),
             self.send_errors,
-            self.send_dropped
+            self.send_dropped,
+            self.peers_refused
         )
     }
 }
@@ -165,11 +206,14 @@ mod tests {
         let s = LinkStats::default();
         s.rejected(Reject::BadCrc);
         s.rejected(Reject::BadCrc);
-        s.rejected(Reject::MavlinkV1);
+        s.rejected(Reject::Truncated);
         let c = s.snapshot();
         assert_eq!(c.rejected(Reject::BadCrc), 2);
         assert_eq!(c.rejected_total(), 3);
-        assert_eq!(c.rejected_summary(), "crc 2 v1 1");
+        assert_eq!(c.rejected_summary(), "crc 2 cut 1");
+        let twice = c + c;
+        assert_eq!(twice.rejected(Reject::BadCrc), 4);
+        assert_eq!(twice.rejected_total(), 6);
     }
 
     #[test]
@@ -202,6 +246,6 @@ mod tests {
         s.rejected[0].store(123_456_789, Ordering::Relaxed);
         let text = RejectReporter::new(1.0).poll(0.0, &s.snapshot()).unwrap();
         assert!(text.len() <= 50, "{text}");
-        assert!(text.starts_with("Link rejected 123456807: crc 123456789"));
+        assert!(text.starts_with("Link rejected 123456801: crc 123456789"));
     }
 }

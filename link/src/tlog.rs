@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 
-use super::frame::{FrameDecoder, RawFrame};
+use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 
 /// Appends records to a tlog file, buffered.
 #[derive(Debug)]
@@ -59,8 +59,9 @@ pub struct TlogRecord {
     pub frame: RawFrame,
 }
 
-/// Reads a whole tlog. Records whose frame does not decode are skipped
-/// (and counted in the second value), as pymavlink does.
+/// Reads a whole tlog, frames of unknown message ids included (a router's
+/// log holds them). Reading stops at the first record that is not a frame
+/// (a log cut short by a crash): the second value counts it.
 pub fn read_tlog(path: &Path) -> io::Result<(Vec<TlogRecord>, usize)> {
     let mut bytes = Vec::new();
     File::open(path)?.read_to_end(&mut bytes)?;
@@ -69,16 +70,17 @@ pub fn read_tlog(path: &Path) -> io::Result<(Vec<TlogRecord>, usize)> {
     let mut at = 0;
     while at + 8 < bytes.len() {
         let time_unix_us = u64::from_be_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
-        let mut decoder = FrameDecoder::new();
+        let mut decoder = FrameDecoder::with_unknown_ids(UnknownIds::Forward);
         // At most one frame follows; give the decoder the longest possible.
         let end = (at + 8 + super::frame::MAX_FRAME_LEN).min(bytes.len());
         decoder.push(&bytes[at + 8..end]);
+        decoder.finish();
         match decoder.next_frame() {
             Some(Ok(f)) if decoder.skipped_bytes() == 0 => {
-                at += 8 + f.raw.bytes().len();
+                at += 8 + f.bytes().len();
                 records.push(TlogRecord {
                     time_unix_us,
-                    frame: f.raw,
+                    frame: f,
                 });
             }
             _ => {
@@ -94,18 +96,15 @@ pub fn read_tlog(path: &Path) -> io::Result<(Vec<TlogRecord>, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::frame::Sender;
-    use mavlink::dialects::ardupilotmega::{MavMessage, SYSTEM_TIME_DATA};
+    use crate::dialect::{MavMessage, SYSTEM_TIME_DATA};
+    use crate::Addr;
 
     #[test]
     fn records_round_trip_with_big_endian_timestamps() {
         let dir = std::env::temp_dir().join(format!("tlog-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.tlog");
-        let s = Sender {
-            system_id: 1,
-            component_id: 1,
-        };
+        let s = Addr::new(1, 1);
         let frames: Vec<RawFrame> = (0..5u8)
             .map(|i| {
                 RawFrame::encode(

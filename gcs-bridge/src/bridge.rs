@@ -1,0 +1,159 @@
+//! The router: every endpoint in one `fleet-link` [`Endpoint`], and the
+//! routing table of [`fleet_link::router`] deciding where each frame goes.
+//!
+//! What it does with a frame from link L, following the MAVLink routing
+//! rules as mavlink-router does:
+//! - learns that the frame's sender is behind L;
+//! - a broadcast (no target, or target system 0) goes to every link but L;
+//! - a targeted frame goes only to the links its target was heard on, never
+//!   back to L and never twice; a target heard nowhere is dropped and
+//!   counted (`no route`);
+//! - the bytes go out as they came: sequence numbers, CRC and signature
+//!   intact; message ids the dialect does not know are forwarded too (as
+//!   broadcasts: their target cannot be read).
+//!
+//! The bridge sends nothing of its own. Its counters, per endpoint, go to
+//! the log every `stats_every` seconds and at exit.
+
+use std::future::Future;
+use std::time::{Duration, Instant};
+
+use fleet_link::router::{Route, Router};
+use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, UnknownIds};
+
+use crate::config::BridgeConfig;
+
+/// Per-endpoint figures: the link layer's counters and the router's.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct EndpointStats {
+    /// The endpoint as its URL.
+    pub name: String,
+    pub link: LinkCounts,
+    /// Frames that arrived here whose target was heard on no other link.
+    pub no_route: u64,
+}
+
+/// The router, opened.
+pub struct Bridge {
+    endpoint: Endpoint,
+    router: Router,
+    no_route: Vec<u64>,
+    started: Instant,
+    stats_every: Option<Duration>,
+}
+
+impl Bridge {
+    /// Opens every endpoint (a port that cannot be bound is an error here;
+    /// a TCP server or serial port that is away is retried while running).
+    pub async fn open(config: &BridgeConfig) -> anyhow::Result<Self> {
+        // The bridge builds no frames; its own address is never used.
+        let mut ec = EndpointConfig::new(Addr::BROADCAST);
+        ec.transports = config.endpoints.clone();
+        ec.tlog = config.tlog.clone();
+        ec.max_udp_peers = config.max_udp_peers;
+        ec.unknown_ids = UnknownIds::Forward;
+        let endpoint = Endpoint::open(ec).await?;
+        Ok(Self {
+            no_route: vec![0; config.endpoints.len()],
+            endpoint,
+            router: Router::new(config.forget_after_s),
+            started: Instant::now(),
+            stats_every: (config.stats_every_s > 0.0)
+                .then(|| Duration::from_secs_f64(config.stats_every_s)),
+        })
+    }
+
+    /// The endpoint, for its bound addresses.
+    pub fn endpoint(&self) -> &Endpoint {
+        &self.endpoint
+    }
+
+    /// The counters of every endpoint, in the order they were given.
+    pub fn stats(&self) -> Vec<EndpointStats> {
+        self.endpoint
+            .transports()
+            .iter()
+            .zip(self.endpoint.transport_counts())
+            .zip(&self.no_route)
+            .map(|((t, link), no_route)| EndpointStats {
+                name: t.to_string(),
+                link,
+                no_route: *no_route,
+            })
+            .collect()
+    }
+
+    fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// Routes one event.
+    fn handle(&mut self, event: LinkEvent) {
+        match event {
+            LinkEvent::Frame(inbound) => {
+                let now = self.now();
+                let frame = &inbound.frame;
+                self.router.heard(now, inbound.link, frame.sender());
+                match self.router.route(now, inbound.link, frame.target()) {
+                    Route::AllBut(source) => self.endpoint.forward(frame, |l| l != source),
+                    Route::Links(links) => self.endpoint.forward(frame, |l| links.contains(&l)),
+                    Route::Nowhere => self.no_route[inbound.transport] += 1,
+                }
+            }
+            LinkEvent::Up { link, addr } => tracing::info!(link, %addr, "link up"),
+            LinkEvent::Down { link, addr } => {
+                tracing::info!(link, %addr, "link down");
+                self.router.link_closed(link);
+            }
+        }
+    }
+
+    /// Routes until `stop` completes; logs the counters at the end.
+    pub async fn run(mut self, stop: impl Future<Output = ()>) -> Vec<EndpointStats> {
+        tokio::pin!(stop);
+        let period = self.stats_every.unwrap_or(Duration::from_secs(3600));
+        let mut tick = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+        loop {
+            tokio::select! {
+                event = self.endpoint.event() => match event {
+                    Some(e) => {
+                        self.handle(e);
+                        // Route what else has arrived before waiting again.
+                        for _ in 0..256 {
+                            match self.endpoint.try_event() {
+                                Some(e) => self.handle(e),
+                                None => break,
+                            }
+                        }
+                    }
+                    None => break,
+                },
+                _ = tick.tick(), if self.stats_every.is_some() => {
+                    self.endpoint.flush();
+                    self.log_stats("counters");
+                }
+                _ = &mut stop => break,
+            }
+        }
+        self.endpoint.flush();
+        self.log_stats("final counters");
+        self.stats()
+    }
+
+    fn log_stats(&self, what: &str) {
+        for s in self.stats() {
+            tracing::info!(
+                endpoint = %s.name,
+                "{what}: {}, no route {}",
+                s.link,
+                s.no_route
+            );
+        }
+        let table = self.router.table(self.now());
+        let systems: Vec<String> = table
+            .iter()
+            .map(|(a, links)| format!("{}/{} via {:?}", a.system_id, a.component_id, links))
+            .collect();
+        tracing::info!("systems heard: {}", systems.join(", "));
+    }
+}

@@ -1,0 +1,229 @@
+//! What the bridge is told: endpoints on the command line or in a TOML file
+//! (`--config`), options from either (the command line wins).
+//!
+//! ```toml
+//! endpoints = ["udpin://0.0.0.0:14550", "tcpout://127.0.0.1:5760"]
+//! tlog = "bridge.tlog"     # every frame received, as received
+//! stats_every = 10         # s between counter lines; 0: only at exit
+//! forget_after = 60        # s after which a silent system is not routed to
+//! max_udp_peers = 32       # senders kept per udpin endpoint
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use fleet_link::{url, Transport};
+use serde::Deserialize;
+
+/// The command line.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(
+    name = "gcs-bridge",
+    version,
+    about = "MAVLink router between boats and ground stations (UDP, TCP, serial)",
+    after_help = "ENDPOINTs are written as MAVSDK writes them: udpin://HOST:PORT (listen, \
+                  answer each sender), udpout://HOST:PORT, tcpin://HOST:PORT, \
+                  tcpout://HOST:PORT (reconnects), serial://DEVICE:BAUD."
+)]
+pub struct Args {
+    /// A TOML file with `endpoints = [...]` and the options below.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Write every frame received, as received, into this `.tlog`.
+    #[arg(long)]
+    pub tlog: Option<PathBuf>,
+    /// Seconds between per-endpoint counter lines (0: only at exit) [default: 10].
+    #[arg(long)]
+    pub stats_every: Option<f64>,
+    /// Seconds after which a system not heard is no longer routed to [default: 60].
+    #[arg(long)]
+    pub forget_after: Option<f64>,
+    /// Senders kept per UDP endpoint; more are refused while these speak [default: 32].
+    #[arg(long)]
+    pub max_udp_peers: Option<usize>,
+    /// The endpoints to route between (added to the config file's).
+    pub endpoints: Vec<String>,
+}
+
+/// The config file, field for field as in the module docs.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default)]
+    endpoints: Vec<String>,
+    tlog: Option<PathBuf>,
+    stats_every: Option<f64>,
+    forget_after: Option<f64>,
+    max_udp_peers: Option<usize>,
+}
+
+/// Everything the bridge runs with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeConfig {
+    pub endpoints: Vec<Transport>,
+    pub tlog: Option<PathBuf>,
+    pub stats_every_s: f64,
+    pub forget_after_s: f64,
+    pub max_udp_peers: usize,
+}
+
+/// Why the configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("endpoint {0}")]
+    Endpoint(#[from] url::UrlError),
+    #[error("no endpoints: give at least two, e.g. udpin://0.0.0.0:14550 tcpout://127.0.0.1:5760")]
+    NoEndpoints,
+    #[error("{field} must be {want}, got {got}")]
+    Value {
+        field: &'static str,
+        want: &'static str,
+        got: String,
+    },
+}
+
+impl BridgeConfig {
+    /// Merges the command line with its config file (if any).
+    pub fn from_args(args: &Args) -> Result<Self, ConfigError> {
+        let file = match &args.config {
+            Some(path) => read_file(path)?,
+            None => File::default(),
+        };
+        let urls = file.endpoints.iter().chain(&args.endpoints);
+        let endpoints = urls.map(|u| url::parse(u)).collect::<Result<Vec<_>, _>>()?;
+        if endpoints.is_empty() {
+            return Err(ConfigError::NoEndpoints);
+        }
+        let stats_every_s = args.stats_every.or(file.stats_every).unwrap_or(10.0);
+        if !(stats_every_s.is_finite() && stats_every_s >= 0.0) {
+            return Err(ConfigError::Value {
+                field: "stats_every",
+                want: "a number of seconds >= 0",
+                got: stats_every_s.to_string(),
+            });
+        }
+        let forget_after_s = args.forget_after.or(file.forget_after).unwrap_or(60.0);
+        if !(forget_after_s.is_finite() && forget_after_s > 0.0) {
+            return Err(ConfigError::Value {
+                field: "forget_after",
+                want: "a number of seconds > 0",
+                got: forget_after_s.to_string(),
+            });
+        }
+        let max_udp_peers = args.max_udp_peers.or(file.max_udp_peers).unwrap_or(32);
+        if max_udp_peers == 0 {
+            return Err(ConfigError::Value {
+                field: "max_udp_peers",
+                want: "at least 1",
+                got: "0".into(),
+            });
+        }
+        Ok(Self {
+            endpoints,
+            tlog: args.tlog.clone().or(file.tlog),
+            stats_every_s,
+            forget_after_s,
+            max_udp_peers,
+        })
+    }
+}
+
+fn read_file(path: &Path) -> Result<File, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.into(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn args(v: &[&str]) -> Args {
+        Args::try_parse_from(std::iter::once("gcs-bridge").chain(v.iter().copied())).unwrap()
+    }
+
+    #[test]
+    fn endpoints_and_defaults_from_the_command_line() {
+        let c = BridgeConfig::from_args(&args(&[
+            "udpin://127.0.0.1:14550",
+            "tcpout://127.0.0.1:5760",
+        ]))
+        .unwrap();
+        assert_eq!(c.endpoints.len(), 2);
+        assert_eq!(c.stats_every_s, 10.0);
+        assert_eq!(c.forget_after_s, 60.0);
+        assert_eq!(c.max_udp_peers, 32);
+        assert_eq!(c.tlog, None);
+    }
+
+    #[test]
+    fn the_file_gives_endpoints_and_options_and_the_command_line_wins() {
+        let dir = std::env::temp_dir().join(format!("bridge-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("b.toml");
+        std::fs::write(
+            &path,
+            "endpoints = [\"udpin://127.0.0.1:14550\"]\nstats_every = 2\nmax_udp_peers = 4\ntlog = \"x.tlog\"\n",
+        )
+        .unwrap();
+        let p = path.to_str().unwrap();
+        let c = BridgeConfig::from_args(&args(&[
+            "--config",
+            p,
+            "--stats-every",
+            "5",
+            "tcpin://127.0.0.1:5760",
+        ]))
+        .unwrap();
+        assert_eq!(c.endpoints.len(), 2);
+        assert_eq!(c.stats_every_s, 5.0);
+        assert_eq!(c.max_udp_peers, 4);
+        assert_eq!(c.tlog, Some(PathBuf::from("x.tlog")));
+
+        std::fs::write(&path, "endpoint = [\"udpin://127.0.0.1:1\"]\n").unwrap();
+        let e = BridgeConfig::from_args(&args(&["--config", p]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("endpoint") && e.contains("unknown field"), "{e}");
+        std::fs::write(&path, "stats_every = \"often\"\n").unwrap();
+        let e = BridgeConfig::from_args(&args(&["--config", p]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stats_every"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let e = BridgeConfig::from_args(&args(&[])).unwrap_err();
+        assert!(matches!(e, ConfigError::NoEndpoints));
+        let e = BridgeConfig::from_args(&args(&["udpin://127.0.0.1:1", "--forget-after", "0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("forget_after must be"), "{e}");
+        let e = BridgeConfig::from_args(&args(&["httpx://a:1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("httpx://a:1"), "{e}");
+        let e = BridgeConfig::from_args(&args(&[
+            "--config",
+            "/nonexistent/b.toml",
+            "udpin://127.0.0.1:1",
+        ]))
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("cannot read /nonexistent/b.toml"), "{e}");
+    }
+}
