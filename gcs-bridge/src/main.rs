@@ -23,9 +23,10 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
+    // One thread: every socket is non-blocking and the routing is cheap, so
+    // a second thread would only add wake-ups between the two.
+    let runtime = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
-        .thread_name("gcs-bridge")
         .build()
     {
         Ok(r) => r,

@@ -897,34 +897,50 @@ async fn drain(decoder: &mut FrameDecoder, from: Source, cx: &TaskContext) -> bo
     true
 }
 
-/// One datagram is one unit: a frame never spans two datagrams.
+/// One datagram is one unit: a frame never spans two datagrams. After a
+/// wake-up, what else the kernel holds is read at once (a router under load
+/// then pays one reactor round per burst, not per datagram).
 async fn udp_receive(socket: Arc<UdpSocket>, cx: TaskContext) {
+    /// Datagrams read per wake-up before yielding to other tasks.
+    const BURST: usize = 64;
     let mut buf = vec![0u8; 65536];
     let mut decoder = cx.decoder();
     loop {
-        match socket.recv_from(&mut buf).await {
-            Ok((n, addr)) => {
-                cx.stats.bytes_in(n);
-                decoder.push(&buf[..n]);
-                decoder.finish();
-                let from = Source::Udp {
-                    transport: cx.transport,
-                    addr,
-                };
-                if !drain(&mut decoder, from, &cx).await {
-                    return;
+        let first = socket.recv_from(&mut buf).await;
+        let mut next = Some(first);
+        let mut read = 0;
+        while let Some(result) = next.take() {
+            match result {
+                Ok((n, addr)) => {
+                    cx.stats.bytes_in(n);
+                    decoder.push(&buf[..n]);
+                    decoder.finish();
+                    let from = Source::Udp {
+                        transport: cx.transport,
+                        addr,
+                    };
+                    if !drain(&mut decoder, from, &cx).await {
+                        return;
+                    }
+                }
+                // ICMP "port unreachable" from a destination nobody listens
+                // on comes back as an error on some systems: not ours to
+                // stop for.
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
+                Err(e) => {
+                    tracing::trace!("link: UDP receive error: {e}");
+                    if !matches!(
+                        e.kind(),
+                        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
+                    ) {
+                        tokio::time::sleep(Duration::from_millis(10)).await;
+                    }
+                    break;
                 }
             }
-            // ICMP "port unreachable" from a destination nobody listens on
-            // comes back as an error on some systems: not ours to stop for.
-            Err(e) => {
-                tracing::trace!("link: UDP receive error: {e}");
-                if !matches!(
-                    e.kind(),
-                    io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
-                ) {
-                    tokio::time::sleep(Duration::from_millis(10)).await;
-                }
+            read += 1;
+            if read < BURST {
+                next = Some(socket.try_recv_from(&mut buf));
             }
         }
     }
