@@ -239,11 +239,9 @@ impl ParamStore {
     }
 
     /// Writes every value (and the unknown ones kept from the last load) to
-    /// `path` atomically: a temporary file in the same directory is written,
-    /// flushed to disk, then renamed over `path`, so a crash leaves either
+    /// `path` atomically ([`mission::atomic::write`]): a crash leaves either
     /// the old file or the new one, never a mix.
     pub fn save(&self, path: &std::path::Path) -> std::io::Result<()> {
-        use std::io::Write;
         let mut text = String::new();
         text.push_str(FILE_HEADER);
         text.push('\n');
@@ -257,40 +255,23 @@ impl ParamStore {
             n += 1;
         }
         text.push_str(&format!("{FILE_END}{n}\n"));
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let file_name = path.file_name().ok_or_else(|| {
-            std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                "parameter path has no file name",
-            )
-        })?;
-        let mut tmp_name = file_name.to_os_string();
-        tmp_name.push(".tmp");
-        let tmp = dir.join(tmp_name);
-        {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
-        }
-        std::fs::rename(&tmp, path)?;
-        // Make the rename itself durable; not every platform can open a directory.
-        if let Ok(d) = std::fs::File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
+        mission::atomic::write(path, text.as_bytes())
     }
 
     /// Reads values saved by [`ParamStore::save`]. A missing file is not an
     /// error (defaults stay). A corrupt or truncated file changes nothing and
     /// returns an error; the caller keeps the defaults and should set the file
-    /// aside ([`set_aside`]) before the next save overwrites it.
+    /// aside ([`mission::atomic::set_aside`]) before the next save overwrites it.
     pub fn load(&mut self, path: &std::path::Path) -> Result<LoadReport, PersistError> {
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // No file, or no directory for it: nothing saved yet.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+                ) =>
+            {
                 return Ok(LoadReport {
                     missing: true,
                     ..LoadReport::default()
@@ -327,16 +308,6 @@ impl ParamStore {
         self.unknown = unknown;
         Ok(report)
     }
-}
-
-/// Renames a corrupt parameter file to `<name>.corrupt` beside it, so that
-/// the next save does not destroy what it held; returns the new path.
-pub fn set_aside(path: &std::path::Path) -> std::io::Result<std::path::PathBuf> {
-    let mut name = path.as_os_str().to_os_string();
-    name.push(".corrupt");
-    let to = std::path::PathBuf::from(name);
-    std::fs::rename(path, &to)?;
-    Ok(to)
 }
 
 fn parse_param_file(text: &str) -> Result<Vec<(String, f32)>, PersistError> {
@@ -489,7 +460,16 @@ mod tests {
         s.set("WP_RADIUS", 3.25).unwrap();
         s.set("SYSID_THISMAV", 7.0).unwrap();
         s.save(&path).unwrap();
-        assert!(!dir.join("params.txt.tmp").exists());
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
+        assert_eq!(
+            names,
+            vec![std::ffi::OsString::from(PARAM_FILE)],
+            "no temporary left"
+        );
 
         // An older build that knows only group A.
         let mut older = ParamStore::new([A]);
@@ -552,8 +532,34 @@ mod tests {
         }
         std::fs::write(&path, [0xff, 0xfe, 0x00]).unwrap();
         assert!(ParamStore::new([A]).load(&path).is_err());
-        let aside = set_aside(&path).unwrap();
+        let aside = mission::atomic::set_aside(&path).unwrap();
         assert!(aside.exists() && !path.exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn any_value_a_parameter_takes_comes_back_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        const WIDE: ParamDef = ParamDef::real("X", "", -1e30, 1e30, 0.0, "any value");
+        const GROUP: &[ParamDef] = &[WIDE];
+        let dir = temp_dir("f32");
+        let path = dir.join(PARAM_FILE);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(91);
+        let mut values = vec![10.4f32, 9.1, 3.9, 57.123, -0.0, 1e-45];
+        while values.len() < 10_000 {
+            let v = f32::from_bits(rng.gen());
+            if v.is_finite() && v.abs() <= 1e30 {
+                values.push(v);
+            }
+        }
+        for v in values {
+            let mut s = ParamStore::new([GROUP]);
+            s.set("X", v).unwrap();
+            s.save(&path).unwrap();
+            let mut back = ParamStore::new([GROUP]);
+            back.load(&path).unwrap();
+            assert_eq!(back.get("X").to_bits(), v.to_bits(), "{v:?}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -74,11 +74,11 @@ fn offer(to: SocketAddr, rx: UdpSocket, rate: f64, duration: Duration) -> Run {
         let mut got = 0u64;
         let mut latencies = Vec::new();
         let mut last_arrival = Instant::now();
+        let mut d = FrameDecoder::new();
         loop {
             match rx.recv(&mut buf) {
                 Ok(n) => {
                     last_arrival = Instant::now();
-                    let mut d = FrameDecoder::new();
                     d.push(&buf[..n]);
                     d.finish();
                     while let Some(Ok(f)) = d.next_frame() {

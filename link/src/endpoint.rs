@@ -358,6 +358,9 @@ struct Queues {
 /// Room for HEARTBEATs queued ahead of a stream link's other frames.
 const PRIORITY_QUEUE: usize = 16;
 
+/// Kernel receive buffer asked for each UDP socket.
+const UDP_RECV_BUFFER: usize = 1 << 20;
+
 /// Kernel send buffer of a TCP link (Linux doubles it). The default grows
 /// to megabytes, behind which a slow client would see our HEARTBEATs only
 /// after minutes; with a small one the backlog waits in our own queue,
@@ -475,6 +478,9 @@ impl Endpoint {
                     let bound = std::net::UdpSocket::bind(addr)
                         .and_then(|s| s.set_nonblocking(true).map(|()| s))
                         .map_err(|source| LinkError::UdpBind { addr, source })?;
+                    // Room for a burst (a router under load, a fleet's
+                    // telemetry arriving at once); the system may cap it.
+                    let _ = socket2::SockRef::from(&bound).set_recv_buffer_size(UDP_RECV_BUFFER);
                     let sending = bound
                         .try_clone()
                         .map_err(|source| LinkError::UdpBind { addr, source })?;

@@ -1,18 +1,15 @@
 //! Accepted plans on disk, one JSON file per mission type in the boat's state
 //! directory (`mission.json`, `fence.json`, `rally.json`).
 //!
-//! Writes are atomic: the plan goes to a temporary file in the same
-//! directory, which is flushed to disk and then renamed over the old file
-//! (and the directory synced), so a crash or kill -9 leaves either the old
-//! plan or the new one, never a mix. Every float is kept bit for bit (QGC's
+//! Writes are atomic ([`crate::atomic::write`]): a crash or kill -9 leaves
+//! either the old plan or the new one, never a mix. Every float is kept bit for bit (QGC's
 //! NaN yaw included), and the file carries the plan's opaque id, which is a
 //! CRC of its content: a file that was truncated or edited by hand fails to
 //! load with a clear error instead of giving the boat a different mission.
 //! Loading never panics; [`PlanStore::load_all`] starts a vehicle with empty
 //! plans for files it cannot read and reports why.
 
-use std::fs::{self, File};
-use std::io::Write;
+use std::fs;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -186,21 +183,7 @@ impl PlanStore {
         let mut text = serde_json::to_vec_pretty(&stored).expect("plans always serialise");
         text.push(b'\n');
         fs::create_dir_all(&self.dir).map_err(io)?;
-        let tmp = self
-            .dir
-            .join(format!(".{}.json.tmp-{}", t.name(), std::process::id()));
-        let result = (|| {
-            let mut f = File::create(&tmp)?;
-            f.write_all(&text)?;
-            f.sync_all()?;
-            fs::rename(&tmp, &path)?;
-            // The rename itself is durable once the directory is synced.
-            File::open(&self.dir)?.sync_all()
-        })();
-        if result.is_err() {
-            let _ = fs::remove_file(&tmp);
-        }
-        result.map_err(io)
+        crate::atomic::write(&path, &text).map_err(io)
     }
 
     /// Load the plan of type `t`; `Ok(None)` when none was ever stored.
@@ -209,7 +192,15 @@ impl PlanStore {
         let p = || path.display().to_string();
         let bytes = match fs::read(&path) {
             Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            // No file, or no directory for it: nothing stored yet.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+                ) =>
+            {
+                return Ok(None)
+            }
             Err(source) => return Err(StoreError::Io { path: p(), source }),
         };
         let corrupt = |reason: String| StoreError::Corrupt { path: p(), reason };
@@ -322,6 +313,44 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("mission.json")]);
+        fs::remove_dir_all(s.dir()).unwrap();
+    }
+
+    #[test]
+    fn every_f32_comes_back_bit_for_bit_the_ordinary_ones_too() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10_400);
+        // The values users type (a hold time of 10.4 s came back as
+        // "10.399999618530272 is not an f32" once), then any bit pattern.
+        let mut values: Vec<f32> = vec![10.4, 9.1, 3.9, 57.123, 0.1, 1.0 / 3.0, 1e-7, 3.4e38];
+        while values.len() < 10_000 {
+            values.push(f32::from_bits(rng.gen()));
+        }
+        let items: Vec<MissionItem> = values
+            .chunks(5)
+            .enumerate()
+            .map(|(i, v)| {
+                let mut it = MissionItem::command(i as u16, cmd::DO_CHANGE_SPEED, [0.0; 4]);
+                let v = |k: usize| v.get(k).copied().unwrap_or(0.0);
+                (it.param1, it.param2, it.param3, it.param4, it.z) = (v(0), v(1), v(2), v(3), v(4));
+                it
+            })
+            .collect();
+        let p = MissionPlan::new(items);
+        let s = PlanStore::new(temp_dir());
+        s.save(MissionType::Mission, &p).unwrap();
+        let back = s.load(MissionType::Mission).unwrap().unwrap();
+        for (a, b) in p.items.iter().zip(&back.items) {
+            for (x, y) in [
+                (a.param1, b.param1),
+                (a.param2, b.param2),
+                (a.param3, b.param3),
+                (a.param4, b.param4),
+                (a.z, b.z),
+            ] {
+                assert_eq!(x.to_bits(), y.to_bits(), "{x:?} came back as {y:?}");
+            }
+        }
         fs::remove_dir_all(s.dir()).unwrap();
     }
 

@@ -1100,3 +1100,82 @@ fn the_client_refuses_items_the_dialect_cannot_carry() {
     );
     let _ = MISSION_ITEM_INT_DATA::default();
 }
+
+/// Uploads `plan` to `s` item by item; returns the events it produced.
+fn upload_items(s: &mut MissionServer, plan: &MissionPlan) -> Vec<MissionEvent> {
+    let n = plan.items.len() as u16;
+    s.handle(
+        0.0,
+        GCS,
+        &count_msg(n, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    sent(s, 0.0);
+    for (i, it) in plan.items.iter().enumerate() {
+        s.handle(0.01 * (i + 1) as f64, GCS, &item_msg(it));
+        if i + 1 < plan.items.len() {
+            sent(s, 0.0);
+        }
+    }
+    std::iter::from_fn(|| s.poll_event()).collect()
+}
+
+#[test]
+fn a_plan_the_host_could_not_save_is_undone_and_answered_error() {
+    let mut s = server();
+    let first = survey(3);
+    assert!(upload_items(&mut s, &first)
+        .iter()
+        .any(|e| matches!(e, MissionEvent::PlanAccepted { .. })));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.1) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_ACCEPTED);
+    let first_id = s.opaque_id(MissionType::Mission);
+
+    // The second upload completes, but the host cannot save it.
+    let second = survey(5);
+    let events = upload_items(&mut s, &second);
+    assert!(events
+        .iter()
+        .any(|e| matches!(e, MissionEvent::PlanAccepted { .. })));
+    assert!(s.save_failed(MissionType::Mission));
+    let Some(MissionEvent::Reverted { plan, .. }) = s.poll_event() else {
+        panic!("the change is undone")
+    };
+    assert!(plan.same_bits(&first));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.2) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_ERROR);
+    assert!(s.plan(MissionType::Mission).same_bits(&first));
+    assert_eq!(s.opaque_id(MissionType::Mission), first_id);
+    assert!(sent(&mut s, 0.2).is_none(), "no ACCEPTED after the ERROR");
+    // Nothing left to undo.
+    assert!(!s.save_failed(MissionType::Mission));
+    // A resent last item (the client lost our ERROR) gets ERROR again.
+    s.handle(0.3, GCS, &item_msg(&second.items[4]));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.3) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_ERROR);
+}
+
+#[test]
+fn a_clear_the_host_could_not_save_is_undone_too() {
+    let mut s = server();
+    let plan = survey(3);
+    upload_items(&mut s, &plan);
+    sent(&mut s, 0.1);
+    s.handle(
+        0.2,
+        GCS,
+        &count_msg(0, MavMissionType::MAV_MISSION_TYPE_MISSION),
+    );
+    assert!(matches!(s.poll_event(), Some(MissionEvent::Cleared { .. })));
+    assert!(s.save_failed(MissionType::Mission));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.2) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_ERROR);
+    assert!(s.plan(MissionType::Mission).same_bits(&plan));
+}

@@ -223,7 +223,7 @@ impl Boat {
         sim_config.initial.psi = config.heading_rad;
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
         // Parameters and plans of the last run; SYSID_THISMAV is the fleet's.
-        let storage = BoatStorage::new(&state_dir);
+        let mut storage = BoatStorage::new(&state_dir);
         let (vehicle, problems) = storage.open_boat(Some(sysid), sim.time());
         for p in problems {
             tracing::warn!(sysid, "{p}");
@@ -343,6 +343,9 @@ impl Boat {
             tracing::error!(sysid = self.system_id(), "state not saved: {e}");
             self.vehicle
                 .text(Severity::Error, &format!("State not saved: {e}"));
+            if let VehicleEvent::MissionChanged { mission_type, .. } = event {
+                self.vehicle.plan_not_saved(self.sim.time(), *mission_type);
+            }
         } else if let VehicleEvent::MissionChanged { mission_type, plan } = event {
             tracing::info!(
                 sysid = self.system_id(),

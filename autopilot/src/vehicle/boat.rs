@@ -264,6 +264,10 @@ impl MissionEndpoint<Autopilot> for MissionServer {
         MissionServer::poll_transmit(self, now)
     }
 
+    fn save_failed(&mut self, mission_type: MissionType) -> bool {
+        MissionServer::save_failed(self, mission_type)
+    }
+
     fn handle_timeout(&mut self, now: f64) {
         if self.poll_timeout().is_some_and(|t| now >= t) {
             MissionServer::handle_timeout(self, now);
@@ -300,6 +304,15 @@ impl MissionEndpoint<Autopilot> for MissionServer {
                         mission_type,
                         plan: MissionPlan::default(),
                     }));
+                }
+                MissionEvent::Reverted { mission_type, plan } => {
+                    if mission_type == MissionType::Mission {
+                        ap.set_mission(plan);
+                    }
+                    notes.push(MissionNote::Text(
+                        Severity::Error,
+                        format!("{} not saved: previous plan kept", mission_type.name()),
+                    ));
                 }
                 MissionEvent::SetCurrent(seq) => {
                     if let Err(r) = ap.set_mission_current(seq) {

@@ -57,7 +57,9 @@ use systems::Systems;
 
 /// Something the host of the vehicle must act on. Drain these with
 /// [`Vehicle::poll_event`] *before* [`Vehicle::poll_transmit`]: an accepted
-/// plan is then saved before the client hears its MISSION_ACK.
+/// plan is then saved before the client hears its MISSION_ACK (and a plan
+/// that could not be saved is reported with [`Vehicle::plan_not_saved`],
+/// so that the client hears an error instead).
 #[derive(Debug, Clone, PartialEq)]
 pub enum VehicleEvent {
     /// A parameter changed (or all were reset, or a client asked for a
@@ -87,6 +89,10 @@ pub trait MissionEndpoint<B> {
     /// mission protocol's.
     fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) -> bool;
     fn poll_transmit(&mut self, now: f64) -> Option<Outgoing>;
+    /// The host could not save the plan of this type it was handed last:
+    /// undo the change and answer the client with an error. False when
+    /// there was no such change to undo.
+    fn save_failed(&mut self, mission_type: MissionType) -> bool;
     fn handle_timeout(&mut self, now: f64);
     fn poll_timeout(&self) -> Option<f64>;
     /// Exchanges state with the backend: hands it accepted plans and
@@ -198,6 +204,10 @@ pub struct Vehicle<B: VehicleBackend> {
     due: Vec<u32>,
     /// The latest `now` seen: "at once" for `poll_timeout`.
     last_now: f64,
+    /// Problems that stand while the boat runs (a state file that could not
+    /// be read, a directory that cannot be written): told at once and again
+    /// to every ground station that connects later.
+    notices: Vec<(Severity, String)>,
 }
 
 impl<B: VehicleBackend> Vehicle<B> {
@@ -217,10 +227,23 @@ impl<B: VehicleBackend> Vehicle<B> {
             next_chunk_id: 1,
             due: Vec::new(),
             last_now: now,
+            notices: Vec::new(),
         };
         let banner = v.identity.banner();
         v.text(Severity::Info, &banner);
         v
+    }
+
+    /// The host could not save the plan a [`VehicleEvent::MissionChanged`]
+    /// handed it: the change is undone (the boat keeps its previous plan)
+    /// and the client that uploaded it hears `MAV_MISSION_ERROR` instead of
+    /// `ACCEPTED`. Call it before the next [`Self::poll_transmit`].
+    pub fn plan_not_saved(&mut self, now: f64, mission_type: MissionType) {
+        if let Some(m) = self.mission.as_mut() {
+            if m.save_failed(mission_type) {
+                self.sync_mission(now);
+            }
+        }
     }
 
     /// Embeds the mission protocol's vehicle side.
@@ -289,12 +312,34 @@ impl<B: VehicleBackend> Vehicle<B> {
         });
     }
 
+    /// A problem that stands while the boat runs: told now, and again after
+    /// the banner to every ground station that connects later.
+    pub fn notice(&mut self, severity: Severity, text: &str) {
+        self.text(severity, text);
+        self.notices.push((severity, text.to_string()));
+    }
+
+    /// The standing notices.
+    pub fn notices(&self) -> &[(Severity, String)] {
+        &self.notices
+    }
+
     /// Queues a STATUSTEXT for everyone.
     pub fn text(&mut self, severity: Severity, text: &str) {
         let id = self.next_chunk_id;
         self.next_chunk_id = self.next_chunk_id.wrapping_add(1).max(1);
         for m in statustext::statustext(severity, text, id) {
             self.send(m, None);
+        }
+    }
+
+    /// A ground station was heard for the first time: the banner, then the
+    /// standing notices.
+    fn greet(&mut self) {
+        let banner = self.identity.banner();
+        self.text(Severity::Info, &banner);
+        for (severity, text) in self.notices.clone() {
+            self.text(severity, &text);
         }
     }
 
@@ -336,8 +381,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             return; // our own frame echoed back by a router
         }
         if self.systems.observe(now, from, msg) {
-            let banner = self.identity.banner();
-            self.text(Severity::Info, &banner);
+            self.greet();
         }
         let target = Addr::new(
             msg.target_system_id().unwrap_or(0),
@@ -418,12 +462,15 @@ impl<B: VehicleBackend> Vehicle<B> {
         }
         let field = |name: &str| msg.int(name).unwrap_or(0);
         if msg.name() == "HEARTBEAT" {
-            self.systems.observe_heartbeat(
+            let first_gcs = self.systems.observe_heartbeat(
                 now,
                 from,
                 field("mavtype") as u8,
                 field("custom_mode") as u32,
             );
+            if first_gcs {
+                self.greet();
+            }
             return;
         }
         let target = Addr::new(

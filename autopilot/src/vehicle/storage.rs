@@ -1,20 +1,34 @@
 //! A boat's state directory: its parameters (`params.txt`) and accepted
-//! plans (`mission.json`, `fence.json`, `rally.json`), both written
-//! atomically. This is the only file I/O of the vehicle, and it runs in the
-//! host, between protocol steps: the services themselves only emit
-//! [`VehicleEvent`]s.
+//! plans (`mission.json`, `fence.json`, `rally.json`), all written with
+//! [`mission::atomic::write`]. This is the only file I/O of the vehicle, and
+//! it runs in the host, between protocol steps: the services themselves only
+//! emit [`VehicleEvent`]s.
 //!
-//! Host loop: `let (mut v, problems) = storage.open_boat(Some(sysid), now)?;`
+//! What is found at start, and told (STATUSTEXT at start and again to every
+//! ground station that connects later, and the log):
+//! - temporary files left by a killed writer are removed;
+//! - a file that is corrupt or truncated is renamed aside
+//!   (`NAME.corrupt-N`, never overwriting an earlier one) and the defaults
+//!   (or an empty plan) are used;
+//! - a file that exists but cannot be read (permissions) is left where it is,
+//!   and for parameters nothing is saved over it while the boat runs (the
+//!   user's tuning is not replaced by defaults);
+//! - a directory that cannot be written is said at once: changes will not
+//!   survive a restart (uploads are then answered `MAV_MISSION_ERROR`).
+//!
+//! Host loop: `let (mut v, problems) = storage.open_boat(Some(sysid), now);`
 //! then after every `handle`/step, `while let Some(e) = v.poll_event() {
-//! storage.persist(&v, &e) }` before draining `poll_transmit`.
+//! storage.persist(&v, &e) }` (and [`Vehicle::plan_not_saved`] when a plan
+//! could not be saved) before draining `poll_transmit`.
 
 use std::path::{Path, PathBuf};
 
+use mission::atomic;
 use mission::item::{MissionPlan, MissionType};
-use mission::store::PlanStore;
+use mission::store::{PlanStore, StoreError};
 
 use crate::autopilot::Autopilot;
-use crate::params::{self, ParamStore, PARAM_FILE};
+use crate::params::{ParamStore, PersistError, PARAM_FILE};
 
 use super::backend::{Severity, VehicleBackend};
 use super::boat::{boat_vehicle, param_defs};
@@ -29,8 +43,12 @@ pub enum StorageError {
         #[source]
         source: std::io::Error,
     },
+    #[error(
+        "parameters not saved: {path} could not be read at start ({reason}) and is kept as it is"
+    )]
+    ParamsKept { path: String, reason: String },
     #[error(transparent)]
-    Plan(#[from] mission::store::StoreError),
+    Plan(#[from] StoreError),
     #[error("cannot create state directory {path}: {source}")]
     Dir {
         path: String,
@@ -44,11 +62,13 @@ pub enum StorageError {
 pub struct BoatStorage {
     dir: PathBuf,
     plans: PlanStore,
+    /// Why the parameter file must not be written over (it could not be
+    /// read at start), if so.
+    params_kept: Option<String>,
 }
 
 /// What was found when opening: the store to run with, the plans, and the
-/// problems to tell the operator (each already sent as STATUSTEXT by
-/// [`BoatStorage::open_boat`]).
+/// problems to tell the operator.
 #[derive(Debug)]
 pub struct Opened {
     pub params: ParamStore,
@@ -62,6 +82,7 @@ impl BoatStorage {
         Self {
             plans: PlanStore::new(dir.clone()),
             dir,
+            params_kept: None,
         }
     }
 
@@ -73,14 +94,23 @@ impl BoatStorage {
         self.dir.join(PARAM_FILE)
     }
 
-    /// Reads the saved state. A corrupt parameter file is set aside
-    /// (`params.txt.corrupt`) and the defaults are used; unknown names are
-    /// kept and reported; an unreadable plan file gives an empty plan.
-    /// `sysid` overrides `SYSID_THISMAV` (the simulator numbers its boats).
-    pub fn open(&self, sysid: Option<u8>) -> Opened {
-        let mut params = ParamStore::new(param_defs());
+    /// Reads the saved state (see the module docs for what happens to files
+    /// that cannot be used). `sysid` overrides `SYSID_THISMAV` (the
+    /// simulator numbers its boats).
+    pub fn open(&mut self, sysid: Option<u8>) -> Opened {
         let mut problems = Vec::new();
+        for stale in atomic::clean_stale(&self.dir) {
+            tracing::info!("removed {}, left by an interrupted write", stale.display());
+        }
+        if let Err(e) = atomic::check_writable(&self.dir) {
+            problems.push(format!(
+                "State dir {} not writable ({e}): changes will not be kept",
+                self.dir.display()
+            ));
+        }
+        let mut params = ParamStore::new(param_defs());
         let path = self.params_path();
+        self.params_kept = None;
         match params.load(&path) {
             Ok(r) => {
                 for (name, v) in &r.unknown {
@@ -90,12 +120,16 @@ impl BoatStorage {
                     problems.push(format!("Param file: {name} refused ({why}), default used"));
                 }
             }
-            Err(e) => {
-                let aside = params::set_aside(&path)
-                    .map(|p| format!(", moved to {}", p.display()))
-                    .unwrap_or_default();
-                problems.push(format!("Param file unusable: {e}{aside}; defaults used"));
+            Err(PersistError::Io(e)) => {
+                problems.push(format!(
+                    "Param file unreadable ({e}): defaults used, the file is kept"
+                ));
+                self.params_kept = Some(e.to_string());
             }
+            Err(e) => problems.push(format!(
+                "Param file unusable: {e}{}; defaults used",
+                moved_aside(&path)
+            )),
         }
         if let Some(id) = sysid {
             if let Err(e) = params.set("SYSID_THISMAV", f32::from(id)) {
@@ -104,7 +138,13 @@ impl BoatStorage {
         }
         let report = self.plans.load_all();
         for (t, e) in &report.problems {
-            problems.push(format!("{} file unusable: {e}", t.name()));
+            let aside = match e {
+                StoreError::Corrupt { .. } | StoreError::Version { .. } => {
+                    moved_aside(&self.plans.path(*t))
+                }
+                StoreError::Io { .. } => String::new(),
+            };
+            problems.push(format!("{} file unusable: {e}{aside}", t.name()));
         }
         let plans = [MissionType::Mission, MissionType::Fence, MissionType::Rally]
             .into_iter()
@@ -118,13 +158,14 @@ impl BoatStorage {
         }
     }
 
-    /// A boat vehicle from the saved state; the problems found are told to
-    /// the operator as warnings and returned.
-    pub fn open_boat(&self, sysid: Option<u8>, now: f64) -> (Vehicle<Autopilot>, Vec<String>) {
+    /// A boat vehicle from the saved state; the problems found are standing
+    /// notices of the vehicle (told now, and to every ground station that
+    /// connects later) and returned.
+    pub fn open_boat(&mut self, sysid: Option<u8>, now: f64) -> (Vehicle<Autopilot>, Vec<String>) {
         let o = self.open(sysid);
         let mut v = boat_vehicle(o.params, o.plans, now);
         for p in &o.problems {
-            v.text(Severity::Warning, p);
+            v.notice(Severity::Warning, p);
         }
         (v, o.problems)
     }
@@ -142,6 +183,12 @@ impl BoatStorage {
         match event {
             VehicleEvent::ParamsChanged => {
                 let path = self.params_path();
+                if let Some(reason) = &self.params_kept {
+                    return Err(StorageError::ParamsKept {
+                        path: path.display().to_string(),
+                        reason: reason.clone(),
+                    });
+                }
                 vehicle
                     .backend()
                     .params()
@@ -155,6 +202,14 @@ impl BoatStorage {
                 Ok(self.plans.save(*mission_type, plan)?)
             }
         }
+    }
+}
+
+/// Sets `path` aside; the text to append to the problem.
+fn moved_aside(path: &Path) -> String {
+    match atomic::set_aside(path) {
+        Ok(to) => format!(", moved to {}", to.display()),
+        Err(e) => format!(" (could not be moved aside: {e})"),
     }
 }
 
@@ -189,7 +244,7 @@ mod tests {
     #[test]
     fn a_parameter_set_survives_a_restart() {
         let dir = temp_dir("restart");
-        let storage = BoatStorage::new(&dir);
+        let mut storage = BoatStorage::new(&dir);
         let (mut v, problems) = storage.open_boat(Some(2), 0.0);
         assert!(problems.is_empty(), "{problems:?}");
         set(&mut v, "WP_SPEED", 1.25);
@@ -213,11 +268,11 @@ mod tests {
             "# survey-boat parameters v1\nWP_SPEED fast\n# end 1\n",
         )
         .unwrap();
-        let storage = BoatStorage::new(&dir);
+        let mut storage = BoatStorage::new(&dir);
         let (mut v, problems) = storage.open_boat(Some(1), 0.0);
         assert_eq!(problems.len(), 1);
         assert!(problems[0].contains("line 2"), "{}", problems[0]);
-        assert!(dir.join("params.txt.corrupt").exists());
+        assert!(dir.join("params.txt.corrupt-1").exists());
         assert_eq!(
             v.backend().params().get("WP_SPEED"),
             ParamStore::new(param_defs()).get("WP_SPEED")
@@ -229,6 +284,101 @@ mod tests {
             }
         }
         assert!(texts.contains(&MavSeverity::MAV_SEVERITY_WARNING));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn texts(v: &mut Vehicle<Autopilot>, now: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        while let Some(o) = v.poll_transmit(now) {
+            if let Some(MavMessage::STATUSTEXT(s)) = o.msg.typed() {
+                out.push(s.text.to_str().unwrap_or("").to_string());
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_second_corrupt_file_does_not_overwrite_the_first_copy() {
+        let dir = temp_dir("corrupt-twice");
+        std::fs::create_dir_all(&dir).unwrap();
+        for (n, text) in [(1, "first bad\n"), (2, "second bad\n")] {
+            std::fs::write(dir.join(PARAM_FILE), text).unwrap();
+            std::fs::write(dir.join("mission.json"), text).unwrap();
+            let mut storage = BoatStorage::new(&dir);
+            let (_, problems) = storage.open_boat(Some(1), 0.0);
+            assert_eq!(problems.len(), 2, "{problems:?}");
+            let kept =
+                std::fs::read_to_string(dir.join(format!("params.txt.corrupt-{n}"))).unwrap();
+            assert_eq!(kept, text);
+            assert!(dir.join(format!("mission.json.corrupt-{n}")).exists());
+        }
+        assert!(
+            !dir.join("mission.json").exists(),
+            "the next upload writes a fresh file"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_parameter_file_that_cannot_be_read_is_kept_and_never_saved_over() {
+        // A directory where the file should be: it exists, and reading it
+        // fails with an I/O error, as a file without read permission does.
+        let dir = temp_dir("unreadable");
+        std::fs::create_dir_all(dir.join(PARAM_FILE)).unwrap();
+        let mut storage = BoatStorage::new(&dir);
+        let (mut v, problems) = storage.open_boat(Some(1), 0.0);
+        assert!(problems[0].contains("unreadable"), "{problems:?}");
+        set(&mut v, "WP_SPEED", 1.25);
+        let e = v.poll_event().expect("a change to save");
+        let err = storage.persist(&v, &e).unwrap_err().to_string();
+        assert!(err.contains("could not be read at start"), "{err}");
+        assert!(dir.join(PARAM_FILE).is_dir(), "left as it was");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn leftovers_of_a_killed_write_are_removed_at_start() {
+        let dir = temp_dir("stale");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(".mission.json.AbCd12.tmp"), "half a plan").unwrap();
+        let mut storage = BoatStorage::new(&dir);
+        let (_, problems) = storage.open_boat(Some(1), 0.0);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert!(!dir.join(".mission.json.AbCd12.tmp").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_unwritable_state_dir_is_told_at_start_and_to_a_gcs_that_comes_later() {
+        let dir = temp_dir("not-a-dir");
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("plain-file");
+        std::fs::write(&file, "x").unwrap();
+        let mut storage = BoatStorage::new(file.join("sys001"));
+        let (mut v, problems) = storage.open_boat(Some(1), 0.0);
+        assert_eq!(problems.len(), 1, "{problems:?}");
+        assert!(problems[0].contains("not writable"), "{}", problems[0]);
+        assert!(texts(&mut v, 0.0)
+            .iter()
+            .any(|t| t.contains("not writable")));
+        // A ground station connects a minute later and is told too.
+        v.handle(
+            60.0,
+            Origin::local(255, 190),
+            &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_GCS,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            }),
+        );
+        let later = texts(&mut v, 60.0);
+        assert!(
+            later.iter().any(|t| t.contains("not writable")),
+            "{later:?}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -6,7 +6,10 @@
 //! vehicle); call [`MissionServer::handle_timeout`] once `now` reaches
 //! [`MissionServer::poll_timeout`]; then drain [`MissionServer::poll_event`]
 //! *before* [`MissionServer::poll_transmit`], so that an accepted plan is
-//! persisted before the client hears `MISSION_ACK ACCEPTED`. Send
+//! persisted before the client hears `MISSION_ACK ACCEPTED`; a plan that
+//! could not be saved is reported with [`MissionServer::save_failed`] in
+//! between, and the client hears `MAV_MISSION_ERROR` with the old plan kept.
+//! Send
 //! [`MissionServer::mission_current_msg`] at 1 Hz and
 //! [`MissionServer::item_reached_msg`] when execution reaches an item.
 //!
@@ -114,6 +117,12 @@ pub enum MissionEvent {
     },
     /// The plan of this type was cleared (by `MISSION_CLEAR_ALL` or COUNT 0).
     Cleared { mission_type: MissionType },
+    /// A change the host could not save was undone: `plan` is the stored
+    /// plan again ([`MissionServer::save_failed`]).
+    Reverted {
+        mission_type: MissionType,
+        plan: MissionPlan,
+    },
     /// A client set the current mission item (`MISSION_SET_CURRENT`).
     SetCurrent(u16),
     /// `MISSION_SET_CURRENT` named an item the mission does not have; the
@@ -192,6 +201,19 @@ pub struct MissionServer {
     exec_mode: u8,
     out: VecDeque<Outgoing>,
     events: VecDeque<MissionEvent>,
+    /// A plan change whose `MISSION_ACK ACCEPTED` waits for the host to save
+    /// it (see [`MissionServer::save_failed`]), per mission type.
+    held: [Option<Held>; 3],
+}
+
+/// A change of a stored plan not yet acknowledged, with what it replaced.
+#[derive(Debug)]
+struct Held {
+    to: Origin,
+    opaque_id: u32,
+    previous: MissionPlan,
+    previous_id: u32,
+    previous_current: u16,
 }
 
 impl MissionServer {
@@ -207,6 +229,7 @@ impl MissionServer {
             exec_mode: 0,
             out: VecDeque::new(),
             events: VecDeque::new(),
+            held: Default::default(),
         }
     }
 
@@ -301,7 +324,62 @@ impl MissionServer {
 
     /// The next message to send (already addressed).
     pub fn poll_transmit(&mut self, _now: f64) -> Option<Outgoing> {
+        // The host had its chance to report a failed save: what it did not
+        // report is accepted.
+        for t in ALL_TYPES {
+            if let Some(h) = self.held[idx(t)].take() {
+                self.ack(h.to, wire_type(t), R::MAV_MISSION_ACCEPTED, h.opaque_id);
+            }
+        }
         self.out.pop_front()
+    }
+
+    /// The host could not save the plan of type `t` that the last
+    /// [`MissionEvent::PlanAccepted`] or [`MissionEvent::Cleared`] handed it:
+    /// the change is undone (the old plan is back, and
+    /// [`MissionEvent::Reverted`] says so) and the client gets
+    /// `MAV_MISSION_ERROR` instead of `ACCEPTED`. Call it before the next
+    /// [`Self::poll_transmit`]; returns false when there was no such change.
+    pub fn save_failed(&mut self, t: MissionType) -> bool {
+        let Some(h) = self.held[idx(t)].take() else {
+            return false;
+        };
+        self.plans[idx(t)] = h.previous.clone();
+        self.ids[idx(t)] = h.previous_id;
+        if t == MissionType::Mission {
+            self.current = h.previous_current;
+        }
+        if let Some(f) = self.finished[idx(t)].as_mut() {
+            f.result = R::MAV_MISSION_ERROR;
+            f.opaque_id = 0;
+        }
+        self.ack(h.to, wire_type(t), R::MAV_MISSION_ERROR, 0);
+        self.events.push_back(MissionEvent::Reverted {
+            mission_type: t,
+            plan: h.previous,
+        });
+        true
+    }
+
+    /// Replaces the plan of type `t` and holds its ACCEPTED until the host
+    /// has had the chance to save it.
+    fn commit(&mut self, t: MissionType, plan: MissionPlan, to: Origin) -> u32 {
+        let previous_current = self.current;
+        let previous_id = self.ids[idx(t)];
+        let previous = std::mem::take(&mut self.plans[idx(t)]);
+        let opaque_id = self.replace(t, plan);
+        // Two changes between host turns: the first is answered now.
+        if let Some(h) = self.held[idx(t)].take() {
+            self.ack(h.to, wire_type(t), R::MAV_MISSION_ACCEPTED, h.opaque_id);
+        }
+        self.held[idx(t)] = Some(Held {
+            to,
+            opaque_id,
+            previous,
+            previous_id,
+            previous_current,
+        });
+        opaque_id
     }
 
     /// The next event for the vehicle.
@@ -579,9 +657,8 @@ impl MissionServer {
             return self.ack(from, wire_type(t), R::MAV_MISSION_NO_SPACE, 0);
         }
         if count == 0 {
-            self.replace(t, MissionPlan::default());
             self.finished[idx(t)] = None;
-            self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, 0);
+            self.commit(t, MissionPlan::default(), from);
             self.events
                 .push_back(MissionEvent::Cleared { mission_type: t });
             return;
@@ -681,7 +758,7 @@ impl MissionServer {
             });
             return;
         }
-        let opaque_id = self.replace(t, plan.clone());
+        let opaque_id = self.commit(t, plan.clone(), from);
         self.finished[idx(t)] = Some(Finished {
             peer: from,
             last_seq: u.count - 1,
@@ -693,7 +770,6 @@ impl MissionServer {
             plan,
             opaque_id,
         });
-        self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, opaque_id);
     }
 
     /// Replace the stored plan of a type; returns its new id.
@@ -729,17 +805,21 @@ impl MissionServer {
     }
 
     fn on_clear(&mut self, from: Origin, wt: MavMissionType) {
-        let types = match from_wire_type(wt) {
-            Some(t) => vec![t],
-            None => ALL_TYPES.to_vec(),
+        let Some(t) = from_wire_type(wt) else {
+            // MAV_MISSION_TYPE_ALL: one answer for three plans, given at
+            // once (a failed save of one of them is told by the host).
+            for t in ALL_TYPES {
+                self.replace(t, MissionPlan::default());
+                self.finished[idx(t)] = None;
+                self.events
+                    .push_back(MissionEvent::Cleared { mission_type: t });
+            }
+            return self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
         };
-        for t in types {
-            self.replace(t, MissionPlan::default());
-            self.finished[idx(t)] = None;
-            self.events
-                .push_back(MissionEvent::Cleared { mission_type: t });
-        }
-        self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
+        self.finished[idx(t)] = None;
+        self.commit(t, MissionPlan::default(), from);
+        self.events
+            .push_back(MissionEvent::Cleared { mission_type: t });
     }
 
     fn on_client_ack(&mut self, from: Origin, wt: MavMissionType, result: R) {
