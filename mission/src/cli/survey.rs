@@ -10,9 +10,10 @@ use crate::survey::{self, footprint, Angle, NarrowTurns, Params, Speeds, TurnMod
 /// Where turns go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum TurnsArg {
-    /// Beyond the area's edge (lines span the whole area).
+    /// Beyond the area's edge (lines span the whole area): open water only.
     Outside,
-    /// Kept within the area (lines end early).
+    /// Kept within the area (quay walls): lines end early and perimeter
+    /// passes sound the strip where the boats turn.
     Inside,
 }
 
@@ -51,8 +52,15 @@ pub struct SurveyArgs {
     /// Minimum turn radius of one boat, m.
     #[arg(long, default_value_t = survey::planner::DEFAULT_TURN_RADIUS_M)]
     pub turn_radius: f64,
-    #[arg(long, value_enum, default_value_t = TurnsArg::Outside)]
+    /// Where the boats turn: inside the area (quays, the default) or
+    /// beyond its edge (open water).
+    #[arg(long, value_enum, default_value_t = TurnsArg::Inside)]
     pub turns: TurnsArg,
+    /// With inside turns, leave out the perimeter passes along the shore
+    /// and around holes (the strip where the boats turn is then not
+    /// sounded).
+    #[arg(long)]
+    pub no_perimeter: bool,
     #[arg(long, value_enum, default_value_t = NarrowArg::Skip)]
     pub narrow: NarrowArg,
     /// Boats: abreast in formation, or with --split each on its own part.
@@ -126,6 +134,7 @@ pub fn params(a: &SurveyArgs) -> Result<Params, Box<dyn Error>> {
             TurnsArg::Outside => TurnMode::Outside,
             TurnsArg::Inside => TurnMode::Inside,
         },
+        perimeter: !a.no_perimeter,
         narrow: match a.narrow {
             NarrowArg::Skip => NarrowTurns::Skip,
             NarrowArg::Bulb => NarrowTurns::Bulb,
@@ -165,25 +174,27 @@ fn write_survey(s: &survey::Survey, out: &Path, home: Option<Geo>) -> Result<(),
 
 fn summary(label: &str, s: &survey::Survey) {
     let p = &s.plan;
-    let run: f64 = p
-        .leader
-        .pieces
+    let sounding: f64 = p
+        .boats
         .iter()
-        .filter(|(_, r)| *r == survey::path::Role::Run)
+        .flat_map(|b| &b.pieces)
+        .filter(|(_, r)| r.sounds())
         .map(|(x, _)| x.length())
         .sum();
-    let total = p.leader.length();
+    let total: f64 = p.boats.iter().map(|b| b.length()).sum();
     let c = s.coverage((p.spacing_m / 10.0).clamp(0.25, 5.0));
     crate::say!(
-        "{label}bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, path {:.0} m ({:.0} m on lines), \
-         about {:.1} min at {:.2} m/s, leader turn radius {:.1} m at {:.2} m/s, coverage {:.2} %",
+        "{label}bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, {} perimeter levels, \
+         path {:.0} m ({:.0} m sounding), survey time {:.1} min at {:.2} m/s, \
+         leader turn radius {:.1} m at {:.2} m/s, coverage {:.2} %",
         p.bearing_deg,
         p.spacing_m,
         p.cells,
         p.run_lines().len(),
+        p.perimeter_levels,
         total,
-        run,
-        total / p.cruise_speed_m_s / 60.0,
+        sounding,
+        p.survey_time_s() / 60.0,
         p.cruise_speed_m_s,
         p.leader_radius_m,
         p.turn_speed_m_s,
@@ -191,7 +202,7 @@ fn summary(label: &str, s: &survey::Survey) {
     );
     if p.dropped_passes > 0 {
         crate::say!(
-            "{label}{} passes left out: no inside turn fits into them",
+            "{label}{} passes left to the boats one by one: no formation turn fits into them",
             p.dropped_passes
         );
     }
@@ -248,7 +259,14 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
     write_survey(&s, &a.out, home)?;
     summary("", &s);
     crate::say!("wrote {}", a.out.display());
-    if a.boat_plans && s.plan.offsets_m.len() > 1 {
+    let alone = s.plan.boats_sail_alone();
+    if alone && !a.boat_plans {
+        crate::say!(
+            "the boats also sail passes on their own (perimeter, pieces of run line): \
+             writing each boat's whole plan as OUT-boatN"
+        );
+    }
+    if (a.boat_plans || alone) && s.plan.offsets_m.len() > 1 {
         for (i, f) in s.boat_plan_files(home, tol).iter().enumerate() {
             let out = boat_path(&a.out, i);
             match Format::from_path(&out)? {

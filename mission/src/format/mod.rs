@@ -237,11 +237,29 @@ pub fn write_any(path: impl AsRef<Path>, plan: &PlanFile) -> Result<(), FormatEr
     write_text(path, &text)
 }
 
+/// Write a file whole or not at all: the text goes to a temporary file in
+/// the same directory, is flushed to disk, and is then renamed over `path`.
+/// A full disk, a kill or a crash leaves the old file (or none), never a
+/// truncated one; a failed write removes its temporary file.
 pub fn write_text(path: &Path, text: &str) -> Result<(), FormatError> {
-    std::fs::write(path, text).map_err(|source| FormatError::Io {
+    use std::io::Write;
+    let io = |source| FormatError::Io {
         path: path.display().to_string(),
         source,
-    })
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".mission-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(io)?;
+    tmp.write_all(text.as_bytes()).map_err(io)?;
+    tmp.as_file().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
 }
 
 /// Coordinate scaling of `MISSION_ITEM_INT` x/y by frame: degrees * 1e7 in
@@ -316,6 +334,30 @@ mod tests {
             Format::from_path(Path::new("noext")),
             Err(FormatError::UnknownFormat(_))
         ));
+    }
+
+    #[test]
+    fn write_text_is_whole_or_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.plan");
+        write_text(&path, "old").unwrap();
+        write_text(&path, "new text").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new text");
+        // A write that cannot complete (the target is a directory) fails,
+        // leaves no temporary file and does not touch the directory.
+        let sub = dir.path().join("sub.plan");
+        std::fs::create_dir(&sub).unwrap();
+        assert!(matches!(write_text(&sub, "x"), Err(FormatError::Io { .. })));
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+        assert!(sub.is_dir());
+        // A missing directory is an error naming the file.
+        let missing = dir.path().join("nope").join("b.plan");
+        let e = write_text(&missing, "x").unwrap_err();
+        assert!(e.to_string().contains("b.plan"), "{e}");
     }
 
     #[test]

@@ -7,6 +7,8 @@
 //! vertex is not repeated) and in any orientation; the even-odd rule decides
 //! what is inside.
 
+use super::index::EdgeIndex;
+use super::validate;
 use crate::geo::{Geo, GeoError, LocalFrame, Ned};
 
 /// A point in the local plane: `[east_m, north_m]`.
@@ -25,29 +27,149 @@ pub struct GeoArea {
     pub polygons: Vec<GeoPolygon>,
 }
 
-/// Why an area was refused.
+/// Which ring of an area: a polygon's exterior or one of its holes,
+/// counted from 0 in the order the file lists them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RingId {
+    pub polygon: usize,
+    pub hole: Option<usize>,
+}
+
+impl std::fmt::Display for RingId {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self.hole {
+            None => write!(f, "polygon {} exterior", self.polygon),
+            Some(h) => write!(f, "polygon {} hole {}", self.polygon, h),
+        }
+    }
+}
+
+/// Where a defect is: in the local plane until the area is mapped back to
+/// WGS84, then as latitude and longitude.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Place {
+    Local(P2),
+    Geo { lat: f64, lon: f64 },
+}
+
+impl From<P2> for Place {
+    fn from(p: P2) -> Self {
+        Place::Local(p)
+    }
+}
+
+impl std::fmt::Display for Place {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Place::Local(p) => write!(f, "east {:.2} m, north {:.2} m", p[0], p[1]),
+            Place::Geo { lat, lon } => write!(f, "lat {lat:.7}, lon {lon:.7}"),
+        }
+    }
+}
+
+/// Why an area was refused. Vertices are counted from 0 in the order the
+/// file lists them.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AreaError {
     #[error("the area has no polygon")]
     Empty,
-    #[error("polygon {polygon}, ring {ring}: {count} distinct vertices, a ring needs at least 3")]
-    TooFewVertices {
-        polygon: usize,
-        ring: usize,
-        count: usize,
+    #[error("{ring}: {count} distinct vertices, a ring needs at least 3")]
+    TooFewVertices { ring: RingId, count: usize },
+    #[error("{ring} encloses no area")]
+    ZeroArea { ring: RingId },
+    #[error("{ring}, vertex {vertex}: a spike (the boundary runs out and straight back) near {at}")]
+    Spike { ring: RingId, vertex: usize, at: Place },
+    #[error("{ring}, vertex {vertex} repeats vertex {first}: the ring touches itself near {at}")]
+    RepeatedVertex {
+        ring: RingId,
+        vertex: usize,
+        first: usize,
+        at: Place,
     },
-    #[error("polygon {polygon}, ring {ring} encloses no area")]
-    ZeroArea { polygon: usize, ring: usize },
-    #[error("the area's boundary crosses itself near {lat:.7}, {lon:.7}")]
-    SelfIntersection { lat: f64, lon: f64 },
-    #[error("the area's boundary crosses itself near east {east_m:.2} m, north {north_m:.2} m")]
-    SelfIntersectionLocal { east_m: f64, north_m: f64 },
-    #[error("polygon {polygon}: hole {hole} is not inside its exterior ring")]
-    HoleOutside { polygon: usize, hole: usize },
+    #[error(
+        "{ring} crosses itself or touches itself: the edge from vertex {edge_a} meets the edge from vertex {edge_b} near {at}"
+    )]
+    SelfCrossing {
+        ring: RingId,
+        edge_a: usize,
+        edge_b: usize,
+        at: Place,
+    },
+    #[error(
+        "{a} touches or crosses {b}: the edge from vertex {edge_a} meets the edge from vertex {edge_b} near {at}"
+    )]
+    RingsMeet {
+        a: RingId,
+        edge_a: usize,
+        b: RingId,
+        edge_b: usize,
+        at: Place,
+    },
+    #[error("{ring} is not inside its exterior (vertex 0 near {at})")]
+    HoleOutside { ring: RingId, at: Place },
+    #[error("{inner} lies inside {outer}")]
+    Nested { inner: RingId, outer: RingId },
     #[error("polygons {a} and {b} overlap")]
     Overlap { a: usize, b: usize },
-    #[error("vertex: {0}")]
-    Coordinate(#[from] GeoError),
+    #[error("polygon {polygon} is not a valid polygon: {reason}")]
+    Invalid { polygon: usize, reason: String },
+    #[error("{ring}, vertex {vertex}: {source}")]
+    Coordinate {
+        ring: RingId,
+        vertex: usize,
+        source: GeoError,
+    },
+}
+
+impl AreaError {
+    /// The same error with its place mapped by `f`.
+    fn map_place(self, f: impl Fn(Place) -> Place) -> Self {
+        use AreaError::*;
+        match self {
+            Spike { ring, vertex, at } => Spike {
+                ring,
+                vertex,
+                at: f(at),
+            },
+            RepeatedVertex {
+                ring,
+                vertex,
+                first,
+                at,
+            } => RepeatedVertex {
+                ring,
+                vertex,
+                first,
+                at: f(at),
+            },
+            SelfCrossing {
+                ring,
+                edge_a,
+                edge_b,
+                at,
+            } => SelfCrossing {
+                ring,
+                edge_a,
+                edge_b,
+                at: f(at),
+            },
+            RingsMeet {
+                a,
+                edge_a,
+                b,
+                edge_b,
+                at,
+            } => RingsMeet {
+                a,
+                edge_a,
+                b,
+                edge_b,
+                at: f(at),
+            },
+            HoleOutside { ring, at } => HoleOutside { ring, at: f(at) },
+            other => other,
+        }
+    }
 }
 
 /// One polygon in the local plane, metres.
@@ -70,6 +192,7 @@ pub struct Edge {
 pub struct Area {
     polygons: Vec<Polygon>,
     edges: Vec<Edge>,
+    index: EdgeIndex,
 }
 
 impl GeoArea {
@@ -88,33 +211,49 @@ impl GeoArea {
         ))
     }
 
-    /// Into the local plane of `frame`, validated.
+    /// Into the local plane of `frame`, validated; a defect's place is
+    /// given back in latitude and longitude.
     pub fn to_local(&self, frame: &LocalFrame) -> Result<Area, AreaError> {
-        let ring = |r: &[Geo]| -> Result<Vec<P2>, AreaError> {
+        let ring = |r: &[Geo], id: RingId| -> Result<Vec<P2>, AreaError> {
             r.iter()
-                .map(|g| {
-                    let g = Geo::checked(g.lat_deg, g.lon_deg, 0.0)?;
+                .enumerate()
+                .map(|(vertex, g)| {
+                    let g = Geo::checked(g.lat_deg, g.lon_deg, 0.0).map_err(|source| {
+                        AreaError::Coordinate {
+                            ring: id,
+                            vertex,
+                            source,
+                        }
+                    })?;
                     let n = frame.to_ned(g);
                     Ok([n.east, n.north])
                 })
                 .collect()
         };
         let mut polygons = Vec::new();
-        for p in &self.polygons {
+        for (pi, p) in self.polygons.iter().enumerate() {
+            let id = |hole| RingId { polygon: pi, hole };
             polygons.push(Polygon {
-                exterior: ring(&p.exterior)?,
-                holes: p.holes.iter().map(|h| ring(h)).collect::<Result<_, _>>()?,
+                exterior: ring(&p.exterior, id(None))?,
+                holes: p
+                    .holes
+                    .iter()
+                    .enumerate()
+                    .map(|(hi, h)| ring(h, id(Some(hi))))
+                    .collect::<Result<_, _>>()?,
             });
         }
-        Area::new(polygons).map_err(|e| match e {
-            AreaError::SelfIntersectionLocal { east_m, north_m } => {
-                let g = to_geo(frame, [east_m, north_m]);
-                AreaError::SelfIntersection {
-                    lat: g.lat_deg,
-                    lon: g.lon_deg,
+        Area::new(polygons).map_err(|e| {
+            e.map_place(|at| match at {
+                Place::Local(p) => {
+                    let g = to_geo(frame, p);
+                    Place::Geo {
+                        lat: g.lat_deg,
+                        lon: g.lon_deg,
+                    }
                 }
-            }
-            other => other,
+                other => other,
+            })
         })
     }
 }
@@ -128,90 +267,59 @@ pub fn open_ring(mut r: Vec<Geo>) -> Vec<Geo> {
     r
 }
 
-/// Drop repeated consecutive vertices and the closing vertex.
-fn clean_ring(r: &[P2]) -> Vec<P2> {
-    let mut out: Vec<P2> = Vec::with_capacity(r.len());
-    for &p in r {
-        if out.last().is_none_or(|q| dist(*q, p) > 1e-9) {
-            out.push(p);
-        }
-    }
-    while out.len() > 1 && dist(out[0], *out.last().unwrap()) <= 1e-9 {
-        out.pop();
-    }
-    out
-}
-
 impl Area {
-    /// Validate polygons given in local metres.
+    /// Validate polygons given in local metres (see [`validate`]).
     pub fn new(polygons: Vec<Polygon>) -> Result<Self, AreaError> {
         if polygons.is_empty() {
             return Err(AreaError::Empty);
         }
         let mut clean = Vec::with_capacity(polygons.len());
+        let mut ids = Vec::new();
+        let mut index = Vec::new();
         for (pi, p) in polygons.iter().enumerate() {
-            let exterior = clean_ring(&p.exterior);
-            let holes: Vec<Vec<P2>> = p.holes.iter().map(|h| clean_ring(h)).collect();
-            for (ri, r) in std::iter::once(&exterior).chain(&holes).enumerate() {
-                if r.len() < 3 {
+            let mut rings = Vec::with_capacity(1 + p.holes.len());
+            for (k, r) in std::iter::once(&p.exterior).chain(&p.holes).enumerate() {
+                let id = RingId {
+                    polygon: pi,
+                    hole: k.checked_sub(1),
+                };
+                let c = validate::clean_ring(r);
+                if c.points.len() < 3 {
                     return Err(AreaError::TooFewVertices {
-                        polygon: pi,
-                        ring: ri,
-                        count: r.len(),
+                        ring: id,
+                        count: c.points.len(),
                     });
                 }
+                ids.push(id);
+                index.push(c.index);
+                rings.push(c.points);
             }
-            clean.push(Polygon { exterior, holes });
+            let mut rings = rings.into_iter();
+            let exterior = rings.next().unwrap_or_default();
+            clean.push(Polygon {
+                exterior,
+                holes: rings.collect(),
+            });
         }
+        validate::check(&clean, &ids, &index)?;
+        Ok(Self::from_valid(clean))
+    }
+
+    /// An area from polygons known to be valid (cleaned, checked).
+    pub(crate) fn from_valid(polygons: Vec<Polygon>) -> Self {
         let mut edges = Vec::new();
-        for p in &clean {
+        for p in &polygons {
             push_ring_edges(&mut edges, &p.exterior, false);
             for h in &p.holes {
                 push_ring_edges(&mut edges, h, true);
             }
         }
-        if let Some(x) = first_crossing(&edges) {
-            return Err(AreaError::SelfIntersectionLocal {
-                east_m: x[0],
-                north_m: x[1],
-            });
-        }
-        for (pi, p) in clean.iter().enumerate() {
-            for (ri, r) in std::iter::once(&p.exterior).chain(&p.holes).enumerate() {
-                if ring_area(r).abs() < 1e-6 {
-                    return Err(AreaError::ZeroArea {
-                        polygon: pi,
-                        ring: ri,
-                    });
-                }
-            }
-        }
-        // No edges cross, so containment of one vertex decides containment
-        // of a whole ring.
-        for (pi, p) in clean.iter().enumerate() {
-            for (hi, h) in p.holes.iter().enumerate() {
-                if !point_in_ring(h[0], &p.exterior) {
-                    return Err(AreaError::HoleOutside {
-                        polygon: pi,
-                        hole: hi,
-                    });
-                }
-            }
-        }
-        for a in 0..clean.len() {
-            for b in 0..clean.len() {
-                if a != b && point_in_polygon(clean[b].exterior[0], &clean[a]) {
-                    return Err(AreaError::Overlap {
-                        a: a.min(b),
-                        b: a.max(b),
-                    });
-                }
-            }
-        }
-        Ok(Self {
-            polygons: clean,
+        let index = EdgeIndex::new(&edges);
+        Self {
+            polygons,
             edges,
-        })
+            index,
+        }
     }
 
     pub fn polygons(&self) -> &[Polygon] {
@@ -236,15 +344,25 @@ impl Area {
 
     /// Whether a point is inside the area (not in a hole).
     pub fn contains(&self, p: P2) -> bool {
-        self.polygons.iter().any(|poly| point_in_polygon(p, poly))
+        // Polygons do not overlap, so the even-odd rule over all edges is
+        // the same as asking each polygon.
+        self.index.contains(&self.edges, p)
     }
 
     /// Distance from a point to the nearest boundary edge, m.
     pub fn boundary_distance(&self, p: P2) -> f64 {
-        self.edges
-            .iter()
-            .map(|e| point_segment_distance(p, e.a, e.b))
-            .fold(f64::INFINITY, f64::min)
+        self.index.distance(&self.edges, p)
+    }
+
+    /// Whether a point is at least `d` from every boundary edge.
+    pub fn clear_by(&self, p: P2, d: f64) -> bool {
+        self.index.distance_within(&self.edges, p, d) >= d
+    }
+
+    /// Indices into [`Area::edges`] of the edges that may come within
+    /// `pad` of segment `a`-`b` (a superset, from the grid).
+    pub fn edges_near_segment(&self, a: P2, b: P2, pad: f64, out: &mut Vec<u32>) {
+        self.index.near_segment(a, b, pad, out)
     }
 
     /// `[min_x, min_y, max_x, max_y]` of all vertices.
@@ -276,16 +394,7 @@ impl Area {
                 holes: p.holes.iter().map(|h| h.iter().map(r).collect()).collect(),
             })
             .collect();
-        let edges = self
-            .edges
-            .iter()
-            .map(|e| Edge {
-                a: r(&e.a),
-                b: r(&e.b),
-                hole: e.hole,
-            })
-            .collect();
-        Area { polygons, edges }
+        Area::from_valid(polygons)
     }
 
     /// Back to WGS84 through `frame`.
@@ -416,47 +525,6 @@ pub fn segments_intersect(p1: P2, p2: P2, q1: P2, q2: P2) -> bool {
     on(q1, q2, p1, d1) || on(q1, q2, p2, d2) || on(p1, p2, q1, d3) || on(p1, p2, q2, d4)
 }
 
-/// The first pair of non-adjacent edges that touch or cross, as a point near
-/// the crossing. Sweep over x so large coastlines stay fast.
-fn first_crossing(edges: &[Edge]) -> Option<P2> {
-    let mut order: Vec<usize> = (0..edges.len()).collect();
-    let lo = |e: &Edge| e.a[0].min(e.b[0]);
-    let hi = |e: &Edge| e.a[0].max(e.b[0]);
-    order.sort_by(|&i, &j| lo(&edges[i]).total_cmp(&lo(&edges[j])));
-    let mut active: Vec<usize> = Vec::new();
-    for &i in &order {
-        let e = &edges[i];
-        active.retain(|&j| hi(&edges[j]) >= lo(e));
-        for &j in &active {
-            let f = &edges[j];
-            // Edges sharing a vertex (ring neighbours) touch by construction.
-            let shared = [e.a, e.b]
-                .iter()
-                .filter(|p| dist(**p, f.a) < 1e-9 || dist(**p, f.b) < 1e-9)
-                .count();
-            if shared == 1 {
-                // Neighbours: they only fail if they fold back onto each other.
-                let (o, x, y) = if dist(e.a, f.a) < 1e-9 || dist(e.a, f.b) < 1e-9 {
-                    (e.a, e.b, if dist(e.a, f.a) < 1e-9 { f.b } else { f.a })
-                } else {
-                    (e.b, e.a, if dist(e.b, f.a) < 1e-9 { f.b } else { f.a })
-                };
-                let c = cross(o, x, y);
-                let dot = (x[0] - o[0]) * (y[0] - o[0]) + (x[1] - o[1]) * (y[1] - o[1]);
-                if c.abs() < 1e-12 * dist(o, x) * dist(o, y) && dot > 0.0 {
-                    return Some(o);
-                }
-                continue;
-            }
-            if shared >= 2 || segments_intersect(e.a, e.b, f.a, f.b) {
-                return Some(e.a);
-            }
-        }
-        active.push(i);
-    }
-    None
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -501,7 +569,14 @@ mod tests {
             holes: vec![],
         }]);
         assert!(
-            matches!(e, Err(AreaError::SelfIntersectionLocal { .. })),
+            matches!(
+                e,
+                Err(AreaError::SelfCrossing {
+                    edge_a: 0,
+                    edge_b: 2,
+                    ..
+                })
+            ),
             "{e:?}"
         );
     }
@@ -530,12 +605,10 @@ mod tests {
             exterior: vec![[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]],
             holes: vec![],
         }]);
-        // Collinear vertices fold the ring onto itself.
+        // Collinear vertices fold the ring onto itself: a spike at either
+        // end, the first named.
         assert!(
-            matches!(
-                e,
-                Err(AreaError::ZeroArea { .. }) | Err(AreaError::SelfIntersectionLocal { .. })
-            ),
+            matches!(e, Err(AreaError::Spike { vertex: 0, .. })),
             "{e:?}"
         );
         assert_eq!(Area::new(vec![]), Err(AreaError::Empty));

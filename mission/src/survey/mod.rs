@@ -2,6 +2,8 @@
 //! formation of boats, can sail.
 //!
 //! - [`area`]: areas in WGS84 and in a validated local metric frame.
+//! - [`validate`]: what makes an area valid, with errors naming the ring
+//!   and vertex; [`index`]: the edge grid behind point queries.
 //! - [`scan`]: scanline intervals, with the shore margin applied exactly.
 //! - [`planner`]: bands, cells, turns, ordering, formations.
 //! - [`dubins`], [`path`]: the geometry of what a boat sails.
@@ -11,12 +13,19 @@
 //! [`survey`] and [`split`] are the entry points from WGS84 to plan files.
 
 pub mod area;
+pub mod clearance;
 pub mod coverage;
 pub mod dubins;
 pub mod footprint;
+pub mod headland;
+pub mod index;
+pub mod offset;
 pub mod path;
 pub mod planner;
+pub mod route;
 pub mod scan;
+pub mod transit;
+pub mod validate;
 
 use crate::format::layers::Layers;
 use crate::format::{fence_from_area, PlanFile};
@@ -88,7 +97,16 @@ pub fn split(area: &GeoArea, params: &Params, boats: usize) -> Result<Vec<Survey
 
 fn localise(area: &GeoArea) -> Result<(LocalFrame, Area), SurveyError> {
     let origin = area.centroid().ok_or(AreaError::Empty)?;
-    let origin = Geo::checked(origin.lat_deg, origin.lon_deg, 0.0).map_err(AreaError::from)?;
+    let origin = Geo::checked(origin.lat_deg, origin.lon_deg, 0.0).map_err(|source| {
+        AreaError::Coordinate {
+            ring: area::RingId {
+                polygon: 0,
+                hole: None,
+            },
+            vertex: 0,
+            source,
+        }
+    })?;
     let frame = LocalFrame::new(origin);
     let local = area.to_local(&frame)?;
     Ok((frame, local))

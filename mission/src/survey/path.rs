@@ -140,6 +140,17 @@ pub enum Role {
     Turn,
     /// A transit between cells.
     Transit,
+    /// A perimeter (headland) pass along the shore or around a hole:
+    /// sounding, like a run line, but curved.
+    Perimeter,
+}
+
+impl Role {
+    /// Whether the echosounder's data from this piece is part of the survey
+    /// proper (run lines and perimeter passes, sailed at survey speed).
+    pub fn sounds(self) -> bool {
+        matches!(self, Role::Run | Role::Perimeter)
+    }
 }
 
 /// A sequence of pieces, each with its role.

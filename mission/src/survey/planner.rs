@@ -12,9 +12,17 @@
 use std::f64::consts::PI;
 
 use super::area::{Area, P2};
+use super::clearance::Clearance;
 use super::dubins;
+use super::headland;
 use super::path::{Path, Piece, Pose, Role};
+use super::route::{self, Task};
 use super::scan::{intersect, subtract, union, Scanner, Span};
+use super::transit::Transits;
+
+/// Pieces of run line shorter than this that no pass reached are left to
+/// the neighbouring swaths, m.
+const MIN_LEFTOVER_M: f64 = 1.0;
 
 /// Where turns may go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -82,6 +90,9 @@ pub struct Params {
     /// Minimum turn radius of one boat, m.
     pub turn_radius_m: f64,
     pub turns: TurnMode,
+    /// With inside turns, sail perimeter passes along the shore and around
+    /// every hole so that the strip where the boats turn is sounded too.
+    pub perimeter: bool,
     pub narrow: NarrowTurns,
     /// Distance kept from the shore and from holes, m.
     pub margin_m: f64,
@@ -96,7 +107,8 @@ impl Default for Params {
             spacing_m: 10.0,
             angle: Angle::Auto,
             turn_radius_m: DEFAULT_TURN_RADIUS_M,
-            turns: TurnMode::Outside,
+            turns: TurnMode::Inside,
+            perimeter: true,
             narrow: NarrowTurns::Skip,
             margin_m: 0.0,
             ships: 1,
@@ -140,8 +152,15 @@ pub struct Plan {
     pub turn_speed_m_s: f64,
     /// Lateral offsets of the boats, m to the left of the leader's heading.
     pub offsets_m: Vec<f64>,
-    /// The leader's path (the boat's, for one boat).
+    /// The leader's path: the formation's lawnmower (for one boat, the
+    /// boat's whole path).
     pub leader: Path,
+    /// Each boat's whole path: its slot's offset of the leader's path, then
+    /// what it sails on its own (perimeter passes, pieces of run line the
+    /// formation could not reach).
+    pub boats: Vec<Path>,
+    /// Perimeter levels sailed (0 when left out or with outside turns).
+    pub perimeter_levels: usize,
     /// Number of cells the area was decomposed into.
     pub cells: usize,
     /// Passes left out because no turn into them fits (inside turns only).
@@ -152,22 +171,28 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Each boat's path: the leader's offset by the boat's slot.
+    /// Each boat's whole path.
     pub fn boat_paths(&self) -> Vec<Path> {
-        self.offsets_m
-            .iter()
-            .map(|d| self.leader.offset(*d))
-            .collect()
+        self.boats.clone()
     }
 
-    /// Every boat's run lines, as start and end points.
+    /// Whether a boat sails anything on its own (beyond its slot in the
+    /// formation), so that the leader's plan alone does not cover the area.
+    pub fn boats_sail_alone(&self) -> bool {
+        self.offsets_m.len() > 1
+            && self
+                .boats
+                .iter()
+                .any(|b| b.pieces.len() > self.leader.pieces.len())
+    }
+
+    /// Every boat's straight run lines, as start and end points.
     pub fn run_lines(&self) -> Vec<[P2; 2]> {
         let mut out = Vec::new();
-        for d in &self.offsets_m {
-            for (p, role) in &self.leader.pieces {
+        for b in &self.boats {
+            for (p, role) in &b.pieces {
                 if *role == Role::Run {
-                    let q = p.offset(*d);
-                    out.push([q.start().p, q.end().p]);
+                    out.push([p.start().p, p.end().p]);
                 }
             }
         }
@@ -176,10 +201,46 @@ impl Plan {
 
     /// Smallest turn radius any boat sails, m.
     pub fn min_boat_radius(&self) -> f64 {
-        self.boat_paths()
+        self.boats
             .iter()
             .map(Path::min_radius)
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Time to sail a boat's path, s: sounding at the cruise speed, turns
+    /// and transits at the turn speed (the leader's, in a formation; a boat
+    /// on its own sails them at the cruise speed).
+    pub fn duration_s(&self, path: &Path, in_formation: bool) -> f64 {
+        path.pieces
+            .iter()
+            .map(|(p, role)| {
+                let v = if role.sounds() || !in_formation {
+                    self.cruise_speed_m_s
+                } else {
+                    self.turn_speed_m_s
+                };
+                p.length() / v
+            })
+            .sum()
+    }
+
+    /// The survey's duration: the longest of the boats' times, s.
+    pub fn survey_time_s(&self) -> f64 {
+        let formation = self.offsets_m.len() > 1;
+        let lead = self.duration_s(&self.leader, formation);
+        self.boats
+            .iter()
+            .map(|b| {
+                let own = Path {
+                    pieces: b.pieces[self.leader.pieces.len().min(b.pieces.len())..].to_vec(),
+                };
+                if formation {
+                    lead + self.duration_s(&own, false)
+                } else {
+                    self.duration_s(b, false)
+                }
+            })
+            .fold(0.0, f64::max)
     }
 }
 
@@ -281,16 +342,14 @@ impl Bands {
     }
 }
 
-/// The x-intervals one pass of band `k` must sail.
-fn band_passes(scan: &Scanner, bands: &Bands, k: usize, mode: TurnMode, spacing: f64) -> Vec<Span> {
-    let yc = bands.centre(k);
-    let (lo, hi) = (yc - bands.width / 2.0, yc + bands.width / 2.0);
-    // Where something in the band needs covering: scanlines at the band's
-    // edges, at every vertex height within it and on a fine grid.
+/// Heights at which a strip `[lo, hi]` must be looked at to see all it
+/// needs: its edges, every vertex height within it (and the margin above
+/// and below) and a fine grid.
+fn strip_heights(scan: &Scanner, lo: f64, hi: f64, spacing: f64) -> Vec<f64> {
     let eps = 1e-7;
     let mut heights: Vec<f64> = vec![lo + eps, hi - eps];
-    let n = ((bands.width / spacing) * 8.0).ceil() as usize;
-    heights.extend((1..n).map(|i| lo + bands.width * i as f64 / n as f64));
+    let n = (((hi - lo) / spacing) * 8.0).ceil() as usize;
+    heights.extend((1..n).map(|i| lo + (hi - lo) * i as f64 / n as f64));
     for e in scan.area().edges() {
         for y in [e.a[1], e.a[1] - scan.margin(), e.a[1] + scan.margin()] {
             if y > lo && y < hi {
@@ -299,16 +358,54 @@ fn band_passes(scan: &Scanner, bands: &Bands, k: usize, mode: TurnMode, spacing:
             }
         }
     }
-    let need = union(heights.iter().flat_map(|&y| scan.free(y)).collect());
+    heights
+}
+
+/// What the strip `[lo, hi]` needs sailed: the union of its scanlines'
+/// intervals in the region to cover.
+fn strip_need(cover: &Scanner, lo: f64, hi: f64, spacing: f64) -> Vec<Span> {
+    union(
+        strip_heights(cover, lo, hi, spacing)
+            .iter()
+            .flat_map(|&y| cover.free(y))
+            .collect(),
+    )
+}
+
+/// Where a boat may sail along the line at `y`.
+fn sailable(water: &Scanner, y: f64, mode: TurnMode) -> Vec<Span> {
+    match mode {
+        TurnMode::Inside => water.free(y),
+        TurnMode::Outside => subtract(
+            &[[f64::NEG_INFINITY, f64::INFINITY]],
+            &water.hole_blocked(y),
+        ),
+    }
+}
+
+/// The x-intervals one pass of band `k` must sail: what the band needs of
+/// the region to cover (`cover`: the area less the margin and the
+/// perimeter strip), where every boat's track can sail (`water`).
+fn band_passes(
+    cover: &Scanner,
+    water: &Scanner,
+    bands: &Bands,
+    k: usize,
+    mode: TurnMode,
+    spacing: f64,
+) -> Vec<Span> {
+    let yc = bands.centre(k);
+    let (lo, hi) = (yc - bands.width / 2.0, yc + bands.width / 2.0);
+    let need = strip_need(cover, lo, hi, spacing);
     let tracks: Vec<f64> = bands.offsets.iter().map(|d| yc + d).collect();
     let spans = match mode {
         TurnMode::Outside => {
-            let blocked = union(tracks.iter().flat_map(|&y| scan.hole_blocked(y)).collect());
+            let blocked = union(tracks.iter().flat_map(|&y| water.hole_blocked(y)).collect());
             subtract(&need, &blocked)
         }
         TurnMode::Inside => tracks
             .iter()
-            .fold(need, |acc, &y| intersect(&acc, &scan.free(y))),
+            .fold(need, |acc, &y| intersect(&acc, &water.free(y))),
     };
     spans.into_iter().filter(|s| s[1] - s[0] > 1e-3).collect()
 }
@@ -395,12 +492,13 @@ fn skip_order(n: usize, jump: usize) -> Vec<usize> {
 }
 
 struct Builder<'a> {
-    scan: Scanner<'a>,
     params: &'a Params,
     bands: Bands,
     radius: f64,
-    /// Sampling step for containment checks, m.
-    step: f64,
+    /// Every boat of the formation keeps to the water.
+    clear: Clearance<'a>,
+    /// The formation's transits round obstacles.
+    transits: Transits,
 }
 
 impl Builder<'_> {
@@ -408,111 +506,25 @@ impl Builder<'_> {
         self.bands.centre(band)
     }
 
-    /// Whether every boat's copy of `pieces` keeps out of holes (and, for
-    /// inside turns, inside the free area).
     fn pieces_ok(&self, pieces: &[Piece]) -> bool {
-        let inside = self.params.turns == TurnMode::Inside;
-        for d in &self.bands.offsets {
-            for p in pieces {
-                let q = p.offset(*d);
-                let mut pts = Vec::new();
-                q.sample(self.step, &mut pts);
-                pts.push(q.end().p);
-                let slack = self.step / 2.0;
-                let ok = pts.iter().all(|&pt| {
-                    if inside {
-                        self.scan.point_free(pt, slack)
-                    } else {
-                        self.scan.point_clear_of_holes(pt, slack)
-                    }
-                });
-                if !ok {
-                    return false;
-                }
-            }
-        }
-        true
+        self.clear.pieces_ok(pieces)
     }
 
     /// A Dubins connection that passes the checks, shortest first.
     fn connect(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
-        dubins::all(from, to, self.radius)
-            .into_iter()
-            .find(|p| self.pieces_ok(p))
+        self.clear.connect(from, to, self.radius)
     }
 
-    /// Stand-off points for transits: each hole vertex pushed out of the
-    /// hole, and (for inside turns) each exterior vertex pushed into the
-    /// area, by the margin plus a turn radius.
-    fn via_points(&self) -> Vec<P2> {
-        let clearance = self.params.margin_m + self.radius + self.step;
-        let mut out = Vec::new();
-        let mut ring = |r: &[P2]| {
-            for i in 0..r.len() {
-                let (a, v, b) = (r[(i + r.len() - 1) % r.len()], r[i], r[(i + 1) % r.len()]);
-                let u = |p: P2| {
-                    let (dx, dy) = (p[0] - v[0], p[1] - v[1]);
-                    let l = dx.hypot(dy).max(1e-12);
-                    [dx / l, dy / l]
-                };
-                let (u1, u2) = (u(a), u(b));
-                let mut bis = [u1[0] + u2[0], u1[1] + u2[1]];
-                let l = bis[0].hypot(bis[1]);
-                if l < 1e-9 {
-                    bis = [-u1[1], u1[0]];
-                } else {
-                    bis = [bis[0] / l, bis[1] / l];
-                }
-                for sgn in [1.0, -1.0] {
-                    let p = [
-                        v[0] + sgn * bis[0] * clearance,
-                        v[1] + sgn * bis[1] * clearance,
-                    ];
-                    if self.scan.point_free(p, self.step)
-                        || (self.params.turns == TurnMode::Outside
-                            && self.scan.point_clear_of_holes(p, self.step))
-                    {
-                        out.push(p);
-                    }
-                }
-            }
-        };
-        for poly in self.scan.area().polygons() {
-            for h in &poly.holes {
-                ring(h);
-            }
-            if self.params.turns == TurnMode::Inside {
-                ring(&poly.exterior);
-            }
-        }
-        out
-    }
-
-    /// A transit through one intermediate pose at a stand-off point, for
-    /// when no direct Dubins path keeps clear.
+    /// A transit through the visibility graph, for when no direct Dubins
+    /// path keeps clear.
     fn connect_via(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
-        let mut best: Option<(f64, Vec<Piece>)> = None;
-        for via in self.via_points() {
-            let headings = [
-                (to.p[1] - from.p[1]).atan2(to.p[0] - from.p[0]),
-                (via[1] - from.p[1]).atan2(via[0] - from.p[0]),
-                (to.p[1] - via[1]).atan2(to.p[0] - via[0]),
-            ];
-            for hd in headings {
-                let mid = Pose::new(via, hd);
-                let Some(a) = self.connect(from, mid) else {
-                    continue;
-                };
-                let Some(b) = self.connect(mid, to) else {
-                    continue;
-                };
-                let len: f64 = a.iter().chain(&b).map(Piece::length).sum();
-                if best.as_ref().is_none_or(|x| len < x.0) {
-                    best = Some((len, a.into_iter().chain(b).collect()));
-                }
-            }
-        }
-        best.map(|x| x.1)
+        self.transits.route(
+            from,
+            to,
+            self.radius,
+            self.params.margin_m,
+            &self.clear,
+        )
     }
 
     /// Pull a pass end at `end_x` (sailing `dir` from `start_x`) back until
@@ -642,28 +654,100 @@ impl Builder<'_> {
     }
 }
 
-/// Passes of every band for a bearing: the rotation into the planning
-/// frame, the rotated area and the bands.
-fn layout(area: &Area, params: &Params, bearing_deg: f64) -> (f64, Area, Bands, Vec<Vec<Span>>) {
+/// How many bands apart consecutive passes of a cell are visited.
+fn jump(narrow: NarrowTurns, radius: f64, band_width: f64) -> usize {
+    match narrow {
+        NarrowTurns::Skip => ((2.0 * radius) / band_width - 1e-9).ceil().max(1.0) as usize,
+        NarrowTurns::Bulb => 1,
+    }
+}
+
+/// How far beyond a pass end the turn into the next pass reaches, m: the
+/// farthest point of any boat's copy of the leader's U-turn.
+pub fn turn_extent(params: &Params) -> f64 {
+    let (r, _) = params.leader_turn();
+    let w = params.ships as f64 * params.spacing_m;
+    let j = jump(params.narrow, r, w) as f64;
+    let turn = dubins::shortest(
+        Pose::new([0.0, 0.0], 0.0),
+        Pose::new([0.0, j * w], PI),
+        r,
+    );
+    let h = params.half_width();
+    let mut far: f64 = 0.0;
+    let mut pts = Vec::new();
+    for d in [-h, h] {
+        for p in &turn {
+            let q = p.offset(d);
+            pts.clear();
+            q.sample(0.05, &mut pts);
+            pts.push(q.end().p);
+            far = pts.iter().map(|p| p[0]).fold(far, f64::max);
+        }
+    }
+    far
+}
+
+/// Perimeter levels for the parameters: with inside turns, enough passes
+/// to sound the strip the turns need (at least one); none otherwise.
+pub fn perimeter_levels(params: &Params) -> usize {
+    if params.turns != TurnMode::Inside || !params.perimeter {
+        return 0;
+    }
+    ((turn_extent(params) + 0.25) / params.spacing_m)
+        .ceil()
+        .max(1.0) as usize
+}
+
+/// An area rotated into the planning frame and its passes.
+struct Layout {
+    /// The rotation into the planning frame, rad.
+    rot: f64,
+    rotated: Area,
+    bands: Bands,
+    per_band: Vec<Vec<Span>>,
+    /// Perimeter levels; the lawnmower covers the area less their strip.
+    levels: usize,
+}
+
+impl Layout {
+    /// What the lawnmower covers: the area less the margin and the
+    /// perimeter strip.
+    fn cover_margin(&self, params: &Params) -> f64 {
+        params.margin_m + self.levels as f64 * params.spacing_m
+    }
+}
+
+/// Passes of every band for a bearing.
+fn layout(area: &Area, params: &Params, bearing_deg: f64, levels: usize) -> Layout {
     // Lines along bearing b have math angle 90 - b; rotate by -(90 - b).
     let rot = -(90.0 - bearing_deg).to_radians();
     let rotated = area.rotated(rot);
     let bands = Bands::new(&rotated, params);
-    let scan = Scanner::new(&rotated, params.margin_m);
+    let cover_margin = params.margin_m + levels as f64 * params.spacing_m;
+    let cover = Scanner::new(&rotated, cover_margin);
+    let water = Scanner::new(&rotated, params.margin_m);
     let per_band = (0..bands.count)
-        .map(|k| band_passes(&scan, &bands, k, params.turns, params.spacing_m))
+        .map(|k| band_passes(&cover, &water, &bands, k, params.turns, params.spacing_m))
         .collect();
-    (rot, rotated, bands, per_band)
+    Layout {
+        rot,
+        rotated,
+        bands,
+        per_band,
+        levels,
+    }
 }
 
 /// The bearing with the fewest passes, then the least run length.
 pub fn best_bearing(area: &Area, params: &Params) -> f64 {
+    let levels = perimeter_levels(params);
     let mut best = (usize::MAX, f64::INFINITY, 0.0);
     for deg in 0..180 {
         let b = deg as f64;
-        let (_, _, _, per_band) = layout(area, params, b);
-        let n: usize = per_band.iter().map(Vec::len).sum();
-        let len: f64 = per_band.iter().flatten().map(|s| s[1] - s[0]).sum();
+        let l = layout(area, params, b, levels);
+        let n: usize = l.per_band.iter().map(Vec::len).sum();
+        let len: f64 = l.per_band.iter().flatten().map(|s| s[1] - s[0]).sum();
         if n > 0 && (n < best.0 || (n == best.0 && len < best.1 - 1e-6)) {
             best = (n, len, b);
         }
@@ -678,24 +762,55 @@ fn bearing_of(area: &Area, params: &Params) -> f64 {
     }
 }
 
+/// The perimeter passes of a layout, in its planning frame.
+fn perimeter_passes(l: &Layout, params: &Params) -> Vec<headland::Pass> {
+    if l.levels == 0 {
+        return Vec::new();
+    }
+    let clear = Clearance {
+        area: &l.rotated,
+        margin: params.margin_m,
+        inside: true,
+        offsets: vec![0.0],
+        step: step(params),
+    };
+    headland::passes(
+        &l.rotated,
+        params.margin_m,
+        params.spacing_m,
+        l.levels,
+        params.turn_radius_m,
+        &clear,
+    )
+}
+
+/// Sampling step for clearance checks, m.
+fn step(params: &Params) -> f64 {
+    (params.spacing_m / 8.0).clamp(0.05, 1.0)
+}
+
 /// Plan a survey of `area` (local metres).
 pub fn plan(area: &Area, params: &Params) -> Result<Plan, PlanError> {
     params.validate()?;
     let bearing = bearing_of(area, params);
-    let (rot, rotated, bands, per_band) = layout(area, params, bearing);
-    plan_bands(params, bearing, rot, &rotated, bands, &per_band)
+    let l = layout(area, params, bearing, perimeter_levels(params));
+    let perimeter = perimeter_passes(&l, params);
+    plan_bands(params, bearing, &l, &l.per_band, 0..l.bands.count, perimeter)
 }
 
 /// Plans for `boats` boats working independently: the bands are cut into
-/// contiguous groups of about equal run length, one group per boat.
+/// contiguous groups of about equal run length, one group per boat; each
+/// boat sails the perimeter passes that start in its group.
 pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan>, PlanError> {
     params.validate()?;
     if !(1..=64).contains(&boats) {
         return Err(PlanError::Ships(boats));
     }
     let bearing = bearing_of(area, params);
-    let (rot, rotated, bands, per_band) = layout(area, params, bearing);
-    let lengths: Vec<f64> = per_band
+    let l = layout(area, params, bearing, perimeter_levels(params));
+    let mut perimeter = perimeter_passes(&l, params);
+    let lengths: Vec<f64> = l
+        .per_band
         .iter()
         .map(|b| b.iter().map(|s| s[1] - s[0]).sum())
         .collect();
@@ -706,11 +821,12 @@ pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan
     for boat in 0..boats {
         let target = total * (boat + 1) as f64 / boats as f64;
         let mut k1 = k0;
-        while k1 < per_band.len() && (boat + 1 == boats || acc + lengths[k1] / 2.0 <= target) {
+        while k1 < l.per_band.len() && (boat + 1 == boats || acc + lengths[k1] / 2.0 <= target) {
             acc += lengths[k1];
             k1 += 1;
         }
-        let mine: Vec<Vec<Span>> = per_band
+        let mine: Vec<Vec<Span>> = l
+            .per_band
             .iter()
             .enumerate()
             .map(|(k, s)| {
@@ -721,43 +837,105 @@ pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan
                 }
             })
             .collect();
-        plans.push(plan_bands(
-            params,
-            bearing,
-            rot,
-            &rotated,
-            bands.clone(),
-            &mine,
-        )?);
+        // Perimeter passes by the band their start lies in.
+        let top = if boat + 1 == boats {
+            f64::INFINITY
+        } else {
+            l.bands.y_base + k1 as f64 * l.bands.width
+        };
+        let (own, rest): (Vec<_>, Vec<_>) = perimeter.into_iter().partition(|p| {
+            p.links
+                .first()
+                .and_then(|x| x.first())
+                .is_some_and(|x| x.start().p[1] < top)
+        });
+        perimeter = rest;
+        plans.push(plan_bands(params, bearing, &l, &mine, k0..k1, own)?);
         k0 = k1;
     }
     Ok(plans)
 }
 
+/// The run spans the leader's path sails in each band.
+fn runs_per_band(path: &Path, bands: &Bands) -> Vec<Vec<Span>> {
+    let mut out = vec![Vec::new(); bands.count];
+    for (p, role) in &path.pieces {
+        if *role != Role::Run {
+            continue;
+        }
+        let (a, b) = (p.start().p, p.end().p);
+        let k = ((a[1] - bands.y_base) / bands.width - 0.5).round();
+        if k >= 0.0 && (k as usize) < bands.count {
+            out[k as usize].push([a[0].min(b[0]), a[0].max(b[0])]);
+        }
+    }
+    out.into_iter().map(union).collect()
+}
+
+/// For each boat, the pieces of its track in `bands` that its strip needs
+/// and it can sail, but that the leader's runs do not sail.
+fn leftovers(
+    l: &Layout,
+    params: &Params,
+    bands: std::ops::Range<usize>,
+    runs: &[Vec<Span>],
+) -> Vec<Vec<Task>> {
+    let cover = Scanner::new(&l.rotated, l.cover_margin(params));
+    let water = Scanner::new(&l.rotated, params.margin_m);
+    let s = params.spacing_m;
+    let mut out = vec![Vec::new(); l.bands.offsets.len()];
+    for k in bands {
+        for (j, d) in l.bands.offsets.iter().enumerate() {
+            let y = l.bands.centre(k) + d;
+            let need = strip_need(&cover, y - s / 2.0, y + s / 2.0, s);
+            let can = intersect(&need, &sailable(&water, y, params.turns));
+            for span in subtract(&can, &runs[k]) {
+                if span[1] - span[0] >= MIN_LEFTOVER_M {
+                    out[j].push(Task::Run {
+                        a: [span[0], y],
+                        b: [span[1], y],
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
 fn plan_bands(
     params: &Params,
     bearing: f64,
-    rot: f64,
-    rotated: &Area,
-    bands: Bands,
+    l: &Layout,
     per_band: &[Vec<Span>],
+    band_range: std::ops::Range<usize>,
+    perimeter: Vec<headland::Pass>,
 ) -> Result<Plan, PlanError> {
     let cells = decompose(per_band);
-    if cells.is_empty() {
+    if cells.is_empty() && perimeter.is_empty() {
         return Err(PlanError::NothingToSurvey);
     }
     let (radius, turn_speed) = params.leader_turn();
+    let inside = params.turns == TurnMode::Inside;
+    let obstacles = if inside {
+        l.rotated.clone()
+    } else {
+        Transits::holes_only(&l.rotated)
+    };
+    let clear = Clearance {
+        area: &l.rotated,
+        margin: params.margin_m,
+        inside,
+        offsets: l.bands.offsets.clone(),
+        step: step(params),
+    };
     let b = Builder {
-        scan: Scanner::new(rotated, params.margin_m),
         params,
-        bands,
+        bands: l.bands.clone(),
         radius,
-        step: (params.spacing_m / 8.0).clamp(0.05, 1.0),
+        clear,
+        transits: Transits::new(obstacles.clone(), params.margin_m, radius + 0.5),
     };
-    let jump = match params.narrow {
-        NarrowTurns::Skip => ((2.0 * radius) / b.bands.width - 1e-9).ceil().max(1.0) as usize,
-        NarrowTurns::Bulb => 1,
-    };
+    let jump = jump(params.narrow, radius, b.bands.width);
 
     // Greedy order over cells: from where we are, the nearest cell entry.
     let mut path = Path::default();
@@ -789,11 +967,12 @@ fn plan_bands(
             }
         }
         options.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // Take the nearest option whose transit is clean; if none is, the
-        // nearest with a warning.
+        // Take the nearest option whose transit is clean, directly or
+        // through the visibility graph (the nearest few only); if none
+        // is, the nearest with a warning.
         let mut chosen = None;
         'search: for via in [false, true] {
-            for &(_, ti, from_top, dir) in &options {
+            for &(_, ti, from_top, dir) in options.iter().take(if via { 8 } else { usize::MAX }) {
                 let c = todo[ti];
                 let order = cell_order(cells[c].len(), jump, from_top);
                 let mut cell_path = Path::default();
@@ -811,17 +990,17 @@ fn plan_bands(
         }
         let (ti, cell_path, d, transit) = match chosen {
             Some(x) => x,
-            None if params.turns == TurnMode::Inside => {
+            None if inside => {
                 // Inside turns promise a path that never leaves the area:
-                // leave out a cell that cannot be reached within it.
+                // leave out a cell that cannot be reached within it (its
+                // passes become the boats' own pieces of run line).
                 let (_, ti, _, _) = options[0];
                 let c = todo.remove(ti);
                 dropped += cells[c].len();
                 warnings.push(format!(
-                    "cell {} ({} passes) left out: no turn radius {:.1} m way into it stays inside the area",
+                    "cell {} ({} passes) left to the boats one by one: no way for the formation into it stays inside the area",
                     c + 1,
                     cells[c].len(),
-                    radius
                 ));
                 continue;
             }
@@ -850,9 +1029,59 @@ fn plan_bands(
         here = cell_path.end();
         path.pieces.extend(cell_path.pieces);
     }
-    if path.pieces.is_empty() {
+
+    // What each boat sails on its own.
+    let runs = runs_per_band(&path, &b.bands);
+    let mut tasks = leftovers(l, params, band_range, &runs);
+    let ships = b.bands.offsets.len();
+    for p in perimeter {
+        tasks[p.level % ships].push(Task::Perimeter(p));
+    }
+    let single = b.clear.single();
+    let own_transits;
+    let boat_transits = if ships == 1 {
+        &b.transits
+    } else {
+        own_transits = Transits::new(obstacles, params.margin_m, params.turn_radius_m + 0.5);
+        &own_transits
+    };
+    let mut boats = Vec::with_capacity(ships);
+    let mut unreached = 0;
+    for (j, t) in tasks.into_iter().enumerate() {
+        let mut boat = path.offset(b.bands.offsets[j]);
+        let (own, left) = route::route(
+            boat.end(),
+            t,
+            params.turn_radius_m,
+            params.margin_m,
+            &single,
+            boat_transits,
+        );
+        for task in &left {
+            unreached += 1;
+            let p = task.somewhere();
+            let back = super::path::Piece::Line { a: p, b: p }.rotated(-l.rot).start().p;
+            let what = match task {
+                Task::Run { a, b } => format!("a {:.0} m piece of run line", (b[0] - a[0]).abs()),
+                Task::Perimeter(_) => "a perimeter pass".to_string(),
+            };
+            warnings.push(format!(
+                "boat {}: {what} near east {:.0} m, north {:.0} m left out: no way into it stays in the water",
+                j + 1,
+                back[0],
+                back[1]
+            ));
+        }
+        boat.pieces.extend(own.pieces);
+        boats.push(boat);
+    }
+    if ships == 1 {
+        path = boats[0].clone();
+    }
+    if boats.iter().all(|p| p.pieces.is_empty()) {
         return Err(PlanError::NothingToSurvey);
     }
+    let _ = unreached;
     Ok(Plan {
         bearing_deg: bearing,
         spacing_m: params.spacing_m,
@@ -860,7 +1089,9 @@ fn plan_bands(
         cruise_speed_m_s: params.speeds.cruise,
         turn_speed_m_s: turn_speed,
         offsets_m: b.bands.offsets.clone(),
-        leader: path.rotated(-rot),
+        leader: path.rotated(-l.rot),
+        boats: boats.into_iter().map(|p| p.rotated(-l.rot)).collect(),
+        perimeter_levels: l.levels,
         cells: cells.len(),
         dropped_passes: dropped,
         warnings,

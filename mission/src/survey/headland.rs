@@ -1,0 +1,286 @@
+//! Perimeter (headland) passes: with inside turns the boats turn in a strip
+//! along the shore and around every hole; these passes sail that strip so
+//! it is sounded too.
+//!
+//! Level `i` follows the boundary at `margin + (i + 1/2) spacing` (the
+//! area's inward offset from [`super::offset::inset`]), so `levels` passes
+//! sound a strip `levels * spacing` wide. A boat cannot follow a sharp
+//! corner, so each ring becomes a path of lines and arcs no tighter than
+//! the boat's radius: a corner is rounded with a fillet where it fits,
+//! consecutive short edges turning the same way are rounded as one corner,
+//! and where no fillet fits, the two edges are joined by the shortest
+//! Dubins path that keeps to the water. A link that cannot be made at all
+//! breaks the ring into open chains.
+
+use std::f64::consts::PI;
+
+use super::area::{dist, Area, P2};
+use super::clearance::Clearance;
+use super::offset;
+use super::path::{angle_diff, Piece, Pose};
+
+/// One perimeter pass: links from edge midpoint to edge midpoint. A closed
+/// loop can be entered at the start of any link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pass {
+    pub level: usize,
+    pub links: Vec<Vec<Piece>>,
+    /// Whether the last link ends where the first starts.
+    pub closed: bool,
+}
+
+impl Pass {
+    pub fn length(&self) -> f64 {
+        self.links.iter().flatten().map(Piece::length).sum()
+    }
+}
+
+/// The perimeter passes of `levels` levels at `spacing`.
+pub fn passes(
+    area: &Area,
+    margin: f64,
+    spacing: f64,
+    levels: usize,
+    radius: f64,
+    clear: &Clearance,
+) -> Vec<Pass> {
+    let mut out = Vec::new();
+    for level in 0..levels {
+        let d = margin + (level as f64 + 0.5) * spacing;
+        let polys = offset::inset(area, d);
+        for ring in offset::rings(&polys) {
+            let ring = simplify(ring, 0.05);
+            if ring.len() < 3 {
+                continue;
+            }
+            out.extend(ring_passes(&ring, level, radius, clear));
+        }
+    }
+    out
+}
+
+/// Drop vertices that lie within `tol` of the chord from the last kept
+/// vertex to the next one (the buffer's nearly straight runs).
+fn simplify(r: &[P2], tol: f64) -> Vec<P2> {
+    let n = r.len();
+    let mut out: Vec<P2> = Vec::with_capacity(n);
+    for i in 0..n {
+        let (b, c) = (r[i], r[(i + 1) % n]);
+        if let Some(&a) = out.last() {
+            let l = dist(a, c);
+            let off = if l > 0.0 {
+                ((c[0] - a[0]) * (b[1] - a[1]) - (c[1] - a[1]) * (b[0] - a[0])).abs() / l
+            } else {
+                f64::INFINITY
+            };
+            let between = (b[0] - a[0]) * (c[0] - a[0]) + (b[1] - a[1]) * (c[1] - a[1]) > 0.0
+                && (b[0] - c[0]) * (a[0] - c[0]) + (b[1] - c[1]) * (a[1] - c[1]) > 0.0;
+            if off < tol && between && n - i + out.len() > 3 {
+                continue;
+            }
+        }
+        out.push(b);
+    }
+    out
+}
+
+fn heading(a: P2, b: P2) -> f64 {
+    (b[1] - a[1]).atan2(b[0] - a[0])
+}
+
+fn mid(a: P2, b: P2) -> P2 {
+    [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0]
+}
+
+/// Intersection of the lines through `p` along `u` and through `q` along `v`.
+fn meet(p: P2, u: P2, q: P2, v: P2) -> Option<P2> {
+    let den = u[0] * v[1] - u[1] * v[0];
+    if den.abs() < 1e-12 {
+        return None;
+    }
+    let t = ((q[0] - p[0]) * v[1] - (q[1] - p[1]) * v[0]) / den;
+    Some([p[0] + t * u[0], p[1] + t * u[1]])
+}
+
+/// The fillet of radius `r` joining edge `a` (ending at the corner
+/// group's start) to edge `b`, as line, arc, line from the midpoint of `a`
+/// to the midpoint of `b`, if it fits within those half edges.
+fn fillet(ring: &[P2], a: usize, b: usize, r: f64) -> Option<Vec<Piece>> {
+    let n = ring.len();
+    let (a0, a1) = (ring[a % n], ring[(a + 1) % n]);
+    let (b0, b1) = (ring[b % n], ring[(b + 1) % n]);
+    let (la, lb) = (dist(a0, a1), dist(b0, b1));
+    let ua = [(a1[0] - a0[0]) / la, (a1[1] - a0[1]) / la];
+    let ub = [(b1[0] - b0[0]) / lb, (b1[1] - b0[1]) / lb];
+    let (ma, mb) = (mid(a0, a1), mid(b0, b1));
+    let turn = angle_diff(heading(b0, b1), heading(a0, a1));
+    if turn.abs() < 1e-9 {
+        return (dist(a1, b0) < 1e-9).then(|| vec![Piece::Line { a: ma, b: mb }]);
+    }
+    if turn.abs() > PI - 0.05 {
+        return None;
+    }
+    let x = meet(a0, ua, b0, ub)?;
+    let t = r * (turn.abs() / 2.0).tan();
+    let ta = [x[0] - t * ua[0], x[1] - t * ua[1]];
+    let tb = [x[0] + t * ub[0], x[1] + t * ub[1]];
+    // The tangent points must lie on the half edges next to the corner.
+    let sa = (ta[0] - ma[0]) * ua[0] + (ta[1] - ma[1]) * ua[1];
+    let sb = (mb[0] - tb[0]) * ub[0] + (mb[1] - tb[1]) * ub[1];
+    if sa < -1e-9 || sb < -1e-9 {
+        return None;
+    }
+    let side = turn.signum();
+    let h = heading(a0, a1);
+    let c = [ta[0] - side * r * h.sin(), ta[1] + side * r * h.cos()];
+    let mut pieces = Vec::with_capacity(3);
+    if sa > 1e-9 {
+        pieces.push(Piece::Line { a: ma, b: ta });
+    }
+    pieces.push(Piece::Arc {
+        c,
+        r,
+        start: h - side * PI / 2.0,
+        sweep: turn,
+    });
+    if sb > 1e-9 {
+        pieces.push(Piece::Line { a: tb, b: mb });
+    }
+    Some(pieces)
+}
+
+/// One ring as perimeter passes (one closed loop, or open chains where a
+/// link cannot be made).
+fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass> {
+    let n = ring.len();
+    // Start on the longest edge, so that corner groups rarely wrap.
+    let start = (0..n)
+        .max_by(|&i, &j| {
+            dist(ring[i], ring[(i + 1) % n]).total_cmp(&dist(ring[j], ring[(j + 1) % n]))
+        })
+        .unwrap_or(0);
+    let ring: Vec<P2> = (0..n).map(|i| ring[(start + i) % n]).collect();
+    let turn_at = |v: usize| {
+        angle_diff(
+            heading(ring[v % n], ring[(v + 1) % n]),
+            heading(ring[(v + n - 1) % n], ring[v % n]),
+        )
+    };
+    let pose_of = |e: usize| {
+        let (p, q) = (ring[e % n], ring[(e + 1) % n]);
+        Pose::new(mid(p, q), heading(p, q))
+    };
+    let mut links: Vec<Option<Vec<Piece>>> = Vec::new();
+    let mut a = 0;
+    while a < n {
+        // Grow the corner group a+1..=b while the fillet does not fit and
+        // the vertices turn the same way.
+        let mut made = None;
+        let mut b = a + 1;
+        let first_turn = turn_at(a + 1);
+        while b <= n {
+            if let Some(p) = fillet(&ring, a, b, r) {
+                if clear.pieces_ok(&p) {
+                    made = Some((b, p));
+                }
+                break;
+            }
+            if b == n {
+                break;
+            }
+            let next = turn_at(b + 1);
+            let total: f64 = (a + 1..=b + 1).map(turn_at).sum();
+            if next * first_turn < 0.0 || total.abs() > PI - 0.05 {
+                break;
+            }
+            b += 1;
+        }
+        match made {
+            Some((b, p)) => {
+                links.push(Some(p));
+                a = b;
+            }
+            None => {
+                // The shortest Dubins path between the two edges' middles.
+                links.push(clear.connect(pose_of(a), pose_of(a + 1), r));
+                a += 1;
+            }
+        }
+    }
+    // Split at failed links.
+    let mut out = Vec::new();
+    if links.iter().all(Option::is_some) {
+        out.push(Pass {
+            level,
+            links: links.into_iter().flatten().collect(),
+            closed: true,
+        });
+        return out;
+    }
+    let first_bad = links.iter().position(Option::is_none).unwrap_or(0);
+    let m = links.len();
+    let mut cur: Vec<Vec<Piece>> = Vec::new();
+    for k in 1..=m {
+        match &links[(first_bad + k) % m] {
+            Some(p) => cur.push(p.clone()),
+            None => {
+                if !cur.is_empty() {
+                    out.push(Pass {
+                        level,
+                        links: std::mem::take(&mut cur),
+                        closed: false,
+                    });
+                }
+            }
+        }
+    }
+    if !cur.is_empty() {
+        out.push(Pass {
+            level,
+            links: cur,
+            closed: false,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::survey::area::Polygon;
+    use crate::survey::path::{Path, Role};
+
+    #[test]
+    fn a_square_gets_one_closed_pass_per_level_and_its_hole_one_more() {
+        let a = Area::new(vec![Polygon {
+            exterior: vec![[0.0, 0.0], [200.0, 0.0], [200.0, 120.0], [0.0, 120.0]],
+            holes: vec![vec![[90.0, 50.0], [110.0, 50.0], [110.0, 70.0], [90.0, 70.0]]],
+        }])
+        .unwrap();
+        let clear = Clearance {
+            area: &a,
+            margin: 0.0,
+            inside: true,
+            offsets: vec![0.0],
+            step: 0.5,
+        };
+        let p = passes(&a, 0.0, 8.0, 2, 5.0, &clear);
+        assert_eq!(p.len(), 4, "{p:?}");
+        for pass in &p {
+            assert!(pass.closed);
+            let mut path = Path::default();
+            path.extend(pass.links.iter().flatten().copied(), Role::Perimeter);
+            assert!(path.min_radius() >= 5.0 - 1e-9);
+            let (dp, dh) = path.max_discontinuity();
+            assert!(dp < 1e-6 && dh < 1e-6, "{dp} {dh}");
+            let (s, e) = (path.start().unwrap(), path.end().unwrap());
+            assert!(dist(s.p, e.p) < 1e-6);
+        }
+        // The outer level-0 pass runs 4 m inside the 200 x 120 m shore,
+        // less what its four rounded corners cut.
+        let outer = p.iter().filter(|x| x.level == 0).map(Pass::length);
+        let longest = outer.fold(0.0, f64::max);
+        let want = 2.0 * (192.0 + 112.0) - 4.0 * (2.0 - PI / 2.0) * 5.0;
+        assert!((longest - want).abs() < 0.5, "{longest} vs {want}");
+    }
+}
