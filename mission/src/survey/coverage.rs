@@ -74,6 +74,22 @@ pub fn coverage(
     half_swath_m: f64,
     cell_m: f64,
 ) -> Coverage {
+    raster(area, margin_m, paths, half_swath_m, cell_m).0
+}
+
+/// The centres of the sampled cells no swath reaches, to show or report
+/// where the gaps are.
+pub fn gaps(area: &Area, margin_m: f64, paths: &[Path], half_swath_m: f64, cell_m: f64) -> Vec<P2> {
+    raster(area, margin_m, paths, half_swath_m, cell_m).1
+}
+
+fn raster(
+    area: &Area,
+    margin_m: f64,
+    paths: &[Path],
+    half_swath_m: f64,
+    cell_m: f64,
+) -> (Coverage, Vec<P2>) {
     let bb = area.bbox();
     let nx = (((bb[2] - bb[0]) / cell_m).ceil() as usize).max(1);
     let ny = (((bb[3] - bb[1]) / cell_m).ceil() as usize).max(1);
@@ -127,11 +143,26 @@ pub fn coverage(
         }
     }
     let cell_area = cell_m * cell_m;
-    Coverage {
-        area_m2: inside.iter().filter(|b| **b).count() as f64 * cell_area,
-        covered_m2: covered.iter().filter(|b| **b).count() as f64 * cell_area,
-        cell_m,
+    let mut gaps = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let k = j * nx + i;
+            if inside[k] && !covered[k] {
+                gaps.push([
+                    bb[0] + (i as f64 + 0.5) * cell_m,
+                    bb[1] + (j as f64 + 0.5) * cell_m,
+                ]);
+            }
+        }
     }
+    (
+        Coverage {
+            area_m2: inside.iter().filter(|b| **b).count() as f64 * cell_area,
+            covered_m2: covered.iter().filter(|b| **b).count() as f64 * cell_area,
+            cell_m,
+        },
+        gaps,
+    )
 }
 
 #[cfg(test)]

@@ -149,6 +149,51 @@ fn fillet(ring: &[P2], a: usize, b: usize, r: f64) -> Option<Vec<Piece>> {
     Some(pieces)
 }
 
+/// A sharp corner sailed as a loop: on past the corner, round the other
+/// way by a full turn less the corner's, and back onto the next edge. The
+/// loop sounds the corner a fillet would cut off (a fillet of radius r
+/// leaves about `(r + w/2)^2 (1 - pi/4)` unsounded in a right-angled
+/// corner of a strip of width w); it needs `2 r` of room outside the
+/// corner, which the caller checks.
+fn corner_loop(ring: &[P2], a: usize, r: f64) -> Option<Vec<Piece>> {
+    let n = ring.len();
+    let (a0, v, b1) = (ring[a % n], ring[(a + 1) % n], ring[(a + 2) % n]);
+    let (la, lb) = (dist(a0, v), dist(v, b1));
+    if la < 1e-9 || lb < 1e-9 {
+        return None;
+    }
+    let ua = [(v[0] - a0[0]) / la, (v[1] - a0[1]) / la];
+    let ub = [(b1[0] - v[0]) / lb, (b1[1] - v[1]) / lb];
+    let (ha, hb) = (heading(a0, v), heading(v, b1));
+    let turn = angle_diff(hb, ha);
+    if turn.abs() > PI - 0.05 {
+        return None;
+    }
+    let side = turn.signum();
+    let t = r * (turn.abs() / 2.0).tan();
+    let p1 = [v[0] + t * ua[0], v[1] + t * ua[1]];
+    let p2 = [v[0] - t * ub[0], v[1] - t * ub[1]];
+    // The loop turns away from the corner: its centre is on the other side.
+    let c = [p1[0] + side * r * ha.sin(), p1[1] - side * r * ha.cos()];
+    let arc = Piece::Arc {
+        c,
+        r,
+        start: ha + side * PI / 2.0,
+        sweep: -side * (2.0 * PI - turn.abs()),
+    };
+    if dist(arc.end().p, p2) > 1e-6 {
+        return None;
+    }
+    Some(vec![
+        Piece::Line { a: mid(a0, v), b: p1 },
+        arc,
+        Piece::Line {
+            a: p2,
+            b: mid(v, b1),
+        },
+    ])
+}
+
 /// One ring as perimeter passes (one closed loop, or open chains where a
 /// link cannot be made).
 fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass> {
@@ -178,6 +223,14 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
         let mut made = None;
         let mut b = a + 1;
         let first_turn = turn_at(a + 1);
+        // A sharp corner (the offset keeps the area's convex corners
+        // sharp, and rounds the others in small steps): a loop if it fits.
+        if first_turn.abs() > 1.0 {
+            if let Some(p) = corner_loop(&ring, a, r).filter(|p| clear.pieces_ok(p)) {
+                made = Some((b, p));
+                b = n + 1;
+            }
+        }
         while b <= n {
             if let Some(p) = fillet(&ring, a, b, r) {
                 if clear.pieces_ok(&p) {
