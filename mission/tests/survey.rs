@@ -1,9 +1,10 @@
 //! Survey planning on real-shaped areas: coverage, spacing, turn radius,
-//! inside turns, formations, bad input.
+//! inside turns with perimeter passes, formations, transits, bad input.
 
 use mission::format;
 use mission::survey::area::{GeoArea, P2};
 use mission::survey::path::{Path, Piece, Role};
+use mission::survey::area::AreaError;
 use mission::survey::{self, Angle, NarrowTurns, Params, PlanError, SurveyError, TurnMode};
 
 fn area(name: &str) -> GeoArea {
@@ -15,28 +16,24 @@ fn area(name: &str) -> GeoArea {
 const CELL_M: f64 = 0.5;
 
 /// The distinct cross-track positions of every run line, sorted.
-fn line_offsets(s: &survey::Survey) -> Vec<f64> {
+/// Every run line lies on the grid of tracks: its cross-track position is
+/// a whole number of spacings from the first one's.
+fn assert_spacing_exact(s: &survey::Survey) {
     let b = s.plan.bearing_deg.to_radians();
     let normal = [b.cos(), -b.sin()];
-    let mut offs: Vec<f64> = s
+    let offs: Vec<f64> = s
         .plan
         .run_lines()
         .iter()
         .map(|[a, _]| a[0] * normal[0] + a[1] * normal[1])
         .collect();
-    offs.sort_by(f64::total_cmp);
-    offs.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
-    offs
-}
-
-fn assert_spacing_exact(s: &survey::Survey) {
-    let offs = line_offsets(s);
     assert!(offs.len() >= 2, "{offs:?}");
-    for w in offs.windows(2) {
+    for o in &offs {
+        let k = (o - offs[0]) / s.plan.spacing_m;
         assert!(
-            (w[1] - w[0] - s.plan.spacing_m).abs() < 1e-6,
-            "adjacent lines {} apart, spacing {}",
-            w[1] - w[0],
+            (k - k.round()).abs() < 1e-6,
+            "a run line {} m off the grid of {} m",
+            (k - k.round()) * s.plan.spacing_m,
             s.plan.spacing_m
         );
     }
@@ -66,6 +63,22 @@ fn assert_inside(s: &survey::Survey, path: &Path) {
     }
 }
 
+/// No point of the path is in a hole (sampled every 0.1 m).
+fn assert_clear_of_holes(s: &survey::Survey, path: &Path) {
+    for (piece, role) in &path.pieces {
+        let mut pts = Vec::new();
+        piece.sample(0.1, &mut pts);
+        for p in pts {
+            for poly in s.area.polygons() {
+                for h in &poly.holes {
+                    let inside = mission::survey::area::point_in_ring(p, h);
+                    assert!(!inside, "{p:?} of {role:?} {piece:?} is in a hole");
+                }
+            }
+        }
+    }
+}
+
 fn params(spacing: f64) -> Params {
     Params {
         spacing_m: spacing,
@@ -73,71 +86,176 @@ fn params(spacing: f64) -> Params {
     }
 }
 
+fn outside(spacing: f64) -> Params {
+    Params {
+        turns: TurnMode::Outside,
+        ..params(spacing)
+    }
+}
+
+/// Plan, and check what every plan must be: covered to 99.5 %, run lines
+/// on the spacing's grid, every boat's path sailable at the radius, no
+/// warning; with inside turns every boat's whole path in the water, with
+/// outside turns out of every hole.
 fn check_full_coverage(name: &str, p: &Params) -> survey::Survey {
     let s = survey::survey(&area(name), p).unwrap();
     let c = s.coverage(CELL_M);
     assert!(
         c.fraction() >= 0.995,
-        "{name}: coverage {:.4} of {:.0} m2 (bearing {}, {} cells)",
+        "{name}, {} boats, {:?} turns: coverage {:.4} of {:.0} m2 (bearing {}, {} cells)",
+        p.ships,
+        p.turns,
         c.fraction(),
         c.area_m2,
         s.plan.bearing_deg,
         s.plan.cells
     );
     assert_spacing_exact(&s);
+    assert_eq!(s.plan.boats.len(), p.ships);
     for path in s.plan.boat_paths() {
         assert_sailable(&path, p.turn_radius_m);
+        match p.turns {
+            TurnMode::Inside => assert_inside(&s, &path),
+            TurnMode::Outside => assert_clear_of_holes(&s, &path),
+        }
     }
     assert!(s.plan.warnings.is_empty(), "{:?}", s.plan.warnings);
     s
 }
 
+const AREAS: [(&str, f64); 4] = [
+    ("harbour.geojson", 8.0),
+    ("concave.geojson", 8.0),
+    ("pillars.geojson", 8.0),
+    ("basin.kml", 8.0),
+];
+
 #[test]
-fn convex_harbour_is_covered() {
-    check_full_coverage("harbour.geojson", &params(10.0));
+fn inside_turns_cover_every_test_area_with_one_boat() {
+    for (name, spacing) in AREAS {
+        for r in [3.0, 5.0] {
+            let s = check_full_coverage(
+                name,
+                &Params {
+                    turn_radius_m: r,
+                    ..params(spacing)
+                },
+            );
+            assert!(s.plan.perimeter_levels >= 1);
+            let perimeter = s.plan.leader.pieces.iter().filter(|(_, r)| *r == Role::Perimeter);
+            assert!(perimeter.count() > 0, "{name}: no perimeter pass");
+        }
+    }
 }
 
 #[test]
-fn concave_marina_is_covered() {
-    let s = check_full_coverage("concave.geojson", &params(10.0));
-    // Lines across the arms must be split into cells.
+fn inside_turns_cover_every_test_area_with_a_formation_of_four() {
+    for (name, spacing) in AREAS {
+        let p = Params {
+            ships: 4,
+            turn_radius_m: 3.0,
+            ..params(spacing)
+        };
+        let s = check_full_coverage(name, &p);
+        // The formation's turns reach 30 m past a pass end (18 m leader
+        // radius plus 12 m to the outer boat): four perimeter levels.
+        assert_eq!(s.plan.perimeter_levels, 4, "{name}");
+        assert!(s.plan.boats_sail_alone());
+        assert!(s.plan.min_boat_radius() >= p.turn_radius_m - 1e-9);
+    }
+}
+
+#[test]
+fn without_perimeter_passes_the_walls_are_not_sounded() {
+    for (name, spacing) in AREAS {
+        let with = survey::survey(&area(name), &params(spacing)).unwrap();
+        let without = survey::survey(
+            &area(name),
+            &Params {
+                perimeter: false,
+                ..params(spacing)
+            },
+        )
+        .unwrap();
+        assert_eq!(without.plan.perimeter_levels, 0);
+        assert!(!without
+            .plan
+            .leader
+            .pieces
+            .iter()
+            .any(|(_, r)| *r == Role::Perimeter));
+        let (a, b) = (
+            with.coverage(CELL_M).fraction(),
+            without.coverage(CELL_M).fraction(),
+        );
+        // The perimeter passes sound at least half of what is missed
+        // without them.
+        assert!(1.0 - a < 0.5 * (1.0 - b), "{name}: {b} without, {a} with");
+    }
+}
+
+#[test]
+fn outside_turns_cover_every_test_area_with_one_boat() {
+    for name in ["harbour.geojson", "concave.geojson"] {
+        check_full_coverage(name, &outside(10.0));
+    }
+}
+
+#[test]
+fn concave_marina_is_split_into_cells() {
     let s90 = check_full_coverage(
         "concave.geojson",
         &Params {
             angle: Angle::Bearing(90.0),
-            ..params(10.0)
+            ..outside(10.0)
         },
     );
     assert!(s90.plan.cells >= 3, "{}", s90.plan.cells);
-    assert!(s.plan.cells >= 1);
 }
 
 #[test]
-fn area_with_pillars_is_covered_and_the_path_avoids_them() {
+fn area_with_pillars_is_covered_at_any_bearing_and_the_path_avoids_them() {
     for bearing in [
         Angle::Auto,
         Angle::Bearing(90.0),
         Angle::Bearing(0.0),
         Angle::Bearing(30.0),
     ] {
-        let p = Params {
-            angle: bearing,
-            ..params(8.0)
-        };
-        let s = check_full_coverage("pillars.geojson", &p);
-        for pt in s.plan.leader.sample(0.1) {
-            let in_hole = s.area.polygons()[0]
-                .holes
-                .iter()
-                .any(|h| mission::survey::area::point_in_ring(pt, h));
-            assert!(!in_hole, "{bearing:?}: {pt:?} is in a pillar");
+        for turns in [TurnMode::Inside, TurnMode::Outside] {
+            let p = Params {
+                angle: bearing,
+                turns,
+                ..params(8.0)
+            };
+            // check_full_coverage keeps every boat out of the pillars.
+            check_full_coverage("pillars.geojson", &p);
         }
     }
 }
 
 #[test]
-fn kml_basin_with_island_is_covered() {
-    check_full_coverage("basin.kml", &params(12.0));
+fn transits_between_cells_go_round_the_pillars() {
+    // Lines across the pillars split the area into cells; the transits
+    // between them are sailed and never enter a pillar or leave the water.
+    let p = Params {
+        angle: Angle::Bearing(90.0),
+        ..params(8.0)
+    };
+    let s = check_full_coverage("pillars.geojson", &p);
+    assert!(s.plan.cells >= 4, "{}", s.plan.cells);
+    let transits: Vec<Piece> = s
+        .plan
+        .leader
+        .pieces
+        .iter()
+        .filter(|(_, r)| *r == Role::Transit)
+        .map(|(p, _)| *p)
+        .collect();
+    assert!(transits.len() > 10);
+    let mut t = Path::default();
+    t.extend(transits, Role::Transit);
+    assert_inside(&s, &t);
+    assert_clear_of_holes(&s, &t);
 }
 
 #[test]
@@ -147,7 +265,7 @@ fn narrow_spacing_skips_lines_or_bulbs() {
     for narrow in [NarrowTurns::Skip, NarrowTurns::Bulb] {
         let p = Params {
             narrow,
-            ..params(4.0)
+            ..outside(4.0)
         };
         let s = check_full_coverage("harbour.geojson", &p);
         let runs: Vec<&Piece> = s
@@ -178,24 +296,6 @@ fn narrow_spacing_skips_lines_or_bulbs() {
 }
 
 #[test]
-fn inside_turns_never_leave_the_area() {
-    for name in ["harbour.geojson", "concave.geojson"] {
-        let p = Params {
-            turns: TurnMode::Inside,
-            ..params(10.0)
-        };
-        let s = survey::survey(&area(name), &p).unwrap();
-        assert!(s.plan.warnings.is_empty(), "{name}: {:?}", s.plan.warnings);
-        assert_inside(&s, &s.plan.leader);
-        assert_sailable(&s.plan.leader, p.turn_radius_m);
-        assert_spacing_exact(&s);
-        let c = s.coverage(CELL_M);
-        // Inside turns give up the corners the turns cut; say how much.
-        assert!(c.fraction() > 0.95, "{name}: {}", c.fraction());
-    }
-}
-
-#[test]
 fn inside_turns_with_margin_keep_the_margin() {
     let p = Params {
         turns: TurnMode::Inside,
@@ -203,17 +303,20 @@ fn inside_turns_with_margin_keep_the_margin() {
         ..params(10.0)
     };
     let s = survey::survey(&area("harbour.geojson"), &p).unwrap();
+    assert!(s.plan.warnings.is_empty(), "{:?}", s.plan.warnings);
     for pt in s.plan.leader.sample(0.1) {
         assert!(s.area.contains(pt));
         assert!(s.area.boundary_distance(pt) >= 6.0 - 1e-6, "{pt:?}");
     }
+    // The coverage is of the water less the margin.
+    assert!(s.coverage(CELL_M).fraction() >= 0.995);
 }
 
 #[test]
 fn formation_of_four_covers_and_respects_the_inner_radius() {
     let p = Params {
         ships: 4,
-        ..params(8.0)
+        ..outside(8.0)
     };
     for name in ["harbour.geojson", "concave.geojson"] {
         let s = check_full_coverage(name, &p);
@@ -243,6 +346,10 @@ fn formation_of_four_covers_and_respects_the_inner_radius() {
 fn split_among_boats_covers_the_area_together() {
     let a = area("harbour.geojson");
     let plans = survey::split(&a, &params(10.0), 3).unwrap();
+    for s in &plans {
+        assert!(s.plan.warnings.is_empty(), "{:?}", s.plan.warnings);
+        assert_inside(s, &s.plan.leader);
+    }
     assert_eq!(plans.len(), 3);
     let paths: Vec<Path> = plans.iter().map(|s| s.plan.leader.clone()).collect();
     let c = mission::survey::coverage::coverage(&plans[0].area, 0.0, &paths, 5.0, CELL_M);
@@ -266,7 +373,7 @@ fn split_among_boats_covers_the_area_together() {
 
 #[test]
 fn plan_file_round_trips_and_waypoints_respect_the_radius() {
-    let s = survey::survey(&area("harbour.geojson"), &params(10.0)).unwrap();
+    let s = survey::survey(&area("harbour.geojson"), &outside(10.0)).unwrap();
     let file = s.plan_file(None, survey::DEFAULT_CHORD_TOLERANCE_M);
     let text = format::plan::to_string(&file).unwrap();
     let back = format::plan::from_str(&text).unwrap();
@@ -342,18 +449,9 @@ fn bad_input_gets_its_error() {
     ring.swap(1, 2);
     let e = survey::survey(&bow, &params(10.0)).unwrap_err();
     assert!(
-        matches!(
-            e,
-            SurveyError::Area(mission::survey::area::AreaError::SelfIntersection { .. })
-        ),
+        matches!(e, SurveyError::Area(AreaError::SelfCrossing { .. })),
         "{e}"
     );
     let e = survey::survey(&GeoArea::default(), &params(10.0)).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            SurveyError::Area(mission::survey::area::AreaError::Empty)
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, SurveyError::Area(AreaError::Empty)), "{e}");
 }

@@ -94,6 +94,30 @@ pub struct SurveyArgs {
     /// Write an SVG picture of area, lines, turns and start.
     #[arg(long)]
     pub picture: Option<PathBuf>,
+    /// Also print the figures of QGroundControl's Survey pattern on the
+    /// same area at the same spacing and bearing (one vehicle, straight
+    /// lines between transects, holes ignored).
+    #[arg(long)]
+    pub compare_qgc: bool,
+    /// QGC's turnaround distance for --compare-qgc, m.
+    #[arg(long, default_value_t = 0.0)]
+    pub qgc_turnaround: f64,
+}
+
+fn print_comparison(s: &survey::Survey, turnaround_m: f64) {
+    use survey::compare::{plan_figures, qgc_figures, Figures};
+    let cell = (s.plan.spacing_m / 10.0).clamp(0.25, 5.0);
+    let row = |name: &str, f: Figures| {
+        crate::say!(
+            "{name:<24} coverage {:>6.2} %  path {:>7.0} m  time {:>6.1} min  over land or holes {:>5.0} m",
+            100.0 * f.coverage,
+            f.path_m,
+            f.time_s / 60.0,
+            f.outside_m
+        )
+    };
+    row("this plan", plan_figures(s, cell));
+    row("QGC Survey pattern", qgc_figures(s, turnaround_m, cell));
 }
 
 fn parse_home(s: &str) -> Result<Geo, Box<dyn Error>> {
@@ -258,8 +282,12 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
     let s = survey::survey(&area, &params)?;
     write_survey(&s, &a.out, home)?;
     summary("", &s);
+    if a.compare_qgc {
+        print_comparison(&s, a.qgc_turnaround);
+    }
     crate::say!("wrote {}", a.out.display());
-    let alone = s.plan.boats_sail_alone();
+    let alone = s.plan.boats_sail_alone()
+        && matches!(Format::from_path(&a.out)?, Format::Plan | Format::Waypoints);
     if alone && !a.boat_plans {
         crate::say!(
             "the boats also sail passes on their own (perimeter, pieces of run line): \

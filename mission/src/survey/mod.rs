@@ -4,16 +4,24 @@
 //! - [`area`]: areas in WGS84 and in a validated local metric frame.
 //! - [`validate`]: what makes an area valid, with errors naming the ring
 //!   and vertex; [`index`]: the edge grid behind point queries.
+//! - [`offset`]: inward offsets of an area through `geo`'s buffer.
 //! - [`scan`]: scanline intervals, with the shore margin applied exactly.
 //! - [`planner`]: bands, cells, turns, ordering, formations.
+//! - [`headland`]: perimeter passes along the shore and around holes.
+//! - [`route`]: what each boat sails on its own, in order.
+//! - [`transit`]: transits round obstacles on a visibility graph.
+//! - [`clearance`]: whether what is sailed keeps to the water.
 //! - [`dubins`], [`path`]: the geometry of what a boat sails.
 //! - [`coverage`]: how much of the area the swaths cover.
+//! - [`qgc`], [`compare`]: QGroundControl's Survey pattern on the same
+//!   area, and the figures both are judged by.
 //! - [`footprint`]: line spacing from the echosounder's footprint.
 //!
 //! [`survey`] and [`split`] are the entry points from WGS84 to plan files.
 
 pub mod area;
 pub mod clearance;
+pub mod compare;
 pub mod coverage;
 pub mod dubins;
 pub mod footprint;
@@ -22,6 +30,7 @@ pub mod index;
 pub mod offset;
 pub mod path;
 pub mod planner;
+pub mod qgc;
 pub mod route;
 pub mod scan;
 pub mod transit;

@@ -881,7 +881,14 @@ fn leftovers(
     runs: &[Vec<Span>],
 ) -> Vec<Vec<Task>> {
     let cover = Scanner::new(&l.rotated, l.cover_margin(params));
-    let water = Scanner::new(&l.rotated, params.margin_m);
+    // With outside turns nothing keeps the pieces' ends off the holes:
+    // keep room to turn there (the passes end up to a quarter radius
+    // further back than a radius, see `Builder::room_to_turn`).
+    let room = match params.turns {
+        TurnMode::Inside => 0.0,
+        TurnMode::Outside => 1.5 * params.turn_radius_m,
+    };
+    let water = Scanner::new(&l.rotated, params.margin_m + room);
     let s = params.spacing_m;
     let mut out = vec![Vec::new(); l.bands.offsets.len()];
     for k in bands {
@@ -1046,7 +1053,6 @@ fn plan_bands(
         &own_transits
     };
     let mut boats = Vec::with_capacity(ships);
-    let mut unreached = 0;
     for (j, t) in tasks.into_iter().enumerate() {
         let mut boat = path.offset(b.bands.offsets[j]);
         let (own, left) = route::route(
@@ -1058,18 +1064,23 @@ fn plan_bands(
             boat_transits,
         );
         for task in &left {
-            unreached += 1;
             let p = task.somewhere();
-            let back = super::path::Piece::Line { a: p, b: p }.rotated(-l.rot).start().p;
+            let (sn, cs) = (-l.rot).sin_cos();
+            let back = [cs * p[0] - sn * p[1], sn * p[0] + cs * p[1]];
             let what = match task {
                 Task::Run { a, b } => format!("a {:.0} m piece of run line", (b[0] - a[0]).abs()),
                 Task::Perimeter(_) => "a perimeter pass".to_string(),
             };
             warnings.push(format!(
-                "boat {}: {what} near east {:.0} m, north {:.0} m left out: no way into it stays in the water",
+                "boat {}: {what} near east {:.0} m, north {:.0} m left out: no way into it {}",
                 j + 1,
                 back[0],
-                back[1]
+                back[1],
+                if inside {
+                    "stays in the water"
+                } else {
+                    "keeps clear of the holes"
+                }
             ));
         }
         boat.pieces.extend(own.pieces);
@@ -1081,7 +1092,6 @@ fn plan_bands(
     if boats.iter().all(|p| p.pieces.is_empty()) {
         return Err(PlanError::NothingToSurvey);
     }
-    let _ = unreached;
     Ok(Plan {
         bearing_deg: bearing,
         spacing_m: params.spacing_m,
