@@ -140,7 +140,8 @@ pub fn length_outside(area: &Area, path: &Path, step: f64) -> f64 {
         let n = (l / step).ceil().max(1.0) as usize;
         for i in 0..n {
             let q = p.at(l * (i as f64 + 0.5) / n as f64).p;
-            if !area.contains(q) {
+            // On the shore line itself counts as in the water.
+            if !area.contains(q) && area.boundary_distance(q) > 1e-6 {
                 out += l / n as f64;
             }
         }
@@ -172,8 +173,11 @@ mod tests {
             .filter(|(_, r)| *r == Role::Run)
             .map(|(p, _)| p)
             .collect();
-        // North-south lines 10 m apart across 100 m: 10 of them, 50 m long.
-        assert_eq!(runs.len(), 10);
+        // North-south lines 10 m apart from (w + 2 km) / 2 west of the
+        // box's centre, which is 1 km west of its west side: x = 0, 10,
+        // .. 100, the first and last along the shore, each 50 m long.
+        assert_eq!(runs.len(), 11);
+        assert!(runs[0].start().p[0].abs() < 1e-6);
         for r in &runs {
             assert!((r.length() - 50.0).abs() < 1e-9);
         }
@@ -186,6 +190,8 @@ mod tests {
             ..q
         };
         let p = pattern(&a, &q);
-        assert!((length_outside(&a, &p, 0.1) - 10.0 * 10.0).abs() < 1.0);
+        // 5 m past both ends of 11 transects, and the 10 connections
+        // between them run out there too.
+        assert!((length_outside(&a, &p, 0.1) - (11.0 * 10.0 + 10.0 * 10.0)).abs() < 1.0);
     }
 }
