@@ -294,3 +294,236 @@ fn bad_input_fails_with_a_clear_error() {
     assert!(!out.exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A GeoJSON polygon from rings of (lon, lat) offsets in 1e-4 degrees
+/// from 9.92 E, 57.05 N (about 6 m east, 11 m north each).
+fn polygon_file(d: &Path, name: &str, rings: &[&[(f64, f64)]]) -> PathBuf {
+    let ring = |r: &[(f64, f64)]| {
+        let pts: Vec<String> = r
+            .iter()
+            .map(|(x, y)| format!("[{:.7},{:.7}]", 9.92 + x * 1e-4, 57.05 + y * 1e-4))
+            .collect();
+        format!("[{}]", pts.join(","))
+    };
+    let rings: Vec<String> = rings.iter().map(|r| ring(r)).collect();
+    let p = d.join(name);
+    std::fs::write(
+        &p,
+        format!(
+            r#"{{"type":"Polygon","coordinates":[{}]}}"#,
+            rings.join(",")
+        ),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn bad_areas_get_an_error_naming_ring_vertex_and_place() {
+    let d = scratch("bad-areas");
+    let out = d.join("x.plan");
+    let run = |area: &Path| {
+        mission(&[
+            "survey",
+            "--area",
+            s(area),
+            "--spacing",
+            "8",
+            "--out",
+            s(&out),
+        ])
+    };
+    let shore: &[(f64, f64)] = &[(0.0, 0.0), (40.0, 0.0), (40.0, 20.0), (0.0, 20.0)];
+    // A spike: out along the south shore and straight back at vertex 2.
+    let spike = polygon_file(
+        &d,
+        "spike.geojson",
+        &[&[
+            (0.0, 0.0),
+            (30.0, 0.0),
+            (40.0, 0.0),
+            (30.0, 0.0),
+            (30.0, 20.0),
+            (0.0, 20.0),
+        ]],
+    );
+    fails_with(&run(&spike), "polygon 0 exterior, vertex 2: a spike");
+    fails_with(&run(&spike), "near lat 57.0500000, lon 9.9240000");
+    // A vertex repeated further along the ring: the ring touches itself.
+    let eight = polygon_file(
+        &d,
+        "eight.geojson",
+        &[&[
+            (0.0, 0.0),
+            (20.0, 0.0),
+            (20.0, 10.0),
+            (40.0, 10.0),
+            (40.0, 20.0),
+            (20.0, 10.0),
+            (0.0, 10.0),
+        ]],
+    );
+    fails_with(
+        &run(&eight),
+        "polygon 0 exterior, vertex 5 repeats vertex 2",
+    );
+    // A vertex on another edge: self-touching.
+    let touch = polygon_file(
+        &d,
+        "touch.geojson",
+        &[&[
+            (0.0, 0.0),
+            (40.0, 0.0),
+            (40.0, 20.0),
+            (20.0, 0.0),
+            (0.0, 20.0),
+        ]],
+    );
+    fails_with(
+        &run(&touch),
+        "polygon 0 exterior crosses itself or touches itself: the edge from vertex 0 meets the edge from vertex 2",
+    );
+    // A hole touching the shore, and one crossing it.
+    let hole_touch = polygon_file(
+        &d,
+        "hole-touch.geojson",
+        &[shore, &[(30.0, 8.0), (40.0, 10.0), (30.0, 12.0)]],
+    );
+    fails_with(
+        &run(&hole_touch),
+        "polygon 0 exterior touches or crosses polygon 0 hole 0: the edge from vertex 1 meets the edge from vertex 0",
+    );
+    let hole_cross = polygon_file(
+        &d,
+        "hole-cross.geojson",
+        &[
+            shore,
+            &[(30.0, 8.0), (45.0, 8.0), (45.0, 12.0), (30.0, 12.0)],
+        ],
+    );
+    fails_with(
+        &run(&hole_cross),
+        "polygon 0 exterior touches or crosses polygon 0 hole 0",
+    );
+    let hole_out = polygon_file(
+        &d,
+        "hole-out.geojson",
+        &[shore, &[(50.0, 8.0), (55.0, 8.0), (55.0, 12.0)]],
+    );
+    fails_with(
+        &run(&hole_out),
+        "polygon 0 hole 0 is not inside its exterior",
+    );
+    // Repeats and a missing closing vertex, clockwise: accepted.
+    let fine = polygon_file(
+        &d,
+        "fine.geojson",
+        &[&[
+            (0.0, 0.0),
+            (0.0, 20.0),
+            (0.0, 20.0),
+            (40.0, 20.0),
+            (40.0, 0.0),
+        ]],
+    );
+    ok(&run(&fine));
+    assert!(out.exists());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_saved_plan_is_written_whole_and_leaves_no_temporary_file() {
+    let d = scratch("atomic");
+    let out = d.join("h.plan");
+    std::fs::write(&out, "the old plan").unwrap();
+    // A refused plan leaves the old file as it was.
+    fails_with(
+        &mission(&[
+            "survey",
+            "--area",
+            &data("harbour.geojson"),
+            "--spacing",
+            "0",
+            "--out",
+            s(&out),
+        ]),
+        "spacing",
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "the old plan");
+    ok(&mission(&[
+        "survey",
+        "--area",
+        &data("harbour.geojson"),
+        "--spacing",
+        "8",
+        "--out",
+        s(&out),
+    ]));
+    assert!(format::read_any(&out).is_ok());
+    let names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["h.plan".to_string()]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn inside_turns_are_the_default_with_perimeter_passes_and_a_qgc_comparison() {
+    let d = scratch("default");
+    let out = d.join("p.plan");
+    let stdout = ok(&mission(&[
+        "survey",
+        "--area",
+        &data("pillars.geojson"),
+        "--spacing",
+        "8",
+        "--turn-radius",
+        "3",
+        "--ships",
+        "4",
+        "--compare-qgc",
+        "--out",
+        s(&out),
+    ]));
+    assert!(stdout.contains("4 perimeter levels"), "{stdout}");
+    // The formation's plan and, since the boats also sail on their own,
+    // each boat's whole plan.
+    for i in 1..=4 {
+        assert!(format::read_any(d.join(format!("p-boat{i}.plan"))).is_ok());
+    }
+    let line = |name: &str| {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no {name} row in {stdout}"))
+            .to_string()
+    };
+    let coverage = |l: &str| -> f64 {
+        let rest = &l[l.find("coverage").unwrap() + 8..];
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let ours = line("this plan");
+    assert!(coverage(&ours) >= 99.5, "{ours}");
+    assert!(ours.contains("over land or holes     0 m"), "{ours}");
+    let qgc = line("QGC Survey pattern");
+    assert!(
+        coverage(&qgc) > 0.0 && !qgc.contains("over land or holes     0 m"),
+        "{qgc}"
+    );
+    let no_perimeter = ok(&mission(&[
+        "survey",
+        "--area",
+        &data("pillars.geojson"),
+        "--spacing",
+        "8",
+        "--no-perimeter",
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        no_perimeter.contains("0 perimeter levels"),
+        "{no_perimeter}"
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -2,9 +2,9 @@
 //! inside turns with perimeter passes, formations, transits, bad input.
 
 use mission::format;
+use mission::survey::area::AreaError;
 use mission::survey::area::{GeoArea, P2};
 use mission::survey::path::{Path, Piece, Role};
-use mission::survey::area::AreaError;
 use mission::survey::{self, Angle, NarrowTurns, Params, PlanError, SurveyError, TurnMode};
 
 fn area(name: &str) -> GeoArea {
@@ -142,7 +142,12 @@ fn inside_turns_cover_every_test_area_with_one_boat() {
                 },
             );
             assert!(s.plan.perimeter_levels >= 1);
-            let perimeter = s.plan.leader.pieces.iter().filter(|(_, r)| *r == Role::Perimeter);
+            let perimeter = s
+                .plan
+                .leader
+                .pieces
+                .iter()
+                .filter(|(_, r)| *r == Role::Perimeter);
             assert!(perimeter.count() > 0, "{name}: no perimeter pass");
         }
     }

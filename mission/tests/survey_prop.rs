@@ -47,6 +47,7 @@ proptest! {
         let p = Params {
             spacing_m: spacing,
             angle: bearing.map(Angle::Bearing).unwrap_or(Angle::Auto),
+            turns: TurnMode::Outside,
             ..Params::default()
         };
         let s = survey::survey(&area, &p).unwrap();
@@ -77,8 +78,12 @@ proptest! {
         // Parts that cannot be reached within the area are left out and
         // said so; whatever is sailed stays inside.
         if !s.plan.warnings.is_empty() {
-            prop_assert!(s.plan.dropped_passes > 0, "{:?}", s.plan.warnings);
+            prop_assert!(s.plan.dropped_passes + s.plan.left_out > 0, "{:?}", s.plan.warnings);
         }
+        // Perimeter passes sound the turning strip; only the tips of the
+        // stars' spikes, too narrow to turn in, may stay unsounded.
+        let c = s.coverage(0.5);
+        prop_assert!(c.fraction() >= 0.98, "coverage {}", c.fraction());
         for pt in s.plan.leader.sample(0.1) {
             prop_assert!(s.area.contains(pt) || s.area.boundary_distance(pt) < 1e-6, "{pt:?}");
         }

@@ -77,8 +77,14 @@ pub enum AreaError {
     TooFewVertices { ring: RingId, count: usize },
     #[error("{ring} encloses no area")]
     ZeroArea { ring: RingId },
-    #[error("{ring}, vertex {vertex}: a spike (the boundary runs out and straight back) near {at}")]
-    Spike { ring: RingId, vertex: usize, at: Place },
+    #[error(
+        "{ring}, vertex {vertex}: a spike (the boundary runs out and straight back) near {at}"
+    )]
+    Spike {
+        ring: RingId,
+        vertex: usize,
+        at: Place,
+    },
     #[error("{ring}, vertex {vertex} repeats vertex {first}: the ring touches itself near {at}")]
     RepeatedVertex {
         ring: RingId,

@@ -185,7 +185,10 @@ fn corner_loop(ring: &[P2], a: usize, r: f64) -> Option<Vec<Piece>> {
         return None;
     }
     Some(vec![
-        Piece::Line { a: mid(a0, v), b: p1 },
+        Piece::Line {
+            a: mid(a0, v),
+            b: p1,
+        },
         arc,
         Piece::Line {
             a: p2,
@@ -307,7 +310,12 @@ mod tests {
     fn a_square_gets_one_closed_pass_per_level_and_its_hole_one_more() {
         let a = Area::new(vec![Polygon {
             exterior: vec![[0.0, 0.0], [200.0, 0.0], [200.0, 120.0], [0.0, 120.0]],
-            holes: vec![vec![[90.0, 50.0], [110.0, 50.0], [110.0, 70.0], [90.0, 70.0]]],
+            holes: vec![vec![
+                [90.0, 50.0],
+                [110.0, 50.0],
+                [110.0, 70.0],
+                [90.0, 70.0],
+            ]],
         }])
         .unwrap();
         let clear = Clearance {

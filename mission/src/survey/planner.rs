@@ -163,8 +163,12 @@ pub struct Plan {
     pub perimeter_levels: usize,
     /// Number of cells the area was decomposed into.
     pub cells: usize,
-    /// Passes left out because no turn into them fits (inside turns only).
+    /// Passes the formation's lawnmower left out because no turn into them
+    /// fits (inside turns only); the boats sail them on their own.
     pub dropped_passes: usize,
+    /// Pieces of the boats' own work no way into which keeps to the water
+    /// (each also a warning).
+    pub left_out: usize,
     /// Things the operator should look at (e.g. a transit that could not be
     /// kept inside the area).
     pub warnings: Vec<String>,
@@ -518,13 +522,8 @@ impl Builder<'_> {
     /// A transit through the visibility graph, for when no direct Dubins
     /// path keeps clear.
     fn connect_via(&self, from: Pose, to: Pose) -> Option<Vec<Piece>> {
-        self.transits.route(
-            from,
-            to,
-            self.radius,
-            self.params.margin_m,
-            &self.clear,
-        )
+        self.transits
+            .route(from, to, self.radius, self.params.margin_m, &self.clear)
     }
 
     /// Pull a pass end at `end_x` (sailing `dir` from `start_x`) back until
@@ -668,11 +667,7 @@ pub fn turn_extent(params: &Params) -> f64 {
     let (r, _) = params.leader_turn();
     let w = params.ships as f64 * params.spacing_m;
     let j = jump(params.narrow, r, w) as f64;
-    let turn = dubins::shortest(
-        Pose::new([0.0, 0.0], 0.0),
-        Pose::new([0.0, j * w], PI),
-        r,
-    );
+    let turn = dubins::shortest(Pose::new([0.0, 0.0], 0.0), Pose::new([0.0, j * w], PI), r);
     let h = params.half_width();
     let mut far: f64 = 0.0;
     let mut pts = Vec::new();
@@ -795,7 +790,14 @@ pub fn plan(area: &Area, params: &Params) -> Result<Plan, PlanError> {
     let bearing = bearing_of(area, params);
     let l = layout(area, params, bearing, perimeter_levels(params));
     let perimeter = perimeter_passes(&l, params);
-    plan_bands(params, bearing, &l, &l.per_band, 0..l.bands.count, perimeter)
+    plan_bands(
+        params,
+        bearing,
+        &l,
+        &l.per_band,
+        0..l.bands.count,
+        perimeter,
+    )
 }
 
 /// Plans for `boats` boats working independently: the bands are cut into
@@ -1053,6 +1055,7 @@ fn plan_bands(
         &own_transits
     };
     let mut boats = Vec::with_capacity(ships);
+    let mut left_out = 0;
     for (j, t) in tasks.into_iter().enumerate() {
         let mut boat = path.offset(b.bands.offsets[j]);
         let (own, left) = route::route(
@@ -1063,6 +1066,7 @@ fn plan_bands(
             &single,
             boat_transits,
         );
+        left_out += left.len();
         for task in &left {
             let p = task.somewhere();
             let (sn, cs) = (-l.rot).sin_cos();
@@ -1104,6 +1108,7 @@ fn plan_bands(
         perimeter_levels: l.levels,
         cells: cells.len(),
         dropped_passes: dropped,
+        left_out,
         warnings,
     })
 }

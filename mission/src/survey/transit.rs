@@ -83,7 +83,10 @@ impl Transits {
         let free = offset::inset(&obstacles, margin + clearance);
         let mut nodes = Vec::new();
         for poly in &free {
-            for (k, ring) in std::iter::once(&poly.exterior).chain(&poly.holes).enumerate() {
+            for (k, ring) in std::iter::once(&poly.exterior)
+                .chain(&poly.holes)
+                .enumerate()
+            {
                 let n = ring.len();
                 // A vertex is reflex for the free space (a corner of an
                 // obstacle, where shortest paths bend) when the ring turns

@@ -18,7 +18,9 @@ use geo::algorithm::sweep::Cross;
 use geo::kernels::{Kernel, Orientation, RobustKernel};
 use geo::{coord, Intersections, Line, LineString, Validation};
 
-use super::area::{dist, point_in_polygon, point_in_ring, ring_area, AreaError, Polygon, RingId, P2};
+use super::area::{
+    dist, point_in_polygon, point_in_ring, ring_area, AreaError, Polygon, RingId, P2,
+};
 
 /// A ring without repeats, and for each kept vertex its index in the input.
 pub struct CleanRing {
@@ -229,4 +231,189 @@ pub fn check(polygons: &[Polygon], ids: &[RingId], index: &[Vec<usize>]) -> Resu
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::survey::area::{Area, AreaError, Polygon, RingId, P2};
+
+    const EXT: RingId = RingId {
+        polygon: 0,
+        hole: None,
+    };
+    const HOLE0: RingId = RingId {
+        polygon: 0,
+        hole: Some(0),
+    };
+
+    fn square(x0: f64, y0: f64, s: f64) -> Vec<P2> {
+        vec![[x0, y0], [x0 + s, y0], [x0 + s, y0 + s], [x0, y0 + s]]
+    }
+
+    fn area(exterior: Vec<P2>, holes: Vec<Vec<P2>>) -> Result<Area, AreaError> {
+        Area::new(vec![Polygon { exterior, holes }])
+    }
+
+    #[test]
+    fn closing_vertex_winding_and_consecutive_repeats_are_accepted() {
+        let open = area(square(0.0, 0.0, 10.0), vec![]).unwrap();
+        let mut closed = square(0.0, 0.0, 10.0);
+        closed.push([0.0, 0.0]);
+        let mut cw = square(0.0, 0.0, 10.0);
+        cw.reverse();
+        let mut repeats = square(0.0, 0.0, 10.0);
+        repeats.insert(2, repeats[1]);
+        repeats.insert(2, repeats[1]);
+        for r in [closed, cw, repeats] {
+            let a = area(r, vec![square(4.0, 4.0, 2.0)]).unwrap();
+            assert_eq!(a.polygons()[0].exterior.len(), 4);
+            assert!((a.area_m2() - 96.0).abs() < 1e-9);
+        }
+        assert!((open.area_m2() - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_spike_is_named_by_its_vertex() {
+        // Out along the bottom edge to x = 15 and straight back at vertex 2.
+        let r = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [15.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [0.0, 10.0],
+        ];
+        let e = area(r, vec![]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                AreaError::Spike {
+                    ring: EXT,
+                    vertex: 2,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with("polygon 0 exterior, vertex 2: a spike"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_vertex_visited_twice_is_a_self_touch_naming_both() {
+        // A figure eight through (5, 5): vertices 2 and 5 are the same point.
+        let r = vec![
+            [0.0, 0.0],
+            [5.0, 0.0],
+            [5.0, 5.0],
+            [10.0, 5.0],
+            [10.0, 10.0],
+            [5.0, 5.0],
+            [0.0, 5.0],
+        ];
+        let e = area(r, vec![]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                AreaError::RepeatedVertex {
+                    ring: EXT,
+                    vertex: 5,
+                    first: 2,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_ring_touching_itself_names_the_two_edges() {
+        // Vertex 3 pokes down onto the bottom edge (vertex 0 to 1).
+        let r = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [5.0, 0.0],
+            [0.0, 10.0],
+        ];
+        let e = area(r, vec![]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                AreaError::SelfCrossing {
+                    ring: EXT,
+                    edge_a: 0,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string().contains("near east 5.00 m, north 0.00 m"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_hole_touching_or_crossing_the_shore_names_both_rings() {
+        // Touching: the hole's vertex 1 lies on the exterior's east edge.
+        let touch = vec![[6.0, 4.0], [10.0, 5.0], [6.0, 6.0]];
+        // Crossing: the hole reaches past the east edge.
+        let cross = vec![[6.0, 4.0], [12.0, 4.0], [12.0, 6.0], [6.0, 6.0]];
+        for hole in [touch, cross] {
+            let e = area(square(0.0, 0.0, 10.0), vec![hole]).unwrap_err();
+            match &e {
+                AreaError::RingsMeet { a, b, edge_a, .. } => {
+                    assert_eq!((*a, *b, *edge_a), (EXT, HOLE0, 1), "{e:?}");
+                }
+                other => panic!("{other:?}"),
+            }
+            assert!(
+                e.to_string()
+                    .starts_with("polygon 0 exterior touches or crosses polygon 0 hole 0"),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn holes_outside_nested_or_meeting_each_other_are_refused() {
+        let e = area(square(0.0, 0.0, 10.0), vec![square(20.0, 20.0, 2.0)]).unwrap_err();
+        assert!(
+            matches!(e, AreaError::HoleOutside { ring: HOLE0, .. }),
+            "{e:?}"
+        );
+        let e = area(
+            square(0.0, 0.0, 10.0),
+            vec![square(2.0, 2.0, 6.0), square(4.0, 4.0, 1.0)],
+        )
+        .unwrap_err();
+        assert!(matches!(e, AreaError::Nested { .. }), "{e:?}");
+        let e = area(
+            square(0.0, 0.0, 10.0),
+            vec![square(2.0, 2.0, 3.0), square(5.0, 2.0, 3.0)],
+        )
+        .unwrap_err();
+        assert!(matches!(e, AreaError::RingsMeet { a: HOLE0, .. }), "{e:?}");
+    }
+
+    #[test]
+    fn vertex_numbers_count_the_input_not_the_cleaned_ring() {
+        // Two repeats before the spike: the spike is still vertex 4.
+        let r = vec![
+            [0.0, 0.0],
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 0.0],
+            [15.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [0.0, 10.0],
+        ];
+        let e = area(r, vec![]).unwrap_err();
+        assert!(matches!(e, AreaError::Spike { vertex: 4, .. }), "{e:?}");
+    }
 }
