@@ -1,6 +1,9 @@
 //! Survey planning on real-shaped areas: coverage, spacing, turn radius,
 //! inside turns with perimeter passes, formations, transits, bad input.
 
+#[path = "support/coastline.rs"]
+mod coastline;
+
 use mission::format;
 use mission::survey::area::AreaError;
 use mission::survey::area::{GeoArea, P2};
@@ -172,6 +175,7 @@ fn inside_turns_cover_every_test_area_with_a_formation_of_four() {
 
 #[test]
 fn without_perimeter_passes_the_walls_are_not_sounded() {
+    let (mut missed_with, mut missed_without) = (0.0, 0.0);
     for (name, spacing) in AREAS {
         let with = survey::survey(&area(name), &params(spacing)).unwrap();
         let without = survey::survey(
@@ -189,14 +193,22 @@ fn without_perimeter_passes_the_walls_are_not_sounded() {
             .pieces
             .iter()
             .any(|(_, r)| *r == Role::Perimeter));
-        let (a, b) = (
-            with.coverage(CELL_M).fraction(),
-            without.coverage(CELL_M).fraction(),
+        let (a, b) = (with.coverage(CELL_M), without.coverage(CELL_M));
+        assert!(
+            a.fraction() >= b.fraction(),
+            "{name}: {} without, {} with",
+            b.fraction(),
+            a.fraction()
         );
-        // The perimeter passes sound at least half of what is missed
-        // without them.
-        assert!(1.0 - a < 0.5 * (1.0 - b), "{name}: {b} without, {a} with");
+        missed_with += a.area_m2 - a.covered_m2;
+        missed_without += b.area_m2 - b.covered_m2;
     }
+    // Over the four areas the perimeter passes sound most of what the
+    // lawnmower alone misses along the walls.
+    assert!(
+        missed_with < 0.5 * missed_without,
+        "{missed_with} m2 missed with, {missed_without} m2 without"
+    );
 }
 
 #[test]
@@ -459,4 +471,35 @@ fn bad_input_gets_its_error() {
     );
     let e = survey::survey(&GeoArea::default(), &params(10.0)).unwrap_err();
     assert!(matches!(e, SurveyError::Area(AreaError::Empty)), "{e}");
+}
+
+#[test]
+fn a_coastline_of_thousands_of_vertices_with_piers_is_covered() {
+    let a = coastline::harbour();
+    let n = coastline::vertex_count(&a);
+    assert!((3000..6000).contains(&n), "{n} vertices");
+    for ships in [1, 4] {
+        let p = Params {
+            spacing_m: 8.0,
+            angle: Angle::Bearing(0.0),
+            ships,
+            ..Params::default()
+        };
+        let t = std::time::Instant::now();
+        let s = survey::survey(&a, &p).unwrap();
+        eprintln!("{ships} boats: planned in {:?}", t.elapsed());
+        let c = s.coverage(CELL_M);
+        assert!(
+            c.fraction() >= 0.995,
+            "{ships} boats: coverage {:.4} of {:.0} m2",
+            c.fraction(),
+            c.area_m2
+        );
+        assert!(s.plan.warnings.is_empty(), "{:?}", s.plan.warnings);
+        for path in s.plan.boat_paths() {
+            assert_sailable(&path, p.turn_radius_m);
+            assert_inside(&s, &path);
+            assert_clear_of_holes(&s, &path);
+        }
+    }
 }

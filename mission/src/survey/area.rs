@@ -117,8 +117,6 @@ pub enum AreaError {
     Nested { inner: RingId, outer: RingId },
     #[error("polygons {a} and {b} overlap")]
     Overlap { a: usize, b: usize },
-    #[error("polygon {polygon} is not a valid polygon: {reason}")]
-    Invalid { polygon: usize, reason: String },
     #[error("{ring}, vertex {vertex}: {source}")]
     Coordinate {
         ring: RingId,
@@ -365,6 +363,17 @@ impl Area {
         self.index.distance_within(&self.edges, p, d) >= d
     }
 
+    /// Whether segment `a`-`b` keeps at least `d` from every boundary edge
+    /// (holes' edges only, if `holes_only`).
+    pub fn segment_clear_by(&self, a: P2, b: P2, d: f64, holes_only: bool) -> bool {
+        let mut near = Vec::new();
+        self.index.near_segment(a, b, d, &mut near);
+        near.iter().all(|&k| {
+            let e = &self.edges[k as usize];
+            (holes_only && !e.hole) || segment_distance(a, b, e.a, e.b) >= d
+        })
+    }
+
     /// Indices into [`Area::edges`] of the edges that may come within
     /// `pad` of segment `a`-`b` (a superset, from the grid).
     pub fn edges_near_segment(&self, a: P2, b: P2, pad: f64, out: &mut Vec<u32>) {
@@ -493,6 +502,21 @@ pub fn point_in_ring(p: P2, r: &[P2]) -> bool {
 
 pub fn point_in_polygon(p: P2, poly: &Polygon) -> bool {
     point_in_ring(p, &poly.exterior) && !poly.holes.iter().any(|h| point_in_ring(p, h))
+}
+
+/// Distance between two segments (zero when they meet).
+pub fn segment_distance(a: P2, b: P2, c: P2, d: P2) -> f64 {
+    let d1 = cross(c, d, a);
+    let d2 = cross(c, d, b);
+    let d3 = cross(a, b, c);
+    let d4 = cross(a, b, d);
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    point_segment_distance(a, c, d)
+        .min(point_segment_distance(b, c, d))
+        .min(point_segment_distance(c, a, b))
+        .min(point_segment_distance(d, a, b))
 }
 
 pub fn point_segment_distance(p: P2, a: P2, b: P2) -> f64 {

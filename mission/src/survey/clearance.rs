@@ -59,13 +59,25 @@ impl<'a> Clearance<'a> {
         }
     }
 
-    /// Whether every boat's copy of `pieces` passes.
+    /// Whether every boat's copy of `pieces` passes. Straight pieces are
+    /// checked exactly (their start point, then their distance to the
+    /// edges); arcs point by point every `step`.
     pub fn pieces_ok(&self, pieces: &[Piece]) -> bool {
         let slack = self.step / 2.0;
         let mut pts = Vec::new();
         for d in &self.offsets {
             for p in pieces {
                 let q = p.offset(*d);
+                if let Piece::Line { a, b } = q {
+                    if !self.point_ok(a, slack)
+                        || !self
+                            .area
+                            .segment_clear_by(a, b, self.margin + slack, !self.inside)
+                    {
+                        return false;
+                    }
+                    continue;
+                }
                 pts.clear();
                 q.sample(self.step, &mut pts);
                 pts.push(q.end().p);

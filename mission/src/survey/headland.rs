@@ -49,37 +49,14 @@ pub fn passes(
         let d = margin + (level as f64 + 0.5) * spacing;
         let polys = offset::inset(area, d);
         for ring in offset::rings(&polys) {
-            let ring = simplify(ring, 0.05);
+            // A digitised shore wiggles by decimetres; the pass follows
+            // its line, not its wiggles (which no boat could).
+            let ring = offset::simplify_ring(ring, (spacing / 32.0).clamp(0.05, 0.5));
             if ring.len() < 3 {
                 continue;
             }
             out.extend(ring_passes(&ring, level, radius, clear));
         }
-    }
-    out
-}
-
-/// Drop vertices that lie within `tol` of the chord from the last kept
-/// vertex to the next one (the buffer's nearly straight runs).
-fn simplify(r: &[P2], tol: f64) -> Vec<P2> {
-    let n = r.len();
-    let mut out: Vec<P2> = Vec::with_capacity(n);
-    for i in 0..n {
-        let (b, c) = (r[i], r[(i + 1) % n]);
-        if let Some(&a) = out.last() {
-            let l = dist(a, c);
-            let off = if l > 0.0 {
-                ((c[0] - a[0]) * (b[1] - a[1]) - (c[1] - a[1]) * (b[0] - a[0])).abs() / l
-            } else {
-                f64::INFINITY
-            };
-            let between = (b[0] - a[0]) * (c[0] - a[0]) + (b[1] - a[1]) * (c[1] - a[1]) > 0.0
-                && (b[0] - c[0]) * (a[0] - c[0]) + (b[1] - c[1]) * (a[1] - c[1]) > 0.0;
-            if off < tol && between && n - i + out.len() > 3 {
-                continue;
-            }
-        }
-        out.push(b);
     }
     out
 }
@@ -246,7 +223,9 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
             }
             let next = turn_at(b + 1);
             let total: f64 = (a + 1..=b + 1).map(turn_at).sum();
-            if next * first_turn < 0.0 || total.abs() > PI - 0.05 {
+            // A wiggle the other way (under 3 degrees) does not end the
+            // corner.
+            if (next * first_turn < 0.0 && next.abs() > 0.05) || total.abs() > PI - 0.05 {
                 break;
             }
             b += 1;
@@ -257,9 +236,25 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
                 a = b;
             }
             None => {
-                // The shortest Dubins path between the two edges' middles.
-                links.push(clear.connect(pose_of(a), pose_of(a + 1), r));
-                a += 1;
+                // The shortest Dubins path between the two edges' middles,
+                // or on to a later edge's middle across short wiggles.
+                let mut link = None;
+                for k in 1..=8.min(n - a) {
+                    if let Some(l) = clear.connect(pose_of(a), pose_of(a + k), r) {
+                        link = Some((k, l));
+                        break;
+                    }
+                }
+                match link {
+                    Some((k, l)) => {
+                        links.push(Some(l));
+                        a += k;
+                    }
+                    None => {
+                        links.push(None);
+                        a += 1;
+                    }
+                }
             }
         }
     }

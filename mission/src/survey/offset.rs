@@ -74,6 +74,18 @@ pub fn inset(area: &Area, d: f64) -> Vec<Polygon> {
     from_geo(&to_geo(area).buffer_with_style(style))
 }
 
+/// A ring simplified by Ramer-Douglas-Peucker (geo's `Simplify`) within
+/// `tol` metres, kept as a ring of at least three vertices.
+pub fn simplify_ring(r: &[P2], tol: f64) -> Vec<P2> {
+    use geo::Simplify;
+    let s = ring_from_geo(&ring_to_geo(r).simplify(tol));
+    if s.len() >= 3 {
+        s
+    } else {
+        r.to_vec()
+    }
+}
+
 /// Every ring (exteriors and holes) of polygons.
 pub fn rings(polygons: &[Polygon]) -> impl Iterator<Item = &Vec<P2>> {
     polygons

@@ -354,8 +354,23 @@ fn strip_heights(scan: &Scanner, lo: f64, hi: f64, spacing: f64) -> Vec<f64> {
     let mut heights: Vec<f64> = vec![lo + eps, hi - eps];
     let n = (((hi - lo) / spacing) * 8.0).ceil() as usize;
     heights.extend((1..n).map(|i| lo + (hi - lo) * i as f64 / n as f64));
-    for e in scan.area().edges() {
-        for y in [e.a[1], e.a[1] - scan.margin(), e.a[1] + scan.margin()] {
+    // Only vertices where the boundary turns back in x (a local extreme)
+    // can stick out between the grid's scanlines; a digitised wall along
+    // the lines has hundreds of vertices that cannot.
+    let edges = scan.area().edges();
+    for (k, e) in edges.iter().enumerate() {
+        let v = e.b;
+        if v[1] <= lo - scan.margin() || v[1] >= hi + scan.margin() {
+            continue;
+        }
+        let extreme = match edges.get(k + 1) {
+            Some(f) if f.a == v => (v[0] - e.a[0]) * (f.b[0] - v[0]) <= 0.0,
+            _ => true,
+        };
+        if !extreme {
+            continue;
+        }
+        for y in [v[1], v[1] - scan.margin(), v[1] + scan.margin()] {
             if y > lo && y < hi {
                 heights.push((y - eps).max(lo + eps));
                 heights.push((y + eps).min(hi - eps));
@@ -952,6 +967,8 @@ fn plan_bands(
     let mut dropped = 0;
     let mut todo: Vec<usize> = (0..cells.len()).collect();
     let mut here: Option<Pose> = None;
+    // Each cell sailed from each corner, once: (path, passes dropped).
+    let mut sailed: Vec<Option<(Path, usize)>> = vec![None; 4 * cells.len()];
     while !todo.is_empty() {
         // Every (cell, entry) option, nearest first.
         let mut options: Vec<(f64, usize, bool, f64)> = Vec::new();
@@ -981,11 +998,17 @@ fn plan_bands(
         // is, the nearest with a warning.
         let mut chosen = None;
         'search: for via in [false, true] {
-            for &(_, ti, from_top, dir) in options.iter().take(if via { 8 } else { usize::MAX }) {
+            for &(_, ti, from_top, dir) in options.iter().take(if via { 8 } else { 24 }) {
                 let c = todo[ti];
-                let order = cell_order(cells[c].len(), jump, from_top);
-                let mut cell_path = Path::default();
-                let d = b.sail_cell(&cells[c], &order, dir, &mut cell_path);
+                let key = c * 4 + 2 * from_top as usize + (dir > 0.0) as usize;
+                let (cell_path, d) = sailed[key]
+                    .get_or_insert_with(|| {
+                        let order = cell_order(cells[c].len(), jump, from_top);
+                        let mut p = Path::default();
+                        let d = b.sail_cell(&cells[c], &order, dir, &mut p);
+                        (p, d)
+                    })
+                    .clone();
                 let transit = match (here, cell_path.start()) {
                     (Some(h), Some(s)) if via => b.connect_via(h, s).map(Some),
                     (Some(h), Some(s)) => b.connect(h, s).map(Some),
@@ -1003,14 +1026,11 @@ fn plan_bands(
                 // Inside turns promise a path that never leaves the area:
                 // leave out a cell that cannot be reached within it (its
                 // passes become the boats' own pieces of run line).
+                // Not a warning: the boats sail what it needs one by one
+                // (see `leftovers`), which the plan's summary says.
                 let (_, ti, _, _) = options[0];
                 let c = todo.remove(ti);
                 dropped += cells[c].len();
-                warnings.push(format!(
-                    "cell {} ({} passes) left to the boats one by one: no way for the formation into it stays inside the area",
-                    c + 1,
-                    cells[c].len(),
-                ));
                 continue;
             }
             None => {

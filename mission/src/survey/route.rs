@@ -20,11 +20,11 @@ pub enum Task {
     Perimeter(headland::Pass),
 }
 
-/// A way into a task: where it starts and what is then sailed.
+/// A way into a task: where it starts, and which way (a run line) or from
+/// which link (a perimeter pass) it is then sailed.
 struct Entry {
     pose: Pose,
-    pieces: Vec<Piece>,
-    role: Role,
+    from: usize,
 }
 
 impl Task {
@@ -35,40 +35,63 @@ impl Task {
                 vec![
                     Entry {
                         pose: Pose::new(*a, h),
-                        pieces: vec![Piece::Line { a: *a, b: *b }],
-                        role: Role::Run,
+                        from: 0,
                     },
                     Entry {
                         pose: Pose::new(*b, h + std::f64::consts::PI),
-                        pieces: vec![Piece::Line { a: *b, b: *a }],
-                        role: Role::Run,
+                        from: 1,
                     },
                 ]
             }
-            Task::Perimeter(p) if p.closed => (0..p.links.len())
-                .filter_map(|k| {
-                    let first = p.links[k].first()?;
-                    let pieces: Vec<Piece> = (0..p.links.len())
-                        .flat_map(|j| p.links[(k + j) % p.links.len()].iter().copied())
-                        .collect();
-                    Some(Entry {
-                        pose: first.start(),
-                        pieces,
-                        role: Role::Perimeter,
-                    })
-                })
-                .collect(),
             Task::Perimeter(p) => {
-                let pieces: Vec<Piece> = p.links.iter().flatten().copied().collect();
-                match pieces.first() {
-                    Some(f) => vec![Entry {
-                        pose: f.start(),
-                        pieces,
-                        role: Role::Perimeter,
-                    }],
-                    None => vec![],
+                // A closed pass is sailed round from any link; an open one
+                // from any link to its end, the part before it left as a
+                // task of its own.
+                (0..p.links.len())
+                    .filter_map(|k| {
+                        let first = p.links[k].first()?;
+                        Some(Entry {
+                            pose: first.start(),
+                            from: k,
+                        })
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// What is sailed when the task is entered at `e`.
+    fn sail(&self, e: &Entry, path: &mut Path) {
+        match self {
+            Task::Run { a, b } => {
+                let (p, q) = if e.from == 0 { (*a, *b) } else { (*b, *a) };
+                path.push(Piece::Line { a: p, b: q }, Role::Run);
+            }
+            Task::Perimeter(p) if p.closed => {
+                let n = p.links.len();
+                for j in 0..n {
+                    path.extend(p.links[(e.from + j) % n].iter().copied(), Role::Perimeter);
                 }
             }
+            Task::Perimeter(p) => {
+                for link in &p.links[e.from..] {
+                    path.extend(link.iter().copied(), Role::Perimeter);
+                }
+            }
+        }
+    }
+
+    /// What is left of the task after entering it at `e`.
+    fn rest(&self, e: &Entry) -> Option<Task> {
+        match self {
+            Task::Perimeter(p) if !p.closed && e.from > 0 => {
+                Some(Task::Perimeter(headland::Pass {
+                    level: p.level,
+                    links: p.links[..e.from].to_vec(),
+                    closed: false,
+                }))
+            }
+            _ => None,
         }
     }
 
@@ -150,10 +173,13 @@ pub fn route(
         }
         match chosen {
             Some((ti, ei, transit)) => {
-                let (_, entries) = todo.remove(ti);
-                let e = &entries[ei];
+                let (task, entries) = todo.remove(ti);
                 path.extend(transit, Role::Transit);
-                path.extend(e.pieces.iter().copied(), e.role);
+                task.sail(&entries[ei], &mut path);
+                if let Some(rest) = task.rest(&entries[ei]) {
+                    let e = rest.entries();
+                    todo.push((rest, e));
+                }
                 here = path.end();
             }
             None => {

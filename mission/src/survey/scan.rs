@@ -15,15 +15,51 @@ use super::area::{Area, Edge};
 pub type Span = [f64; 2];
 
 /// Scanline queries on an area (usually rotated so run lines are along x).
+/// Edges are bucketed by height (each in every bucket its height range,
+/// grown by the margin, meets), so a scanline looks at the edges near it.
 #[derive(Debug, Clone)]
 pub struct Scanner<'a> {
     area: &'a Area,
     margin: f64,
+    y0: f64,
+    bucket: f64,
+    buckets: Vec<Vec<u32>>,
 }
 
 impl<'a> Scanner<'a> {
     pub fn new(area: &'a Area, margin: f64) -> Self {
-        Self { area, margin }
+        let b = area.bbox();
+        let (y0, y1) = (b[1] - margin - 1.0, b[3] + margin + 1.0);
+        let n = ((area.edges().len() as f64).sqrt() * 2.0).clamp(1.0, 4096.0) as usize;
+        let bucket = (y1 - y0) / n as f64;
+        let mut buckets = vec![Vec::new(); n];
+        for (k, e) in area.edges().iter().enumerate() {
+            let lo = e.a[1].min(e.b[1]) - margin;
+            let hi = e.a[1].max(e.b[1]) + margin;
+            let i0 = (((lo - y0) / bucket).floor().max(0.0) as usize).min(n - 1);
+            let i1 = (((hi - y0) / bucket).floor().max(0.0) as usize).min(n - 1);
+            for list in &mut buckets[i0..=i1] {
+                list.push(k as u32);
+            }
+        }
+        Self {
+            area,
+            margin,
+            y0,
+            bucket,
+            buckets,
+        }
+    }
+
+    /// The edges whose height range (grown by the margin) may hold `y`.
+    fn near(&self, y: f64) -> impl Iterator<Item = &Edge> {
+        let i = ((y - self.y0) / self.bucket).floor();
+        let list: &[u32] = if i >= 0.0 && (i as usize) < self.buckets.len() {
+            &self.buckets[i as usize]
+        } else {
+            &[]
+        };
+        list.iter().map(|&k| &self.area.edges()[k as usize])
     }
 
     pub fn area(&self) -> &Area {
@@ -37,14 +73,12 @@ impl<'a> Scanner<'a> {
     /// Intervals of the line at height `y` that are inside the area and at
     /// least the margin from its boundary, sorted.
     pub fn free(&self, y: f64) -> Vec<Span> {
-        let inside = inside_spans(self.area.edges().iter(), y);
+        let inside = inside_spans(self.near(y), y);
         if self.margin <= 0.0 {
             return inside;
         }
         let near: Vec<Span> = self
-            .area
-            .edges()
-            .iter()
+            .near(y)
             .filter_map(|e| capsule_span(e, y, self.margin))
             .collect();
         subtract(&inside, &union(near))

@@ -15,7 +15,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::area::{dist, point_segment_distance, Area, Polygon, P2};
+use super::area::{dist, Area, Polygon, P2};
 use super::clearance::Clearance;
 use super::offset;
 use super::path::{Piece, Pose};
@@ -60,21 +60,6 @@ fn cross(o: P2, a: P2, b: P2) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
-/// Distance between two segments (zero when they meet).
-fn segment_distance(a: P2, b: P2, c: P2, d: P2) -> f64 {
-    let d1 = cross(c, d, a);
-    let d2 = cross(c, d, b);
-    let d3 = cross(a, b, c);
-    let d4 = cross(a, b, d);
-    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
-        return 0.0;
-    }
-    point_segment_distance(a, c, d)
-        .min(point_segment_distance(b, c, d))
-        .min(point_segment_distance(c, a, b))
-        .min(point_segment_distance(d, a, b))
-}
-
 impl Transits {
     /// The graph for `obstacles` (the area for inside turns; for outside
     /// turns an area whose only inner boundaries are the holes), keeping
@@ -87,6 +72,10 @@ impl Transits {
                 .chain(&poly.holes)
                 .enumerate()
             {
+                // A digitised shore wiggles; its wiggles are not corners a
+                // path bends at. Simplified within a quarter of the
+                // clearance (segments keep half of it from the real shore).
+                let ring = &offset::simplify_ring(ring, clearance / 4.0);
                 let n = ring.len();
                 // A vertex is reflex for the free space (a corner of an
                 // obstacle, where shortest paths bend) when the ring turns
@@ -140,15 +129,8 @@ impl Transits {
     /// Whether the segment stays `need` from every obstacle edge, with its
     /// middle in the free water.
     fn visible(&self, a: P2, b: P2, need: f64, scratch: &mut Vec<u32>) -> bool {
-        if !self.obstacles.contains(mid(a, b)) {
-            return false;
-        }
-        let edges = self.obstacles.edges();
-        self.obstacles.edges_near_segment(a, b, need, scratch);
-        scratch.iter().all(|&k| {
-            let e = &edges[k as usize];
-            segment_distance(a, b, e.a, e.b) >= need
-        })
+        let _ = scratch;
+        self.obstacles.contains(mid(a, b)) && self.obstacles.segment_clear_by(a, b, need, false)
     }
 
     /// Whether a shortest path from `from` could bend at node `v` on its

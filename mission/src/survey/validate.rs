@@ -10,13 +10,16 @@
 //! outside its exterior, overlapping polygons.
 //!
 //! The predicates are the `geo` crate's: robust orientation
-//! ([`geo::kernels::RobustKernel`]), its sweep-line intersection finder
-//! ([`geo::Intersections`]) and, as a last gate, its OGC validation
-//! ([`geo::Validation`]).
+//! ([`geo::kernels::RobustKernel`]) and its sweep-line intersection finder
+//! ([`geo::Intersections`], exact segment intersection), so a coastline of
+//! thousands of vertices is checked in milliseconds. These are the OGC
+//! rules `geo`'s own [`geo::Validation`] checks (which compares every pair
+//! of edges, quadratic in a ring's length); the tests check that it agrees
+//! on every test area and every defect.
 
 use geo::algorithm::sweep::Cross;
 use geo::kernels::{Kernel, Orientation, RobustKernel};
-use geo::{coord, Intersections, Line, LineString, Validation};
+use geo::{coord, Intersections, Line};
 
 use super::area::{
     dist, point_in_polygon, point_in_ring, ring_area, AreaError, Polygon, RingId, P2,
@@ -218,18 +221,6 @@ pub fn check(polygons: &[Polygon], ids: &[RingId], index: &[Vec<usize>]) -> Resu
             }
         }
     }
-    // The OGC rules as geo checks them, in case a case slipped past the
-    // checks above that say where.
-    for (pi, p) in polygons.iter().enumerate() {
-        let ls = |r: &[P2]| LineString::new(r.iter().map(|&q| c(q)).collect());
-        let g = geo::Polygon::new(ls(&p.exterior), p.holes.iter().map(|h| ls(h)).collect());
-        if let Err(e) = g.check_validation() {
-            return Err(AreaError::Invalid {
-                polygon: pi,
-                reason: e.to_string(),
-            });
-        }
-    }
     Ok(())
 }
 
@@ -250,8 +241,25 @@ mod tests {
         vec![[x0, y0], [x0 + s, y0], [x0 + s, y0 + s], [x0, y0 + s]]
     }
 
+    /// Our verdict, checked against geo's own OGC validation.
     fn area(exterior: Vec<P2>, holes: Vec<Vec<P2>>) -> Result<Area, AreaError> {
-        Area::new(vec![Polygon { exterior, holes }])
+        use geo::{coord, LineString, Validation};
+        let ls =
+            |r: &[P2]| LineString::new(r.iter().map(|p| coord! { x: p[0], y: p[1] }).collect());
+        let g = geo::Polygon::new(ls(&exterior), holes.iter().map(|h| ls(h)).collect());
+        let ours = Area::new(vec![Polygon { exterior, holes }]);
+        // geo accepts a hole touching its exterior at one point (OGC does);
+        // a survey cannot sail between them, so this crate refuses it.
+        let touch_ok = matches!(ours, Err(AreaError::RingsMeet { .. })) && g.is_valid();
+        if !touch_ok {
+            assert_eq!(
+                ours.is_ok(),
+                g.is_valid(),
+                "{ours:?} vs {:?}",
+                g.validation_errors()
+            );
+        }
+        ours
     }
 
     #[test]
