@@ -3,7 +3,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use mission::geo::{Geo, LocalFrame};
 use mission::survey::area::{to_geo, GeoArea, GeoPolygon};
-use mission::survey::{self, Angle, Params};
+use mission::survey::{self, Angle, Params, TurnMode};
 
 /// A fjord reach east-west, 10 km long and about 1 km wide, with a
 /// gently wandering shore (12 vertices a side).
@@ -35,6 +35,7 @@ fn bench(c: &mut Criterion) {
         let p = Params {
             spacing_m: 5.0,
             angle: Angle::Bearing(90.0),
+            turns: TurnMode::Outside,
             ..Params::default()
         };
         b.iter(|| survey::survey(&area, &p).unwrap())
@@ -43,6 +44,7 @@ fn bench(c: &mut Criterion) {
         let p = Params {
             spacing_m: 5.0,
             angle: Angle::Auto,
+            turns: TurnMode::Outside,
             ..Params::default()
         };
         b.iter(|| survey::survey(&area, &p).unwrap())
@@ -52,10 +54,31 @@ fn bench(c: &mut Criterion) {
             spacing_m: 5.0,
             angle: Angle::Bearing(90.0),
             ships: 4,
+            turns: TurnMode::Outside,
             ..Params::default()
         };
         b.iter(|| survey::survey(&area, &p).unwrap())
     });
+    g.finish();
+
+    let harbour = coastline::harbour();
+    let name = format!(
+        "harbour_{}_vertices_8m_inside",
+        coastline::vertex_count(&harbour)
+    );
+    let mut g = c.benchmark_group(name);
+    g.sample_size(10);
+    for ships in [1, 4] {
+        let p = Params {
+            spacing_m: 8.0,
+            angle: Angle::Bearing(0.0),
+            ships,
+            ..Params::default()
+        };
+        g.bench_function(format!("{ships}_boats_bearing_0"), |b| {
+            b.iter(|| survey::survey(&harbour, &p).unwrap())
+        });
+    }
     g.finish();
 }
 

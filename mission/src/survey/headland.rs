@@ -49,8 +49,11 @@ pub fn passes(
         let d = margin + (level as f64 + 0.5) * spacing;
         let polys = offset::inset(area, d);
         for ring in offset::rings(&polys) {
-            // A digitised shore wiggles by decimetres; the pass follows
-            // its line, not its wiggles (which no boat could).
+            // A digitised shore wiggles; the pass follows its line, the
+            // fillets and corners below take the wiggles out.
+            // Within a few decimetres, enough to straighten a digitised
+            // wall; on a curve the chords cut in as much, which the levels
+            // (abutting, not overlapping) pay for in slivers.
             let ring = offset::simplify_ring(ring, (spacing / 32.0).clamp(0.05, 0.5));
             if ring.len() < 3 {
                 continue;
@@ -198,37 +201,56 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
     let mut links: Vec<Option<Vec<Piece>>> = Vec::new();
     let mut a = 0;
     while a < n {
-        // Grow the corner group a+1..=b while the fillet does not fit and
-        // the vertices turn the same way.
+        // A corner is the vertices a+1..=b between edge a and edge b: the
+        // vertices that turn the same way (or wiggle under 9 degrees the
+        // other way) across edges shorter than 2 r, the turn under a half
+        // circle. The corner is rounded in
+        // one arc where its steps are too short for a fillet each, so that
+        // it is not cut up into fillets that do not fit.
         let mut made = None;
-        let mut b = a + 1;
         let first_turn = turn_at(a + 1);
         // A sharp corner (the offset keeps the area's convex corners
         // sharp, and rounds the others in small steps): a loop if it fits.
         if first_turn.abs() > 1.0 {
             if let Some(p) = corner_loop(&ring, a, r).filter(|p| clear.pieces_ok(p)) {
-                made = Some((b, p));
-                b = n + 1;
+                made = Some((a + 1, p));
             }
         }
-        while b <= n {
-            if let Some(p) = fillet(&ring, a, b, r) {
-                if clear.pieces_ok(&p) {
-                    made = Some((b, p));
+        if made.is_none() {
+            let mut last = a + 1;
+            let mut total = first_turn;
+            while last < n && last < a + 8 {
+                let next = turn_at(last + 1);
+                let short = dist(ring[last % n], ring[(last + 1) % n]) < 2.0 * r;
+                if !short
+                    || (next * first_turn < 0.0 && next.abs() > 0.15)
+                    || (total + next).abs() > PI - 0.05
+                {
+                    break;
                 }
-                break;
+                total += next;
+                last += 1;
             }
-            if b == n {
-                break;
+            // Narrowest first, but not a fillet that ends on an edge too
+            // short for the next one (a corner rounded in steps); then
+            // any that fits.
+            let edge_len = |e: usize| dist(ring[e % n], ring[(e + 1) % n]);
+            let strands =
+                |b: usize| b < last && edge_len(b) / 2.0 < r * (turn_at(b + 1).abs() / 2.0).tan();
+            for pass in 0..2 {
+                for b in a + 1..=last {
+                    if pass == 0 && strands(b) {
+                        continue;
+                    }
+                    if let Some(p) = fillet(&ring, a, b, r).filter(|p| clear.pieces_ok(p)) {
+                        made = Some((b, p));
+                        break;
+                    }
+                }
+                if made.is_some() {
+                    break;
+                }
             }
-            let next = turn_at(b + 1);
-            let total: f64 = (a + 1..=b + 1).map(turn_at).sum();
-            // A wiggle the other way (under 3 degrees) does not end the
-            // corner.
-            if (next * first_turn < 0.0 && next.abs() > 0.05) || total.abs() > PI - 0.05 {
-                break;
-            }
-            b += 1;
         }
         match made {
             Some((b, p)) => {
@@ -239,7 +261,16 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
                 // The shortest Dubins path between the two edges' middles,
                 // or on to a later edge's middle across short wiggles.
                 let mut link = None;
+                let mut skipped = 0.0;
                 for k in 1..=8.min(n - a) {
+                    if k > 1 {
+                        // Cut across short edges only (a boat's width of
+                        // wiggle), never across a stretch of shore.
+                        skipped += dist(ring[(a + k - 1) % n], ring[(a + k) % n]);
+                        if skipped > 2.0 * r {
+                            break;
+                        }
+                    }
                     if let Some(l) = clear.connect(pose_of(a), pose_of(a + k), r) {
                         link = Some((k, l));
                         break;
