@@ -1,4 +1,9 @@
-//! Planning a 10 km x 1 km fjord area at 5 m spacing.
+//! Planning a 10 km x 1 km fjord area at 5 m spacing, and a harbour
+//! outline of a few thousand vertices (piers, a jetty, a breakwater, a
+//! moored ship) with inside turns and perimeter passes.
+
+#[path = "../tests/support/coastline.rs"]
+mod coastline;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mission::geo::{Geo, LocalFrame};

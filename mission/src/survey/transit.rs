@@ -128,8 +128,7 @@ impl Transits {
 
     /// Whether the segment stays `need` from every obstacle edge, with its
     /// middle in the free water.
-    fn visible(&self, a: P2, b: P2, need: f64, scratch: &mut Vec<u32>) -> bool {
-        let _ = scratch;
+    fn visible(&self, a: P2, b: P2, need: f64) -> bool {
         self.obstacles.contains(mid(a, b)) && self.obstacles.segment_clear_by(a, b, need, false)
     }
 
@@ -144,7 +143,6 @@ impl Transits {
     /// The shortest polyline from `a` to `b` through the graph, corners
     /// only (ends excluded).
     pub fn corners(&self, a: P2, b: P2, margin: f64) -> Option<Vec<P2>> {
-        let mut scratch = Vec::new();
         let end_need = |p: P2| {
             (margin + self.clearance / 2.0)
                 .min(self.obstacles.boundary_distance(p) - 1e-3)
@@ -152,7 +150,7 @@ impl Transits {
         };
         let need = margin + self.clearance / 2.0;
         let (na, nb) = (end_need(a), end_need(b));
-        if self.visible(a, b, na.min(nb).min(need), &mut scratch) {
+        if self.visible(a, b, na.min(nb).min(need)) {
             return Some(Vec::new());
         }
         // Node indices: graph nodes, then a (start) and b (goal).
@@ -189,7 +187,7 @@ impl Transits {
             let pu = pos(u);
             let from_need = if u == n { na } else { need };
             // To the goal.
-            if self.visible(pu, b, from_need.min(nb), &mut scratch) {
+            if self.visible(pu, b, from_need.min(nb)) {
                 let gv = g[u] + dist(pu, b);
                 if gv < g[n + 1] {
                     g[n + 1] = gv;
@@ -206,7 +204,7 @@ impl Transits {
                 if gv >= g[v] || !self.tangent(pu, &self.nodes[v]) {
                     continue;
                 }
-                if self.visible(pu, pv, from_need, &mut scratch) {
+                if self.visible(pu, pv, from_need) {
                     g[v] = gv;
                     came[v] = u;
                     open.push(Open {
