@@ -998,7 +998,7 @@ fn plan_bands(
         // is, the nearest with a warning.
         let mut chosen = None;
         'search: for via in [false, true] {
-            for &(_, ti, from_top, dir) in options.iter().take(if via { 8 } else { 24 }) {
+            for &(_, ti, from_top, dir) in options.iter().take(if via { 3 } else { 24 }) {
                 let c = todo[ti];
                 let key = c * 4 + 2 * from_top as usize + (dir > 0.0) as usize;
                 let (cell_path, d) = sailed[key]
