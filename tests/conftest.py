@@ -94,6 +94,13 @@ class Sitl:
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
 
+    def tlog(self, sysid: int = 1) -> Path:
+        """The newest tlog of boat `sysid` (one file per start)."""
+        logs = sorted(self.tlog_dir.glob(f"sys{sysid:03}-*.tlog"))
+        if not logs:
+            pytest.fail(f"no tlog of system {sysid} in {self.tlog_dir}")
+        return logs[-1]
+
     def stop(self, timeout: float = 15.0) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)

@@ -162,7 +162,7 @@ def test_a_gcs_sees_four_boats_through_the_bridge_and_talks_to_one(sitl_run, bri
     b.stop()
     s.stop()
     for i, sysid in enumerate((1, 2, 3, 4)):
-        msgs = tlog_messages(s.tlog_dir / f"sys{sysid:03}.tlog")
+        msgs = tlog_messages(s.tlog(sysid))
         got_request = [m for t, src, tgt, m in msgs
                        if t == "COMMAND_LONG" and m.command == mav2.MAV_CMD_REQUEST_MESSAGE]
         counts = [m for t, src, tgt, m in msgs if t == "MISSION_COUNT" and src == 255]

@@ -185,7 +185,7 @@ def test_tlog_of_a_run_reads_in_pymavlink_with_the_right_counts(tmp_path):
     s = start_sitl(tmp_path, speedup="max", extra=["--duration", "20", "--no-gcs", "--no-tcp"],
                    wait=False)
     assert s.proc.wait(timeout=60) == 0, s.log()
-    tlog = s.tlog_dir / "sys001.tlog"
+    tlog = s.tlog()
     records = read_tlog_raw(tlog)
     # 20 s of sim time: heartbeats at 1 Hz from the first step, SIM_STATE at 5 Hz.
     heartbeats = [r for r in records if r[1] == 0]
@@ -227,7 +227,7 @@ def test_tlog_records_frames_in_as_well_as_out(sitl_run):
     assert timesync_roundtrip(c, 55_555) is not None
     c.close()
     assert s.stop() == 0
-    records = read_tlog_raw(s.tlog_dir / "sys001.tlog")
+    records = read_tlog_raw(s.tlog())
     from_gcs = [r for r in records if r[2] == 255]
     assert len([r for r in from_gcs if r[1] == 0]) == 7
     assert any(r[1] == 111 for r in from_gcs), "the TIMESYNC request"

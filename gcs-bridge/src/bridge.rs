@@ -50,6 +50,7 @@ impl Bridge {
         let mut ec = EndpointConfig::new(Addr::BROADCAST);
         ec.transports = config.endpoints.clone();
         ec.tlog = config.tlog.clone();
+        ec.tlog_max_bytes = config.tlog_max_bytes;
         ec.max_udp_peers = config.max_udp_peers;
         ec.unknown_ids = UnknownIds::Forward;
         let endpoint = Endpoint::open(ec).await?;

@@ -3,7 +3,8 @@
 //!
 //! ```toml
 //! endpoints = ["udpin://0.0.0.0:14550", "tcpout://127.0.0.1:5760"]
-//! tlog = "bridge.tlog"     # every frame received, as received
+//! tlog = "bridge.tlog"     # every frame received: bridge-0001.tlog, ...
+//! tlog_max_mb = 512        # the tlog stops growing at this size
 //! stats_every = 10         # s between counter lines; 0: only at exit
 //! forget_after = 60        # s after which a silent system is not routed to
 //! max_udp_peers = 32       # senders kept per udpin endpoint
@@ -28,9 +29,13 @@ pub struct Args {
     /// A TOML file with `endpoints = [...]` and the options below.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Write every frame received, as received, into this `.tlog`.
+    /// Write every frame received, as received, into a `.tlog`: `NAME.tlog`
+    /// gives `NAME-0001.tlog`, `NAME-0002.tlog`, ... (a new file per start).
     #[arg(long)]
     pub tlog: Option<PathBuf>,
+    /// The tlog stops growing at this size (MB) [default: 512].
+    #[arg(long)]
+    pub tlog_max_mb: Option<u64>,
     /// Seconds between per-endpoint counter lines (0: only at exit) [default: 10].
     #[arg(long)]
     pub stats_every: Option<f64>,
@@ -51,6 +56,7 @@ struct File {
     #[serde(default)]
     endpoints: Vec<String>,
     tlog: Option<PathBuf>,
+    tlog_max_mb: Option<u64>,
     stats_every: Option<f64>,
     forget_after: Option<f64>,
     max_udp_peers: Option<usize>,
@@ -60,7 +66,9 @@ struct File {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BridgeConfig {
     pub endpoints: Vec<Transport>,
+    /// The tlog file of this start (numbered from the name given).
     pub tlog: Option<PathBuf>,
+    pub tlog_max_bytes: u64,
     pub stats_every_s: f64,
     pub forget_after_s: f64,
     pub max_udp_peers: usize,
@@ -124,9 +132,29 @@ impl BridgeConfig {
                 got: "0".into(),
             });
         }
+        let tlog_max_mb = args.tlog_max_mb.or(file.tlog_max_mb).unwrap_or(512);
+        if tlog_max_mb == 0 {
+            return Err(ConfigError::Value {
+                field: "tlog_max_mb",
+                want: "at least 1",
+                got: "0".into(),
+            });
+        }
+        let tlog = args.tlog.clone().or(file.tlog).map(|p| {
+            let stem = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "bridge".into());
+            let dir = match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            fleet_link::tlog::next_path(&dir, &stem)
+        });
         Ok(Self {
             endpoints,
-            tlog: args.tlog.clone().or(file.tlog),
+            tlog,
+            tlog_max_bytes: tlog_max_mb << 20,
             stats_every_s,
             forget_after_s,
             max_udp_peers,
@@ -190,7 +218,7 @@ mod tests {
         assert_eq!(c.endpoints.len(), 2);
         assert_eq!(c.stats_every_s, 5.0);
         assert_eq!(c.max_udp_peers, 4);
-        assert_eq!(c.tlog, Some(PathBuf::from("x.tlog")));
+        assert_eq!(c.tlog, Some(PathBuf::from("./x-0001.tlog")));
 
         std::fs::write(&path, "endpoint = [\"udpin://127.0.0.1:1\"]\n").unwrap();
         let e = BridgeConfig::from_args(&args(&["--config", p]))

@@ -42,7 +42,7 @@ use tokio::task::{JoinHandle, JoinSet};
 use crate::dialect::{MavMessage, MavlinkVersion};
 use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 use crate::stats::{LinkCounts, LinkStats};
-use crate::tlog::TlogWriter;
+use crate::tlog::{TlogWriter, Written};
 use crate::{Addr, AnyMessage, LinkId};
 
 /// Where a link's peer is.
@@ -114,8 +114,10 @@ pub struct EndpointConfig {
     /// Our system and component id, written into every frame we build.
     pub me: Addr,
     pub transports: Vec<Transport>,
-    /// Where to write every frame in and out; `None`: no log.
+    /// Where to write every frame in and out (a new file); `None`: no log.
     pub tlog: Option<PathBuf>,
+    /// The log stops (with a warning) at this many bytes.
+    pub tlog_max_bytes: u64,
     /// A UDP peer that stays silent this long is forgotten.
     pub udp_peer_timeout: Duration,
     /// Learned UDP peers kept per socket (configured destinations aside).
@@ -140,6 +142,7 @@ impl EndpointConfig {
             me,
             transports: Vec::new(),
             tlog: None,
+            tlog_max_bytes: 512 << 20,
             udp_peer_timeout: Duration::from_secs(10),
             max_udp_peers: 32,
             stream_queue: 512,
@@ -520,10 +523,12 @@ impl Endpoint {
         }
 
         let tlog = match &config.tlog {
-            Some(path) => Some(TlogWriter::create(path).map_err(|source| LinkError::Tlog {
-                path: path.clone(),
-                source,
-            })?),
+            Some(path) => Some(TlogWriter::create(path, config.tlog_max_bytes).map_err(
+                |source| LinkError::Tlog {
+                    path: path.clone(),
+                    source,
+                },
+            )?),
             None => None,
         };
 
@@ -695,12 +700,7 @@ impl Endpoint {
                     }
                 };
                 self.routes.insert(frame.sender(), link);
-                if let Some(log) = &mut self.tlog {
-                    if let Err(e) = log.write(wall_clock_us(), &frame) {
-                        tracing::warn!("tlog write failed, log closed: {e}");
-                        self.tlog = None;
-                    }
-                }
+                self.log(&frame);
                 Some(LinkEvent::Frame(Inbound {
                     link,
                     from,
@@ -797,6 +797,24 @@ impl Endpoint {
         self.dispatch(frame.clone(), to, false);
     }
 
+    /// Appends a record to the tlog; a failure closes it, the cap stops it,
+    /// each said once.
+    fn log(&mut self, frame: &RawFrame) {
+        let Some(log) = &mut self.tlog else {
+            return;
+        };
+        match log.write(wall_clock_us(), frame) {
+            Ok(Written::Yes | Written::Full) => {}
+            Ok(Written::CapReached) => {
+                tracing::warn!(me = ?self.me, "tlog reached its size cap; logging stops");
+            }
+            Err(e) => {
+                tracing::warn!(me = ?self.me, "tlog write failed, log closed: {e}");
+                self.tlog = None;
+            }
+        }
+    }
+
     /// Writes buffered tlog records out (call it now and then; dropping the
     /// endpoint flushes too).
     pub fn flush(&mut self) {
@@ -861,13 +879,10 @@ impl Endpoint {
         });
         // A forwarded frame was logged when it arrived; our own frames are
         // logged once, with a sequence of their own.
-        if let (Some(log), true) = (&mut self.tlog, resequence) {
+        if resequence && self.tlog.is_some() {
             frame.set_sequence(self.tlog_seq);
             self.tlog_seq = self.tlog_seq.wrapping_add(1);
-            if let Err(e) = log.write(wall_clock_us(), &frame) {
-                tracing::warn!("tlog write failed, log closed: {e}");
-                self.tlog = None;
-            }
+            self.log(&frame);
         }
     }
 }

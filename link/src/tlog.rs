@@ -5,32 +5,85 @@
 
 use std::fs::File;
 use std::io::{self, BufWriter, Read, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 
-/// Appends records to a tlog file, buffered.
+/// The path of a new log `DIR/STEM-NNNN.tlog`, NNNN one past the highest
+/// number already there: one file per start, so that a restart never
+/// truncates the log of the run before it (the one that crashed).
+pub fn next_path(dir: &Path, stem: &str) -> PathBuf {
+    let prefix = format!("{stem}-");
+    let last = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_prefix(&prefix)?
+                .strip_suffix(".tlog")?
+                .parse::<u32>()
+                .ok()
+        })
+        .max()
+        .unwrap_or(0);
+    dir.join(format!("{stem}-{:04}.tlog", last + 1))
+}
+
+/// Appends records to a tlog file, buffered, up to a size cap.
 #[derive(Debug)]
 pub struct TlogWriter {
     out: BufWriter<File>,
     records: u64,
+    bytes: u64,
+    max_bytes: u64,
+}
+
+/// What [`TlogWriter::write`] did with a record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Written {
+    Yes,
+    /// The file reached its cap with this record: nothing more is written
+    /// (say so once).
+    CapReached,
+    /// The cap was reached before.
+    Full,
 }
 
 impl TlogWriter {
-    /// Creates (or truncates) the file; its parent directory must exist.
-    pub fn create(path: &Path) -> io::Result<Self> {
+    /// Creates the file (a new one: an existing file is an error, never
+    /// truncated); its parent directory must exist. At most `max_bytes` are
+    /// written.
+    pub fn create(path: &Path, max_bytes: u64) -> io::Result<Self> {
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)?;
         Ok(Self {
-            out: BufWriter::with_capacity(64 * 1024, File::create(path)?),
+            out: BufWriter::with_capacity(64 * 1024, file),
             records: 0,
+            bytes: 0,
+            max_bytes,
         })
     }
 
-    /// Writes one record.
-    pub fn write(&mut self, time_unix_us: u64, frame: &RawFrame) -> io::Result<()> {
+    /// Writes one record, unless the cap is reached.
+    pub fn write(&mut self, time_unix_us: u64, frame: &RawFrame) -> io::Result<Written> {
+        let len = 8 + frame.bytes().len() as u64;
+        if self.bytes + len > self.max_bytes {
+            let first = self.bytes < self.max_bytes;
+            self.bytes = self.max_bytes;
+            return Ok(if first {
+                Written::CapReached
+            } else {
+                Written::Full
+            });
+        }
         self.out.write_all(&time_unix_us.to_be_bytes())?;
         self.out.write_all(frame.bytes())?;
         self.records += 1;
-        Ok(())
+        self.bytes += len;
+        Ok(Written::Yes)
     }
 
     /// Records written so far.
@@ -118,9 +171,12 @@ mod tests {
             })
             .collect();
         {
-            let mut w = TlogWriter::create(&path).unwrap();
+            let mut w = TlogWriter::create(&path, u64::MAX).unwrap();
             for (i, f) in frames.iter().enumerate() {
-                w.write(1_700_000_000_000_000 + i as u64, f).unwrap();
+                assert_eq!(
+                    w.write(1_700_000_000_000_000 + i as u64, f).unwrap(),
+                    Written::Yes
+                );
             }
             assert_eq!(w.records(), 5);
         }
@@ -134,6 +190,35 @@ mod tests {
             assert_eq!(r.time_unix_us, 1_700_000_000_000_000 + i as u64);
             assert_eq!(r.frame, frames[i]);
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn each_start_gets_a_new_file_and_a_file_stops_at_its_cap() {
+        let dir = std::env::temp_dir().join(format!("tlog-next-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let first = next_path(&dir, "sys001");
+        assert_eq!(first, dir.join("sys001-0001.tlog"));
+        let frame = RawFrame::encode(
+            Addr::new(1, 1),
+            0,
+            &MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA::default()),
+        );
+        let per = 8 + frame.bytes().len() as u64;
+        {
+            let mut w = TlogWriter::create(&first, 2 * per + 1).unwrap();
+            assert_eq!(w.write(1, &frame).unwrap(), Written::Yes);
+            assert_eq!(w.write(2, &frame).unwrap(), Written::Yes);
+            assert_eq!(w.write(3, &frame).unwrap(), Written::CapReached);
+            assert_eq!(w.write(4, &frame).unwrap(), Written::Full);
+        }
+        assert_eq!(std::fs::metadata(&first).unwrap().len(), 2 * per);
+        assert!(TlogWriter::create(&first, 100).is_err(), "never truncated");
+        std::fs::write(dir.join("sys001-0009.tlog"), b"").unwrap();
+        std::fs::write(dir.join("sys002-0042.tlog"), b"").unwrap();
+        assert_eq!(next_path(&dir, "sys001"), dir.join("sys001-0010.tlog"));
+        assert_eq!(next_path(&dir, "sys003"), dir.join("sys003-0001.tlog"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

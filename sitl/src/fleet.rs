@@ -177,8 +177,11 @@ pub struct FleetConfig {
     pub ports: PortPlan,
     /// One subdirectory per boat (`sys001`, ...), created if missing.
     pub state_dir: PathBuf,
-    /// Directory for one `.tlog` per boat; `None`: no tlog.
+    /// Directory for the boats' `.tlog`s, one new file per boat and start
+    /// (`sys001-0001.tlog`, ...); `None`: no tlog.
     pub tlog_dir: Option<PathBuf>,
+    /// Each tlog stops at this many bytes.
+    pub tlog_max_bytes: u64,
     /// Notified whenever a frame reaches any boat (the runner waits on it).
     pub wake: Option<Arc<Notify>>,
 }
@@ -206,13 +209,22 @@ impl Boat {
     pub async fn open(config: &FleetConfig, i: usize) -> anyhow::Result<Self> {
         let sysid = config.ports.system_id(i)?;
         let state_dir = config.state_dir.join(format!("sys{sysid:03}"));
-        std::fs::create_dir_all(&state_dir)
-            .with_context(|| format!("cannot create state directory {}", state_dir.display()))?;
+        // A boat whose state cannot be kept still sails: the storage says so
+        // at start and to every ground station, and refuses what it cannot
+        // save.
+        if let Err(e) = std::fs::create_dir_all(&state_dir) {
+            tracing::warn!(
+                sysid,
+                "cannot create state directory {}: {e}",
+                state_dir.display()
+            );
+        }
         let tlog = config
             .tlog_dir
             .as_ref()
-            .map(|d| d.join(format!("sys{sysid:03}.tlog")));
+            .map(|d| fleet_link::tlog::next_path(d, &format!("sys{sysid:03}")));
         let mut endpoint_config = config.ports.endpoint(i, tlog)?;
+        endpoint_config.tlog_max_bytes = config.tlog_max_bytes;
         endpoint_config.wake = config.wake.clone();
         let endpoint = Endpoint::open(endpoint_config)
             .await

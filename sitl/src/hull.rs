@@ -423,6 +423,12 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        #![proptest_config(proptest::test_runner::Config {
+            // Seeded: the same cases on every run.
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x4e11),
+            failure_persistence: None,
+            ..proptest::test_runner::Config::default()
+        })]
         /// A hull file cut anywhere, or with any line replaced, gives a hull
         /// or an error, never a panic.
         #[test]

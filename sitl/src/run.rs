@@ -74,10 +74,14 @@ pub struct RunArgs {
     /// Address the boats' sockets bind (0.0.0.0: reachable from other hosts).
     #[arg(long, default_value = "127.0.0.1")]
     pub bind: std::net::IpAddr,
-    /// Write one `.tlog` per boat (every frame in and out) into DIR;
-    /// default: the state directory (`sys001.tlog`, ...).
+    /// Write a `.tlog` per boat (every frame in and out) into DIR, a new
+    /// file at every start (`sys001-0001.tlog`, `sys001-0002.tlog`, ...);
+    /// default: the state directory.
     #[arg(long)]
     pub tlog: Option<PathBuf>,
+    /// Each tlog stops growing at this size (MB).
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..))]
+    pub tlog_max_mb: u64,
     /// Write no tlog.
     #[arg(long)]
     pub no_tlog: bool,
@@ -160,6 +164,7 @@ impl RunArgs {
             ports,
             state_dir: self.state_dir.clone(),
             tlog_dir,
+            tlog_max_bytes: self.tlog_max_mb << 20,
             wake: Some(Arc::new(Notify::new())),
         }
     }

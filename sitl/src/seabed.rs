@@ -282,6 +282,12 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        #![proptest_config(proptest::test_runner::Config {
+            // Seeded: the same cases on every run.
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eabed),
+            failure_persistence: None,
+            ..proptest::test_runner::Config::default()
+        })]
         /// Whatever the text, parsing returns and never panics; what it
         /// accepts interpolates to finite, non-negative depths.
         #[test]

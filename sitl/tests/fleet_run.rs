@@ -36,6 +36,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         },
         state_dir: dir.clone(),
         tlog_dir: Some(dir.join("tlog")),
+        tlog_max_bytes: u64::MAX,
         wake: None,
     };
     let mut fleet = Fleet::open(&config).await.unwrap();
@@ -95,7 +96,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
     assert_eq!(heartbeats, [3, 3, 3]);
     assert_eq!(sim_states, [13, 13, 13]);
     for sysid in 1..=3 {
-        let tlog = dir.join("tlog").join(format!("sys{sysid:03}.tlog"));
+        let tlog = dir.join("tlog").join(format!("sys{sysid:03}-0001.tlog"));
         let (records, bad) = fleet_link::tlog::read_tlog(&tlog).unwrap();
         assert_eq!(bad, 0);
         assert!(records.len() > 16, "{} records", records.len());

@@ -146,14 +146,24 @@ fn sensor_bits(s: &VehicleSnapshot) -> [MavSysStatusSensor; 3] {
 
 pub fn sys_status(s: &VehicleSnapshot) -> MavMessage {
     let [present, enabled, health] = sensor_bits(s);
+    // One battery for SYS_STATUS (MAVProxy's status line, most scripts):
+    // the weakest bank's voltage and charge, every bank's current.
     let (voltage_battery, current_battery, battery_remaining) = match &s.battery {
         Some(b) => {
-            let bank = &b.banks[0];
-            let v: f64 = bank.cells_v.iter().sum();
+            let pack_v = |bank: &crate::sensors::BatteryBank| bank.cells_v.iter().sum::<f64>();
+            let weakest_v = b.banks.iter().map(pack_v).fold(f64::INFINITY, f64::min);
+            let current: f64 = b.banks.iter().map(|bank| bank.current_a).sum();
+            let remaining = b
+                .banks
+                .iter()
+                .map(|bank| remaining_pct(bank.consumed_mah, bank.capacity_mah))
+                .filter(|r| *r >= 0)
+                .min()
+                .unwrap_or(-1);
             (
-                sat_u16(v * 1000.0),
-                sat_i16(bank.current_a * 100.0),
-                remaining_pct(bank.consumed_mah, bank.capacity_mah),
+                sat_u16(weakest_v * 1000.0),
+                sat_i16(current * 100.0),
+                remaining,
             )
         }
         None => (u16::MAX, -1, -1),

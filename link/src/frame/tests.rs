@@ -479,6 +479,12 @@ fn a_captured_pymavlink_stream_decodes_in_every_chunking() {
 }
 
 proptest! {
+    #![proptest_config(proptest::test_runner::Config {
+        // Seeded: the same cases on every run.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0xf4a3e),
+        failure_persistence: None,
+        ..proptest::test_runner::Config::default()
+    })]
     #[test]
     fn random_bytes_never_panic_and_are_fully_consumed(
         bytes in proptest::collection::vec(any::<u8>(), 0..2000),
