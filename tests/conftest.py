@@ -94,6 +94,13 @@ class Sitl:
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
 
+    def tlog(self, sysid: int = 1) -> Path:
+        """The newest tlog of boat `sysid` (one file per start)."""
+        logs = sorted(self.tlog_dir.glob(f"sys{sysid:03}-*.tlog"))
+        if not logs:
+            pytest.fail(f"no tlog of system {sysid} in {self.tlog_dir}")
+        return logs[-1]
+
     def stop(self, timeout: float = 15.0) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
@@ -116,8 +123,8 @@ def wait_heartbeat(conn, timeout: float = 30.0, sysid: int = 1):
 
 
 def start_sitl(tmp_path: Path, ships: int = 1, speedup: str = "1", extra=(), state_dir=None,
-               wait: bool = True) -> Sitl:
-    tcp_base = free_port_block(socket.SOCK_STREAM, ships, 10)
+               wait: bool = True, tcp_base=None) -> Sitl:
+    tcp_base = tcp_base or free_port_block(socket.SOCK_STREAM, ships, 10)
     udp_out_base = free_port_block(socket.SOCK_DGRAM, ships + (10 if ships > 10 else 0))
     udp_bind_base = free_port_block(socket.SOCK_DGRAM, ships)
     gcs_port = free_port_block(socket.SOCK_DGRAM, 1)

@@ -17,17 +17,16 @@
 //! and a scripted ground station [`GCS_SYSID`].
 
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, VecDeque};
-use std::io::Read;
+use std::collections::BinaryHeap;
 
 use autopilot::autopilot::Autopilot;
 use autopilot::formation::{FormationStatus, SlotAssignment, VirtualLeader, VirtualLeaderState};
 use autopilot::params::ParamStore;
 use autopilot::sensors::{ActuatorCommand, Measurement};
 use autopilot::vehicle::boat::{boat_vehicle, param_defs};
-use autopilot::vehicle::{Peer, Vehicle};
-use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{MavHeader, MavlinkReader};
+use autopilot::vehicle::Vehicle;
+use fleet_link::dialect::{MavMessage, MavResult};
+use fleet_link::{Addr, FrameDecoder, LinkId, RawFrame};
 use mission::geo::Geo;
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
@@ -173,18 +172,10 @@ pub struct NetStats {
     pub undecodable: u64,
 }
 
-/// Bytes pushed in, read out by the MAVLink reader.
-#[derive(Debug, Default)]
-struct Inbox(VecDeque<u8>);
-
-impl Read for Inbox {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = buf.len().min(self.0.len());
-        for (b, v) in buf.iter_mut().zip(self.0.drain(..n)) {
-            *b = v;
-        }
-        Ok(n)
-    }
+/// The link a frame from system `sysid` arrives on: each sender is a link
+/// of its own, so a boat's answer goes back to the one that asked.
+fn link_of(sysid: u8) -> LinkId {
+    LinkId::from(sysid)
 }
 
 /// A boat: the simulated vessel and its vehicle.
@@ -193,7 +184,7 @@ pub struct FlotillaBoat {
     pub vehicle: Vehicle<Autopilot>,
     cmd: ActuatorCommand,
     buf: Vec<Measurement>,
-    reader: MavlinkReader<Inbox>,
+    decoder: FrameDecoder,
     sequence: u8,
     failures: Vec<Failure>,
 }
@@ -246,17 +237,28 @@ impl FlotillaBoat {
         })
     }
 
-    fn encode(&mut self, msg: &MavMessage) -> Vec<u8> {
-        let header = MavHeader {
-            system_id: self.system_id().into(),
-            component_id: self.vehicle.identity().component_id,
-            sequence: self.sequence,
-        };
+    fn encode(&mut self, msg: &fleet_link::AnyMessage) -> Vec<u8> {
+        let from = Addr::new(self.system_id(), self.vehicle.identity().component_id);
+        let frame = msg.encode(from, self.sequence);
         self.sequence = self.sequence.wrapping_add(1);
-        let mut out = Vec::with_capacity(64);
-        // Writing to a Vec cannot fail.
-        let _ = mavlink::write_v2_msg(&mut out, header, msg);
-        out
+        frame.bytes().to_vec()
+    }
+
+    /// Feeds received bytes to the vehicle, frame by frame; the frames that
+    /// could not be read are counted in `undecodable`.
+    fn receive(&mut self, t: f64, bytes: &[u8], undecodable: &mut u64) {
+        self.decoder.push(bytes);
+        while let Some(r) = self.decoder.next_frame() {
+            match r {
+                Ok(frame) => {
+                    let link = link_of(frame.sender().system_id);
+                    if self.vehicle.handle_frame(t, link, &frame).is_err() {
+                        *undecodable += 1;
+                    }
+                }
+                Err(_) => *undecodable += 1,
+            }
+        }
     }
 }
 
@@ -290,7 +292,10 @@ impl Flotilla {
     pub fn new(cfg: &FlotillaConfig) -> Result<Self, String> {
         let mut boats = Vec::with_capacity(cfg.boats.len());
         for (i, spec) in cfg.boats.iter().enumerate() {
-            let sysid = crate::fleet::system_id(i).map_err(|e| e.to_string())?;
+            let sysid = u8::try_from(i + 1)
+                .ok()
+                .filter(|s| *s < GCS_SYSID)
+                .ok_or_else(|| format!("boat {i} would need system id {}, past 254", i + 1))?;
             let mut sc = SimConfig::aauship(cfg.home, boat_seed(cfg.seed, i));
             sc.dt = SIM_DT;
             sc.initial = InitialState {
@@ -314,7 +319,7 @@ impl Flotilla {
                 vehicle: boat_vehicle(params, Vec::new(), 0.0),
                 cmd: ActuatorCommand::default(),
                 buf: Vec::with_capacity(16),
-                reader: MavlinkReader::new(Inbox::default()),
+                decoder: FrameDecoder::new(),
                 sequence: 0,
                 failures: spec.failures.clone(),
             });
@@ -420,18 +425,7 @@ impl Flotilla {
             self.stats.delivered += 1;
             match (d.to, d.payload) {
                 (Node::Boat(i), Payload::Frame(bytes)) => {
-                    let b = &mut self.boats[i];
-                    b.reader.get_mut().0.extend(bytes);
-                    match b.reader.read_any_message::<MavMessage>() {
-                        Ok((h, msg)) => {
-                            let from = Peer::new(h.system_id as u8, h.component_id);
-                            b.vehicle.handle(t, from, &msg);
-                        }
-                        Err(_) => {
-                            self.stats.undecodable += 1;
-                            b.reader.get_mut().0.clear();
-                        }
-                    }
+                    self.boats[i].receive(t, &bytes, &mut self.stats.undecodable);
                 }
                 (Node::Boat(i), Payload::Assignment(a)) => {
                     let b = &mut self.boats[i];
@@ -457,21 +451,10 @@ impl Flotilla {
     /// delivered at once (a reliable link); the replies land in
     /// [`Flotilla::gcs_inbox`].
     pub fn gcs_send(&mut self, i: usize, msg: &MavMessage) {
-        let header = MavHeader {
-            system_id: GCS_SYSID.into(),
-            component_id: 190,
-            sequence: self.gcs_sequence,
-        };
+        let frame = RawFrame::encode(Addr::new(GCS_SYSID, 190), self.gcs_sequence, msg);
         self.gcs_sequence = self.gcs_sequence.wrapping_add(1);
-        let mut bytes = Vec::new();
-        let _ = mavlink::write_v2_msg(&mut bytes, header, msg);
         let t = self.t();
-        let b = &mut self.boats[i];
-        b.reader.get_mut().0.extend(bytes);
-        if let Ok((h, m)) = b.reader.read_any_message::<MavMessage>() {
-            b.vehicle
-                .handle(t, Peer::new(h.system_id as u8, h.component_id), &m);
-        }
+        self.boats[i].receive(t, frame.bytes(), &mut self.stats.undecodable);
         self.transmit(i);
     }
 
@@ -481,20 +464,27 @@ impl Flotilla {
         while self.boats[i].vehicle.poll_event().is_some() {}
         while let Some(out) = self.boats[i].vehicle.poll_transmit(t) {
             let from_id = self.boats[i].system_id();
-            match out.target {
-                Some(p) if p.system_id == GCS_SYSID => self.gcs_inbox.push((from_id, out.msg)),
-                Some(p) => {
-                    if let Some(j) = self.boats.iter().position(|b| b.system_id() == p.system_id) {
+            match out.to {
+                Some(to) if to.link == link_of(GCS_SYSID) => {
+                    if let Some(m) = out.msg.typed() {
+                        self.gcs_inbox.push((from_id, m.clone()));
+                    }
+                }
+                Some(to) => {
+                    let to_boat = self
+                        .boats
+                        .iter()
+                        .position(|b| link_of(b.system_id()) == to.link);
+                    if let Some(j) = to_boat {
                         let bytes = self.boats[i].encode(&out.msg);
                         self.send(Some(i), from_id, Node::Boat(j), Payload::Frame(bytes));
                     }
                 }
                 None => {
-                    if matches!(
-                        out.msg,
-                        MavMessage::STATUSTEXT(_) | MavMessage::COMMAND_ACK(_)
-                    ) {
-                        self.gcs_inbox.push((from_id, out.msg.clone()));
+                    if let Some(m @ (MavMessage::STATUSTEXT(_) | MavMessage::COMMAND_ACK(_))) =
+                        out.msg.typed()
+                    {
+                        self.gcs_inbox.push((from_id, m.clone()));
                     }
                     let bytes = self.boats[i].encode(&out.msg);
                     self.broadcast(Some(i), from_id, Payload::Frame(bytes));
@@ -508,7 +498,7 @@ impl Flotilla {
         self.deliver_due();
         self.steps += 1;
         let t = self.t();
-        let control = self.steps % CONTROL_EVERY == 0;
+        let control = self.steps.is_multiple_of(CONTROL_EVERY);
         for i in 0..self.boats.len() {
             {
                 let b = &mut self.boats[i];
@@ -531,7 +521,7 @@ impl Flotilla {
             if control {
                 self.transmit(i);
             }
-            if self.steps % STATUS_EVERY == 0 && self.coordinator.is_some() {
+            if self.steps.is_multiple_of(STATUS_EVERY) && self.coordinator.is_some() {
                 let b = &self.boats[i];
                 if let Some(s) = b.autopilot().formation_status(t) {
                     let id = b.system_id();
@@ -539,7 +529,7 @@ impl Flotilla {
                 }
             }
         }
-        if self.steps % LEADER_EVERY == 0 {
+        if self.steps.is_multiple_of(LEADER_EVERY) {
             if let Some(c) = self.coordinator.as_mut() {
                 let s = c.leader.step(t);
                 self.broadcast(None, COORDINATOR_SYSID, Payload::Leader(s));
@@ -562,7 +552,7 @@ impl Flotilla {
         let end = self.t() + seconds;
         while self.t() < end - 1e-9 {
             self.step();
-            if self.steps % CONTROL_EVERY == 0 {
+            if self.steps.is_multiple_of(CONTROL_EVERY) {
                 each(self);
             }
         }
@@ -574,7 +564,7 @@ impl Flotilla {
         let end = self.t() + max_s;
         while self.t() < end - 1e-9 {
             self.step();
-            if self.steps % CONTROL_EVERY == 0 && done(self) {
+            if self.steps.is_multiple_of(CONTROL_EVERY) && done(self) {
                 return true;
             }
         }
@@ -596,7 +586,7 @@ impl Flotilla {
     }
 
     /// The COMMAND_ACK results boat `sysid` sent the ground station, in order.
-    pub fn acks_from(&self, sysid: u8) -> Vec<mavlink::dialects::ardupilotmega::MavResult> {
+    pub fn acks_from(&self, sysid: u8) -> Vec<MavResult> {
         self.gcs_inbox
             .iter()
             .filter(|(id, _)| *id == sysid)

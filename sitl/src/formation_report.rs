@@ -26,7 +26,7 @@ use autopilot::formation::{
     trail::Trail, LeaderMotion, LeaderPhase, Offset, OffsetFrame, SlotAssignment, Strategy,
     VirtualLeader, VlConfig,
 };
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavCmd, MavFrame, MavMessage, MavParamType, MavResult, COMMAND_INT_DATA, COMMAND_LONG_DATA,
     PARAM_SET_DATA,
 };

@@ -15,6 +15,7 @@ async fn two_boats(tag: &str) -> Fleet {
         heading_rad: 0.0,
         seed: 3,
         ports: PortPlan {
+            first_sysid: 1,
             bind_ip: Ipv4Addr::LOCALHOST.into(),
             udp_out_ip: Ipv4Addr::LOCALHOST.into(),
             udp_out_base: None,
@@ -25,6 +26,8 @@ async fn two_boats(tag: &str) -> Fleet {
         },
         state_dir: dir,
         tlog_dir: None,
+        tlog_max_bytes: u64::MAX,
+        wake: None,
     };
     Fleet::open(&config).await.expect("opens")
 }

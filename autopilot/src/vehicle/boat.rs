@@ -5,8 +5,7 @@
 //! A host builds one with [`boat_vehicle`]: the parameter store must hold the
 //! autopilot's groups and the vehicle's ([`param_defs`]).
 
-use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::Message;
+use fleet_link::dialect::MavMessage;
 use mission::geo::Geo;
 use mission::item::{MissionPlan, MissionType};
 use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
@@ -17,7 +16,8 @@ use crate::sensors::FixType;
 
 use super::backend::*;
 use super::identity::Identity;
-use super::{modes, MissionEndpoint, MissionNote, Outgoing, Peer, Vehicle, VehicleEvent};
+use super::{modes, MissionEndpoint, MissionNote, Vehicle, VehicleEvent};
+use fleet_link::{Origin, Outgoing, RawMessage};
 
 /// The echosounder's working range (the seed's single-beam sounder, as the
 /// simulator models it), m.
@@ -256,18 +256,20 @@ impl VehicleBackend for Autopilot {
 }
 
 impl MissionEndpoint<Autopilot> for MissionServer {
-    fn handle(&mut self, now: f64, from: Peer, msg: &MavMessage) -> bool {
-        MissionServer::handle(self, now, (from.system_id, from.component_id), msg)
+    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
+        MissionServer::handle(self, now, from, msg)
+    }
+
+    fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) -> bool {
+        MissionServer::handle_raw(self, now, from, msg)
     }
 
     fn poll_transmit(&mut self, now: f64) -> Option<Outgoing> {
-        let msg = MissionServer::poll_transmit(self, now)?;
-        // Replies carry their addressee; broadcasts (MISSION_CURRENT) do not.
-        let target = match (msg.target_system_id(), msg.target_component_id()) {
-            (Some(s), c) if s != 0 => Some(Peer::new(s, c.unwrap_or(0))),
-            _ => None,
-        };
-        Some(Outgoing { msg, target })
+        MissionServer::poll_transmit(self, now)
+    }
+
+    fn save_failed(&mut self, mission_type: MissionType) -> bool {
+        MissionServer::save_failed(self, mission_type)
     }
 
     fn handle_timeout(&mut self, now: f64) {
@@ -306,6 +308,15 @@ impl MissionEndpoint<Autopilot> for MissionServer {
                         mission_type,
                         plan: MissionPlan::default(),
                     }));
+                }
+                MissionEvent::Reverted { mission_type, plan } => {
+                    if mission_type == MissionType::Mission {
+                        ap.set_mission(plan);
+                    }
+                    notes.push(MissionNote::Text(
+                        Severity::Error,
+                        format!("{} not saved: previous plan kept", mission_type.name()),
+                    ));
                 }
                 MissionEvent::SetCurrent(seq) => {
                     if let Err(r) = ap.set_mission_current(seq) {
@@ -354,14 +365,15 @@ fn mission_run_state(ap: &Autopilot) -> MissionRunState {
 
 #[cfg(test)]
 mod tests {
-    use mavlink::dialects::ardupilotmega::*;
+    use fleet_link::dialect::*;
+    use fleet_link::Origin;
     use nalgebra::Vector3;
 
     use super::*;
     use crate::params::encode_param_id;
     use crate::sensors::{GpsFix, ImuSample, Measurement};
 
-    const GCS: Peer = Peer::new(255, 190);
+    const GCS: Origin = Origin::local(255, 190);
 
     /// A boat at rest in the harbour: IMU at 50 Hz, GPS at 5 Hz.
     fn measurements(t0: f64, t1: f64) -> Vec<Measurement> {
@@ -450,7 +462,7 @@ mod tests {
             self.sent
                 .iter()
                 .rev()
-                .find_map(|o| match &o.msg {
+                .find_map(|o| match o.msg.typed()? {
                     MavMessage::COMMAND_ACK(a) => Some(a.result),
                     _ => None,
                 })
@@ -460,7 +472,7 @@ mod tests {
         fn texts(&self) -> Vec<String> {
             self.sent
                 .iter()
-                .filter_map(|o| match &o.msg {
+                .filter_map(|o| match o.msg.typed()? {
                     MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_string()),
                     _ => None,
                 })
@@ -484,8 +496,7 @@ mod tests {
         let mut r = Run::new();
         r.drain();
         assert_eq!(r.v.identity().system_id, 3);
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::HEARTBEAT(h) if h.mavtype == MavType::MAV_TYPE_SURFACE_BOAT)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::HEARTBEAT(h)) if h.mavtype == MavType::MAV_TYPE_SURFACE_BOAT)));
         r.sent.clear();
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_FAILED);
@@ -511,7 +522,7 @@ mod tests {
             .sent
             .iter()
             .rev()
-            .find_map(|o| match &o.msg {
+            .find_map(|o| match o.msg.typed()? {
                 MavMessage::SYS_STATUS(s) => Some(s.clone()),
                 _ => None,
             })
@@ -525,7 +536,7 @@ mod tests {
             .sent
             .iter()
             .rev()
-            .find_map(|o| match &o.msg {
+            .find_map(|o| match o.msg.typed()? {
                 MavMessage::GLOBAL_POSITION_INT(p) => Some(p.clone()),
                 _ => None,
             })
@@ -535,7 +546,7 @@ mod tests {
         assert!(r
             .sent
             .iter()
-            .any(|o| matches!(o.msg, MavMessage::HOME_POSITION(_))));
+            .any(|o| matches!(o.msg.typed(), Some(MavMessage::HOME_POSITION(_)))));
 
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
@@ -565,9 +576,8 @@ mod tests {
         }));
         for seq in 0..2u16 {
             assert!(
-                r.sent.iter().any(|o| matches!(&o.msg,
-                    MavMessage::MISSION_REQUEST_INT(q) if q.seq == seq)
-                    && o.target == Some(GCS)),
+                r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_REQUEST_INT(q)) if q.seq == seq)
+                    && o.to == Some(GCS)),
                 "no request for {seq}"
             );
             r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
@@ -586,8 +596,7 @@ mod tests {
                 ..MISSION_ITEM_INT_DATA::DEFAULT
             }));
         }
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::MISSION_ACK(a) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
         assert!(r.events.iter().any(|e| matches!(e,
             VehicleEvent::MissionChanged { mission_type: MissionType::Mission, plan } if plan.len() == 2)));
         assert_eq!(r.v.backend().mission().len(), 2);
@@ -597,8 +606,7 @@ mod tests {
         assert_eq!(r.v.backend().mode(), Mode::Auto);
         r.sent.clear();
         r.run_until(12.0);
-        assert!(r.sent.iter().any(|o| matches!(&o.msg,
-            MavMessage::MISSION_CURRENT(m) if m.total >= 1 && m.mission_state == MissionState::MISSION_STATE_ACTIVE)));
+        assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_CURRENT(m)) if m.total >= 1 && m.mission_state == MissionState::MISSION_STATE_ACTIVE)));
         // Parameters set through the vehicle reach the autopilot's store.
         r.send(MavMessage::PARAM_SET(PARAM_SET_DATA {
             param_value: 1.5,
@@ -648,7 +656,7 @@ mod tests {
 
     #[test]
     fn follow_needs_foll_enable_then_follows_foll_sysid_at_the_separation_of_entry() {
-        let leader = Peer::new(1, 1);
+        let leader = Origin::local(1, 1);
         let mut r = Run::new();
         r.run_until(20.0);
         r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
@@ -658,7 +666,7 @@ mod tests {
         r.send(param_set("FOLL_ENABLE", 1.0));
         r.send(param_set("FOLL_SYSID", 1.0));
         // Another boat, not the one FOLL_SYSID names, is heard first.
-        r.v.handle(r.t, Peer::new(2, 1), &position_of(-40.0, 0));
+        r.v.handle(r.t, Origin::local(2, 1), &position_of(-40.0, 0));
         r.v.handle(r.t, leader, &position_of(20.0, 100));
         r.send(long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0, modes::FOLLOW as f32));
         assert_eq!(r.last_ack(), MavResult::MAV_RESULT_ACCEPTED);
@@ -687,7 +695,7 @@ mod tests {
 
     #[test]
     fn once_follow_target_is_heard_the_leaders_global_position_is_ignored() {
-        let leader = Peer::new(1, 1);
+        let leader = Origin::local(1, 1);
         let mut r = Run::new();
         r.run_until(1.0);
         let ft = MavMessage::FOLLOW_TARGET(FOLLOW_TARGET_DATA {
@@ -707,7 +715,7 @@ mod tests {
             est_capabilities: 2,
             ..FOLLOW_TARGET_DATA::DEFAULT
         });
-        r.v.handle(r.t, Peer::new(9, 1), &blind);
+        r.v.handle(r.t, Origin::local(9, 1), &blind);
         assert!(r.v.backend().formation().neighbours().get(9).is_none());
     }
 }

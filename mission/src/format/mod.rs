@@ -237,8 +237,10 @@ pub fn write_any(path: impl AsRef<Path>, plan: &PlanFile) -> Result<(), FormatEr
     write_text(path, &text)
 }
 
+/// Write a file whole or not at all ([`crate::atomic::write`]): a full disk,
+/// a kill or a crash leaves the old file (or none), never a truncated one.
 pub fn write_text(path: &Path, text: &str) -> Result<(), FormatError> {
-    std::fs::write(path, text).map_err(|source| FormatError::Io {
+    crate::atomic::write(path, text.as_bytes()).map_err(|source| FormatError::Io {
         path: path.display().to_string(),
         source,
     })
@@ -316,6 +318,30 @@ mod tests {
             Format::from_path(Path::new("noext")),
             Err(FormatError::UnknownFormat(_))
         ));
+    }
+
+    #[test]
+    fn write_text_is_whole_or_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.plan");
+        write_text(&path, "old").unwrap();
+        write_text(&path, "new text").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new text");
+        // A write that cannot complete (the target is a directory) fails,
+        // leaves no temporary file and does not touch the directory.
+        let sub = dir.path().join("sub.plan");
+        std::fs::create_dir(&sub).unwrap();
+        assert!(matches!(write_text(&sub, "x"), Err(FormatError::Io { .. })));
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+        assert!(sub.is_dir());
+        // A missing directory is an error naming the file.
+        let missing = dir.path().join("nope").join("b.plan");
+        let e = write_text(&missing, "x").unwrap_err();
+        assert!(e.to_string().contains("b.plan"), "{e}");
     }
 
     #[test]

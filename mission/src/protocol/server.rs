@@ -6,7 +6,10 @@
 //! vehicle); call [`MissionServer::handle_timeout`] once `now` reaches
 //! [`MissionServer::poll_timeout`]; then drain [`MissionServer::poll_event`]
 //! *before* [`MissionServer::poll_transmit`], so that an accepted plan is
-//! persisted before the client hears `MISSION_ACK ACCEPTED`. Send
+//! persisted before the client hears `MISSION_ACK ACCEPTED`; a plan that
+//! could not be saved is reported with [`MissionServer::save_failed`] in
+//! between, and the client hears `MAV_MISSION_ERROR` with the old plan kept.
+//! Send
 //! [`MissionServer::mission_current_msg`] at 1 Hz and
 //! [`MissionServer::item_reached_msg`] when execution reaches an item.
 //!
@@ -30,16 +33,16 @@
 //! vehicle presents the ArduPilot profile. `ServerConfig::plain_request_fallback`
 //! turns the alternation off for other profiles.)
 //!
-//! # Items the dialect cannot decode
-//! A frame or command number outside the dialect's enums makes
-//! `MavMessage::parse` fail, so such an item never reaches `handle`. A
-//! vehicle that reads frames with `recv_raw` passes those payloads to
-//! [`MissionServer::handle_undecodable`], which answers `UNSUPPORTED_FRAME`
-//! (or `UNSUPPORTED` for the command) instead of letting the client time out.
+//! # Messages the dialect cannot decode
+//! A frame, command or mission type number outside the dialect's enums makes
+//! the typed decoder fail, so such a message never reaches `handle`. The
+//! vehicle passes it, read field by field, to [`MissionServer::handle_raw`],
+//! which answers with the protocol's error (`UNSUPPORTED_FRAME`,
+//! `UNSUPPORTED`) instead of letting the client time out.
 
 use std::collections::VecDeque;
 
-use mavlink::dialects::ardupilotmega::{
+use fleet_link::dialect::{
     MavMessage, MavMissionResult as R, MavMissionType, MissionState, MISSION_ACK_DATA,
     MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_REACHED_DATA, MISSION_REQUEST_DATA,
     MISSION_REQUEST_INT_DATA,
@@ -49,14 +52,11 @@ use super::home::first_item_is_home;
 use super::plan_id::plan_id;
 use super::validate::{check_item, check_plan};
 use super::wire::{
-    self, float_msg, from_wire_type, idx, int_msg, item_from_float, item_from_int, wire_type,
-    ALL_TYPES,
+    float_msg, from_wire_type, idx, int_msg, item_from_float, item_from_int, wire_type, ALL_TYPES,
 };
 use super::Timing;
 use crate::item::{MissionItem, MissionPlan, MissionType};
-
-/// A MAVLink (system id, component id) pair.
-pub type Address = (u8, u8);
+use fleet_link::{AnyMessage, Origin, Outgoing, RawMessage};
 
 /// Default capacities (items) of the mission, fence and rally stores.
 pub const DEFAULT_CAPACITY: [u16; 3] = [5000, 500, 100];
@@ -117,6 +117,12 @@ pub enum MissionEvent {
     },
     /// The plan of this type was cleared (by `MISSION_CLEAR_ALL` or COUNT 0).
     Cleared { mission_type: MissionType },
+    /// A change the host could not save was undone: `plan` is the stored
+    /// plan again ([`MissionServer::save_failed`]).
+    Reverted {
+        mission_type: MissionType,
+        plan: MissionPlan,
+    },
     /// A client set the current mission item (`MISSION_SET_CURRENT`).
     SetCurrent(u16),
     /// `MISSION_SET_CURRENT` named an item the mission does not have; the
@@ -126,7 +132,7 @@ pub enum MissionEvent {
     UploadStarted {
         mission_type: MissionType,
         count: u16,
-        from: Address,
+        from: Origin,
     },
     /// An upload ended without replacing the stored plan.
     UploadFailed {
@@ -153,7 +159,7 @@ impl RequestKind {
 /// An upload in progress.
 #[derive(Debug)]
 struct Upload {
-    peer: Address,
+    peer: Origin,
     count: u16,
     items: Vec<MissionItem>,
     /// The request kind the client answers.
@@ -176,7 +182,7 @@ impl Upload {
 /// its last item because the final `MISSION_ACK` was lost.
 #[derive(Debug, Clone, Copy)]
 struct Finished {
-    peer: Address,
+    peer: Origin,
     last_seq: u16,
     result: R,
     opaque_id: u32,
@@ -193,8 +199,21 @@ pub struct MissionServer {
     current: u16,
     exec_state: MissionState,
     exec_mode: u8,
-    out: VecDeque<MavMessage>,
+    out: VecDeque<Outgoing>,
     events: VecDeque<MissionEvent>,
+    /// A plan change whose `MISSION_ACK ACCEPTED` waits for the host to save
+    /// it (see [`MissionServer::save_failed`]), per mission type.
+    held: [Option<Held>; 3],
+}
+
+/// A change of a stored plan not yet acknowledged, with what it replaced.
+#[derive(Debug)]
+struct Held {
+    to: Origin,
+    opaque_id: u32,
+    previous: MissionPlan,
+    previous_id: u32,
+    previous_current: u16,
 }
 
 impl MissionServer {
@@ -210,6 +229,7 @@ impl MissionServer {
             exec_mode: 0,
             out: VecDeque::new(),
             events: VecDeque::new(),
+            held: Default::default(),
         }
     }
 
@@ -254,7 +274,8 @@ impl MissionServer {
         }
         self.current = seq;
         self.events.push_back(MissionEvent::SetCurrent(seq));
-        self.out.push_back(self.mission_current_msg());
+        self.out
+            .push_back(Outgoing::broadcast(self.mission_current_msg()));
         Ok(())
     }
 
@@ -263,7 +284,8 @@ impl MissionServer {
     pub fn report_current(&mut self, seq: u16) {
         if seq != self.current {
             self.current = seq;
-            self.out.push_back(self.mission_current_msg());
+            self.out
+                .push_back(Outgoing::broadcast(self.mission_current_msg()));
         }
     }
 
@@ -301,8 +323,63 @@ impl MissionServer {
     }
 
     /// The next message to send (already addressed).
-    pub fn poll_transmit(&mut self, _now: f64) -> Option<MavMessage> {
+    pub fn poll_transmit(&mut self, _now: f64) -> Option<Outgoing> {
+        // The host had its chance to report a failed save: what it did not
+        // report is accepted.
+        for t in ALL_TYPES {
+            if let Some(h) = self.held[idx(t)].take() {
+                self.ack(h.to, wire_type(t), R::MAV_MISSION_ACCEPTED, h.opaque_id);
+            }
+        }
         self.out.pop_front()
+    }
+
+    /// The host could not save the plan of type `t` that the last
+    /// [`MissionEvent::PlanAccepted`] or [`MissionEvent::Cleared`] handed it:
+    /// the change is undone (the old plan is back, and
+    /// [`MissionEvent::Reverted`] says so) and the client gets
+    /// `MAV_MISSION_ERROR` instead of `ACCEPTED`. Call it before the next
+    /// [`Self::poll_transmit`]; returns false when there was no such change.
+    pub fn save_failed(&mut self, t: MissionType) -> bool {
+        let Some(h) = self.held[idx(t)].take() else {
+            return false;
+        };
+        self.plans[idx(t)] = h.previous.clone();
+        self.ids[idx(t)] = h.previous_id;
+        if t == MissionType::Mission {
+            self.current = h.previous_current;
+        }
+        if let Some(f) = self.finished[idx(t)].as_mut() {
+            f.result = R::MAV_MISSION_ERROR;
+            f.opaque_id = 0;
+        }
+        self.ack(h.to, wire_type(t), R::MAV_MISSION_ERROR, 0);
+        self.events.push_back(MissionEvent::Reverted {
+            mission_type: t,
+            plan: h.previous,
+        });
+        true
+    }
+
+    /// Replaces the plan of type `t` and holds its ACCEPTED until the host
+    /// has had the chance to save it.
+    fn commit(&mut self, t: MissionType, plan: MissionPlan, to: Origin) -> u32 {
+        let previous_current = self.current;
+        let previous_id = self.ids[idx(t)];
+        let previous = std::mem::take(&mut self.plans[idx(t)]);
+        let opaque_id = self.replace(t, plan);
+        // Two changes between host turns: the first is answered now.
+        if let Some(h) = self.held[idx(t)].take() {
+            self.ack(h.to, wire_type(t), R::MAV_MISSION_ACCEPTED, h.opaque_id);
+        }
+        self.held[idx(t)] = Some(Held {
+            to,
+            opaque_id,
+            previous,
+            previous_id,
+            previous_current,
+        });
+        opaque_id
     }
 
     /// The next event for the vehicle.
@@ -347,7 +424,7 @@ impl MissionServer {
 
     /// Handle a received message. Returns whether it was a mission-protocol
     /// message for this vehicle.
-    pub fn handle(&mut self, now: f64, from: Address, msg: &MavMessage) -> bool {
+    pub fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
         use MavMessage as M;
         match msg {
             M::MISSION_COUNT(d) if self.for_us(d.target_system, d.target_component) => {
@@ -374,12 +451,13 @@ impl MissionServer {
                     Some(t) => {
                         let m = MISSION_COUNT_DATA {
                             count: self.plans[idx(t)].len() as u16,
-                            target_system: from.0,
-                            target_component: from.1,
+                            target_system: from.addr.system_id,
+                            target_component: from.addr.component_id,
                             mission_type: d.mission_type,
                             opaque_id: self.ids[idx(t)],
                         };
-                        self.out.push_back(M::MISSION_COUNT(m));
+                        self.out
+                            .push_back(Outgoing::reply(M::MISSION_COUNT(m), from));
                     }
                     None => self.ack(from, d.mission_type, R::MAV_MISSION_UNSUPPORTED, 0),
                 }
@@ -418,51 +496,99 @@ impl MissionServer {
         true
     }
 
-    /// Answer an item message whose frame or command number the dialect could
-    /// not decode (`msg_id` 39 or 73, `payload` as received). Returns whether
-    /// it was such a message for this vehicle.
-    pub fn handle_undecodable(
-        &mut self,
-        _now: f64,
-        from: Address,
-        msg_id: u32,
-        payload: &[u8],
-    ) -> bool {
-        if msg_id != wire::MSG_ID_MISSION_ITEM && msg_id != wire::MSG_ID_MISSION_ITEM_INT {
-            return false;
-        }
-        let h = wire::raw_item_header(payload);
-        if !self.for_us(h.target_system, h.target_component) {
-            return false;
-        }
-        let Some(t) = MissionType::from_u8(h.mission_type) else {
-            return true;
-        };
-        let result = if num_traits::FromPrimitive::from_u8(h.frame)
-            .map(|_: mavlink::dialects::ardupilotmega::MavFrame| ())
-            .is_none()
+    /// Answers a mission message whose fields hold a value the dialect's
+    /// enums do not define (read field by field, see [`RawMessage`]): an
+    /// undefined `mission_type` gets `MISSION_ACK` `UNSUPPORTED` echoing it,
+    /// an item with an undefined frame `UNSUPPORTED_FRAME`, one with an
+    /// undefined command `UNSUPPORTED` (both end the upload, as ArduPilot
+    /// ends it), a client's `MISSION_ACK` with an undefined result ends the
+    /// upload it answers. Returns whether it was a mission message for this
+    /// vehicle.
+    pub fn handle_raw(&mut self, _now: f64, from: Origin, msg: &RawMessage) -> bool {
+        let field = |name: &str| msg.int(name).unwrap_or(0);
+        let is_mission_message = matches!(
+            msg.name(),
+            "MISSION_COUNT"
+                | "MISSION_ITEM"
+                | "MISSION_ITEM_INT"
+                | "MISSION_REQUEST_LIST"
+                | "MISSION_REQUEST"
+                | "MISSION_REQUEST_INT"
+                | "MISSION_CLEAR_ALL"
+                | "MISSION_ACK"
+                | "MISSION_WRITE_PARTIAL_LIST"
+                | "MISSION_REQUEST_PARTIAL_LIST"
+        );
+        if !is_mission_message
+            || !self.for_us(
+                field("target_system") as u8,
+                field("target_component") as u8,
+            )
         {
-            R::MAV_MISSION_UNSUPPORTED_FRAME
-        } else {
-            R::MAV_MISSION_UNSUPPORTED
-        };
-        self.on_bad_item(from, t, h.seq, result);
+            return false;
+        }
+        let raw_type = field("mission_type") as u8;
+        let mission_type = MissionType::from_u8(raw_type);
+        match (msg.name(), mission_type) {
+            ("MISSION_ITEM" | "MISSION_ITEM_INT", Some(t)) => {
+                let frame_known = num_traits::FromPrimitive::from_i64(field("frame"))
+                    .map(|_: fleet_link::dialect::MavFrame| ())
+                    .is_some();
+                let result = if frame_known {
+                    R::MAV_MISSION_UNSUPPORTED
+                } else {
+                    R::MAV_MISSION_UNSUPPORTED_FRAME
+                };
+                self.on_bad_item(from, t, field("seq") as u16, result);
+            }
+            ("MISSION_ACK", Some(t)) => {
+                let ours = self.uploads[idx(t)]
+                    .as_ref()
+                    .is_some_and(|u| u.peer == from);
+                if ours {
+                    let result = R::MAV_MISSION_ERROR;
+                    self.fail(t, from, result, UploadFailure::CancelledByClient(result));
+                }
+            }
+            (_, None) => self.raw_ack(from, raw_type, R::MAV_MISSION_UNSUPPORTED),
+            // The other mission messages have no enum field but their
+            // mission type: this cannot happen with a known one.
+            (_, Some(_)) => self.raw_ack(from, raw_type, R::MAV_MISSION_ERROR),
+        }
         true
+    }
+
+    /// A `MISSION_ACK` whose mission type may be one the dialect lacks.
+    fn raw_ack(&mut self, to: Origin, mission_type: u8, result: R) {
+        let mut ack = RawMessage::named("MISSION_ACK").expect("MISSION_ACK is in the dialect");
+        for (name, value) in [
+            ("target_system", i64::from(to.addr.system_id)),
+            ("target_component", i64::from(to.addr.component_id)),
+            ("mavtype", result as i64),
+            ("mission_type", i64::from(mission_type)),
+        ] {
+            ack.set_int(name, value)
+                .expect("MISSION_ACK has these fields");
+        }
+        self.out
+            .push_back(Outgoing::reply(AnyMessage::Raw(ack), to));
     }
 
     fn for_us(&self, sys: u8, comp: u8) -> bool {
         (sys == self.cfg.system_id || sys == 0) && (comp == self.cfg.component_id || comp == 0)
     }
 
-    fn ack(&mut self, to: Address, t: MavMissionType, result: R, opaque_id: u32) {
-        self.out
-            .push_back(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: to.0,
-                target_component: to.1,
+    fn ack(&mut self, to: Origin, t: MavMissionType, result: R, opaque_id: u32) {
+        self.out.push_back(Outgoing::reply(
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: to.addr.system_id,
+                target_component: to.addr.component_id,
                 mavtype: result,
                 mission_type: t,
                 opaque_id,
-            }));
+            }),
+            to,
+        ));
     }
 
     /// Send the request for the upload's next item, and arm its timer.
@@ -477,21 +603,21 @@ impl MissionServer {
         let msg = match kind {
             RequestKind::Int => MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                 seq,
-                target_system: peer.0,
-                target_component: peer.1,
+                target_system: peer.addr.system_id,
+                target_component: peer.addr.component_id,
                 mission_type: wire_type(t),
             }),
             RequestKind::Plain => MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
                 seq,
-                target_system: peer.0,
-                target_component: peer.1,
+                target_system: peer.addr.system_id,
+                target_component: peer.addr.component_id,
                 mission_type: wire_type(t),
             }),
         };
-        self.out.push_back(msg);
+        self.out.push_back(Outgoing::reply(msg, peer));
     }
 
-    fn fail(&mut self, t: MissionType, peer: Address, result: R, failure: UploadFailure) {
+    fn fail(&mut self, t: MissionType, peer: Origin, result: R, failure: UploadFailure) {
         let last_seq = self.uploads[idx(t)].take().map_or(0, |u| u.next());
         if !matches!(failure, UploadFailure::CancelledByClient(_)) {
             self.ack(peer, wire_type(t), result, 0);
@@ -508,7 +634,7 @@ impl MissionServer {
         });
     }
 
-    fn on_count(&mut self, now: f64, from: Address, t: MissionType, count: u16) {
+    fn on_count(&mut self, now: f64, from: Origin, t: MissionType, count: u16) {
         if let Some(u) = self.uploads[idx(t)].as_mut() {
             if u.peer != from {
                 // One upload per type at a time; the first keeps going.
@@ -531,9 +657,8 @@ impl MissionServer {
             return self.ack(from, wire_type(t), R::MAV_MISSION_NO_SPACE, 0);
         }
         if count == 0 {
-            self.replace(t, MissionPlan::default());
             self.finished[idx(t)] = None;
-            self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, 0);
+            self.commit(t, MissionPlan::default(), from);
             self.events
                 .push_back(MissionEvent::Cleared { mission_type: t });
             return;
@@ -557,7 +682,7 @@ impl MissionServer {
     }
 
     /// A float item that cannot be stored, or an undecodable one.
-    fn on_bad_item(&mut self, from: Address, t: MissionType, seq: u16, result: R) {
+    fn on_bad_item(&mut self, from: Origin, t: MissionType, seq: u16, result: R) {
         if let Some(u) = &self.uploads[idx(t)] {
             if u.peer == from && seq == u.next() {
                 self.fail(t, from, result, UploadFailure::InvalidItem { seq, result });
@@ -568,7 +693,7 @@ impl MissionServer {
     fn on_item(
         &mut self,
         now: f64,
-        from: Address,
+        from: Origin,
         t: MissionType,
         mut item: MissionItem,
         float: bool,
@@ -633,7 +758,7 @@ impl MissionServer {
             });
             return;
         }
-        let opaque_id = self.replace(t, plan.clone());
+        let opaque_id = self.commit(t, plan.clone(), from);
         self.finished[idx(t)] = Some(Finished {
             peer: from,
             last_seq: u.count - 1,
@@ -645,7 +770,6 @@ impl MissionServer {
             plan,
             opaque_id,
         });
-        self.ack(from, wire_type(t), R::MAV_MISSION_ACCEPTED, opaque_id);
     }
 
     /// Replace the stored plan of a type; returns its new id.
@@ -662,7 +786,7 @@ impl MissionServer {
     /// Answer a download request: `MISSION_ITEM_INT` for `MISSION_REQUEST_INT`,
     /// the float `MISSION_ITEM` for a plain `MISSION_REQUEST`, as ArduPilot
     /// does (old scripts wait for `MISSION_ITEM` after a plain request).
-    fn serve(&mut self, from: Address, wt: MavMissionType, seq: u16, kind: RequestKind) {
+    fn serve(&mut self, from: Origin, wt: MavMissionType, seq: u16, kind: RequestKind) {
         let Some(t) = from_wire_type(wt) else {
             return self.ack(from, wt, R::MAV_MISSION_UNSUPPORTED, 0);
         };
@@ -670,31 +794,35 @@ impl MissionServer {
             return self.ack(from, wt, R::MAV_MISSION_INVALID_SEQUENCE, 0);
         };
         let msg = match kind {
-            RequestKind::Int => int_msg(item, from).map(MavMessage::MISSION_ITEM_INT),
-            RequestKind::Plain => float_msg(item, from).map(MavMessage::MISSION_ITEM),
+            RequestKind::Int => int_msg(item, from.addr).map(MavMessage::MISSION_ITEM_INT),
+            RequestKind::Plain => float_msg(item, from.addr).map(MavMessage::MISSION_ITEM),
         };
         match msg {
-            Ok(m) => self.out.push_back(m),
+            Ok(m) => self.out.push_back(Outgoing::reply(m, from)),
             // Only a hand-edited store can hold numbers the dialect lacks.
             Err(_) => self.ack(from, wt, R::MAV_MISSION_ERROR, 0),
         }
     }
 
-    fn on_clear(&mut self, from: Address, wt: MavMissionType) {
-        let types = match from_wire_type(wt) {
-            Some(t) => vec![t],
-            None => ALL_TYPES.to_vec(),
+    fn on_clear(&mut self, from: Origin, wt: MavMissionType) {
+        let Some(t) = from_wire_type(wt) else {
+            // MAV_MISSION_TYPE_ALL: one answer for three plans, given at
+            // once (a failed save of one of them is told by the host).
+            for t in ALL_TYPES {
+                self.replace(t, MissionPlan::default());
+                self.finished[idx(t)] = None;
+                self.events
+                    .push_back(MissionEvent::Cleared { mission_type: t });
+            }
+            return self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
         };
-        for t in types {
-            self.replace(t, MissionPlan::default());
-            self.finished[idx(t)] = None;
-            self.events
-                .push_back(MissionEvent::Cleared { mission_type: t });
-        }
-        self.ack(from, wt, R::MAV_MISSION_ACCEPTED, 0);
+        self.finished[idx(t)] = None;
+        self.commit(t, MissionPlan::default(), from);
+        self.events
+            .push_back(MissionEvent::Cleared { mission_type: t });
     }
 
-    fn on_client_ack(&mut self, from: Address, wt: MavMissionType, result: R) {
+    fn on_client_ack(&mut self, from: Origin, wt: MavMissionType, result: R) {
         let Some(t) = from_wire_type(wt) else {
             return;
         };
