@@ -201,7 +201,12 @@ impl Transits {
                 }
                 let pv = self.nodes[v].p;
                 let gv = g[u] + dist(pu, pv);
-                if gv >= g[v] || !self.tangent(pu, &self.nodes[v]) {
+                // The start may lie in the strip between the shore and
+                // the free space (a pass end, a perimeter pass), where the
+                // way out first crosses the free space's boundary and no
+                // corner need be a tangent from it: any visible corner
+                // will do from there.
+                if gv >= g[v] || (u != n && !self.tangent(pu, &self.nodes[v])) {
                     continue;
                 }
                 if self.visible(pu, pv, from_need) {
@@ -301,6 +306,11 @@ mod tests {
         let len: f64 = pieces.iter().map(Piece::length).sum();
         assert!(len > 2.0 * 39f64.hypot(56.0) + 10.0, "{len}");
         assert!(pieces.iter().any(|p| p.end().p[1] > 75.0));
+        // From the strip between the jetty's wall and the free space (a
+        // pass that ends 3 m from the wall), no corner is a tangent; the
+        // way round is still found.
+        let c = t.corners([92.0, 60.0], [150.0, 20.0], 0.0).unwrap();
+        assert!(c.iter().any(|p| p[1] > 70.0), "{c:?}");
         // Open water: no corner at all.
         assert!(t
             .corners([20.0, 90.0], [180.0, 90.0], 0.0)
