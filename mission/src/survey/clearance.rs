@@ -2,6 +2,8 @@
 //! water: inside the area and the margin from its boundary (inside turns),
 //! or at least clear of the holes grown by the margin (outside turns).
 
+use std::f64::consts::PI;
+
 use super::area::{point_in_ring, point_segment_distance, Area, P2};
 use super::dubins;
 use super::path::{Piece, Pose};
@@ -87,6 +89,15 @@ impl<'a> Clearance<'a> {
             }
         }
         true
+    }
+
+    /// Whether a boat at `p` can turn round on radius `r`: a half turn one
+    /// way or the other passes. Where it cannot (a pass that runs into a
+    /// corner narrower than the turn), it cannot get out again either.
+    pub fn can_turn_round(&self, p: Pose, r: f64) -> bool {
+        [PI, -PI]
+            .iter()
+            .any(|&s| self.pieces_ok(&[Piece::turn_from(p, r, s)]))
     }
 
     /// The shortest Dubins connection of radius `r` that passes.

@@ -75,6 +75,31 @@ impl Piece {
         self.at(0.0)
     }
 
+    /// The arc of radius `r` from `p` turning `sweep` (positive: left).
+    pub fn turn_from(p: Pose, r: f64, sweep: f64) -> Piece {
+        let side = sweep.signum();
+        let h = p.heading;
+        Piece::Arc {
+            c: [p.p[0] - side * r * h.sin(), p.p[1] + side * r * h.cos()],
+            r,
+            start: h - side * PI / 2.0,
+            sweep,
+        }
+    }
+
+    /// The arc of radius `r` turning `sweep` (positive: left) that ends
+    /// at `p`.
+    pub fn turn_into(p: Pose, r: f64, sweep: f64) -> Piece {
+        let side = sweep.signum();
+        let h = p.heading;
+        Piece::Arc {
+            c: [p.p[0] - side * r * h.sin(), p.p[1] + side * r * h.cos()],
+            r,
+            start: h - side * PI / 2.0 - sweep,
+            sweep,
+        }
+    }
+
     pub fn end(&self) -> Pose {
         self.at(self.length())
     }

@@ -570,6 +570,24 @@ impl Builder<'_> {
         end_x
     }
 
+    /// Pull the end of a cell's last pass back from `end_x` until the
+    /// boat can turn round there: a quarter turn may fit where a half turn
+    /// does not (a pass that runs into a narrow corner), and a boat that
+    /// cannot turn round cannot leave for the next cell either. `end_x`
+    /// when it can nowhere on the pass.
+    fn room_to_turn_round(&self, start_x: f64, end_x: f64, y: f64, dir: f64) -> f64 {
+        let h = if dir > 0.0 { 0.0 } else { PI };
+        let mut shrink = 0.0;
+        while dir * (end_x - dir * shrink - start_x) > 1e-3 {
+            let x = end_x - dir * shrink;
+            if self.clear.can_turn_round(Pose::new([x, y], h), self.radius) {
+                return x;
+            }
+            shrink += self.radius / 4.0;
+        }
+        end_x
+    }
+
     /// Sail one cell from `order`; returns run pieces and turns, and the
     /// number of passes dropped.
     fn sail_cell(
@@ -656,6 +674,7 @@ impl Builder<'_> {
             path.extend(pending_turn.drain(..), Role::Turn);
             let end_x = if dir > 0.0 { p.span[1] } else { p.span[0] };
             let end_x = self.room_to_turn(start_x, end_x, self.y(p.band), dir);
+            let end_x = self.room_to_turn_round(start_x, end_x, self.y(p.band), dir);
             path.push(
                 Piece::Line {
                     a: [start_x, self.y(p.band)],
@@ -1087,7 +1106,7 @@ fn plan_bands(
             boat_transits,
         );
         left_out += left.len();
-        for task in &left {
+        for (task, why) in &left {
             let p = task.somewhere();
             let (sn, cs) = (-l.rot).sin_cos();
             let back = [cs * p[0] - sn * p[1], sn * p[0] + cs * p[1]];
@@ -1095,16 +1114,16 @@ fn plan_bands(
                 Task::Run { a, b } => format!("a {:.0} m piece of run line", (b[0] - a[0]).abs()),
                 Task::Perimeter(_) => "a perimeter pass".to_string(),
             };
+            let reason = match why {
+                route::Why::NoWayIn if inside => "no way into it stays in the water",
+                route::Why::NoWayIn => "no way into it keeps clear of the holes",
+                route::Why::NoWayOut => "it runs into a corner too narrow to turn round in",
+            };
             warnings.push(format!(
-                "boat {}: {what} near east {:.0} m, north {:.0} m left out: no way into it {}",
+                "boat {}: {what} near east {:.0} m, north {:.0} m left out: {reason}",
                 j + 1,
                 back[0],
                 back[1],
-                if inside {
-                    "stays in the water"
-                } else {
-                    "keeps clear of the holes"
-                }
             ));
         }
         boat.pieces.extend(own.pieces);

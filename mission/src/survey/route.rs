@@ -25,23 +25,39 @@ pub enum Task {
 struct Entry {
     pose: Pose,
     from: usize,
+    /// Where a piece of run line entered here ends: short of its far end
+    /// where that runs into a corner too narrow to turn round in.
+    to: P2,
+}
+
+/// Why a task was left out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Why {
+    /// No transit into it keeps to the water.
+    NoWayIn,
+    /// A piece of run line with no room to turn round anywhere along it:
+    /// a boat that sailed it could not leave again.
+    NoWayOut,
 }
 
 impl Task {
-    fn entries(&self) -> Vec<Entry> {
+    /// The ways into the task; a piece of run line only the ways that let
+    /// the boat turn round before its end.
+    fn entries(&self, r: f64, clear: &Clearance) -> Vec<Entry> {
         match self {
             Task::Run { a, b } => {
                 let h = (b[1] - a[1]).atan2(b[0] - a[0]);
-                vec![
-                    Entry {
-                        pose: Pose::new(*a, h),
-                        from: 0,
-                    },
-                    Entry {
-                        pose: Pose::new(*b, h + std::f64::consts::PI),
-                        from: 1,
-                    },
-                ]
+                [(*a, *b, h, 0), (*b, *a, h + std::f64::consts::PI, 1)]
+                    .into_iter()
+                    .filter_map(|(p, q, h, from)| {
+                        let to = run_end(p, q, r, clear)?;
+                        Some(Entry {
+                            pose: Pose::new(p, h),
+                            from,
+                            to,
+                        })
+                    })
+                    .collect()
             }
             Task::Perimeter(p) => {
                 // A closed pass is sailed round from any link; an open one
@@ -53,6 +69,7 @@ impl Task {
                         Some(Entry {
                             pose: first.start(),
                             from: k,
+                            to: first.start().p,
                         })
                     })
                     .collect()
@@ -63,9 +80,14 @@ impl Task {
     /// What is sailed when the task is entered at `e`.
     fn sail(&self, e: &Entry, path: &mut Path) {
         match self {
-            Task::Run { a, b } => {
-                let (p, q) = if e.from == 0 { (*a, *b) } else { (*b, *a) };
-                path.push(Piece::Line { a: p, b: q }, Role::Run);
+            Task::Run { .. } => {
+                path.push(
+                    Piece::Line {
+                        a: e.pose.p,
+                        b: e.to,
+                    },
+                    Role::Run,
+                );
             }
             Task::Perimeter(p) if p.closed => {
                 let n = p.links.len();
@@ -109,9 +131,30 @@ impl Task {
     }
 }
 
+/// The end of a run line from `p` towards `q`: `q`, or pulled back in
+/// quarter radius steps to where the boat can turn round (a corner too
+/// narrow to turn in is a dead end); none when it can nowhere past `p`.
+fn run_end(p: P2, q: P2, r: f64, clear: &Clearance) -> Option<P2> {
+    let len = dist(p, q);
+    if len < 1e-9 {
+        return None;
+    }
+    let u = [(q[0] - p[0]) / len, (q[1] - p[1]) / len];
+    let h = u[1].atan2(u[0]);
+    let mut back = 0.0;
+    while back < len {
+        let e = [q[0] - back * u[0], q[1] - back * u[1]];
+        if clear.can_turn_round(Pose::new(e, h), r) {
+            return Some(e);
+        }
+        back += r / 4.0;
+    }
+    None
+}
+
 /// The boat's own route over `tasks`, from `start` (or from the first
-/// task when there is none). Returns the path and the tasks that could not
-/// be reached.
+/// task when there is none). Returns the path and the tasks left out, and
+/// why.
 pub fn route(
     start: Option<Pose>,
     tasks: Vec<Task>,
@@ -119,16 +162,18 @@ pub fn route(
     margin: f64,
     clear: &Clearance,
     transits: &Transits,
-) -> (Path, Vec<Task>) {
+) -> (Path, Vec<(Task, Why)>) {
     let mut path = Path::default();
     let mut left_out = Vec::new();
-    let mut todo: Vec<(Task, Vec<Entry>)> = tasks
-        .into_iter()
-        .map(|t| {
-            let e = t.entries();
-            (t, e)
-        })
-        .collect();
+    let mut todo: Vec<(Task, Vec<Entry>)> = Vec::new();
+    for t in tasks {
+        let e = t.entries(radius, clear);
+        if e.is_empty() {
+            left_out.push((t, Why::NoWayOut));
+        } else {
+            todo.push((t, e));
+        }
+    }
     let mut here = start;
     while !todo.is_empty() {
         // Nearest entries first; each task's best entry only, then the
@@ -177,14 +222,14 @@ pub fn route(
                 path.extend(transit, Role::Transit);
                 task.sail(&entries[ei], &mut path);
                 if let Some(rest) = task.rest(&entries[ei]) {
-                    let e = rest.entries();
+                    let e = rest.entries(radius, clear);
                     todo.push((rest, e));
                 }
                 here = path.end();
             }
             None => {
                 let (_, ti, _) = options[0];
-                left_out.push(todo.remove(ti).0);
+                left_out.push((todo.remove(ti).0, Why::NoWayIn));
             }
         }
     }
