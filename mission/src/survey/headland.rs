@@ -6,9 +6,11 @@
 //! area's inward offset from [`super::offset::inset`]), so `levels` passes
 //! sound a strip `levels * spacing` wide. A boat cannot follow a sharp
 //! corner, so each ring becomes a path of lines and arcs no tighter than
-//! the boat's radius: a corner is rounded with a fillet where it fits,
-//! consecutive short edges turning the same way are rounded as one corner,
-//! and where no fillet fits, the two edges are joined by the shortest
+//! the boat's radius: a sharp corner is sailed round a loop where that
+//! fits; an acute one where it does not, the outermost pass dives into,
+//! down to the circle that touches both shores; other corners are rounded
+//! with a fillet where it fits, consecutive short edges turning the same
+//! way as one corner, and where no fillet fits, the two edges are joined by the shortest
 //! Dubins path that keeps to the water. A link that cannot be made at all
 //! breaks the ring into open chains.
 
@@ -58,7 +60,7 @@ pub fn passes(
             if ring.len() < 3 {
                 continue;
             }
-            out.extend(ring_passes(&ring, level, radius, clear));
+            out.extend(ring_passes(&ring, level, d - margin, radius, clear));
         }
     }
     out
@@ -177,9 +179,92 @@ fn corner_loop(ring: &[P2], a: usize, r: f64) -> Option<Vec<Piece>> {
     ])
 }
 
+/// An acute corner the loop does not fit in, sailed deep: along the edge
+/// as far as it can, down into the corner to the circle of radius `r`
+/// that touches both shores (the ring is `depth` from them), round it and
+/// back onto the next edge as early as it can, each leg the shortest
+/// Dubins path that keeps to the water. A fillet at half a swath `h` from
+/// both shores leaves a wedge unsounded that reaches
+/// `(h + r) / sin(theta / 2) - r` from an apex of angle `theta` (some 20 m
+/// at 50 degrees and 8 m spacing); the dive's deepest point is
+/// `r / sin(theta / 2) - r` from it, within half a swath or little more.
+fn corner_dive(ring: &[P2], a: usize, depth: f64, r: f64, clear: &Clearance) -> Option<Vec<Piece>> {
+    let n = ring.len();
+    let (a0, v, b1) = (ring[a % n], ring[(a + 1) % n], ring[(a + 2) % n]);
+    let (la, lb) = (dist(a0, v), dist(v, b1));
+    if la < 1e-9 || lb < 1e-9 {
+        return None;
+    }
+    let (ha, hb) = (heading(a0, v), heading(v, b1));
+    let turn = angle_diff(hb, ha);
+    let half = (PI - turn.abs()) / 2.0;
+    if half < 1e-3 {
+        return None;
+    }
+    let ua = [ha.cos(), ha.sin()];
+    let ub = [hb.cos(), hb.sin()];
+    // From the ring's corner towards the apex of the shore.
+    let out = [ua[0] - ub[0], ua[1] - ub[1]];
+    let len = out[0].hypot(out[1]);
+    let out = [out[0] / len, out[1] / len];
+    // The circle's centre keeps the radius plus a sampling step from both
+    // shores; its deepest point faces the apex.
+    let k = (depth - clear.step - r) / half.sin();
+    let deep = [v[0] + (k + r) * out[0], v[1] + (k + r) * out[1]];
+    let across = out[1].atan2(out[0]);
+    let step = r / 4.0;
+    let length = |p: &[Piece]| p.iter().map(Piece::length).sum::<f64>();
+    [PI / 2.0, -PI / 2.0]
+        .iter()
+        .filter_map(|s| {
+            let q = Pose::new(deep, across + s);
+            // Leave edge a as late as the way down fits.
+            let mut t = 0.0;
+            let (p1, down) = loop {
+                if t > la / 2.0 {
+                    return None;
+                }
+                let p1 = [v[0] - t * ua[0], v[1] - t * ua[1]];
+                if let Some(d) = clear.connect(Pose::new(p1, ha), q, r) {
+                    break (p1, d);
+                }
+                t += step;
+            };
+            // Back onto edge b as early as the way up fits.
+            let mut t = 0.0;
+            let (p2, up) = loop {
+                if t > lb / 2.0 {
+                    return None;
+                }
+                let p2 = [v[0] + t * ub[0], v[1] + t * ub[1]];
+                if let Some(u) = clear.connect(q, Pose::new(p2, hb), r) {
+                    break (p2, u);
+                }
+                t += step;
+            };
+            let mut p = Vec::new();
+            if dist(mid(a0, v), p1) > 1e-9 {
+                p.push(Piece::Line {
+                    a: mid(a0, v),
+                    b: p1,
+                });
+            }
+            p.extend(down);
+            p.extend(up);
+            if dist(p2, mid(v, b1)) > 1e-9 {
+                p.push(Piece::Line {
+                    a: p2,
+                    b: mid(v, b1),
+                });
+            }
+            clear.pieces_ok(&p).then_some(p)
+        })
+        .min_by(|x, y| length(x).total_cmp(&length(y)))
+}
+
 /// One ring as perimeter passes (one closed loop, or open chains where a
-/// link cannot be made).
-fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass> {
+/// link cannot be made); the ring is `depth` from the shore.
+fn ring_passes(ring: &[P2], level: usize, depth: f64, r: f64, clear: &Clearance) -> Vec<Pass> {
     let n = ring.len();
     // Start on the longest edge, so that corner groups rarely wrap.
     let start = (0..n)
@@ -214,6 +299,11 @@ fn ring_passes(ring: &[P2], level: usize, r: f64, clear: &Clearance) -> Vec<Pass
         if first_turn.abs() > 1.0 {
             if let Some(p) = corner_loop(&ring, a, r).filter(|p| clear.pieces_ok(p)) {
                 made = Some((a + 1, p));
+            } else if level == 0 && first_turn.abs() > PI / 2.0 {
+                // An acute corner of the shore: the outermost pass dives
+                // into it, where the swaths of the fillets would leave a
+                // deep wedge unsounded.
+                made = corner_dive(&ring, a, depth, r, clear).map(|p| (a + 1, p));
             }
         }
         if made.is_none() {
@@ -369,5 +459,42 @@ mod tests {
         let longest = outer.fold(0.0, f64::max);
         let want = 2.0 * (192.0 + 112.0) - 4.0 * (2.0 - PI / 2.0) * 5.0;
         assert!((longest - want).abs() < 0.5, "{longest} vs {want}");
+    }
+
+    #[test]
+    fn the_outer_pass_dives_into_an_acute_corner() {
+        // A 50 degree apex at the origin, 200 m deep.
+        let half = 25f64.to_radians();
+        let (l, w) = (200.0, 200.0 * half.tan());
+        let a = Area::new(vec![Polygon {
+            exterior: vec![[0.0, 0.0], [l, -w], [l, w]],
+            holes: vec![],
+        }])
+        .unwrap();
+        let clear = Clearance {
+            area: &a,
+            margin: 0.0,
+            inside: true,
+            offsets: vec![0.0],
+            step: 0.5,
+        };
+        let (spacing, r) = (8.0, 5.0);
+        let p = passes(&a, 0.0, spacing, 1, r, &clear);
+        assert_eq!(p.len(), 1, "{p:?}");
+        let mut path = Path::default();
+        path.extend(p[0].links.iter().flatten().copied(), Role::Perimeter);
+        assert!(path.min_radius() >= r - 1e-9);
+        let (dp, dh) = path.max_discontinuity();
+        assert!(dp < 1e-6 && dh < 1e-6, "{dp} {dh}");
+        assert!(clear.pieces_ok(&path.pieces.iter().map(|x| x.0).collect::<Vec<_>>()));
+        // A fillet would come no closer than (h + r) / sin - r = 16.3 m;
+        // the dive reaches the circle that keeps a sampling step from
+        // both shores, 8.0 m.
+        let nearest = path
+            .sample(0.1)
+            .iter()
+            .map(|q| dist(*q, [0.0, 0.0]))
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest < (r + 0.5) / half.sin() - r + 0.1, "{nearest}");
     }
 }
