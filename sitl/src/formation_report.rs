@@ -1111,6 +1111,20 @@ impl FormationReport {
                 percentile(&seps, 0.5),
                 fin
             );
+            // A run that broke the radius, by its seed: rerun it alone
+            // with `batch_run(seed)`.
+            for r in self.batch.iter().filter(|r| r.violated()) {
+                let _ = writeln!(
+                    s,
+                    "  below the safety radius: seed {}, loss {:.1} %, boat {} silent {:.0}-{:.0} s, closest {:.2} m",
+                    r.seed,
+                    100.0 * r.loss,
+                    r.blackout.0 + 1,
+                    r.blackout.1,
+                    r.blackout.1 + r.blackout.2,
+                    r.min_separation_m
+                );
+            }
         }
         let _ = writeln!(s, "\ntargets:");
         for (text, ok) in self.checks() {

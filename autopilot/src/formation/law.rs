@@ -16,13 +16,15 @@
 //! a barrier comes last: the speed at which the demand closes on any
 //! repulsor is limited to what the boat can still brake away before
 //! [`BARRIER_MARGIN_M`] outside its safety radius at rest,
-//! `sqrt(2 a (d - r_min - margin))`, and to nothing inside. The seed's
+//! `sqrt(2 a (d - r_min - margin))`, to nothing in the outer half of the
+//! margin and, deeper, to a demand to open the distance again. The seed's
 //! repulsion is zero at the radius and balances the attraction somewhere
 //! inside it, and an under-actuated boat at 1.7 m/s needs metres to stop;
 //! the barrier keeps both outside `r_min`, so that no two boats come
 //! closer than the safety radius even when a slot lies beyond another.
 //! The barrier sees what the field sees: the repulsors at their radius at
-//! rest, clustered by algorithm 1 when clustering is on, and the demand is
+//! rest and, when clustering is on, the clusters of algorithm 1 that the
+//! boat is outside of (on top of their members, never instead), and the demand is
 //! the velocity nearest to the field's that breaks none of the limits
 //! (a small quadratic programme, solved exactly in the plane). Without
 //! clustering, a pocket between two close boats is then a true local
@@ -41,6 +43,25 @@ use super::trail::Trail;
 /// the EKF), the two errors add, and a boat stopping coasts on a little.
 /// At 2 m, two of 200 seeded batch runs came within 2.7 and 2.95 m.
 pub const BARRIER_MARGIN_M: f64 = 3.0;
+
+/// Deeper inside the margin than this, m, the barrier asks the boat to
+/// open the distance again; in the outer half it only forbids closing
+/// (that much is the two position estimates' error, and a pocket between
+/// two boats stays the seed's local minimum there, fig. 7.4).
+pub const BARRIER_OPEN_FROM_M: f64 = BARRIER_MARGIN_M / 2.0;
+
+/// The rate at which the barrier asks the boat to open the distance per
+/// metre deeper than [`BARRIER_OPEN_FROM_M`], 1/s, up to
+/// [`BARRIER_OPEN_MAX_M_S`]. Only stopping the closing is not enough: a
+/// boat that may slide round a circle at whatever distance it finds
+/// itself stays where the noise of two position estimates, the current
+/// and its own turning put it, and each of those nudges it further in. In
+/// 1000 seeded batch runs two boats jammed side by side while forming up
+/// crept to 2.3 m that way.
+pub const BARRIER_OPEN_GAIN: f64 = 0.3;
+
+/// The fastest the barrier asks a boat to open the distance, m/s.
+pub const BARRIER_OPEN_MAX_M_S: f64 = 0.5;
 
 /// The settings of the law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -133,8 +154,10 @@ fn no_closing(v: Vector2<f64>, p: Vector2<f64>, circles: &[Circle]) -> Vector2<f
 pub struct Scratch {
     /// The field's circles after clustering (speed-dependent radii).
     pub circles: Vec<Circle>,
-    /// The barrier's circles (radii at rest), after clustering.
+    /// The barrier's circles (radii at rest): every repulsor's, and the
+    /// clusters the boat is outside of.
     pub barrier: Vec<Circle>,
+    clustered: Vec<Circle>,
     constraints: Vec<(Vector2<f64>, f64)>,
 }
 
@@ -224,7 +247,20 @@ fn barrier(
     s.barrier
         .extend(repulsors.iter().map(|k| Circle::of(k, g.r_min)));
     if g.cluster {
-        field::cluster(&mut s.barrier, p, g.r_min);
+        // The clusters come on top of the boats and obstacles they hold,
+        // never instead of them: a boat already inside a cluster's circle
+        // (come between its members another way, or caught as it merged)
+        // learns from the cluster only which way its centre is, and that
+        // can be straight at the member beside it. Outside a cluster the
+        // members' own circles lie within it and change nothing.
+        s.clustered.clear();
+        s.clustered.extend_from_slice(&s.barrier);
+        field::cluster(&mut s.clustered, p, g.r_min);
+        for c in &s.clustered {
+            if c.members > 1 && (p - c.c).norm() > c.r {
+                s.barrier.push(*c);
+            }
+        }
     }
     s.constraints.clear();
     for c in &s.barrier {
@@ -235,7 +271,14 @@ fn barrier(
         }
         let n = away / d;
         let room = d - c.r - BARRIER_MARGIN_M;
-        let allowed = (2.0 * cfg.brake_m_s2 * room.max(0.0)).sqrt();
+        let allowed = if room >= 0.0 {
+            (2.0 * cfg.brake_m_s2 * room).sqrt()
+        } else {
+            // Inside the margin: hold the distance in its outer part,
+            // open it beyond, faster the deeper in.
+            let depth = -room - BARRIER_OPEN_FROM_M;
+            -(BARRIER_OPEN_GAIN * depth.max(0.0)).min(BARRIER_OPEN_MAX_M_S)
+        };
         // Closing -(v - v_c) . n <= allowed  <=>  v . n >= v_c . n - allowed.
         let b = c.vel.dot(&n) - allowed;
         // A constraint no demand within the speed limit can break is left out.
@@ -458,7 +501,8 @@ mod tests {
         let (v, cap) = barrier(&cfg, p, 0.0, Vector2::new(1.0, 0.3), &pair, &mut s);
         // Pointing at the circle: no speed ahead until it has turned.
         assert_eq!(cap, 0.0);
-        assert_eq!(s.barrier.len(), 1);
+        assert_eq!(s.barrier.len(), 3);
+        assert_eq!(s.barrier.iter().filter(|c| c.members == 2).count(), 1);
         assert!(v.x.abs() < 1e-6 && (v.y - 0.3).abs() < 1e-6, "{v}");
         // Far away: untouched.
         let (v, cap) = barrier(
@@ -471,6 +515,43 @@ mod tests {
         );
         assert!(cap.is_infinite());
         assert_eq!(v, Vector2::new(1.5, 0.0));
+    }
+
+    #[test]
+    fn inside_the_margin_the_barrier_opens_the_distance_again() {
+        let cfg = cfg();
+        let g = cfg.gains;
+        let other = [Repulsor {
+            pos: Vector2::zeros(),
+            vel: Vector2::zeros(),
+            extra_radius: 0.0,
+            kind: RepulsorKind::Agent,
+        }];
+        let mut s = Scratch::default();
+        let slide = Vector2::new(0.0, 0.8);
+        // In the outer half of the margin, wanting to slide round the
+        // other boat: it may, closing on it no further.
+        let p = Vector2::new(
+            -(g.r_min + BARRIER_MARGIN_M - 0.5 * BARRIER_OPEN_FROM_M),
+            0.0,
+        );
+        let (v, _) = barrier(&cfg, p, 0.0, Vector2::new(0.5, 0.8), &other, &mut s);
+        assert!(v.x.abs() < 1e-6 && (v.y - 0.8).abs() < 1e-6, "{v}");
+        // 1 m deeper than that: the slide stays, and the distance opens
+        // at the gain's rate.
+        let p = Vector2::new(
+            -(g.r_min + BARRIER_MARGIN_M - BARRIER_OPEN_FROM_M - 1.0),
+            0.0,
+        );
+        let (v, _) = barrier(&cfg, p, 0.0, slide, &other, &mut s);
+        assert!((v.x + BARRIER_OPEN_GAIN).abs() < 1e-6, "{v}");
+        assert!((v.y - 0.8).abs() < 1e-6, "{v}");
+        // Inside the safety radius itself: capped.
+        let p = Vector2::new(-(g.r_min - 1.0), 0.0);
+        let (v, cap) = barrier(&cfg, p, 0.0, Vector2::zeros(), &other, &mut s);
+        assert!((v.x + BARRIER_OPEN_MAX_M_S).abs() < 1e-6, "{v}");
+        // Pointing at it: no speed ahead.
+        assert_eq!(cap, 0.0);
     }
 
     #[test]
