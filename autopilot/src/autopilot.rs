@@ -21,6 +21,7 @@ use crate::control::allocation::allocate;
 use crate::control::plant::Plant;
 use crate::control::{self, Controller};
 use crate::exec::{ExecEvent, MissionExecutor};
+use crate::failsafe::{self, BoatState, FailsafeSettings, Failsafes, FsAction};
 use crate::formation::{
     self, Formation, FormationConfig, FormationStatus, PeerReport, SlotAssignment,
     VirtualLeaderState,
@@ -91,6 +92,7 @@ pub struct Autopilot {
     control: Controller,
     executor: MissionExecutor,
     formation: Formation,
+    failsafe: Failsafes,
     /// The active mode and its state.
     mode: Box<dyn ModeBehaviour>,
     manual: Manual,
@@ -117,6 +119,7 @@ impl Autopilot {
         let mut g = vec![nav::PARAMS, guidance::PARAMS, control::PARAMS];
         g.extend(modes::PARAM_GROUPS);
         g.push(formation::PARAMS);
+        g.push(failsafe::PARAMS);
         g
     }
 
@@ -136,6 +139,7 @@ impl Autopilot {
                 &params,
                 plant.mass_kg / plant.surge_damping,
             )),
+            failsafe: Failsafes::new(FailsafeSettings::from_params(&params)),
             nav: Navigator::new(&params),
             plant,
             guidance: Guidance::new(GuidanceConfig::from_params(&params)),
@@ -176,6 +180,7 @@ impl Autopilot {
         let p = &self.control.plant();
         self.formation.config =
             FormationConfig::from_params(&self.params, p.mass_kg / p.surge_damping);
+        self.failsafe.settings = FailsafeSettings::from_params(&self.params);
         Ok(v)
     }
 
@@ -253,6 +258,7 @@ impl Autopilot {
             );
         }
 
+        self.check_failsafes(now);
         let demand = self.mode_demand(now, nav);
         let state = nav.unwrap_or_else(|| {
             let e = self.nav.estimate();
@@ -315,6 +321,46 @@ impl Autopilot {
         self.last_tau = tau;
         self.nav.set_thrust(tau);
         cmd
+    }
+
+    /// Runs the failsafes and takes the action they ask for.
+    fn check_failsafes(&mut self, now: f64) {
+        let boat = BoatState {
+            armed: self.armed,
+            mode: self.mode(),
+        };
+        let out = self.failsafe.update(now, boat);
+        for (severity, text) in out.texts {
+            self.text(severity, text);
+        }
+        if let Some(action) = out.action {
+            self.failsafe_action(now, action);
+        }
+    }
+
+    /// Takes a failsafe action as Rover does: the first of its modes that
+    /// will enter (RTL, else HOLD), or disarm for Terminate.
+    fn failsafe_action(&mut self, now: f64, action: FsAction) {
+        if action == FsAction::Terminate {
+            let _ = self.disarm(now, true);
+            return;
+        }
+        for &m in action.modes() {
+            if self.mode() == m || self.set_mode(now, m).is_ok() {
+                return;
+            }
+        }
+    }
+
+    /// A HEARTBEAT from system `sysid` heard at `now` (the GCS failsafe
+    /// counts SYSID_MYGCS's).
+    pub fn handle_heartbeat(&mut self, now: f64, sysid: u8) {
+        self.failsafe.heard_heartbeat(now, sysid);
+    }
+
+    /// The failsafes' state.
+    pub fn failsafe(&self) -> &Failsafes {
+        &self.failsafe
     }
 
     /// What the active mode demands on this step, with everything a mode

@@ -12,6 +12,7 @@
 //! - [`control`]: heading autopilot, speed controller, thrust allocation.
 //! - [`modes`]: one file per mode, numbered as ArduPilot Rover numbers them.
 //! - [`exec`]: mission execution (storage and transfer live in `mission`).
+//! - [`failsafe`]: GCS loss and the other failsafes, with Rover's parameters.
 //! - [`formation`]: the formation layer: the seed's potential field,
 //!   duckling and echelon, heard neighbours, the virtual leader.
 //! - [`autopilot`]: the [`autopilot::Autopilot`] facade that ties them together.
@@ -25,6 +26,7 @@
 pub mod autopilot;
 pub mod control;
 pub mod exec;
+pub mod failsafe;
 pub mod formation;
 pub mod guidance;
 pub mod model;

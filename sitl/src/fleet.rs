@@ -362,6 +362,9 @@ impl Boat {
             self.persist(&event);
         }
         while let Some(out) = self.vehicle.poll_transmit(t) {
+            if let Some(MavMessage::STATUSTEXT(st)) = out.msg.typed() {
+                log_statustext(self.system_id(), t, st);
+            }
             match out.to {
                 None => {
                     if let Some(m) = out.msg.typed().filter(|m| for_the_bus(m)) {
@@ -433,6 +436,20 @@ impl Boat {
     /// Pushes buffered log records to disk.
     pub fn flush(&mut self) {
         self.endpoint.flush();
+    }
+}
+
+/// Failsafes, pre-arm refusals and other warnings the boat tells its
+/// ground stations go to the log too (severity WARNING and worse).
+fn log_statustext(sysid: u8, t: f64, st: &fleet_link::dialect::STATUSTEXT_DATA) {
+    use fleet_link::dialect::MavSeverity;
+    if (st.severity as u8) > MavSeverity::MAV_SEVERITY_WARNING as u8 {
+        return;
+    }
+    let text = st.text.to_str().unwrap_or("(not UTF-8)");
+    match st.severity {
+        MavSeverity::MAV_SEVERITY_WARNING => tracing::warn!(sysid, t, "{text}"),
+        _ => tracing::error!(sysid, t, severity = ?st.severity, "{text}"),
     }
 }
 

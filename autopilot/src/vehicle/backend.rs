@@ -266,4 +266,7 @@ pub trait VehicleBackend {
     /// Another system's position (its GLOBAL_POSITION_INT or
     /// FOLLOW_TARGET), heard at `now`: the formation layer's input.
     fn heard_peer(&mut self, _now: f64, _report: &PeerReport) {}
+    /// A HEARTBEAT from system `system_id` (any component, any type),
+    /// heard at `now`: the GCS failsafe's input.
+    fn heard_heartbeat(&mut self, _now: f64, _system_id: u8) {}
 }

@@ -74,6 +74,7 @@ impl VehicleBackend for Autopilot {
         let e = self.nav().estimate();
         let h = self.nav().health();
         s.armed = self.armed();
+        s.failsafe = self.failsafe().active();
         s.underway = s.armed && mode != Mode::Hold;
         s.attitude = Some(Attitude {
             roll: e.phi,
@@ -234,6 +235,10 @@ impl VehicleBackend for Autopilot {
 
     fn heard_peer(&mut self, now: f64, report: &crate::formation::PeerReport) {
         Autopilot::handle_peer(self, now, report);
+    }
+
+    fn heard_heartbeat(&mut self, now: f64, system_id: u8) {
+        Autopilot::handle_heartbeat(self, now, system_id);
     }
 
     fn poll_event(&mut self) -> Option<BackendEvent> {
@@ -648,10 +653,157 @@ mod tests {
             unread.is_empty(),
             "declared, shown to users, read by nobody: {unread:?}"
         );
-        // The GCS failsafe's parameters wait for the failsafe (issue 15).
-        for name in ["FS_ACTION", "FS_TIMEOUT", "FS_GCS_ENABLE", "SYSID_MYGCS"] {
-            assert!(r.v.backend().params().index_of(name).is_none(), "{name}");
+        // The GCS failsafe's parameters are declared, and read (above).
+        for name in [
+            "FS_ACTION",
+            "FS_TIMEOUT",
+            "FS_GCS_ENABLE",
+            "FS_GCS_TIMEOUT",
+            "SYSID_MYGCS",
+        ] {
+            assert!(r.v.backend().params().index_of(name).is_some(), "{name}");
         }
+    }
+
+    fn gcs_heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    /// Uploads a two-waypoint mission, 200 m north.
+    fn upload_mission(r: &mut Run) {
+        r.send(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: 2,
+            target_system: 3,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        }));
+        for seq in 0..2u16 {
+            r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                param4: f32::NAN,
+                x: 570_500_000 + 18_000 * i32::from(seq),
+                y: 99_200_000,
+                seq,
+                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+                target_system: 3,
+                target_component: 1,
+                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                current: u8::from(seq == 0),
+                autocontinue: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                ..MISSION_ITEM_INT_DATA::DEFAULT
+            }));
+        }
+        assert_eq!(r.v.backend().mission().len(), 2);
+    }
+
+    /// Heartbeats from `gcs` every second until `t1`, the boat at rest.
+    fn heartbeats_until(r: &mut Run, gcs: Origin, t1: f64) {
+        while r.t < t1 {
+            r.v.handle(r.t, gcs, &gcs_heartbeat());
+            let t = (r.t + 1.0).min(t1);
+            r.run_until(t);
+        }
+    }
+
+    /// Steps until the mode leaves `mode` (or `t1`); the time it did.
+    fn until_mode_leaves(r: &mut Run, mode: Mode, t1: f64) -> Option<f64> {
+        while r.t < t1 {
+            let t = r.t + 0.05;
+            for m in measurements(r.t, t) {
+                r.v.backend_mut().handle_measurement(&m);
+            }
+            r.t = t;
+            r.v.backend_mut().step(t);
+            r.drain();
+            if r.v.backend().mode() != mode {
+                return Some(r.t);
+            }
+        }
+        None
+    }
+
+    fn armed_in_auto_hearing(gcs: Origin, params: &[(&str, f32)]) -> Run {
+        let mut r = Run::new();
+        for (name, v) in params {
+            r.send(param_set(name, *v));
+            assert_eq!(r.v.backend().params().get(name), *v, "{name}");
+        }
+        heartbeats_until(&mut r, gcs, 20.0);
+        upload_mission(&mut r);
+        r.send(long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+        r.send(long(MavCmd::MAV_CMD_MISSION_START, 0.0, 0.0));
+        assert_eq!(r.v.backend().mode(), Mode::Auto);
+        r.v.handle(r.t, gcs, &gcs_heartbeat());
+        r.sent.clear();
+        r
+    }
+
+    #[test]
+    fn with_fs_gcs_enable_1_a_boat_in_auto_that_stops_hearing_its_gcs_holds() {
+        let mut r = armed_in_auto_hearing(GCS, &[("FS_GCS_ENABLE", 1.0)]);
+        let last = r.t;
+        let t = until_mode_leaves(&mut r, Mode::Auto, last + 20.0).expect("sailed on");
+        assert_eq!(r.v.backend().mode(), Mode::Hold);
+        // FS_GCS_TIMEOUT 5 s, then FS_TIMEOUT 1.5 s, checked at 20 Hz.
+        let after = t - last;
+        assert!(after > 6.5 && after <= 6.5 + 0.051, "{after}");
+        assert!(
+            r.texts().iter().any(|t| t == "GCS Failsafe"),
+            "{:?}",
+            r.texts()
+        );
+        r.run_until(r.t + 1.5);
+        let hb = r
+            .sent
+            .iter()
+            .rev()
+            .find_map(|o| match o.msg.typed()? {
+                MavMessage::HEARTBEAT(h) => Some(h.clone()),
+                _ => None,
+            })
+            .unwrap();
+        assert_eq!(hb.system_status, MavState::MAV_STATE_CRITICAL);
+        // The GCS comes back: cleared, and the boat stays in HOLD.
+        r.v.handle(r.t, GCS, &gcs_heartbeat());
+        r.run_until(r.t + 0.2);
+        assert!(r.texts().iter().any(|t| t == "GCS Failsafe Cleared"));
+        assert_eq!(r.v.backend().mode(), Mode::Hold);
+    }
+
+    #[test]
+    fn fs_gcs_enable_0_sails_on_and_sysid_mygcs_picks_whose_heartbeats_count() {
+        let mut r = armed_in_auto_hearing(GCS, &[]);
+        let t1 = r.t + 15.0;
+        assert_eq!(until_mode_leaves(&mut r, Mode::Auto, t1), None);
+        // A coordinator (system 200, a boat type) made the GCS: the
+        // ground station's heartbeats go on, the coordinator's stop.
+        let coordinator = Origin::local(200, 1);
+        let mut r = armed_in_auto_hearing(
+            coordinator,
+            &[
+                ("FS_GCS_ENABLE", 1.0),
+                ("SYSID_MYGCS", 200.0),
+                ("FS_ACTION", 1.0),
+            ],
+        );
+        let last = r.t;
+        let mut t = None;
+        while t.is_none() && r.t < last + 20.0 {
+            r.v.handle(r.t, GCS, &gcs_heartbeat());
+            let t1 = r.t + 1.0;
+            t = until_mode_leaves(&mut r, Mode::Auto, t1);
+        }
+        let after = t.expect("sailed on") - last;
+        assert!(after > 6.5 && after <= 6.6, "{after}");
+        assert_eq!(r.v.backend().mode(), Mode::Rtl, "FS_ACTION 1");
     }
 
     #[test]

@@ -106,10 +106,9 @@ pub trait MissionEndpoint<B> {
 }
 
 /// Vehicle-level parameters (declared here, read by the vehicle and the
-/// battery monitor). FOLLOW's FOLL_* belong to `modes::follow`. The GCS
-/// failsafe's SYSID_MYGCS, FS_ACTION, FS_TIMEOUT and FS_GCS_ENABLE are not
-/// declared until issue 15 ("Nothing lost, nothing unsafe") builds the
-/// failsafe that reads them: a parameter shown to users must do what it says.
+/// battery monitor). FOLLOW's FOLL_* belong to `modes::follow`; the
+/// failsafes' FS_* and SYSID_MYGCS to `crate::failsafe`, which reads them:
+/// a parameter shown to users must do what it says.
 pub const PARAMS: &[ParamDef] = &[
     ParamDef::int(
         "SYSID_THISMAV",
@@ -327,6 +326,9 @@ impl<B: VehicleBackend> Vehicle<B> {
         if self.systems.observe(now, from, msg) {
             self.greet();
         }
+        if let MavMessage::HEARTBEAT(_) = msg {
+            self.backend.heard_heartbeat(now, from.addr.system_id);
+        }
         if let Some(r) = systems::peer_report(from.addr, msg) {
             self.backend.heard_peer(now, &r);
         }
@@ -418,6 +420,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             if first_gcs {
                 self.greet();
             }
+            self.backend.heard_heartbeat(now, from.addr.system_id);
             return;
         }
         let target = Addr::new(

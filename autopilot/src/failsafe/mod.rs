@@ -1,0 +1,230 @@
+//! Failsafes, with ArduPilot Rover's parameters, defaults and meanings.
+//!
+//! Sans-IO: every check takes the time `now` (s, the vehicle's clock) and
+//! its inputs as arguments, and says what to do as [`FsAction`]s and texts
+//! for the operator; the [`crate::autopilot::Autopilot`] carries them out.
+//!
+//! - [`event`]: Rover's shared failsafe event (`Rover::failsafe_trigger`):
+//!   a condition that persists for FS_TIMEOUT takes FS_ACTION once, is told
+//!   as "GCS Failsafe" (WARNING) and, when it ends, "GCS Failsafe Cleared"
+//!   (INFO); the mode is not given back. It does not act in RTL or HOLD.
+//! - [`gcs`]: the ground-station heartbeat watch (FS_GCS_ENABLE,
+//!   FS_GCS_TIMEOUT, SYSID_MYGCS): only heartbeats from SYSID_MYGCS count,
+//!   and only once one has been heard and while the boat is armed.
+
+pub mod event;
+pub mod gcs;
+
+use crate::autopilot::Severity;
+use crate::modes::Mode;
+use crate::params::{ParamDef, ParamStore};
+
+pub use event::FailsafeEvent;
+pub use gcs::GcsWatch;
+
+/// The failsafe parameters (Rover's names, ranges and defaults).
+pub const PARAMS: &[ParamDef] = &[
+    ParamDef::int(
+        "FS_ACTION",
+        0.0,
+        5.0,
+        2.0,
+        "Failsafe action: 0 Nothing, 1 RTL, 2 Hold, 3 SmartRTL or RTL, 4 SmartRTL or Hold, 5 Terminate (disarm)",
+    ),
+    ParamDef::real(
+        "FS_TIMEOUT",
+        "s",
+        1.0,
+        100.0,
+        1.5,
+        "How long a failsafe condition must persist before FS_ACTION is taken",
+    ),
+    ParamDef::int(
+        "FS_GCS_ENABLE",
+        0.0,
+        2.0,
+        0.0,
+        "GCS failsafe: 0 Disabled, 1 Enabled, 2 Enabled, continue with the mission in AUTO",
+    ),
+    ParamDef::real(
+        "FS_GCS_TIMEOUT",
+        "s",
+        2.0,
+        120.0,
+        5.0,
+        "No heartbeat from SYSID_MYGCS for this long is a GCS failsafe condition",
+    ),
+    ParamDef::int(
+        "SYSID_MYGCS",
+        1.0,
+        255.0,
+        255.0,
+        "System id whose heartbeats the GCS failsafe counts (a coordinator's id makes it the GCS)",
+    ),
+];
+
+/// FS_ACTION, as Rover numbers it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FsAction {
+    Nothing,
+    Rtl,
+    Hold,
+    /// This boat has no SmartRTL: RTL, and HOLD if RTL is refused.
+    SmartRtlOrRtl,
+    /// This boat has no SmartRTL: HOLD.
+    SmartRtlOrHold,
+    /// Disarm.
+    Terminate,
+}
+
+impl FsAction {
+    /// The action numbered `n` (FS_ACTION, BATT_FS_LOW_ACT, ...).
+    pub fn from_number(n: f32) -> Option<Self> {
+        Some(match n as i32 {
+            0 => Self::Nothing,
+            1 => Self::Rtl,
+            2 => Self::Hold,
+            3 => Self::SmartRtlOrRtl,
+            4 => Self::SmartRtlOrHold,
+            5 => Self::Terminate,
+            _ => return None,
+        })
+    }
+
+    /// The modes to try, in order (empty: no mode change).
+    pub fn modes(self) -> &'static [Mode] {
+        match self {
+            Self::Rtl | Self::SmartRtlOrRtl => &[Mode::Rtl, Mode::Hold],
+            Self::Hold | Self::SmartRtlOrHold => &[Mode::Hold],
+            Self::Nothing | Self::Terminate => &[],
+        }
+    }
+}
+
+/// FS_GCS_ENABLE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GcsEnable {
+    Disabled,
+    Enabled,
+    /// Enabled, but a boat in AUTO sails on with its mission.
+    ContinueInAuto,
+}
+
+/// The failsafe settings, read from the parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeSettings {
+    pub action: FsAction,
+    pub timeout_s: f64,
+    pub gcs_enable: GcsEnable,
+    pub gcs_timeout_s: f64,
+    pub my_gcs: u8,
+}
+
+impl FailsafeSettings {
+    pub fn from_params(p: &ParamStore) -> Self {
+        Self {
+            // The store has checked the range: every value is defined.
+            action: FsAction::from_number(p.get("FS_ACTION")).unwrap_or(FsAction::Hold),
+            timeout_s: f64::from(p.get("FS_TIMEOUT")),
+            gcs_enable: match p.get("FS_GCS_ENABLE") as i32 {
+                1 => GcsEnable::Enabled,
+                2 => GcsEnable::ContinueInAuto,
+                _ => GcsEnable::Disabled,
+            },
+            gcs_timeout_s: f64::from(p.get("FS_GCS_TIMEOUT")),
+            my_gcs: p.get("SYSID_MYGCS") as u8,
+        }
+    }
+}
+
+/// What the boat is doing, as the failsafes need to know it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoatState {
+    pub armed: bool,
+    pub mode: Mode,
+}
+
+/// What the failsafes ask of the autopilot on one step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FailsafeOutput {
+    /// Take this action now.
+    pub action: Option<FsAction>,
+    /// Lines for the operator.
+    pub texts: Vec<(Severity, String)>,
+}
+
+/// Every failsafe of one boat.
+#[derive(Debug, Clone)]
+pub struct Failsafes {
+    pub settings: FailsafeSettings,
+    gcs: GcsWatch,
+    /// Rover's failsafe event (GCS loss is its one source here).
+    event: FailsafeEvent,
+}
+
+impl Failsafes {
+    pub fn new(settings: FailsafeSettings) -> Self {
+        Self {
+            settings,
+            gcs: GcsWatch::default(),
+            event: FailsafeEvent::default(),
+        }
+    }
+
+    /// A HEARTBEAT from system `sysid` was heard at `now`.
+    pub fn heard_heartbeat(&mut self, now: f64, sysid: u8) {
+        self.gcs.heard(now, sysid, &self.settings);
+    }
+
+    /// The time of the last heartbeat from SYSID_MYGCS, if one was heard.
+    pub fn gcs_last_seen(&self) -> Option<f64> {
+        self.gcs.last_seen()
+    }
+
+    /// Runs every check at `now` (call it at every control step).
+    pub fn update(&mut self, now: f64, boat: BoatState) -> FailsafeOutput {
+        let mut out = FailsafeOutput::default();
+        let s = self.settings;
+        let gcs_lost = self.gcs.lost(now, boat.armed, &s);
+        if let Some(t) = self
+            .event
+            .update(now, event::Source::Gcs, gcs_lost, boat.mode, &s)
+        {
+            match t {
+                event::Transition::Triggered { name } => {
+                    out.texts
+                        .push((Severity::Warning, format!("{name} Failsafe")));
+                    let continue_auto =
+                        boat.mode == Mode::Auto && s.gcs_enable == GcsEnable::ContinueInAuto;
+                    if continue_auto {
+                        out.texts.push((
+                            Severity::Warning,
+                            "Failsafe - Continuing Auto Mode".to_string(),
+                        ));
+                    } else {
+                        out.action = Some(s.action);
+                    }
+                }
+                event::Transition::Cleared { name } => {
+                    out.texts
+                        .push((Severity::Info, format!("{name} Failsafe Cleared")));
+                }
+            }
+        }
+        out
+    }
+
+    /// A failsafe condition holds now (HEARTBEAT system_status CRITICAL).
+    pub fn active(&self) -> bool {
+        self.event.active()
+    }
+
+    /// The GCS failsafe has taken (or declined) its action and its
+    /// condition still holds.
+    pub fn gcs_triggered(&self) -> bool {
+        self.event.triggered(event::Source::Gcs)
+    }
+}
+
+#[cfg(test)]
+mod tests;

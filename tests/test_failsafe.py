@@ -1,0 +1,130 @@
+"""The failsafes over the wire: the real `sitl run` binary, driven by
+pymavlink as a ground-station script would, with ArduPilot Rover's
+parameters. Times are measured on the boat's own (simulated) clock, from
+the `time_boot_ms` of the ATTITUDE stream (asked for at 20 Hz), so that a
+loaded machine does not move them."""
+import os
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+
+from conftest import wait_heartbeat  # noqa: E402
+from mission_gcs import HOME, item, offset, upload  # noqa: E402
+from vehicle_helpers import (BOAT, command, gcs_heartbeat, param_read, param_set,  # noqa: E402
+                             wait_for, wait_position_ok)
+
+pytestmark = pytest.mark.timeout(300)
+
+HOLD, AUTO = 4, 10
+
+
+def boat_ready(sitl_run, speedup="2"):
+    s = sitl_run(ships=1, speedup=speedup)
+    c = s.tcp(0)
+    wait_heartbeat(c)
+    wait_position_ok(c)
+    # ATTITUDE at 20 Hz: its time_boot_ms is the boat's clock.
+    ack = command(c, mav2.MAV_CMD_SET_MESSAGE_INTERVAL, mav2.MAVLINK_MSG_ID_ATTITUDE, 50_000)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    return s, c
+
+
+def sail_auto(c):
+    """Uploads home and two waypoints 300 m north, arms and starts AUTO."""
+    north = offset(*HOME, 300.0, 0.0)
+    items = [item(0, *HOME, current=1), item(1, *offset(*HOME, 150.0, 0.0)), item(2, *north)]
+    ack, _ = upload(c, items)
+    assert ack.type == mav2.MAV_MISSION_ACCEPTED
+    assert command(c, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
+    assert command(c, mav2.MAV_CMD_MISSION_START, 0, 0).result == mav2.MAV_RESULT_ACCEPTED
+    wait_for(c, "HEARTBEAT", lambda h: h.custom_mode == AUTO, what="HEARTBEAT in AUTO")
+
+
+class Clock:
+    """The boat's clock as its ATTITUDE stream shows it: every message is
+    read through `recv`, which keeps the stamp of the last ATTITUDE."""
+
+    def __init__(self, conn):
+        self.conn = conn
+        self.last_ms = None
+
+    def recv(self, timeout=0.2):
+        m = self.conn.recv_match(blocking=True, timeout=timeout)
+        if m is not None and m.get_srcSystem() == BOAT and m.get_type() == "ATTITUDE":
+            self.last_ms = m.time_boot_ms
+        return m
+
+    def next_stamp(self, timeout=5.0):
+        """The stamp of the next ATTITUDE to arrive."""
+        before = self.last_ms
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            m = self.recv()
+            if m is not None and m.get_type() == "ATTITUDE" and m.get_srcSystem() == BOAT:
+                return m.time_boot_ms
+        pytest.fail(f"no ATTITUDE within {timeout} s (last {before})")
+
+
+def test_gcs_loss_in_auto_leaves_auto_for_the_fs_action_mode(sitl_run):
+    s, c = boat_ready(sitl_run)
+    assert param_set(c, "FS_GCS_ENABLE", 1).param_value == 1
+    assert param_set(c, "FS_ACTION", 2).param_value == 2  # Hold, Rover's default
+    gcs_timeout = param_read(c, "FS_GCS_TIMEOUT").param_value
+    fs_timeout = param_read(c, "FS_TIMEOUT").param_value
+    assert (gcs_timeout, fs_timeout) == (5.0, 1.5)  # Rover's defaults
+    sail_auto(c)
+
+    clock = Clock(c)
+    clock.next_stamp()
+    # The last heartbeat: handled by the boat at a time between the stamp
+    # before it was sent (s0) and the first one after (s1).
+    s0 = clock.last_ms
+    gcs_heartbeat(c)
+    s1 = clock.next_stamp()
+    texts, a0, a1 = [], None, None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and a1 is None:
+        m = clock.recv()
+        if m is None or m.get_srcSystem() != BOAT:
+            continue
+        if m.get_type() == "STATUSTEXT":
+            texts.append((m.severity, m.text))
+            if m.text == "GCS Failsafe":
+                a0 = clock.last_ms
+                a1 = clock.next_stamp()
+        if m.get_type() == "HEARTBEAT":
+            assert m.custom_mode == AUTO or a0 is not None, "left AUTO before the failsafe"
+    assert a1 is not None, f"no GCS failsafe within 60 s: {texts}"
+    assert (mav2.MAV_SEVERITY_WARNING, "GCS Failsafe") in texts
+    earliest, latest = (a0 - s1) / 1000.0, (a1 - s0) / 1000.0
+    print(f"GCS failsafe {earliest:.2f}..{latest:.2f} s after the last heartbeat "
+          f"(FS_GCS_TIMEOUT {gcs_timeout} + FS_TIMEOUT {fs_timeout})")
+    # Rover's timing: FS_GCS_TIMEOUT without a heartbeat is the condition,
+    # FS_TIMEOUT more of it takes FS_ACTION; one second of margin.
+    assert earliest >= gcs_timeout + fs_timeout - 0.2, (earliest, latest)
+    assert latest <= gcs_timeout + fs_timeout + 1.0, (earliest, latest)
+
+    # Now in HOLD, and the heartbeat says CRITICAL while the GCS is lost.
+    hb = wait_for_no_gcs(clock, "HEARTBEAT", lambda h: h.custom_mode == HOLD)
+    assert hb.system_status == mav2.MAV_STATE_CRITICAL
+    # The GCS comes back: cleared, told at INFO, the boat stays in HOLD.
+    t = wait_for(c, "STATUSTEXT", lambda m: m.text == "GCS Failsafe Cleared")
+    assert t.severity == mav2.MAV_SEVERITY_INFO
+    hb = wait_for(c, "HEARTBEAT", lambda h: h.system_status != mav2.MAV_STATE_CRITICAL)
+    assert hb.custom_mode == HOLD
+    c.close()
+    s.stop()
+    assert "GCS Failsafe" in s.log()
+
+
+def wait_for_no_gcs(clock, mtype, cond, timeout=10.0):
+    """Like `wait_for`, but without sending heartbeats."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        m = clock.recv()
+        if m is not None and m.get_srcSystem() == BOAT and m.get_type() == mtype and cond(m):
+            return m
+    pytest.fail(f"no {mtype} within {timeout} s")
