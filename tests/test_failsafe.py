@@ -128,3 +128,43 @@ def wait_for_no_gcs(clock, mtype, cond, timeout=10.0):
         if m is not None and m.get_srcSystem() == BOAT and m.get_type() == mtype and cond(m):
             return m
     pytest.fail(f"no {mtype} within {timeout} s")
+
+
+def test_a_weak_cell_makes_its_bank_low_and_takes_batt_fs_low_act(sitl_run):
+    s, c = boat_ready(sitl_run)
+    assert param_set(c, "BATT_FS_LOW_ACT", 2).param_value == 2  # Hold
+    timer = param_read(c, "BATT_LOW_TIMER").param_value
+    low_v = param_read(c, "BATT_LOW_VOLT").param_value
+    assert (timer, low_v) == (10.0, 14.0)
+    sail_auto(c)
+    battery = mav2.MAV_SYS_STATUS_SENSOR_BATTERY
+    st = wait_for(c, "SYS_STATUS")
+    assert st.onboard_control_sensors_health & battery, "battery unhealthy before the fault"
+
+    # Cell 1 of bank 1 reads 0.8 V low: under 14 / 4 = 3.5 V, the pack
+    # still above 14 V.
+    clock = Clock(c)
+    clock.next_stamp()
+    s0 = clock.last_ms
+    assert param_set(c, "SIM_BATT_WEAK_V", 0.8).param_value == pytest.approx(0.8)
+    text = wait_for(c, "STATUSTEXT", lambda m: m.text.startswith("Battery 1 is low"),
+                    timeout=60.0)
+    a1 = clock.next_stamp()
+    assert text.severity == mav2.MAV_SEVERITY_WARNING
+    print(f"{text.text}: {(a1 - s0) / 1000.0:.2f} s after the weak cell "
+          f"(BATT_LOW_TIMER {timer})")
+    assert (a1 - s0) / 1000.0 <= timer + 2.0
+    wait_for(c, "HEARTBEAT", lambda h: h.custom_mode == HOLD, what="HEARTBEAT in HOLD")
+    bs = wait_for(c, "BATTERY_STATUS", lambda m: m.id == 0)
+    assert bs.charge_state == mav2.MAV_BATTERY_CHARGE_STATE_LOW
+    assert bs.voltages[0] < 3500 and sum(bs.voltages[:4]) > 14000, bs.voltages[:4]
+    assert wait_for(c, "BATTERY_STATUS", lambda m: m.id == 1).charge_state \
+        == mav2.MAV_BATTERY_CHARGE_STATE_OK
+    st = wait_for(c, "SYS_STATUS")
+    assert st.onboard_control_sensors_present & battery
+    assert not st.onboard_control_sensors_health & battery
+    assert wait_for(c, "HEARTBEAT").system_status == mav2.MAV_STATE_CRITICAL
+    c.close()
+    s.stop()
+    assert "Battery 1 is low" in s.log()
+

@@ -120,6 +120,7 @@ impl Autopilot {
         g.extend(modes::PARAM_GROUPS);
         g.push(formation::PARAMS);
         g.push(failsafe::PARAMS);
+        g.push(failsafe::battery::PARAMS);
         g
     }
 
@@ -328,12 +329,13 @@ impl Autopilot {
         let boat = BoatState {
             armed: self.armed,
             mode: self.mode(),
+            battery: self.battery,
         };
         let out = self.failsafe.update(now, boat);
         for (severity, text) in out.texts {
             self.text(severity, text);
         }
-        if let Some(action) = out.action {
+        for action in out.actions {
             self.failsafe_action(now, action);
         }
     }

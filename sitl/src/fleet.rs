@@ -36,6 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use tokio::sync::Notify;
 
 use crate::boat::{SimBoat, SimConfig, Truth};
+use crate::sim_params::SimFaults;
 
 /// Simulation step, s (the vessel model's 100 Hz).
 pub const SIM_DT: f64 = 0.01;
@@ -282,7 +283,7 @@ impl Boat {
         sim_config.initial.psi = config.heading_rad;
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
         // Parameters and plans of the last run; SYSID_THISMAV is the fleet's.
-        let mut storage = BoatStorage::new(&state_dir);
+        let mut storage = BoatStorage::new(&state_dir).with_params([crate::sim_params::PARAMS]);
         let (vehicle, problems) = storage.open_boat(Some(sysid), sim.time());
         for p in problems {
             tracing::warn!(sysid, "{p}");
@@ -382,8 +383,11 @@ impl Boat {
         let now = self.sim.time();
         self.receive(now);
         self.sim.step(&self.cmd, &mut self.measurements);
-        for m in self.measurements.drain(..) {
-            self.vehicle.backend_mut().handle_measurement(&m);
+        let faults = SimFaults::from_params(self.vehicle.backend().params());
+        for mut m in self.measurements.drain(..) {
+            if faults.apply(&mut m) {
+                self.vehicle.backend_mut().handle_measurement(&m);
+            }
         }
         let t = self.sim.time();
         // Half a step of slack: times are multiples of SIM_DT up to rounding.

@@ -27,5 +27,6 @@ pub mod nav_report;
 pub mod run;
 pub mod seabed;
 pub mod sensors;
+pub mod sim_params;
 pub mod track_report;
 pub mod vessel;

@@ -11,13 +11,20 @@
 //! - [`gcs`]: the ground-station heartbeat watch (FS_GCS_ENABLE,
 //!   FS_GCS_TIMEOUT, SYSID_MYGCS): only heartbeats from SYSID_MYGCS count,
 //!   and only once one has been heard and while the boat is armed.
+//! - [`battery`]: low and critical per bank and per cell (BATT_LOW_VOLT,
+//!   BATT_CRT_VOLT, BATT_LOW_TIMER, BATT_FS_LOW_ACT, BATT_FS_CRT_ACT), as
+//!   ArduPilot's battery monitor.
 
+pub mod battery;
 pub mod event;
 pub mod gcs;
 
 use crate::autopilot::Severity;
 use crate::modes::Mode;
 use crate::params::{ParamDef, ParamStore};
+use crate::sensors::BatterySample;
+
+pub use battery::{BatteryLevel, BatterySettings, BatteryWatch};
 
 pub use event::FailsafeEvent;
 pub use gcs::GcsWatch;
@@ -118,6 +125,7 @@ pub struct FailsafeSettings {
     pub gcs_enable: GcsEnable,
     pub gcs_timeout_s: f64,
     pub my_gcs: u8,
+    pub battery: BatterySettings,
 }
 
 impl FailsafeSettings {
@@ -133,22 +141,25 @@ impl FailsafeSettings {
             },
             gcs_timeout_s: f64::from(p.get("FS_GCS_TIMEOUT")),
             my_gcs: p.get("SYSID_MYGCS") as u8,
+            battery: BatterySettings::from_params(p),
         }
     }
 }
 
 /// What the boat is doing, as the failsafes need to know it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoatState {
     pub armed: bool,
     pub mode: Mode,
+    /// The latest battery monitor reading.
+    pub battery: Option<BatterySample>,
 }
 
 /// What the failsafes ask of the autopilot on one step.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FailsafeOutput {
-    /// Take this action now.
-    pub action: Option<FsAction>,
+    /// Take these actions now, in order.
+    pub actions: Vec<FsAction>,
     /// Lines for the operator.
     pub texts: Vec<(Severity, String)>,
 }
@@ -160,6 +171,7 @@ pub struct Failsafes {
     gcs: GcsWatch,
     /// Rover's failsafe event (GCS loss is its one source here).
     event: FailsafeEvent,
+    battery: BatteryWatch,
 }
 
 impl Failsafes {
@@ -168,6 +180,7 @@ impl Failsafes {
             settings,
             gcs: GcsWatch::default(),
             event: FailsafeEvent::default(),
+            battery: BatteryWatch::default(),
         }
     }
 
@@ -202,7 +215,7 @@ impl Failsafes {
                             "Failsafe - Continuing Auto Mode".to_string(),
                         ));
                     } else {
-                        out.action = Some(s.action);
+                        out.actions.push(s.action);
                     }
                 }
                 event::Transition::Cleared { name } => {
@@ -211,12 +224,28 @@ impl Failsafes {
                 }
             }
         }
+        let events = self
+            .battery
+            .update(now, boat.battery.as_ref(), boat.armed, &s.battery);
+        for e in events {
+            let severity = match e.level {
+                BatteryLevel::Critical => Severity::Critical,
+                _ => Severity::Warning,
+            };
+            out.texts.push((severity, e.text()));
+            out.actions.push(e.action);
+        }
         out
+    }
+
+    /// Each battery bank's failsafe level.
+    pub fn battery_levels(&self) -> [BatteryLevel; 2] {
+        self.battery.levels()
     }
 
     /// A failsafe condition holds now (HEARTBEAT system_status CRITICAL).
     pub fn active(&self) -> bool {
-        self.event.active()
+        self.event.active() || self.battery_levels().iter().any(|&l| l != BatteryLevel::Ok)
     }
 
     /// The GCS failsafe has taken (or declined) its action and its

@@ -3,7 +3,7 @@
 use super::*;
 
 fn settings(enable: f32, action: f32) -> FailsafeSettings {
-    let mut p = ParamStore::new([PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
     p.set("FS_GCS_ENABLE", enable).unwrap();
     p.set("FS_ACTION", action).unwrap();
     FailsafeSettings::from_params(&p)
@@ -12,6 +12,7 @@ fn settings(enable: f32, action: f32) -> FailsafeSettings {
 const AUTO_ARMED: BoatState = BoatState {
     armed: true,
     mode: Mode::Auto,
+    battery: None,
 };
 
 /// Steps `fs` at 20 Hz from `t0` to `t1` in `boat`; returns the first
@@ -34,7 +35,7 @@ fn run(fs: &mut Failsafes, t0: f64, t1: f64, boat: BoatState) -> Vec<(f64, Fails
 
 #[test]
 fn defaults_are_rovers() {
-    let p = ParamStore::new([PARAMS]);
+    let p = ParamStore::new([PARAMS, battery::PARAMS]);
     let s = FailsafeSettings::from_params(&p);
     assert_eq!(s.action, FsAction::Hold);
     assert_eq!(s.timeout_s, 1.5);
@@ -45,7 +46,7 @@ fn defaults_are_rovers() {
 
 #[test]
 fn bad_values_are_refused_with_a_reason() {
-    let mut p = ParamStore::new([PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
     for (name, v) in [
         ("FS_ACTION", 6.0),
         ("FS_ACTION", 1.5),
@@ -67,7 +68,7 @@ fn gcs_loss_in_auto_holds_after_the_gcs_timeout_and_fs_timeout() {
     let (t, o) = &steps[0];
     // Condition at 15.0 s (FS_GCS_TIMEOUT 5), action after FS_TIMEOUT 1.5.
     assert!((*t - 16.55).abs() < 1e-6, "{t}");
-    assert_eq!(o.action, Some(FsAction::Hold));
+    assert_eq!(o.actions.first().copied(), Some(FsAction::Hold));
     assert_eq!(
         o.texts,
         vec![(Severity::Warning, "GCS Failsafe".to_string())]
@@ -93,20 +94,27 @@ fn disabled_never_heard_disarmed_or_another_system_does_nothing() {
     let disarmed = BoatState {
         armed: false,
         mode: Mode::Auto,
+        battery: None,
     };
     assert!(run(&mut fs, 0.0, 30.0, disarmed).is_empty());
 }
 
 #[test]
 fn a_coordinator_counts_as_the_gcs_when_sysid_mygcs_names_it() {
-    let mut p = ParamStore::new([PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
     p.set("FS_GCS_ENABLE", 1.0).unwrap();
     p.set("SYSID_MYGCS", 200.0).unwrap();
     let mut fs = Failsafes::new(FailsafeSettings::from_params(&p));
     fs.heard_heartbeat(0.0, 255); // a GCS that is not "my" GCS
     for k in 0..40 {
         fs.heard_heartbeat(f64::from(k), 200);
-        assert_eq!(fs.update(f64::from(k) + 0.5, AUTO_ARMED).action, None);
+        assert_eq!(
+            fs.update(f64::from(k) + 0.5, AUTO_ARMED)
+                .actions
+                .first()
+                .copied(),
+            None
+        );
     }
     let steps = run(&mut fs, 39.5, 60.0, AUTO_ARMED);
     assert!((steps[0].0 - (39.0 + 5.0 + 1.5 + 0.05)).abs() < 0.051);
@@ -118,7 +126,7 @@ fn continue_in_auto_keeps_the_mission_and_says_so_but_acts_in_other_modes() {
     fs.heard_heartbeat(0.0, 255);
     let steps = run(&mut fs, 0.0, 20.0, AUTO_ARMED);
     assert_eq!(steps.len(), 1);
-    assert_eq!(steps[0].1.action, None);
+    assert_eq!(steps[0].1.actions.first().copied(), None);
     assert!(steps[0]
         .1
         .texts
@@ -129,9 +137,10 @@ fn continue_in_auto_keeps_the_mission_and_says_so_but_acts_in_other_modes() {
     let guided = BoatState {
         armed: true,
         mode: Mode::Guided,
+        battery: None,
     };
     let steps = run(&mut fs, 0.0, 20.0, guided);
-    assert_eq!(steps[0].1.action, Some(FsAction::Rtl));
+    assert_eq!(steps[0].1.actions.first().copied(), Some(FsAction::Rtl));
 }
 
 #[test]
@@ -139,22 +148,27 @@ fn no_action_in_rtl_or_hold_and_recovery_is_told_without_giving_the_mode_back() 
     for mode in [Mode::Rtl, Mode::Hold] {
         let mut fs = Failsafes::new(settings(1.0, 2.0));
         fs.heard_heartbeat(0.0, 255);
-        let boat = BoatState { armed: true, mode };
+        let boat = BoatState {
+            armed: true,
+            mode,
+            battery: None,
+        };
         assert!(run(&mut fs, 0.0, 30.0, boat).is_empty(), "{mode}");
         assert!(fs.active(), "the condition is there, the action is not");
     }
     let mut fs = Failsafes::new(settings(1.0, 1.0));
     fs.heard_heartbeat(0.0, 255);
     let steps = run(&mut fs, 0.0, 10.0, AUTO_ARMED);
-    assert_eq!(steps[0].1.action, Some(FsAction::Rtl));
+    assert_eq!(steps[0].1.actions.first().copied(), Some(FsAction::Rtl));
     // The GCS comes back: cleared, told at INFO, no action.
     fs.heard_heartbeat(10.0, 255);
     let rtl = BoatState {
         armed: true,
         mode: Mode::Rtl,
+        battery: None,
     };
     let o = fs.update(10.05, rtl);
-    assert_eq!(o.action, None);
+    assert_eq!(o.actions.first().copied(), None);
     assert_eq!(
         o.texts,
         vec![(Severity::Info, "GCS Failsafe Cleared".to_string())]
@@ -191,4 +205,156 @@ fn every_action_number_is_rovers() {
         assert_eq!(a.modes(), modes);
     }
     assert_eq!(FsAction::from_number(6.0), None);
+}
+
+fn bank(cells: [f64; 4], mah: f64) -> crate::sensors::BatteryBank {
+    crate::sensors::BatteryBank {
+        cells_v: cells,
+        current_a: 2.0,
+        consumed_mah: mah,
+        capacity_mah: 10_800.0,
+    }
+}
+
+fn sample(t: f64, a: [f64; 4], b: [f64; 4]) -> BatterySample {
+    BatterySample {
+        t,
+        banks: [bank(a, 1200.0), bank(b, 1100.0)],
+    }
+}
+
+fn battery_fs(params: &[(&str, f32)]) -> Failsafes {
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
+    for (name, v) in params {
+        p.set(name, *v).unwrap();
+    }
+    Failsafes::new(FailsafeSettings::from_params(&p))
+}
+
+fn auto_with(battery: BatterySample) -> BoatState {
+    BoatState {
+        armed: true,
+        mode: Mode::Auto,
+        battery: Some(battery),
+    }
+}
+
+#[test]
+fn battery_defaults_are_ardupilots_with_this_boats_low_voltage() {
+    let p = ParamStore::new([battery::PARAMS]);
+    let s = BatterySettings::from_params(&p);
+    assert_eq!(s.low_v, 14.0);
+    assert_eq!(s.critical_v, 0.0);
+    assert_eq!(s.timer_s, 10.0);
+    assert_eq!(s.low_action, FsAction::Nothing);
+    assert_eq!(s.critical_action, FsAction::Nothing);
+    let mut p = p;
+    assert!(p.set("BATT_FS_LOW_ACT", 6.0).is_err());
+    assert!(p.set("BATT_LOW_TIMER", -1.0).is_err());
+    assert!(p.set("BATT_CRT_VOLT", f32::NAN).is_err());
+}
+
+#[test]
+fn a_weak_cell_in_a_sound_pack_makes_its_bank_low_after_batt_low_timer() {
+    let mut fs = battery_fs(&[("BATT_FS_LOW_ACT", 2.0)]);
+    // Bank 2's cell 3 reads 3.30 V: the pack (15.90 V) is above 14 V, the
+    // cell below 14 / 4 = 3.5 V.
+    let weak = sample(0.0, [4.0; 4], [4.2, 4.2, 3.3, 4.2]);
+    let mut fired = None;
+    for k in 0..400 {
+        let t = 0.05 * f64::from(k);
+        let o = fs.update(t, auto_with(weak));
+        if !o.texts.is_empty() {
+            fired = Some((t, o));
+            break;
+        }
+    }
+    let (t, o) = fired.expect("no battery failsafe");
+    assert!(t > 10.0 && t <= 10.051, "{t}");
+    assert_eq!(
+        o.texts,
+        vec![(
+            Severity::Warning,
+            "Battery 2 is low 15.90V used 1100 mAh".to_string()
+        )]
+    );
+    assert_eq!(o.actions, vec![FsAction::Hold]);
+    assert_eq!(fs.battery_levels(), [BatteryLevel::Ok, BatteryLevel::Low]);
+    assert!(fs.active());
+    // Told once; the level stays when the cell recovers (as ArduPilot:
+    // until restart).
+    let good = sample(20.0, [4.0; 4], [4.0; 4]);
+    for k in 0..100 {
+        let o = fs.update(11.0 + 0.05 * f64::from(k), auto_with(good));
+        assert!(o.texts.is_empty() && o.actions.is_empty());
+    }
+    assert_eq!(fs.battery_levels()[1], BatteryLevel::Low);
+}
+
+#[test]
+fn critical_follows_low_per_bank_with_its_own_action() {
+    let mut fs = battery_fs(&[
+        ("BATT_CRT_VOLT", 13.2),
+        ("BATT_FS_LOW_ACT", 2.0),
+        ("BATT_FS_CRT_ACT", 1.0),
+        ("BATT_LOW_TIMER", 2.0),
+    ]);
+    let low = sample(0.0, [3.45; 4], [4.0; 4]); // 13.8 V: low
+    let mut texts = Vec::new();
+    let mut actions = Vec::new();
+    for k in 0..100 {
+        let o = fs.update(0.05 * f64::from(k), auto_with(low));
+        texts.extend(o.texts);
+        actions.extend(o.actions);
+    }
+    let crit = sample(5.0, [3.2; 4], [4.0; 4]); // 12.8 V: critical
+    for k in 100..200 {
+        let o = fs.update(0.05 * f64::from(k), auto_with(crit));
+        texts.extend(o.texts);
+        actions.extend(o.actions);
+    }
+    assert_eq!(
+        texts,
+        vec![
+            (
+                Severity::Warning,
+                "Battery 1 is low 13.80V used 1200 mAh".to_string()
+            ),
+            (
+                Severity::Critical,
+                "Battery 1 is critical 12.80V used 1200 mAh".to_string()
+            ),
+        ]
+    );
+    assert_eq!(actions, vec![FsAction::Hold, FsAction::Rtl]);
+    assert_eq!(
+        fs.battery_levels(),
+        [BatteryLevel::Critical, BatteryLevel::Ok]
+    );
+}
+
+#[test]
+fn the_battery_is_checked_only_while_armed_and_a_short_dip_is_forgiven() {
+    let mut fs = battery_fs(&[]);
+    let weak = sample(0.0, [3.3; 4], [3.3; 4]);
+    let disarmed = BoatState {
+        armed: false,
+        mode: Mode::Hold,
+        battery: Some(weak),
+    };
+    for k in 0..400 {
+        assert!(fs.update(0.05 * f64::from(k), disarmed).texts.is_empty());
+    }
+    // Armed: 9 s low, 1 s good, 9 s low: never 10 s in a row.
+    let good = sample(0.0, [4.0; 4], [4.0; 4]);
+    for k in 0..380 {
+        let t = 20.0 + 0.05 * f64::from(k);
+        let b = if (29.0..30.0).contains(&t) {
+            good
+        } else {
+            weak
+        };
+        assert!(fs.update(t, auto_with(b)).texts.is_empty(), "{t}");
+    }
+    assert_eq!(fs.battery_levels(), [BatteryLevel::Ok; 2]);
 }

@@ -201,6 +201,8 @@ pub struct VehicleSnapshot {
     pub position: Option<PositionEstimate>,
     pub gps: Option<GpsFix>,
     pub battery: Option<BatterySample>,
+    /// Each bank's battery failsafe level (BATTERY_STATUS charge_state).
+    pub battery_levels: [crate::failsafe::BatteryLevel; 2],
     pub depth: Option<DepthReading>,
     pub home: Option<Geo>,
     pub nav: Option<NavOutput>,
@@ -225,6 +227,7 @@ impl VehicleSnapshot {
             position: None,
             gps: None,
             battery: None,
+            battery_levels: Default::default(),
             depth: None,
             home: None,
             nav: None,

@@ -11,6 +11,7 @@ use mission::item::{MissionPlan, MissionType};
 use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
 
 use crate::autopilot::{Autopilot, AutopilotEvent, Mode};
+use crate::failsafe::BatteryLevel;
 use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::FixType;
 
@@ -61,10 +62,6 @@ pub fn boat_vehicle(
 /// as ArduPilot answers them.
 fn refusal(r: crate::autopilot::Refusal) -> Refusal {
     Refusal::failed(r.reason)
-}
-
-fn pack_v(b: &crate::sensors::BatteryBank) -> f64 {
-    b.cells_v.iter().sum()
 }
 
 impl VehicleBackend for Autopilot {
@@ -120,6 +117,8 @@ impl VehicleBackend for Autopilot {
             .gps
             .is_some_and(|g| g.fix >= FixType::Fix3d && now - g.t <= GPS_STALE_S);
         let batt_low = f64::from(self.params().get("BATT_LOW_VOLT"));
+        let levels = self.failsafe().battery_levels();
+        s.battery_levels = levels;
         let prearm_ok = h.attitude_ok && (!mode.needs_position() || position_ok);
         s.health = Health {
             gyro: Subsystem::fitted(h.attitude_ok),
@@ -132,7 +131,9 @@ impl VehicleBackend for Autopilot {
             },
             ahrs: Subsystem::fitted(h.attitude_ok && h.initialised),
             battery: match &s.battery {
-                Some(b) => Subsystem::fitted(b.banks.iter().all(|b| pack_v(b) >= batt_low)),
+                Some(b) => Subsystem::fitted(b.banks.iter().zip(levels).all(|(b, l)| {
+                    l == BatteryLevel::Ok && !crate::failsafe::battery::below(b, batt_low)
+                })),
                 None => Subsystem::ABSENT,
             },
             depth: match &s.depth {

@@ -105,27 +105,17 @@ pub trait MissionEndpoint<B> {
     }
 }
 
-/// Vehicle-level parameters (declared here, read by the vehicle and the
-/// battery monitor). FOLLOW's FOLL_* belong to `modes::follow`; the
-/// failsafes' FS_* and SYSID_MYGCS to `crate::failsafe`, which reads them:
-/// a parameter shown to users must do what it says.
-pub const PARAMS: &[ParamDef] = &[
-    ParamDef::int(
-        "SYSID_THISMAV",
-        1.0,
-        254.0,
-        1.0,
-        "MAVLink system id of this vehicle (applies at restart)",
-    ),
-    ParamDef::real(
-        "BATT_LOW_VOLT",
-        "V",
-        0.0,
-        30.0,
-        14.0,
-        "pack voltage below which a battery bank is low (4S: 3.5 V per cell)",
-    ),
-];
+/// Vehicle-level parameters (declared here, read by the vehicle). FOLLOW's
+/// FOLL_* belong to `modes::follow`; the failsafes' FS_*, SYSID_MYGCS and
+/// BATT_* to `crate::failsafe`, which reads them: a parameter shown to
+/// users must do what it says.
+pub const PARAMS: &[ParamDef] = &[ParamDef::int(
+    "SYSID_THISMAV",
+    1.0,
+    254.0,
+    1.0,
+    "MAVLink system id of this vehicle (applies at restart)",
+)];
 
 /// Every parameter group the vehicle declares: merge them into the
 /// backend's store with the other subsystems' groups.

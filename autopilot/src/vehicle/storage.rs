@@ -28,7 +28,7 @@ use mission::item::{MissionPlan, MissionType};
 use mission::store::{PlanStore, StoreError};
 
 use crate::autopilot::Autopilot;
-use crate::params::{ParamStore, PersistError, PARAM_FILE};
+use crate::params::{ParamDef, ParamStore, PersistError, PARAM_FILE};
 
 use super::backend::{Severity, VehicleBackend};
 use super::boat::{boat_vehicle, param_defs};
@@ -65,6 +65,8 @@ pub struct BoatStorage {
     /// Why the parameter file must not be written over (it could not be
     /// read at start), if so.
     params_kept: Option<String>,
+    /// Parameter groups the host adds to the boat's (the simulator's SIM_*).
+    extra_params: Vec<&'static [ParamDef]>,
 }
 
 /// What was found when opening: the store to run with, the plans, and the
@@ -83,7 +85,14 @@ impl BoatStorage {
             plans: PlanStore::new(dir.clone()),
             dir,
             params_kept: None,
+            extra_params: Vec::new(),
         }
+    }
+
+    /// Adds parameter groups of the host's to every store this opens.
+    pub fn with_params(mut self, groups: impl IntoIterator<Item = &'static [ParamDef]>) -> Self {
+        self.extra_params.extend(groups);
+        self
     }
 
     pub fn dir(&self) -> &Path {
@@ -108,7 +117,11 @@ impl BoatStorage {
                 self.dir.display()
             ));
         }
-        let mut params = ParamStore::new(param_defs());
+        let mut params = ParamStore::new(
+            param_defs()
+                .into_iter()
+                .chain(self.extra_params.iter().copied()),
+        );
         let path = self.params_path();
         self.params_kept = None;
         match params.load(&path) {

@@ -361,10 +361,19 @@ pub fn battery_status(s: &VehicleSnapshot, cx: &Context) -> Vec<MavMessage> {
                 *slot = sat_u16(v * 1000.0).min(u16::MAX - 1);
             }
             let pack_v: f64 = bank.cells_v.iter().sum();
-            let charge_state = if pack_v < cx.batt_low_volt {
-                MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW
-            } else {
-                MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK
+            let charge_state = match s.battery_levels[i] {
+                crate::failsafe::BatteryLevel::Critical => {
+                    MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL
+                }
+                crate::failsafe::BatteryLevel::Low => {
+                    MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW
+                }
+                crate::failsafe::BatteryLevel::Ok if pack_v < cx.batt_low_volt => {
+                    MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW
+                }
+                crate::failsafe::BatteryLevel::Ok => {
+                    MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK
+                }
             };
             MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
                 current_consumed: bank.consumed_mah.round() as i32,
