@@ -164,7 +164,68 @@ def test_a_weak_cell_makes_its_bank_low_and_takes_batt_fs_low_act(sitl_run):
     assert st.onboard_control_sensors_present & battery
     assert not st.onboard_control_sensors_health & battery
     assert wait_for(c, "HEARTBEAT").system_status == mav2.MAV_STATE_CRITICAL
+
+    # Disarmed, it refuses to arm on the weak cell, and says why.
+    assert command(c, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mav2.MAV_RESULT_ACCEPTED
+    pre = refused_arming(c)
+    print(f"arming refused: {pre}")
+    assert pre == "PreArm: Battery 1 low voltage failsafe"
     c.close()
     s.stop()
     assert "Battery 1 is low" in s.log()
 
+
+def refused_arming(c):
+    """Asks to arm; asserts COMMAND_ACK FAILED and a disarmed boat, and
+    returns the PreArm text that said why."""
+    c.mav.command_long_send(BOAT, 1, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    texts, ack = [], None
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (ack is None or not texts):
+        m = c.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
+        if m is None or m.get_srcSystem() != BOAT:
+            continue
+        if m.get_type() == "STATUSTEXT" and m.text.startswith("PreArm:"):
+            texts.append(m.text)
+        elif m.get_type() == "COMMAND_ACK" and m.command == mav2.MAV_CMD_COMPONENT_ARM_DISARM:
+            ack = m
+    assert ack is not None and ack.result == mav2.MAV_RESULT_FAILED, ack
+    assert texts, "no PreArm text"
+    hb = wait_for(c, "HEARTBEAT")
+    assert not hb.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED
+    return texts[0]
+
+
+
+def test_gps_loss_is_an_ekf_failsafe_and_arming_is_refused_with_the_reason(sitl_run):
+    s, c = boat_ready(sitl_run)
+    assert param_read(c, "FS_EKF_ACTION").param_value == 1  # Hold
+    thresh = param_read(c, "FS_EKF_THRESH").param_value
+    assert thresh == pytest.approx(0.8)
+    sail_auto(c)
+    gps, ahrs = mav2.MAV_SYS_STATUS_SENSOR_GPS, mav2.MAV_SYS_STATUS_AHRS
+    st = wait_for(c, "SYS_STATUS")
+    assert st.onboard_control_sensors_health & gps and st.onboard_control_sensors_health & ahrs
+
+    # ArduPilot SITL's SIM_GPS_DISABLE: no fix reaches the autopilot.
+    clock = Clock(c)
+    clock.next_stamp()
+    s0 = clock.last_ms
+    assert param_set(c, "SIM_GPS_DISABLE", 1).param_value == 1
+    t = wait_for(c, "STATUSTEXT", lambda m: m.text == "EKF failsafe!", timeout=60.0)
+    print(f"EKF failsafe at most {(clock.next_stamp() - s0) / 1000.0:.2f} s after the GPS was cut")
+    assert t.severity == mav2.MAV_SEVERITY_CRITICAL
+    wait_for(c, "HEARTBEAT", lambda h: h.custom_mode == HOLD, what="HEARTBEAT in HOLD")
+    st = wait_for(c, "SYS_STATUS", lambda m: not m.onboard_control_sensors_health & gps)
+    assert st.onboard_control_sensors_present & gps
+    assert not st.onboard_control_sensors_health & ahrs, "AHRS healthy in EKF failsafe"
+    assert wait_for(c, "HEARTBEAT").system_status == mav2.MAV_STATE_CRITICAL
+
+    # Disarmed, the boat refuses to arm while the GPS is out, and says why.
+    assert command(c, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mav2.MAV_RESULT_ACCEPTED
+    pre = refused_arming(c)
+    print(f"arming refused: {pre}")
+    assert pre == "PreArm: GPS 1: Bad fix"
+    c.close()
+    s.stop()
+    assert "EKF failsafe!" in s.log()

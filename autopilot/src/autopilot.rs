@@ -121,6 +121,7 @@ impl Autopilot {
         g.push(formation::PARAMS);
         g.push(failsafe::PARAMS);
         g.push(failsafe::battery::PARAMS);
+        g.push(failsafe::ekf::PARAMS);
         g
     }
 
@@ -330,6 +331,7 @@ impl Autopilot {
             armed: self.armed,
             mode: self.mode(),
             battery: self.battery,
+            nav: self.nav.health(),
         };
         let out = self.failsafe.update(now, boat);
         for (severity, text) in out.texts {
@@ -428,6 +430,9 @@ impl Autopilot {
             if self.mode.mode().needs_position() && self.nav_state().is_none() {
                 return Err(self.refuse("PreArm: position estimate not usable"));
             }
+            if let Some(reason) = self.prearm_failsafes(_now) {
+                return Err(self.refuse(&reason));
+            }
         }
         if self.home.is_none() {
             if let (Some(_), Some(g)) = (self.nav_state(), self.nav.estimate().geo) {
@@ -438,6 +443,36 @@ impl Autopilot {
         self.tracking = false;
         self.text(Severity::Info, "Armed");
         Ok(())
+    }
+
+    /// The pre-arm checks of the failsafes: what would fail safe at once
+    /// once armed refuses arming, with ArduPilot's words.
+    fn prearm_failsafes(&self, now: f64) -> Option<String> {
+        let s = &self.failsafe.settings;
+        if let Some(b) = &self.battery {
+            let levels = self.failsafe.battery_levels();
+            for (i, bank) in b.banks.iter().enumerate() {
+                let crit = levels[i] == failsafe::BatteryLevel::Critical
+                    || failsafe::battery::below(bank, s.battery.critical_v);
+                let low = levels[i] != failsafe::BatteryLevel::Ok
+                    || failsafe::battery::below(bank, s.battery.low_v);
+                if crit || low {
+                    let what = if crit { "critical" } else { "low" };
+                    return Some(format!("PreArm: Battery {} {what} voltage failsafe", i + 1));
+                }
+            }
+        }
+        let ekf_on = s.ekf.action != failsafe::ekf::EkfAction::Disabled && s.ekf.thresh > 0.0;
+        if ekf_on {
+            let fix = self
+                .gps
+                .filter(|g| now - g.t <= crate::vehicle::boat::GPS_STALE_S)
+                .is_some_and(|g| g.fix >= crate::sensors::FixType::Fix3d);
+            if !fix {
+                return Some("PreArm: GPS 1: Bad fix".to_string());
+            }
+        }
+        None
     }
 
     /// Disarms: always allowed on a boat, stopping the propellers is the

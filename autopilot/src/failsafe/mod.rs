@@ -14,8 +14,11 @@
 //! - [`battery`]: low and critical per bank and per cell (BATT_LOW_VOLT,
 //!   BATT_CRT_VOLT, BATT_LOW_TIMER, BATT_FS_LOW_ACT, BATT_FS_CRT_ACT), as
 //!   ArduPilot's battery monitor.
+//! - [`ekf`]: the EKF failsafe (FS_EKF_ACTION, FS_EKF_THRESH) on the
+//!   filter's innovation test ratios and whether its position is usable.
 
 pub mod battery;
+pub mod ekf;
 pub mod event;
 pub mod gcs;
 
@@ -25,6 +28,9 @@ use crate::params::{ParamDef, ParamStore};
 use crate::sensors::BatterySample;
 
 pub use battery::{BatteryLevel, BatterySettings, BatteryWatch};
+pub use ekf::{EkfSettings, EkfWatch};
+
+use crate::nav::NavHealth;
 
 pub use event::FailsafeEvent;
 pub use gcs::GcsWatch;
@@ -126,6 +132,7 @@ pub struct FailsafeSettings {
     pub gcs_timeout_s: f64,
     pub my_gcs: u8,
     pub battery: BatterySettings,
+    pub ekf: EkfSettings,
 }
 
 impl FailsafeSettings {
@@ -142,6 +149,7 @@ impl FailsafeSettings {
             gcs_timeout_s: f64::from(p.get("FS_GCS_TIMEOUT")),
             my_gcs: p.get("SYSID_MYGCS") as u8,
             battery: BatterySettings::from_params(p),
+            ekf: EkfSettings::from_params(p),
         }
     }
 }
@@ -153,6 +161,8 @@ pub struct BoatState {
     pub mode: Mode,
     /// The latest battery monitor reading.
     pub battery: Option<BatterySample>,
+    /// The navigator's health now.
+    pub nav: NavHealth,
 }
 
 /// What the failsafes ask of the autopilot on one step.
@@ -172,6 +182,7 @@ pub struct Failsafes {
     /// Rover's failsafe event (GCS loss is its one source here).
     event: FailsafeEvent,
     battery: BatteryWatch,
+    ekf: EkfWatch,
 }
 
 impl Failsafes {
@@ -181,6 +192,7 @@ impl Failsafes {
             gcs: GcsWatch::default(),
             event: FailsafeEvent::default(),
             battery: BatteryWatch::default(),
+            ekf: EkfWatch::default(),
         }
     }
 
@@ -235,6 +247,26 @@ impl Failsafes {
             out.texts.push((severity, e.text()));
             out.actions.push(e.action);
         }
+        let needs_position = boat.mode.needs_position();
+        match self
+            .ekf
+            .update(now, &boat.nav, boat.armed, needs_position, &s.ekf)
+        {
+            Some(ekf::EkfTransition::Triggered { warn, hold }) => {
+                if warn {
+                    out.texts.push((Severity::Critical, "EKF variance".into()));
+                }
+                out.texts.push((Severity::Critical, "EKF failsafe!".into()));
+                if hold {
+                    out.actions.push(FsAction::Hold);
+                }
+            }
+            Some(ekf::EkfTransition::Cleared) => {
+                out.texts
+                    .push((Severity::Critical, "EKF failsafe cleared".into()));
+            }
+            None => {}
+        }
         out
     }
 
@@ -245,7 +277,14 @@ impl Failsafes {
 
     /// A failsafe condition holds now (HEARTBEAT system_status CRITICAL).
     pub fn active(&self) -> bool {
-        self.event.active() || self.battery_levels().iter().any(|&l| l != BatteryLevel::Ok)
+        self.event.active()
+            || self.ekf.failsafe()
+            || self.battery_levels().iter().any(|&l| l != BatteryLevel::Ok)
+    }
+
+    /// The EKF failsafe holds.
+    pub fn ekf_failsafe(&self) -> bool {
+        self.ekf.failsafe()
     }
 
     /// The GCS failsafe has taken (or declined) its action and its

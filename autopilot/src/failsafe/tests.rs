@@ -1,19 +1,23 @@
 //! The failsafes on injected time.
 
 use super::*;
+use crate::nav::NavHealth;
 
 fn settings(enable: f32, action: f32) -> FailsafeSettings {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
     p.set("FS_GCS_ENABLE", enable).unwrap();
     p.set("FS_ACTION", action).unwrap();
     FailsafeSettings::from_params(&p)
 }
 
-const AUTO_ARMED: BoatState = BoatState {
-    armed: true,
-    mode: Mode::Auto,
-    battery: None,
-};
+fn auto_armed() -> BoatState {
+    BoatState {
+        armed: true,
+        mode: Mode::Auto,
+        battery: None,
+        nav: NavHealth::default(),
+    }
+}
 
 /// Steps `fs` at 20 Hz from `t0` to `t1` in `boat`; returns the first
 /// step with an action and its time.
@@ -35,7 +39,7 @@ fn run(fs: &mut Failsafes, t0: f64, t1: f64, boat: BoatState) -> Vec<(f64, Fails
 
 #[test]
 fn defaults_are_rovers() {
-    let p = ParamStore::new([PARAMS, battery::PARAMS]);
+    let p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
     let s = FailsafeSettings::from_params(&p);
     assert_eq!(s.action, FsAction::Hold);
     assert_eq!(s.timeout_s, 1.5);
@@ -46,7 +50,7 @@ fn defaults_are_rovers() {
 
 #[test]
 fn bad_values_are_refused_with_a_reason() {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
     for (name, v) in [
         ("FS_ACTION", 6.0),
         ("FS_ACTION", 1.5),
@@ -64,7 +68,7 @@ fn bad_values_are_refused_with_a_reason() {
 fn gcs_loss_in_auto_holds_after_the_gcs_timeout_and_fs_timeout() {
     let mut fs = Failsafes::new(settings(1.0, 2.0));
     fs.heard_heartbeat(10.0, 255);
-    let steps = run(&mut fs, 10.0, 30.0, AUTO_ARMED);
+    let steps = run(&mut fs, 10.0, 30.0, auto_armed());
     let (t, o) = &steps[0];
     // Condition at 15.0 s (FS_GCS_TIMEOUT 5), action after FS_TIMEOUT 1.5.
     assert!((*t - 16.55).abs() < 1e-6, "{t}");
@@ -82,11 +86,11 @@ fn disabled_never_heard_disarmed_or_another_system_does_nothing() {
     // FS_GCS_ENABLE 0.
     let mut fs = Failsafes::new(settings(0.0, 2.0));
     fs.heard_heartbeat(0.0, 255);
-    assert!(run(&mut fs, 0.0, 30.0, AUTO_ARMED).is_empty());
+    assert!(run(&mut fs, 0.0, 30.0, auto_armed()).is_empty());
     // No heartbeat from SYSID_MYGCS ever: only another system's.
     let mut fs = Failsafes::new(settings(1.0, 2.0));
     fs.heard_heartbeat(0.0, 7);
-    assert!(run(&mut fs, 0.0, 30.0, AUTO_ARMED).is_empty());
+    assert!(run(&mut fs, 0.0, 30.0, auto_armed()).is_empty());
     assert!(!fs.active());
     // Disarmed.
     let mut fs = Failsafes::new(settings(1.0, 2.0));
@@ -95,13 +99,14 @@ fn disabled_never_heard_disarmed_or_another_system_does_nothing() {
         armed: false,
         mode: Mode::Auto,
         battery: None,
+        nav: NavHealth::default(),
     };
     assert!(run(&mut fs, 0.0, 30.0, disarmed).is_empty());
 }
 
 #[test]
 fn a_coordinator_counts_as_the_gcs_when_sysid_mygcs_names_it() {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
     p.set("FS_GCS_ENABLE", 1.0).unwrap();
     p.set("SYSID_MYGCS", 200.0).unwrap();
     let mut fs = Failsafes::new(FailsafeSettings::from_params(&p));
@@ -109,14 +114,14 @@ fn a_coordinator_counts_as_the_gcs_when_sysid_mygcs_names_it() {
     for k in 0..40 {
         fs.heard_heartbeat(f64::from(k), 200);
         assert_eq!(
-            fs.update(f64::from(k) + 0.5, AUTO_ARMED)
+            fs.update(f64::from(k) + 0.5, auto_armed())
                 .actions
                 .first()
                 .copied(),
             None
         );
     }
-    let steps = run(&mut fs, 39.5, 60.0, AUTO_ARMED);
+    let steps = run(&mut fs, 39.5, 60.0, auto_armed());
     assert!((steps[0].0 - (39.0 + 5.0 + 1.5 + 0.05)).abs() < 0.051);
 }
 
@@ -124,7 +129,7 @@ fn a_coordinator_counts_as_the_gcs_when_sysid_mygcs_names_it() {
 fn continue_in_auto_keeps_the_mission_and_says_so_but_acts_in_other_modes() {
     let mut fs = Failsafes::new(settings(2.0, 1.0));
     fs.heard_heartbeat(0.0, 255);
-    let steps = run(&mut fs, 0.0, 20.0, AUTO_ARMED);
+    let steps = run(&mut fs, 0.0, 20.0, auto_armed());
     assert_eq!(steps.len(), 1);
     assert_eq!(steps[0].1.actions.first().copied(), None);
     assert!(steps[0]
@@ -138,6 +143,7 @@ fn continue_in_auto_keeps_the_mission_and_says_so_but_acts_in_other_modes() {
         armed: true,
         mode: Mode::Guided,
         battery: None,
+        nav: NavHealth::default(),
     };
     let steps = run(&mut fs, 0.0, 20.0, guided);
     assert_eq!(steps[0].1.actions.first().copied(), Some(FsAction::Rtl));
@@ -152,13 +158,14 @@ fn no_action_in_rtl_or_hold_and_recovery_is_told_without_giving_the_mode_back() 
             armed: true,
             mode,
             battery: None,
+            nav: NavHealth::default(),
         };
         assert!(run(&mut fs, 0.0, 30.0, boat).is_empty(), "{mode}");
         assert!(fs.active(), "the condition is there, the action is not");
     }
     let mut fs = Failsafes::new(settings(1.0, 1.0));
     fs.heard_heartbeat(0.0, 255);
-    let steps = run(&mut fs, 0.0, 10.0, AUTO_ARMED);
+    let steps = run(&mut fs, 0.0, 10.0, auto_armed());
     assert_eq!(steps[0].1.actions.first().copied(), Some(FsAction::Rtl));
     // The GCS comes back: cleared, told at INFO, no action.
     fs.heard_heartbeat(10.0, 255);
@@ -166,6 +173,7 @@ fn no_action_in_rtl_or_hold_and_recovery_is_told_without_giving_the_mode_back() 
         armed: true,
         mode: Mode::Rtl,
         battery: None,
+        nav: NavHealth::default(),
     };
     let o = fs.update(10.05, rtl);
     assert_eq!(o.actions.first().copied(), None);
@@ -175,7 +183,7 @@ fn no_action_in_rtl_or_hold_and_recovery_is_told_without_giving_the_mode_back() 
     );
     assert!(!fs.active());
     // Lost again later: a new event, a new action.
-    let steps = run(&mut fs, 10.1, 30.0, AUTO_ARMED);
+    let steps = run(&mut fs, 10.1, 30.0, auto_armed());
     assert!((steps[0].0 - 16.55).abs() < 0.051, "{steps:?}");
 }
 
@@ -184,9 +192,9 @@ fn a_short_gap_shorter_than_fs_timeout_takes_no_action() {
     let mut fs = Failsafes::new(settings(1.0, 2.0));
     fs.heard_heartbeat(0.0, 255);
     // Silent for 6 s (condition from 5 s, one second short of FS_TIMEOUT).
-    assert!(run(&mut fs, 0.0, 6.0, AUTO_ARMED).is_empty());
+    assert!(run(&mut fs, 0.0, 6.0, auto_armed()).is_empty());
     fs.heard_heartbeat(6.0, 255);
-    assert!(run(&mut fs, 6.05, 10.0, AUTO_ARMED).is_empty());
+    assert!(run(&mut fs, 6.05, 10.0, auto_armed()).is_empty());
     assert!(!fs.active());
 }
 
@@ -224,7 +232,7 @@ fn sample(t: f64, a: [f64; 4], b: [f64; 4]) -> BatterySample {
 }
 
 fn battery_fs(params: &[(&str, f32)]) -> Failsafes {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
     for (name, v) in params {
         p.set(name, *v).unwrap();
     }
@@ -236,6 +244,7 @@ fn auto_with(battery: BatterySample) -> BoatState {
         armed: true,
         mode: Mode::Auto,
         battery: Some(battery),
+        nav: NavHealth::default(),
     }
 }
 
@@ -341,6 +350,7 @@ fn the_battery_is_checked_only_while_armed_and_a_short_dip_is_forgiven() {
         armed: false,
         mode: Mode::Hold,
         battery: Some(weak),
+        nav: NavHealth::default(),
     };
     for k in 0..400 {
         assert!(fs.update(0.05 * f64::from(k), disarmed).texts.is_empty());
@@ -357,4 +367,100 @@ fn the_battery_is_checked_only_while_armed_and_a_short_dip_is_forgiven() {
         assert!(fs.update(t, auto_with(b)).texts.is_empty(), "{t}");
     }
     assert_eq!(fs.battery_levels(), [BatteryLevel::Ok; 2]);
+}
+
+fn nav(position_usable: bool, ratios: [f64; 3]) -> NavHealth {
+    NavHealth {
+        initialised: true,
+        attitude_ok: true,
+        position_usable,
+        hdg_test_ratio: ratios[0],
+        vel_test_ratio: ratios[1],
+        pos_test_ratio: ratios[2],
+        ..NavHealth::default()
+    }
+}
+
+fn ekf_run(fs: &mut Failsafes, t0: f64, t1: f64, boat: BoatState) -> Vec<(f64, FailsafeOutput)> {
+    let mut out = Vec::new();
+    let mut t = t0;
+    while t < t1 - 1e-9 {
+        let o = fs.update(t, boat);
+        if o != FailsafeOutput::default() {
+            out.push((t, o));
+        }
+        t += 0.05;
+    }
+    out
+}
+
+#[test]
+fn a_lost_position_is_an_ekf_failsafe_after_one_second_and_holds() {
+    let mut fs = battery_fs(&[]);
+    let mut boat = BoatState {
+        armed: true,
+        mode: Mode::Auto,
+        battery: None,
+        nav: nav(true, [0.3, 0.2, 0.4]),
+    };
+    assert!(ekf_run(&mut fs, 0.0, 5.0, boat).is_empty());
+    boat.nav = nav(false, [0.3, 0.2, 0.4]);
+    let steps = ekf_run(&mut fs, 5.0, 10.0, boat);
+    let (t, o) = &steps[0];
+    assert!((t - 6.0).abs() < 0.051, "{t}");
+    assert_eq!(
+        o.texts,
+        vec![
+            (Severity::Critical, "EKF variance".to_string()),
+            (Severity::Critical, "EKF failsafe!".to_string())
+        ]
+    );
+    assert_eq!(o.actions, vec![FsAction::Hold]);
+    assert_eq!(steps.len(), 1);
+    assert!(fs.ekf_failsafe() && fs.active());
+    // Back: cleared after as long under the threshold.
+    boat.nav = nav(true, [0.3, 0.2, 0.4]);
+    boat.mode = Mode::Hold;
+    let steps = ekf_run(&mut fs, 10.0, 15.0, boat);
+    assert_eq!(steps.len(), 1);
+    assert!((steps[0].0 - 11.0).abs() < 0.051, "{steps:?}");
+    assert_eq!(
+        steps[0].1.texts,
+        vec![(Severity::Critical, "EKF failsafe cleared".to_string())]
+    );
+    assert!(!fs.ekf_failsafe());
+}
+
+#[test]
+fn two_ratios_over_fs_ekf_thresh_fail_one_does_not() {
+    let boat = |ratios| BoatState {
+        armed: true,
+        mode: Mode::Guided,
+        battery: None,
+        nav: nav(true, ratios),
+    };
+    let mut fs = battery_fs(&[]);
+    assert!(ekf_run(&mut fs, 0.0, 5.0, boat([0.9, 0.1, 0.1])).is_empty());
+    let steps = ekf_run(&mut fs, 5.0, 10.0, boat([0.9, 0.85, 0.1]));
+    assert_eq!(steps[0].1.actions, vec![FsAction::Hold]);
+    // Relaxed: 1.0 lets the same figures pass; report only takes no action.
+    let mut fs = battery_fs(&[("FS_EKF_THRESH", 1.0)]);
+    assert!(ekf_run(&mut fs, 0.0, 5.0, boat([0.9, 0.85, 0.1])).is_empty());
+    let mut fs = battery_fs(&[("FS_EKF_ACTION", 2.0)]);
+    let steps = ekf_run(&mut fs, 0.0, 5.0, boat([0.9, 0.85, 0.1]));
+    assert!(steps[0].1.actions.is_empty());
+    assert!(steps[0].1.texts.iter().any(|(_, t)| t == "EKF failsafe!"));
+    // Disabled, or disarmed: nothing.
+    let mut fs = battery_fs(&[("FS_EKF_ACTION", 0.0)]);
+    assert!(ekf_run(&mut fs, 0.0, 5.0, boat([0.9, 0.85, 0.1])).is_empty());
+    let mut fs = battery_fs(&[]);
+    let mut b = boat([0.9, 0.85, 0.1]);
+    b.armed = false;
+    assert!(ekf_run(&mut fs, 0.0, 5.0, b).is_empty());
+    // In a mode that needs no position: told, no action (as Rover).
+    let mut fs = battery_fs(&[]);
+    let mut b = boat([0.9, 0.85, 0.1]);
+    b.mode = Mode::Manual;
+    let steps = ekf_run(&mut fs, 0.0, 5.0, b);
+    assert!(steps[0].1.actions.is_empty());
 }

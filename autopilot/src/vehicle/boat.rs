@@ -129,7 +129,9 @@ impl VehicleBackend for Autopilot {
                 enabled: true,
                 healthy: gps_healthy,
             },
-            ahrs: Subsystem::fitted(h.attitude_ok && h.initialised),
+            ahrs: Subsystem::fitted(
+                h.attitude_ok && h.initialised && !self.failsafe().ekf_failsafe(),
+            ),
             battery: match &s.battery {
                 Some(b) => Subsystem::fitted(b.banks.iter().zip(levels).all(|(b, l)| {
                     l == BatteryLevel::Ok && !crate::failsafe::battery::below(b, batt_low)
