@@ -21,6 +21,7 @@ use crate::control::allocation::allocate;
 use crate::control::plant::Plant;
 use crate::control::{self, Controller};
 use crate::exec::{ExecEvent, MissionExecutor};
+use crate::failsafe::{self, BoatState, FailsafeSettings, Failsafes, FsAction};
 use crate::formation::{
     self, Formation, FormationConfig, FormationStatus, PeerReport, SlotAssignment,
     VirtualLeaderState,
@@ -91,6 +92,7 @@ pub struct Autopilot {
     control: Controller,
     executor: MissionExecutor,
     formation: Formation,
+    failsafe: Failsafes,
     /// The active mode and its state.
     mode: Box<dyn ModeBehaviour>,
     manual: Manual,
@@ -117,6 +119,9 @@ impl Autopilot {
         let mut g = vec![nav::PARAMS, guidance::PARAMS, control::PARAMS];
         g.extend(modes::PARAM_GROUPS);
         g.push(formation::PARAMS);
+        g.push(failsafe::PARAMS);
+        g.push(failsafe::battery::PARAMS);
+        g.push(failsafe::ekf::PARAMS);
         g
     }
 
@@ -136,6 +141,7 @@ impl Autopilot {
                 &params,
                 plant.mass_kg / plant.surge_damping,
             )),
+            failsafe: Failsafes::new(FailsafeSettings::from_params(&params)),
             nav: Navigator::new(&params),
             plant,
             guidance: Guidance::new(GuidanceConfig::from_params(&params)),
@@ -176,6 +182,7 @@ impl Autopilot {
         let p = &self.control.plant();
         self.formation.config =
             FormationConfig::from_params(&self.params, p.mass_kg / p.surge_damping);
+        self.failsafe.settings = FailsafeSettings::from_params(&self.params);
         Ok(v)
     }
 
@@ -253,6 +260,7 @@ impl Autopilot {
             );
         }
 
+        self.check_failsafes(now);
         let demand = self.mode_demand(now, nav);
         let state = nav.unwrap_or_else(|| {
             let e = self.nav.estimate();
@@ -315,6 +323,48 @@ impl Autopilot {
         self.last_tau = tau;
         self.nav.set_thrust(tau);
         cmd
+    }
+
+    /// Runs the failsafes and takes the action they ask for.
+    fn check_failsafes(&mut self, now: f64) {
+        let boat = BoatState {
+            armed: self.armed,
+            mode: self.mode(),
+            battery: self.battery,
+            nav: self.nav.health(),
+        };
+        let out = self.failsafe.update(now, boat);
+        for (severity, text) in out.texts {
+            self.text(severity, text);
+        }
+        for action in out.actions {
+            self.failsafe_action(now, action);
+        }
+    }
+
+    /// Takes a failsafe action as Rover does: the first of its modes that
+    /// will enter (RTL, else HOLD), or disarm for Terminate.
+    fn failsafe_action(&mut self, now: f64, action: FsAction) {
+        if action == FsAction::Terminate {
+            let _ = self.disarm(now, true);
+            return;
+        }
+        for &m in action.modes() {
+            if self.mode() == m || self.set_mode(now, m).is_ok() {
+                return;
+            }
+        }
+    }
+
+    /// A HEARTBEAT from system `sysid` heard at `now` (the GCS failsafe
+    /// counts SYSID_MYGCS's).
+    pub fn handle_heartbeat(&mut self, now: f64, sysid: u8) {
+        self.failsafe.heard_heartbeat(now, sysid);
+    }
+
+    /// The failsafes' state.
+    pub fn failsafe(&self) -> &Failsafes {
+        &self.failsafe
     }
 
     /// What the active mode demands on this step, with everything a mode
@@ -380,6 +430,9 @@ impl Autopilot {
             if self.mode.mode().needs_position() && self.nav_state().is_none() {
                 return Err(self.refuse("PreArm: position estimate not usable"));
             }
+            if let Some(reason) = self.prearm_failsafes(_now) {
+                return Err(self.refuse(&reason));
+            }
         }
         if self.home.is_none() {
             if let (Some(_), Some(g)) = (self.nav_state(), self.nav.estimate().geo) {
@@ -390,6 +443,36 @@ impl Autopilot {
         self.tracking = false;
         self.text(Severity::Info, "Armed");
         Ok(())
+    }
+
+    /// The pre-arm checks of the failsafes: what would fail safe at once
+    /// once armed refuses arming, with ArduPilot's words.
+    fn prearm_failsafes(&self, now: f64) -> Option<String> {
+        let s = &self.failsafe.settings;
+        if let Some(b) = &self.battery {
+            let levels = self.failsafe.battery_levels();
+            for (i, bank) in b.banks.iter().enumerate() {
+                let crit = levels[i] == failsafe::BatteryLevel::Critical
+                    || failsafe::battery::below(bank, s.battery.critical_v);
+                let low = levels[i] != failsafe::BatteryLevel::Ok
+                    || failsafe::battery::below(bank, s.battery.low_v);
+                if crit || low {
+                    let what = if crit { "critical" } else { "low" };
+                    return Some(format!("PreArm: Battery {} {what} voltage failsafe", i + 1));
+                }
+            }
+        }
+        let ekf_on = s.ekf.action != failsafe::ekf::EkfAction::Disabled && s.ekf.thresh > 0.0;
+        if ekf_on {
+            let fix = self
+                .gps
+                .filter(|g| now - g.t <= crate::vehicle::boat::GPS_STALE_S)
+                .is_some_and(|g| g.fix >= crate::sensors::FixType::Fix3d);
+            if !fix {
+                return Some("PreArm: GPS 1: Bad fix".to_string());
+            }
+        }
+        None
     }
 
     /// Disarms: always allowed on a boat, stopping the propellers is the

@@ -201,6 +201,8 @@ pub struct VehicleSnapshot {
     pub position: Option<PositionEstimate>,
     pub gps: Option<GpsFix>,
     pub battery: Option<BatterySample>,
+    /// Each bank's battery failsafe level (BATTERY_STATUS charge_state).
+    pub battery_levels: [crate::failsafe::BatteryLevel; 2],
     pub depth: Option<DepthReading>,
     pub home: Option<Geo>,
     pub nav: Option<NavOutput>,
@@ -225,6 +227,7 @@ impl VehicleSnapshot {
             position: None,
             gps: None,
             battery: None,
+            battery_levels: Default::default(),
             depth: None,
             home: None,
             nav: None,
@@ -266,4 +269,7 @@ pub trait VehicleBackend {
     /// Another system's position (its GLOBAL_POSITION_INT or
     /// FOLLOW_TARGET), heard at `now`: the formation layer's input.
     fn heard_peer(&mut self, _now: f64, _report: &PeerReport) {}
+    /// A HEARTBEAT from system `system_id` (any component, any type),
+    /// heard at `now`: the GCS failsafe's input.
+    fn heard_heartbeat(&mut self, _now: f64, _system_id: u8) {}
 }
