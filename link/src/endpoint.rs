@@ -41,6 +41,7 @@ use tokio::task::{JoinHandle, JoinSet};
 
 use crate::dialect::{MavMessage, MavlinkVersion};
 use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
+use crate::signing::{self, Signing};
 use crate::stats::{LinkCounts, LinkStats};
 use crate::tlog::{TlogWriter, Written};
 use crate::{Addr, AnyMessage, LinkId};
@@ -133,6 +134,14 @@ pub struct EndpointConfig {
     /// Notified whenever something arrives, so that a host serving many
     /// endpoints can wait for all of them at once.
     pub wake: Option<Arc<Notify>>,
+    /// Signing from the start (a stored key); `None`: off until
+    /// [`Endpoint::set_signing`].
+    pub signing: Option<Signing>,
+    /// Indices into `transports` of the trusted ones: while signing is on,
+    /// their links still take unsigned frames (ArduPilot's first serial
+    /// port; `sitl run`'s TCP ports). Every other link takes only frames
+    /// signed with the key.
+    pub trusted: Vec<usize>,
 }
 
 impl EndpointConfig {
@@ -149,6 +158,8 @@ impl EndpointConfig {
             stream_idle: Duration::from_millis(100),
             unknown_ids: UnknownIds::Reject,
             wake: None,
+            signing: None,
+            trusted: Vec::new(),
         }
     }
 }
@@ -174,6 +185,9 @@ pub struct Inbound {
     pub from: PeerAddr,
     /// Index of the transport in [`EndpointConfig::transports`].
     pub transport: usize,
+    /// The transport is trusted ([`EndpointConfig::trusted`]): a
+    /// SETUP_SIGNING may be taken from it.
+    pub trusted: bool,
     pub frame: RawFrame,
 }
 
@@ -401,6 +415,8 @@ pub struct Endpoint {
     local_udp: Vec<SocketAddr>,
     local_tcp: Vec<SocketAddr>,
     tasks: Vec<JoinHandle<()>>,
+    signing: Option<Signing>,
+    trusted: Vec<bool>,
 }
 
 impl Drop for Endpoint {
@@ -532,6 +548,9 @@ impl Endpoint {
             None => None,
         };
 
+        let trusted = (0..config.transports.len())
+            .map(|i| config.trusted.contains(&i))
+            .collect();
         Ok(Self {
             me: config.me,
             transports: config.transports,
@@ -546,7 +565,26 @@ impl Endpoint {
             local_udp,
             local_tcp,
             tasks,
+            signing: config.signing.filter(|s| !s.key().is_zero()),
+            trusted,
         })
+    }
+
+    /// Turns signing on with `signing`'s key and timestamp, or off (`None`,
+    /// or the all-zero key). From now on what we send is signed, and links
+    /// that are not trusted take only frames signed with this key.
+    pub fn set_signing(&mut self, signing: Option<Signing>) {
+        self.signing = signing.filter(|s| !s.key().is_zero());
+    }
+
+    /// The signing state, when signing is on (its timestamp is what to store).
+    pub fn signing(&self) -> Option<&Signing> {
+        self.signing.as_ref()
+    }
+
+    /// True when transport `index` is trusted ([`EndpointConfig::trusted`]).
+    pub fn is_trusted(&self, index: usize) -> bool {
+        self.trusted.get(index).copied().unwrap_or(false)
     }
 
     /// Our system and component id.
@@ -699,12 +737,32 @@ impl Endpoint {
                         (id, s.transport, s.addr)
                     }
                 };
+                let trusted = self.is_trusted(transport);
+                if let Some(signing) = &mut self.signing {
+                    let now = signing::wall_clock_timestamp();
+                    let checked = if trusted {
+                        // Trusted: taken either way; a valid signature
+                        // still counts for its stream.
+                        if frame.is_signed() {
+                            let _ = signing.check(&frame, now);
+                        }
+                        Ok(())
+                    } else {
+                        signing.accept_untrusted(&frame, now)
+                    };
+                    if let Err(why) = checked {
+                        self.stats[transport].rejected(why.into());
+                        tracing::debug!(me = ?self.me, %from, "link: frame refused: {why}");
+                        return None;
+                    }
+                }
                 self.routes.insert(frame.sender(), link);
                 self.log(&frame);
                 Some(LinkEvent::Frame(Inbound {
                     link,
                     from,
                     transport,
+                    trusted,
                     frame,
                 }))
             }
@@ -829,6 +887,18 @@ impl Endpoint {
     fn dispatch(&mut self, mut frame: RawFrame, to: impl Fn(LinkId) -> bool, resequence: bool) {
         let now = Instant::now();
         let heartbeat = frame.message_id() == 0;
+        // Our own frames are signed per link (the signature covers the
+        // sequence number and the link id); forwarded ones never.
+        let mut signing = if resequence {
+            self.signing.as_mut()
+        } else {
+            None
+        };
+        let sign_now = if signing.is_some() {
+            signing::wall_clock_timestamp()
+        } else {
+            0
+        };
         for u in &mut self.udp {
             u.peers.expire(now);
             let stats = &self.stats[u.index];
@@ -839,6 +909,9 @@ impl Endpoint {
                 if resequence {
                     out.set_sequence(p.seq);
                     p.seq = p.seq.wrapping_add(1);
+                }
+                if let Some(s) = signing.as_deref_mut() {
+                    s.sign(&mut out, p.id as u8, sign_now);
                 }
                 match u.socket.send_to(out.bytes(), p.addr) {
                     Ok(n) => stats.frame_out(n),
@@ -858,6 +931,9 @@ impl Endpoint {
             if resequence {
                 out.set_sequence(s.seq);
                 s.seq = s.seq.wrapping_add(1);
+            }
+            if let Some(sg) = signing.as_deref_mut() {
+                sg.sign(&mut out, s.id as u8, sign_now);
             }
             let len = out.bytes().len();
             let queue = if heartbeat {

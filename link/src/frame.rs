@@ -13,7 +13,8 @@
 //! decodes them ([`RawFrame::decode`]); a frame whose fields hold a value
 //! the dialect's enums do not know is still readable field by field
 //! ([`RawFrame::raw_message`]), so that it can be answered with the
-//! protocol's error instead of silence.
+//! protocol's error instead of silence. Signatures are checked and made by
+//! [`crate::signing`].
 //!
 //! [`FrameDecoder`] is sans-IO: bytes go in with [`FrameDecoder::push`],
 //! frames and rejections come out of [`FrameDecoder::next_frame`]. A transport
@@ -189,10 +190,50 @@ impl RawFrame {
         }
     }
 
-    /// True when the frame carries a signature (which this layer does not
-    /// check; signing is a later layer's job).
+    /// True when the frame carries a signature (checked by
+    /// [`crate::signing`], not here).
     pub fn is_signed(&self) -> bool {
         self.incompat_flags() & IFLAG_SIGNED != 0
+    }
+
+    /// The signature block of a signed frame, `None` for an unsigned one.
+    pub fn signature(&self) -> Option<SignatureBlock<'_>> {
+        if !self.is_signed() {
+            return None;
+        }
+        let end = usize::from(self.len);
+        let at = end - SIGNATURE_LEN;
+        let b = &self.bytes;
+        let mut ts = [0u8; 8];
+        ts[..6].copy_from_slice(&b[at + 1..at + 7]);
+        let mut signature = [0u8; 6];
+        signature.copy_from_slice(&b[at + 7..end]);
+        Some(SignatureBlock {
+            link_id: b[at],
+            timestamp: u64::from_le_bytes(ts),
+            signature,
+            signed_part: &b[..at + 7],
+        })
+    }
+
+    /// Makes an unsigned MAVLink 2 frame a signed one: sets the incompat
+    /// flag, rewrites the CRC, appends link id and timestamp and the
+    /// signature `sign` computes over everything before it.
+    pub(crate) fn add_signature(
+        &mut self,
+        link_id: u8,
+        timestamp: u64,
+        sign: impl FnOnce(&[u8]) -> [u8; 6],
+    ) {
+        debug_assert!(self.version() == MavlinkVersion::V2 && !self.is_signed());
+        self.bytes[2] |= IFLAG_SIGNED;
+        self.write_crc();
+        let at = usize::from(self.len);
+        self.bytes[at] = link_id;
+        self.bytes[at + 1..at + 7].copy_from_slice(&timestamp.to_le_bytes()[..6]);
+        let sig = sign(&self.bytes[..at + 7]);
+        self.bytes[at + 7..at + SIGNATURE_LEN].copy_from_slice(&sig);
+        self.len += SIGNATURE_LEN as u16;
     }
 
     pub fn sequence(&self) -> u8 {
@@ -318,6 +359,19 @@ impl PartialEq for RawFrame {
 
 impl Eq for RawFrame {}
 
+/// The 13 bytes after a signed frame's CRC, read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SignatureBlock<'a> {
+    /// The sender's own number for the link it sent on.
+    pub link_id: u8,
+    /// 10 µs units since 2015-01-01 00:00 UTC.
+    pub timestamp: u64,
+    pub signature: [u8; 6],
+    /// What the signature covers besides the key: the frame from its
+    /// start byte through the timestamp.
+    pub signed_part: &'a [u8],
+}
+
 /// Why a candidate frame was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Reject {
@@ -332,16 +386,27 @@ pub enum Reject {
     UnsupportedFlags,
     /// A frame cut off by the end of a datagram or a stalled stream.
     Truncated,
+    /// Signing is on and the frame has no signature, on a link that is not
+    /// trusted.
+    Unsigned,
+    /// Signing is on and the signature is not this key's.
+    BadSignature,
+    /// Signing is on and the timestamp is not later than its stream's
+    /// last (a replay), or a new stream's is more than a minute old.
+    Replay,
 }
 
 impl Reject {
     /// Every reason, in the order counters print them.
-    pub const ALL: [Reject; 5] = [
+    pub const ALL: [Reject; 8] = [
         Reject::BadCrc,
         Reject::UnknownMessage,
         Reject::InvalidPayload,
         Reject::UnsupportedFlags,
         Reject::Truncated,
+        Reject::Unsigned,
+        Reject::BadSignature,
+        Reject::Replay,
     ];
 
     /// A short name for log lines and STATUSTEXT.
@@ -352,6 +417,9 @@ impl Reject {
             Reject::InvalidPayload => "len",
             Reject::UnsupportedFlags => "flags",
             Reject::Truncated => "cut",
+            Reject::Unsigned => "unsigned",
+            Reject::BadSignature => "badsig",
+            Reject::Replay => "replay",
         }
     }
 

@@ -10,6 +10,8 @@
 //!   sender; sending to fixed destinations), TCP server and client, serial
 //!   ports; tokio tasks per socket.
 //! - [`router`]: the sans-IO routing table of the MAVLink routing rules.
+//! - [`signing`]: MAVLink 2 signing, sans-IO (key, timestamps, streams);
+//!   endpoints check and sign with it.
 //! - [`tlog`]: the `.tlog` format, written for every frame in and out.
 //! - [`stats`]: counters per reason, and when to tell the operator.
 //! - [`url`]: endpoints written as MAVSDK writes them (`udpin://`, ...).
@@ -22,6 +24,7 @@
 pub mod endpoint;
 pub mod frame;
 pub mod router;
+pub mod signing;
 pub mod stats;
 pub mod tlog;
 pub mod url;
@@ -33,6 +36,7 @@ pub use endpoint::{
     Endpoint, EndpointConfig, Inbound, LinkError, LinkEvent, PeerAddr, SerialConfig, Transport,
 };
 pub use frame::{DecodeError, FrameDecoder, RawFrame, Reject, Rejected, UnknownIds};
+pub use signing::{SecretKey, Signing, SigningReject};
 pub use stats::{LinkCounts, RejectReporter};
 
 use dialect::{MavMessage, Message};

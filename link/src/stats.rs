@@ -246,6 +246,10 @@ mod tests {
         s.rejected[0].store(123_456_789, Ordering::Relaxed);
         let text = RejectReporter::new(1.0).poll(0.0, &s.snapshot()).unwrap();
         assert!(text.len() <= 50, "{text}");
-        assert!(text.starts_with("Link rejected 123456801: crc 123456789"));
+        let total = 123_456_789 + 3 * (Reject::ALL.len() - 1);
+        assert!(
+            text.starts_with(&format!("Link rejected {total}: crc 123456789")),
+            "{text}"
+        );
     }
 }

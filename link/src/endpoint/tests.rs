@@ -621,3 +621,68 @@ async fn a_serial_port_carries_frames_both_ways() {
     assert_eq!(frames[0].raw.sender(), BOAT);
     drop(pty.slave);
 }
+
+/// A frame signed by a GCS holding `key`, stamped `ts`.
+fn gcs_signed(key: crate::signing::SecretKey, ts: u64, msg: &MavMessage) -> RawFrame {
+    let mut f = RawFrame::encode(GCS, 0, msg);
+    crate::signing::Signing::new(key, ts - 1).sign(&mut f, 3, 0);
+    f
+}
+
+#[tokio::test]
+async fn with_signing_on_untrusted_links_take_only_signed_frames_and_we_sign_ours() {
+    use crate::signing::{wall_clock_timestamp, SecretKey, Signing};
+    let key = SecretKey::from_passphrase("survey");
+    let mut cfg = EndpointConfig::new(BOAT);
+    cfg.transports.push(Transport::Udp {
+        bind: local(0),
+        destinations: vec![],
+    });
+    cfg.transports.push(Transport::TcpIn { listen: local(0) });
+    cfg.trusted = vec![1];
+    cfg.signing = Some(Signing::new(key, wall_clock_timestamp()));
+    let mut ep = Endpoint::open(cfg).await.unwrap();
+    let udp = ep.local_udp_addr().unwrap();
+    let gcs = UdpSocket::bind(local(0)).await.unwrap();
+
+    let now = wall_clock_timestamp();
+    let unsigned = RawFrame::encode(GCS, 0, &heartbeat());
+    let wrong = gcs_signed(SecretKey::from_passphrase("guess"), now, &heartbeat());
+    let good = gcs_signed(key, now, &heartbeat());
+    let later = gcs_signed(key, now + 10, &time_msg(1));
+    for f in [&unsigned, &wrong, &good, &good, &later] {
+        gcs.send_to(f.bytes(), udp).await.unwrap();
+    }
+    let first = recv(&mut ep).await;
+    assert_eq!(first.frame, good);
+    assert!(!first.trusted);
+    let second = recv(&mut ep).await;
+    assert_eq!(second.frame, later, "the replayed copy was refused");
+    let c = ep.counts();
+    assert_eq!(c.rejected(Reject::Unsigned), 1);
+    assert_eq!(c.rejected(Reject::BadSignature), 1);
+    assert_eq!(c.rejected(Reject::Replay), 1);
+    assert_eq!(c.rejected_summary(), "unsigned 1 badsig 1 replay 1");
+
+    // What we send is signed with the key, on every link.
+    ep.send_to(first.link, &any(time_msg(2)));
+    let (got, _) = udp_frame(&gcs).await;
+    assert!(got.raw.is_signed());
+    let mut gcs_side = Signing::new(key, now);
+    assert_eq!(gcs_side.check(&got.raw, now), Ok(()));
+
+    // The trusted TCP link takes unsigned frames, and says it is trusted.
+    let mut tcp = TcpStream::connect(ep.local_tcp_addr().unwrap())
+        .await
+        .unwrap();
+    tcp.write_all(unsigned.bytes()).await.unwrap();
+    let on_tcp = recv(&mut ep).await;
+    assert!(on_tcp.trusted);
+    assert_eq!(on_tcp.frame, unsigned);
+
+    // Signing off: unsigned frames are taken anywhere again.
+    ep.set_signing(Some(Signing::new(SecretKey::ZERO, 0)));
+    assert!(ep.signing().is_none(), "the zero key is off");
+    gcs.send_to(unsigned.bytes(), udp).await.unwrap();
+    assert_eq!(recv(&mut ep).await.frame, unsigned);
+}
