@@ -933,7 +933,7 @@ impl Endpoint {
                 s.seq = s.seq.wrapping_add(1);
             }
             if let Some(sg) = signing.as_deref_mut() {
-                sg.sign(&mut out, s.id as u8, sign_now);
+                sg.sign(&mut out, stream_link_id(s.id, heartbeat), sign_now);
             }
             let len = out.bytes().len();
             let queue = if heartbeat {
@@ -961,6 +961,15 @@ impl Endpoint {
             self.log(&frame);
         }
     }
+}
+
+/// The link id a signed frame on stream link `link` carries. HEARTBEATs
+/// overtake the other frames of a stream link in a queue of their own, so
+/// they are a signing stream of their own (a receiver checks timestamps per
+/// link id): otherwise a HEARTBEAT stamped later but written earlier would
+/// make the frames queued before it look like replays.
+fn stream_link_id(link: LinkId, heartbeat: bool) -> u8 {
+    ((link as u8) << 1) | u8::from(heartbeat)
 }
 
 /// The frame as a peer gets it: MAVLink 1 for a MAVLink 1 peer (nothing

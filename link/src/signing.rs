@@ -23,9 +23,16 @@
 //! - from a known stream only a later timestamp is accepted (replays and
 //!   reordered copies are refused); a new stream is accepted when its
 //!   timestamp is at most a minute behind ours;
-//! - a restart continues from the stored timestamp advanced by
-//!   [`START_ADVANCE`] ([`Signing::restart`]), because frames were stamped
-//!   after the last save.
+//! - what is stored is not the last timestamp but a bound above every
+//!   timestamp used: [`Signing::bound_to_store`] asks for a new bound
+//!   [`RESERVE`] ahead of ours whenever ours comes within half of it, so
+//!   the host saves every 15 s or so; a restart advances ours to the
+//!   stored bound (or the clock, if later: [`Signing::restart`]). ArduPilot
+//!   saves the last timestamp every 30 s and adds a minute at boot, which
+//!   puts a boat restarted a few times in quick succession minutes ahead
+//!   of the ground stations' clocks, and then it refuses their new streams
+//!   as more than a minute old; the stored bound is at most [`RESERVE`]
+//!   ahead of the clock.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -43,9 +50,8 @@ pub const TICKS_PER_S: u64 = 100_000;
 pub const EPOCH_UNIX_S: u64 = 1_420_070_400;
 /// How far behind our timestamp a new stream's first frame may be: a minute.
 pub const NEW_STREAM_WINDOW: u64 = 60 * TICKS_PER_S;
-/// How far a stored timestamp is moved forward at a restart: a minute, as
-/// ArduPilot does (it saves every 30 s; the host here saves more often).
-pub const START_ADVANCE: u64 = 60 * TICKS_PER_S;
+/// How far ahead of our timestamp the stored bound is put: 30 s.
+pub const RESERVE: u64 = 30 * TICKS_PER_S;
 /// Messages accepted unsigned on every link while signing is on (ArduPilot's
 /// list): RADIO_STATUS, which a telemetry radio inserts itself.
 pub const ACCEPTED_UNSIGNED: [u32; 1] = [109];
@@ -199,10 +205,18 @@ impl Signing {
         }
     }
 
-    /// Signing after a restart: the stored timestamp advanced by
-    /// [`START_ADVANCE`], or `now` if that is later.
-    pub fn restart(key: SecretKey, stored: u64, now: u64) -> Self {
-        Self::new(key, stored.saturating_add(START_ADVANCE).max(now))
+    /// Signing after a restart: ours advanced to the stored bound (see
+    /// [`Signing::bound_to_store`]), or to `now` if that is later.
+    pub fn restart(key: SecretKey, stored_bound: u64, now: u64) -> Self {
+        Self::new(key, stored_bound.max(now))
+    }
+
+    /// The new bound to store when ours has come within half of
+    /// [`RESERVE`] of the `stored` one: ours plus [`RESERVE`]. Save it
+    /// before going on, so that no timestamp used is above what a
+    /// restart starts from.
+    pub fn bound_to_store(&self, stored: u64) -> Option<u64> {
+        (self.timestamp + RESERVE / 2 > stored).then_some(self.timestamp + RESERVE)
     }
 
     pub fn key(&self) -> &SecretKey {

@@ -32,11 +32,29 @@ fn file_name(path: &Path) -> io::Result<String> {
 /// Writes `bytes` to `path` atomically (see the module docs). The
 /// directory must exist.
 pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    write_file(path, bytes, false)
+}
+
+/// [`write`] for a secret (a signing key): the file is readable and
+/// writable by its owner only (mode 0600) from the moment it exists, the
+/// temporary file included.
+pub fn write_private(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    write_file(path, bytes, true)
+}
+
+fn write_file(path: &Path, bytes: &[u8], private: bool) -> io::Result<()> {
     let dir = dir_of(path);
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&format!(".{}.", file_name(path)?))
-        .suffix(".tmp")
-        .tempfile_in(&dir)?;
+    let prefix = format!(".{}.", file_name(path)?);
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    #[cfg(unix)]
+    if private {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(fs::Permissions::from_mode(0o600));
+    }
+    #[cfg(not(unix))]
+    let _ = private;
+    let mut tmp = builder.tempfile_in(&dir)?;
     tmp.write_all(bytes)?;
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
@@ -125,6 +143,20 @@ mod tests {
             .map(|e| e.file_name())
             .collect();
         assert_eq!(names, vec![std::ffi::OsString::from("plan.json")]);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_private_file_is_its_owners_only() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = temp_dir();
+        let p = d.join("signing.key");
+        write_private(&p, b"secret").unwrap();
+        write_private(&p, b"secret 2").unwrap();
+        let mode = fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        assert_eq!(fs::read(&p).unwrap(), b"secret 2");
         fs::remove_dir_all(&d).unwrap();
     }
 

@@ -24,11 +24,13 @@ use anyhow::Context;
 use autopilot::autopilot::Autopilot;
 use autopilot::sensors::{ActuatorCommand, Measurement};
 use autopilot::vehicle::backend::Severity;
-use autopilot::vehicle::storage::BoatStorage;
+use autopilot::vehicle::storage::{BoatStorage, StoredSigning};
 use autopilot::vehicle::{Vehicle, VehicleEvent};
 use fleet_link::dialect::{MavMessage, SIM_STATE_DATA};
+use fleet_link::signing::wall_clock_timestamp;
 use fleet_link::{
-    Addr, DecodeError, Endpoint, EndpointConfig, LinkId, Origin, RejectReporter, Transport,
+    Addr, DecodeError, Endpoint, EndpointConfig, LinkId, Origin, RejectReporter, SecretKey,
+    Signing, Transport,
 };
 use mission::geo::{Geo, LocalFrame, Ned};
 use rand::{Rng, SeedableRng};
@@ -155,6 +157,10 @@ impl PortPlan {
             c.transports.push(Transport::TcpIn {
                 listen: SocketAddr::new(self.bind_ip, p),
             });
+            // The TCP port is trusted, as ArduPilot SITL's first serial
+            // port is: SETUP_SIGNING is taken there, and unsigned frames
+            // still are while signing is on. UDP is not trusted.
+            c.trusted.push(c.transports.len() - 1);
         }
         c.tlog = tlog;
         Ok(c)
@@ -248,6 +254,11 @@ pub struct Boat {
     next_reject_check_t: f64,
     /// What it broadcast on this step for the other boats of the fleet.
     bus_out: Vec<MavMessage>,
+    /// The signing key and timestamp bound in the state directory (the key
+    /// all zeros: signing off).
+    signing_stored: Option<StoredSigning>,
+    /// A failure to save the signing bound was told already.
+    signing_save_warned: bool,
 }
 
 impl Boat {
@@ -283,11 +294,22 @@ impl Boat {
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
         // Parameters and plans of the last run; SYSID_THISMAV is the fleet's.
         let mut storage = BoatStorage::new(&state_dir);
-        let (vehicle, problems) = storage.open_boat(Some(sysid), sim.time());
+        let (vehicle, signing_stored, problems) = storage.open_boat_signed(Some(sysid), sim.time());
         for p in problems {
             tracing::warn!(sysid, "{p}");
         }
-        Ok(Self {
+        let mut endpoint = endpoint;
+        if let Some(s) = signing_stored.filter(|s| !s.key.is_zero()) {
+            // Signing time is UTC, never the simulation clock (see
+            // `fleet_link::signing`): it continues from the stored bound.
+            endpoint.set_signing(Some(Signing::restart(
+                s.key,
+                s.timestamp,
+                wall_clock_timestamp(),
+            )));
+            tracing::info!(sysid, "signing on (key from the state directory)");
+        }
+        let mut boat = Self {
             index: i,
             sim,
             vehicle,
@@ -301,7 +323,69 @@ impl Boat {
             rejects: RejectReporter::new(REJECT_REPORT_DT),
             next_reject_check_t: 1.0,
             bus_out: Vec::new(),
-        })
+            signing_stored,
+            signing_save_warned: false,
+        };
+        boat.keep_signing_bound();
+        Ok(boat)
+    }
+
+    /// SETUP_SIGNING was taken: the key and a timestamp bound are saved,
+    /// then signing is turned on (off for the zero key) on every link. A
+    /// key that cannot be saved changes nothing.
+    fn set_signing_key(&mut self, key: SecretKey, initial_timestamp: u64) {
+        let previous = self
+            .endpoint
+            .signing()
+            .map(|s| s.timestamp())
+            .max(self.signing_stored.map(|s| s.timestamp))
+            .unwrap_or(0);
+        let signing = Signing::new(
+            key,
+            previous.max(initial_timestamp).max(wall_clock_timestamp()),
+        );
+        let stored = StoredSigning {
+            key,
+            timestamp: signing.timestamp() + fleet_link::signing::RESERVE,
+        };
+        match self.storage.save_signing(stored) {
+            Ok(()) => {
+                self.signing_stored = Some(stored);
+                let on = !key.is_zero();
+                self.endpoint.set_signing(on.then_some(signing));
+                tracing::info!(sysid = self.system_id(), on, "signing set by SETUP_SIGNING");
+                self.vehicle.signing_applied(Ok(on));
+            }
+            Err(e) => self.vehicle.signing_applied(Err(e.to_string())),
+        }
+    }
+
+    /// Saves a new timestamp bound when the signing timestamp has come
+    /// close to the stored one, so that a restart never reuses a timestamp.
+    fn keep_signing_bound(&mut self) {
+        let (Some(signing), Some(stored)) = (self.endpoint.signing(), self.signing_stored) else {
+            return;
+        };
+        let Some(bound) = signing.bound_to_store(stored.timestamp) else {
+            return;
+        };
+        let next = StoredSigning {
+            key: stored.key,
+            timestamp: bound,
+        };
+        match self.storage.save_signing(next) {
+            Ok(()) => {
+                self.signing_stored = Some(next);
+                self.signing_save_warned = false;
+            }
+            Err(e) if !self.signing_save_warned => {
+                self.signing_save_warned = true;
+                tracing::error!(sysid = self.system_id(), "signing timestamp not saved: {e}");
+                self.vehicle
+                    .text(Severity::Error, "Signing timestamp not saved");
+            }
+            Err(_) => {}
+        }
     }
 
     pub fn system_id(&self) -> u8 {
@@ -344,7 +428,10 @@ impl Boat {
 
     fn receive(&mut self, now: f64) {
         while let Some(inbound) = self.endpoint.try_recv() {
-            match self.vehicle.handle_frame(now, inbound.link, &inbound.frame) {
+            let handled =
+                self.vehicle
+                    .handle_frame_on(now, inbound.link, inbound.trusted, &inbound.frame);
+            match handled {
                 // Answered field by field: nothing lost.
                 Ok(()) | Err(DecodeError::InvalidEnum { .. }) => {}
                 Err(e) => {
@@ -359,8 +446,15 @@ impl Boat {
     /// (in that order, so a plan is on disk before its MISSION_ACK leaves).
     fn transmit(&mut self, t: f64) {
         while let Some(event) = self.vehicle.poll_event() {
-            self.persist(&event);
+            match event {
+                VehicleEvent::SigningKey {
+                    key,
+                    initial_timestamp,
+                } => self.set_signing_key(key, initial_timestamp),
+                e => self.persist(&e),
+            }
         }
+        self.keep_signing_bound();
         while let Some(out) = self.vehicle.poll_transmit(t) {
             match out.to {
                 None => {

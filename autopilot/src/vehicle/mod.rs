@@ -28,6 +28,7 @@ pub mod ftp;
 pub mod identity;
 pub mod modes;
 pub mod param_service;
+mod signing;
 pub mod statustext;
 pub mod storage;
 pub mod streams;
@@ -43,7 +44,9 @@ use fleet_link::dialect::{
     MavMessage, MavMissionResult, MavMissionType, Message, MISSION_ACK_DATA, PING_DATA,
     TIMESYNC_DATA,
 };
-use fleet_link::{Addr, AnyMessage, DecodeError, LinkId, Origin, Outgoing, RawFrame, RawMessage};
+use fleet_link::{
+    Addr, AnyMessage, DecodeError, LinkId, Origin, Outgoing, RawFrame, RawMessage, SecretKey,
+};
 
 use mission::item::{MissionPlan, MissionType};
 
@@ -69,6 +72,14 @@ pub enum VehicleEvent {
     MissionChanged {
         mission_type: MissionType,
         plan: MissionPlan,
+    },
+    /// SETUP_SIGNING from a trusted link while disarmed: store the key and
+    /// a timestamp no earlier than `initial_timestamp`, then turn signing on
+    /// every link (off for the all-zero key), and tell the vehicle with
+    /// [`Vehicle::signing_applied`].
+    SigningKey {
+        key: SecretKey,
+        initial_timestamp: u64,
     },
 }
 
@@ -152,6 +163,9 @@ pub struct Vehicle<B: VehicleBackend> {
     /// be read, a directory that cannot be written): told at once and again
     /// to every ground station that connects later.
     notices: Vec<(Severity, String)>,
+    /// Whether the frame being handled came in on a trusted link (only
+    /// there is SETUP_SIGNING taken).
+    inbound_trusted: bool,
 }
 
 impl<B: VehicleBackend> Vehicle<B> {
@@ -172,6 +186,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             due: Vec::new(),
             last_now: now,
             notices: Vec::new(),
+            inbound_trusted: false,
         };
         let banner = v.identity.banner();
         v.text(Severity::Info, &banner);
@@ -302,6 +317,30 @@ impl<B: VehicleBackend> Vehicle<B> {
         link: LinkId,
         frame: &RawFrame,
     ) -> Result<(), DecodeError> {
+        self.handle_frame_on(now, link, false, frame)
+    }
+
+    /// [`Self::handle_frame`] for a frame from a link the host trusts
+    /// (`trusted`): SETUP_SIGNING is taken only from such a link.
+    pub fn handle_frame_on(
+        &mut self,
+        now: f64,
+        link: LinkId,
+        trusted: bool,
+        frame: &RawFrame,
+    ) -> Result<(), DecodeError> {
+        self.inbound_trusted = trusted;
+        let result = self.handle_decoded(now, link, frame);
+        self.inbound_trusted = false;
+        result
+    }
+
+    fn handle_decoded(
+        &mut self,
+        now: f64,
+        link: LinkId,
+        frame: &RawFrame,
+    ) -> Result<(), DecodeError> {
         let from = Origin::new(frame.sender(), link);
         match frame.decode() {
             Ok(msg) => {
@@ -385,6 +424,7 @@ impl<B: VehicleBackend> Vehicle<B> {
                     Some(from),
                 );
             }
+            MavMessage::SETUP_SIGNING(s) => self.setup_signing(now, from, s),
             MavMessage::FILE_TRANSFER_PROTOCOL(f) => {
                 if let Some(m) = ftp::answer(from.addr, f) {
                     self.send(m, Some(from));

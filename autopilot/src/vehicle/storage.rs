@@ -1,6 +1,7 @@
-//! A boat's state directory: its parameters (`params.txt`) and accepted
-//! plans (`mission.json`, `fence.json`, `rally.json`), all written with
-//! [`mission::atomic::write`]. This is the only file I/O of the vehicle, and
+//! A boat's state directory: its parameters (`params.txt`), accepted
+//! plans (`mission.json`, `fence.json`, `rally.json`) and signing key
+//! (`signing.key`: the key and the stored timestamp bound, mode 0600), all
+//! written with [`mission::atomic`]. This is the only file I/O of the vehicle, and
 //! it runs in the host, between protocol steps: the services themselves only
 //! emit [`VehicleEvent`]s.
 //!
@@ -27,6 +28,9 @@ use mission::atomic;
 use mission::item::{MissionPlan, MissionType};
 use mission::store::{PlanStore, StoreError};
 
+use fleet_link::signing::RESERVE;
+use fleet_link::SecretKey;
+
 use crate::autopilot::Autopilot;
 use crate::params::{ParamStore, PersistError, PARAM_FILE};
 
@@ -49,6 +53,16 @@ pub enum StorageError {
     ParamsKept { path: String, reason: String },
     #[error(transparent)]
     Plan(#[from] StoreError),
+    #[error("cannot save the signing key to {path}: {source}")]
+    Signing {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(
+        "signing key not saved: {path} could not be read at start ({reason}) and is kept as it is"
+    )]
+    SigningKept { path: String, reason: String },
     #[error("cannot create state directory {path}: {source}")]
     Dir {
         path: String,
@@ -65,6 +79,57 @@ pub struct BoatStorage {
     /// Why the parameter file must not be written over (it could not be
     /// read at start), if so.
     params_kept: Option<String>,
+    /// The same for the signing file.
+    signing_kept: Option<String>,
+}
+
+/// The signing state kept in the state directory: the key (all zeros:
+/// signing off) and a bound above every timestamp used
+/// ([`fleet_link::Signing::bound_to_store`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StoredSigning {
+    pub key: SecretKey,
+    pub timestamp: u64,
+}
+
+/// The signing file's name in the state directory.
+pub const SIGNING_FILE: &str = "signing.key";
+const SIGNING_HEADER: &str = "# survey-boat signing v1";
+
+impl StoredSigning {
+    fn to_text(self) -> String {
+        format!(
+            "{SIGNING_HEADER}\nkey {}\ntimestamp {}\n",
+            self.key.to_hex(),
+            self.timestamp
+        )
+    }
+
+    fn parse(text: &str) -> Result<Self, String> {
+        let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+        if lines.next() != Some(SIGNING_HEADER) {
+            return Err(format!("the first line is not `{SIGNING_HEADER}`"));
+        }
+        let mut key = None;
+        let mut timestamp = None;
+        for (n, line) in lines.enumerate() {
+            match line.split_once(' ') {
+                Some(("key", v)) => key = Some(SecretKey::from_hex(v).map_err(|e| e.to_string())?),
+                Some(("timestamp", v)) => {
+                    timestamp = Some(
+                        v.trim()
+                            .parse::<u64>()
+                            .map_err(|_| format!("timestamp `{v}` is not a whole number"))?,
+                    )
+                }
+                _ => return Err(format!("line {}: `{line}` is not understood", n + 2)),
+            }
+        }
+        Ok(Self {
+            key: key.ok_or("no key line")?,
+            timestamp: timestamp.ok_or("no timestamp line")?,
+        })
+    }
 }
 
 /// What was found when opening: the store to run with, the plans, and the
@@ -73,6 +138,8 @@ pub struct BoatStorage {
 pub struct Opened {
     pub params: ParamStore,
     pub plans: Vec<(MissionType, MissionPlan)>,
+    /// The stored signing key and timestamp bound, if any.
+    pub signing: Option<StoredSigning>,
     pub problems: Vec<String>,
 }
 
@@ -83,7 +150,82 @@ impl BoatStorage {
             plans: PlanStore::new(dir.clone()),
             dir,
             params_kept: None,
+            signing_kept: None,
         }
+    }
+
+    pub fn signing_path(&self) -> PathBuf {
+        self.dir.join(SIGNING_FILE)
+    }
+
+    /// Reads the signing file: `None` when there is none; a file that
+    /// cannot be used is set aside, one that cannot be read is kept and
+    /// never saved over; both are told in `problems` and leave signing off.
+    fn load_signing(&mut self, problems: &mut Vec<String>) -> Option<StoredSigning> {
+        let path = self.signing_path();
+        self.signing_kept = None;
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            // No file, or no directory (told already as not writable).
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound || !self.dir.is_dir() => {
+                return None
+            }
+            Err(e) => {
+                problems.push(format!(
+                    "Signing file unreadable ({e}): signing off, the file is kept"
+                ));
+                self.signing_kept = Some(e.to_string());
+                return None;
+            }
+        };
+        match StoredSigning::parse(&text) {
+            Ok(s) => {
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::PermissionsExt;
+                    let private = std::fs::Permissions::from_mode(0o600);
+                    if let Ok(m) = std::fs::metadata(&path) {
+                        if m.permissions().mode() & 0o077 != 0
+                            && std::fs::set_permissions(&path, private).is_ok()
+                        {
+                            problems.push(format!(
+                                "Signing file was readable by others: {} is now 0600",
+                                path.display()
+                            ));
+                        }
+                    }
+                }
+                Some(s)
+            }
+            Err(e) => {
+                problems.push(format!(
+                    "Signing file unusable: {e}{}; signing off",
+                    moved_aside(&path)
+                ));
+                None
+            }
+        }
+    }
+
+    /// Saves the signing key and timestamp bound (mode 0600).
+    pub fn save_signing(&self, s: StoredSigning) -> Result<(), StorageError> {
+        let path = self.signing_path();
+        if let Some(reason) = &self.signing_kept {
+            return Err(StorageError::SigningKept {
+                path: path.display().to_string(),
+                reason: reason.clone(),
+            });
+        }
+        std::fs::create_dir_all(&self.dir).map_err(|source| StorageError::Dir {
+            path: self.dir.display().to_string(),
+            source,
+        })?;
+        atomic::write_private(&path, s.to_text().as_bytes()).map_err(|source| {
+            StorageError::Signing {
+                path: path.display().to_string(),
+                source,
+            }
+        })
     }
 
     pub fn dir(&self) -> &Path {
@@ -151,9 +293,11 @@ impl BoatStorage {
             .zip(report.plans)
             .filter(|(_, p)| !p.is_empty())
             .collect();
+        let signing = self.load_signing(&mut problems);
         Opened {
             params,
             plans,
+            signing,
             problems,
         }
     }
@@ -162,12 +306,23 @@ impl BoatStorage {
     /// notices of the vehicle (told now, and to every ground station that
     /// connects later) and returned.
     pub fn open_boat(&mut self, sysid: Option<u8>, now: f64) -> (Vehicle<Autopilot>, Vec<String>) {
+        let (v, _, problems) = self.open_boat_signed(sysid, now);
+        (v, problems)
+    }
+
+    /// [`Self::open_boat`], and the stored signing state for the host's
+    /// links.
+    pub fn open_boat_signed(
+        &mut self,
+        sysid: Option<u8>,
+        now: f64,
+    ) -> (Vehicle<Autopilot>, Option<StoredSigning>, Vec<String>) {
         let o = self.open(sysid);
         let mut v = boat_vehicle(o.params, o.plans, now);
         for p in &o.problems {
             v.notice(Severity::Warning, p);
         }
-        (v, o.problems)
+        (v, o.signing, o.problems)
     }
 
     /// Saves what `event` says changed.
@@ -201,6 +356,16 @@ impl BoatStorage {
             VehicleEvent::MissionChanged { mission_type, plan } => {
                 Ok(self.plans.save(*mission_type, plan)?)
             }
+            // A host whose links sign keeps its own timestamp and calls
+            // `save_signing` with it; this is the bound for one that has
+            // no other.
+            VehicleEvent::SigningKey {
+                key,
+                initial_timestamp,
+            } => self.save_signing(StoredSigning {
+                key: *key,
+                timestamp: initial_timestamp.saturating_add(RESERVE),
+            }),
         }
     }
 }
@@ -256,6 +421,89 @@ mod tests {
         assert!(problems.is_empty(), "{problems:?}");
         assert_eq!(v2.backend().params().get("WP_SPEED"), 1.25);
         assert_eq!(v2.identity().system_id, 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_signing_key_and_timestamp_survive_a_restart_in_an_owner_only_file() {
+        let dir = temp_dir("signing");
+        let mut storage = BoatStorage::new(&dir);
+        let (_, none, problems) = storage.open_boat_signed(Some(1), 0.0);
+        assert!(none.is_none() && problems.is_empty(), "{problems:?}");
+        let stored = StoredSigning {
+            key: SecretKey::from_passphrase("survey"),
+            timestamp: 123_456_789,
+        };
+        storage.save_signing(stored).unwrap();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(storage.signing_path())
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o777, 0o600);
+        }
+        let text = std::fs::read_to_string(storage.signing_path()).unwrap();
+        assert!(text.starts_with(SIGNING_HEADER), "{text}");
+        let (_, back, problems) = storage.open_boat_signed(Some(1), 0.0);
+        assert!(problems.is_empty(), "{problems:?}");
+        assert_eq!(back, Some(stored));
+        // The zero key is kept too (signing off, the timestamp goes on).
+        let off = StoredSigning {
+            key: SecretKey::ZERO,
+            timestamp: 223_456_789,
+        };
+        storage.save_signing(off).unwrap();
+        assert_eq!(storage.open_boat_signed(Some(1), 0.0).1, Some(off));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_signing_file_readable_by_others_is_made_private_and_told() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = temp_dir("signing-open");
+        let mut storage = BoatStorage::new(&dir);
+        let stored = StoredSigning {
+            key: SecretKey::from_passphrase("survey"),
+            timestamp: 5,
+        };
+        storage.save_signing(stored).unwrap();
+        let path = storage.signing_path();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let (_, back, problems) = storage.open_boat_signed(Some(1), 0.0);
+        assert_eq!(back, Some(stored));
+        assert!(problems[0].contains("readable by others"), "{problems:?}");
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_corrupt_signing_file_is_set_aside_and_signing_stays_off() {
+        let dir = temp_dir("signing-corrupt");
+        std::fs::create_dir_all(&dir).unwrap();
+        for (n, text) in [
+            (1, "key abc\n".to_string()),
+            (2, format!("{SIGNING_HEADER}\nkey {}\n", "0".repeat(64))),
+            (
+                3,
+                format!("{SIGNING_HEADER}\nkey {}\ntimestamp soon\n", "0".repeat(64)),
+            ),
+        ] {
+            std::fs::write(dir.join(SIGNING_FILE), &text).unwrap();
+            let mut storage = BoatStorage::new(&dir);
+            let (_, signing, problems) = storage.open_boat_signed(Some(1), 0.0);
+            assert_eq!(signing, None);
+            assert_eq!(problems.len(), 1, "{problems:?}");
+            assert!(
+                problems[0].starts_with("Signing file unusable"),
+                "{problems:?}"
+            );
+            let kept = dir.join(format!("{SIGNING_FILE}.corrupt-{n}"));
+            assert_eq!(std::fs::read_to_string(kept).unwrap(), text);
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

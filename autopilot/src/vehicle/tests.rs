@@ -1411,3 +1411,76 @@ fn two_clients_with_the_same_ids_get_their_own_answers() {
     s.send(a, request_message(id::AUTOPILOT_VERSION));
     assert_eq!(s.acks().last().unwrap().1, Some(a));
 }
+
+fn setup_signing(key: [u8; 32]) -> fleet_link::RawFrame {
+    fleet_link::RawFrame::encode(
+        GCS.addr,
+        0,
+        &MavMessage::SETUP_SIGNING(SETUP_SIGNING_DATA {
+            initial_timestamp: 12_345,
+            target_system: 1,
+            target_component: 1,
+            secret_key: key,
+        }),
+    )
+}
+
+#[test]
+fn setup_signing_is_taken_only_from_a_trusted_link_and_never_while_armed() {
+    let mut s = Sim::new();
+    s.run_until(1.0);
+    s.clear();
+    s.v.handle_frame_on(s.t, 3, false, &setup_signing([7; 32]))
+        .unwrap();
+    s.drain();
+    assert_eq!(s.v.poll_event(), None, "untrusted: nothing to store");
+    assert!(
+        s.texts().iter().any(|t| t.contains("not a trusted link")),
+        "{:?}",
+        s.texts()
+    );
+    // A plain `handle_frame` does not know its link: untrusted.
+    s.v.handle_frame(s.t, 3, &setup_signing([7; 32])).unwrap();
+    assert_eq!(s.v.poll_event(), None);
+
+    s.v.handle_frame_on(s.t, 1, true, &setup_signing([7; 32]))
+        .unwrap();
+    assert_eq!(
+        s.v.poll_event(),
+        Some(VehicleEvent::SigningKey {
+            key: fleet_link::SecretKey::new([7; 32]),
+            initial_timestamp: 12_345
+        })
+    );
+    s.clear();
+    s.v.signing_applied(Ok(true));
+    s.v.signing_applied(Err("disk full".into()));
+    s.drain();
+    let texts = s.texts();
+    assert!(
+        texts.iter().any(|t| t.starts_with("Signing on")),
+        "{texts:?}"
+    );
+    assert!(texts.iter().any(|t| t.contains("not saved")), "{texts:?}");
+
+    // Armed: refused even on the trusted link.
+    s.v.backend_mut().gps_fix = true;
+    s.send(
+        GCS,
+        long(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+    );
+    assert!(s.v.backend().armed);
+    s.clear();
+    s.v.handle_frame_on(s.t, 1, true, &setup_signing([0; 32]))
+        .unwrap();
+    s.drain();
+    assert_eq!(s.v.poll_event(), None);
+    assert!(
+        s.texts().iter().any(|t| t.contains("armed")),
+        "{:?}",
+        s.texts()
+    );
+}

@@ -159,15 +159,17 @@ fn our_timestamp_never_goes_backwards() {
         stamps.push(f.signature().unwrap().timestamp);
     }
     assert_eq!(stamps, vec![1000, 1001, 1002, 1003, 2000, 2001]);
-    // A restart continues a minute past what was stored, or from the clock
-    // when that is later.
+    // What is stored is a bound RESERVE ahead, renewed when ours comes
+    // within half of it; a restart starts from it, or from the clock.
+    let bound = s.bound_to_store(0).unwrap();
+    assert_eq!(bound, 2001 + RESERVE);
+    assert_eq!(s.bound_to_store(bound), None);
+    s.advance_to(2001 + RESERVE / 2 + 1);
+    assert_eq!(s.bound_to_store(bound), Some(2002 + RESERVE + RESERVE / 2));
+    assert_eq!(Signing::restart(key(), bound, 0).timestamp(), bound);
     assert_eq!(
-        Signing::restart(key(), 2001, 0).timestamp(),
-        2001 + START_ADVANCE
-    );
-    assert_eq!(
-        Signing::restart(key(), 2001, 10 * START_ADVANCE).timestamp(),
-        10 * START_ADVANCE
+        Signing::restart(key(), bound, 10 * RESERVE).timestamp(),
+        10 * RESERVE
     );
     // A signed frame is not signed again, and MAVLink 1 cannot be signed.
     let mut f = set_mode(Addr::new(1, 1), 0);

@@ -1,0 +1,222 @@
+"""MAVLink 2 signing on a boat of `sitl run`, driven by pymavlink and by
+MAVProxy's `signing` module: the key is set over TCP (the trusted link),
+and then over UDP an unsigned DO_SET_MODE is ignored and a signed one
+obeyed, a replayed signed frame is refused, and key and signing survive a
+restart. `gcs-bridge` forwards signed frames byte for byte, so the boat
+takes them on its untrusted UDP port."""
+import hashlib
+import os
+import socket
+import stat
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import free_port_block, wait_heartbeat
+from test_bridge import bridge  # noqa: F401  (the fixture)
+from test_mavproxy import mavproxy_bin
+from vehicle_helpers import AUTOPILOT, BOAT, command, gcs_heartbeat, mav2
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+pytestmark = pytest.mark.timeout(240)
+
+PASSPHRASE = "harbour survey"
+KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
+MANUAL, HOLD = 0, 4
+
+
+def texts_until(conn, pred, timeout=20.0, what="a STATUSTEXT"):
+    """Reads STATUSTEXTs from the boat until one satisfies `pred`."""
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        m = conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)
+        if m is None or m.get_srcSystem() != BOAT:
+            continue
+        seen.append(m.text)
+        if pred(m.text):
+            return m.text
+    pytest.fail(f"no {what} within {timeout} s; saw {seen}")
+
+
+def mode_of(conn, timeout=10.0):
+    m = wait_heartbeat(conn, timeout)
+    return m.custom_mode
+
+
+def set_mode_frame(conn, mode):
+    """DO_SET_MODE as bytes, signed when `conn` signs (pymavlink's own encoder)."""
+    msg = conn.mav.command_long_encode(BOAT, AUTOPILOT, mav2.MAV_CMD_DO_SET_MODE, 0, 1, mode,
+                                       0, 0, 0, 0, 0)
+    return msg.pack(conn.mav)
+
+
+def wait_ack(conn, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        a = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        if a is not None and a.command == mav2.MAV_CMD_DO_SET_MODE:
+            return a
+    return None
+
+
+def set_key_over_tcp(s):
+    """pymavlink: SETUP_SIGNING to the boat over its TCP port, then sign
+    locally too; waits for the boat to say signing is on."""
+    tcp = s.tcp()
+    wait_heartbeat(tcp)
+    now = int((time.time() - 1420070400) * 1e5)
+    tcp.mav.setup_signing_send(BOAT, AUTOPILOT, list(KEY), now)
+    tcp.setup_signing(KEY, sign_outgoing=True)
+    texts_until(tcp, lambda t: t.startswith("Signing on"), what="'Signing on'")
+    hb = wait_heartbeat(tcp)
+    assert hb.get_signed(), "the boat signs what it sends"
+    return tcp
+
+
+def udp_client(s, key=None):
+    """A pymavlink client of the boat's own (untrusted) UDP socket."""
+    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{s.udp_bind_port(0)}",
+                                   source_system=255, source_component=190)
+    if key is not None:
+        u.setup_signing(key, sign_outgoing=True, link_id=2)
+    gcs_heartbeat(u)
+    return u
+
+
+def test_pymavlink_sets_the_key_over_tcp_then_udp_takes_only_signed_frames_and_it_survives_a_restart(
+        sitl_run):
+    s = sitl_run()
+    tcp = set_key_over_tcp(s)
+    key_file = s.state_dir / "sys001" / "signing.key"
+    assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+    assert KEY.hex() in key_file.read_text()
+
+    # Unsigned over UDP: ignored, and counted (the boat reports rejects).
+    plain = udp_client(s)
+    plain.write(set_mode_frame(plain, MANUAL))
+    texts_until(tcp, lambda t: "unsigned" in t, what="an 'unsigned' reject report")
+    assert mode_of(tcp) == HOLD
+    plain.close()
+
+    # Signed over UDP: obeyed, and the answer is signed.
+    u = udp_client(s, KEY)
+    ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    assert ack.get_signed()
+    assert mode_of(tcp) == MANUAL
+
+    # The same signed bytes twice: the copy is refused as a replay.
+    frame = set_mode_frame(u, HOLD)
+    u.write(frame)
+    assert wait_ack(u).result == mav2.MAV_RESULT_ACCEPTED
+    u.write(frame)
+    texts_until(tcp, lambda t: "replay" in t, what="a 'replay' reject report")
+    assert wait_ack(u, timeout=1.0) is None, "a replay is not answered"
+    u.close()
+    tcp.close()
+
+    # Restart on the same state directory: still signing, same key.
+    s.stop()
+    s2 = sitl_run(state_dir=s.state_dir)
+    watch = s2.tcp()
+    # pymavlink marks a frame signed only when it checked the signature.
+    watch.setup_signing(KEY, sign_outgoing=True)
+    hb = wait_heartbeat(watch)
+    assert hb.get_signed(), "signing is on again after the restart"
+    assert "signing on (key from the state directory)" in s2.log()
+    plain = udp_client(s2)
+    plain.write(set_mode_frame(plain, MANUAL))
+    texts_until(watch, lambda t: "unsigned" in t, what="an 'unsigned' reject report")
+    assert mode_of(watch) == HOLD
+    u = udp_client(s2, KEY)
+    ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    # A wrong key is refused as a bad signature.
+    wrong = udp_client(s2, hashlib.sha256(b"guess").digest())
+    wrong.write(set_mode_frame(wrong, HOLD))
+    texts_until(watch, lambda t: "badsig" in t, what="a 'badsig' reject report")
+    assert mode_of(watch) == MANUAL
+    for c in (plain, u, wrong, watch):
+        c.close()
+
+
+def test_setup_signing_over_udp_is_refused_and_the_zero_key_turns_signing_off(sitl_run):
+    s = sitl_run()
+    watch = s.tcp()
+    wait_heartbeat(watch)
+    u = udp_client(s)
+    u.mav.setup_signing_send(BOAT, AUTOPILOT, list(KEY), 0)
+    texts_until(watch, lambda t: "not a trusted link" in t, what="the refusal")
+    assert not (s.state_dir / "sys001" / "signing.key").exists()
+    u.close()
+    watch.close()
+
+    tcp = set_key_over_tcp(s)
+    # The boat's "Signing off" comes unsigned: let this client take it.
+    tcp.mav.signing.allow_unsigned_callback = lambda mav, msg_id: True
+    tcp.mav.setup_signing_send(BOAT, AUTOPILOT, [0] * 32, 0)
+    texts_until(tcp, lambda t: t.startswith("Signing off"), what="'Signing off'")
+    tcp.close()
+    plain = udp_client(s)
+    ack = command(plain, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    assert not ack.get_signed()
+    plain.close()
+
+
+def test_mavproxy_signing_module_sets_the_key(sitl_run, tmp_path):
+    s = sitl_run()
+    watch = s.udp_listen()
+    wait_heartbeat(watch)
+    logdir = tmp_path / "mavproxy"
+    logdir.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
+         "--non-interactive", "--state-basedir", str(logdir),
+         "--cmd", f"signing setup {PASSPHRASE.replace(' ', '_')}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+        cwd=tmp_path,
+    )
+    key = hashlib.sha256(PASSPHRASE.replace(" ", "_").encode()).digest()
+    try:
+        texts_until(watch, lambda t: t.startswith("Signing on"), timeout=60, what="'Signing on'")
+        u = udp_client(s, key)
+        ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+        assert ack.result == mav2.MAV_RESULT_ACCEPTED
+        u.close()
+        plain = udp_client(s)
+        plain.write(set_mode_frame(plain, HOLD))
+        texts_until(watch, lambda t: "unsigned" in t, what="an 'unsigned' reject report")
+        plain.close()
+    finally:
+        proc.terminate()
+        out = proc.communicate(timeout=20)[0]
+        watch.close()
+    assert "Sent secret_key" in out, out
+    assert key.hex() in (s.state_dir / "sys001" / "signing.key").read_text()
+
+
+def test_the_bridge_forwards_signed_frames_byte_for_byte(sitl_run, bridge):
+    s = sitl_run()
+    set_key_over_tcp(s).close()
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    # The bridge reaches the boat on its untrusted UDP socket: only a signed
+    # frame forwarded unchanged is taken there.
+    bridge(f"udpin://127.0.0.1:{port}", f"udpout://127.0.0.1:{s.udp_bind_port(0)}")
+    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
+                                   source_component=190)
+    u.setup_signing(KEY, sign_outgoing=True, link_id=4)
+    # The bridge routes to the boat once it has heard it, and the boat
+    # sends to the bridge once it has heard a (signed) frame from it.
+    gcs_heartbeat(u)
+    hb = wait_heartbeat(u)
+    assert hb.get_signed()
+    ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    assert ack.get_signed(), "the boat's signed answer came back through the bridge intact"
+    u.close()
