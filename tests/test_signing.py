@@ -3,7 +3,8 @@ MAVProxy's `signing` module: the key is set over TCP (the trusted link),
 and then over UDP an unsigned DO_SET_MODE is ignored and a signed one
 obeyed, a replayed signed frame is refused, and key and signing survive a
 restart. `gcs-bridge` forwards signed frames byte for byte, so the boat
-takes them on its untrusted UDP port."""
+takes them on its untrusted UDP port; given the key, the bridge itself
+refuses unsigned frames from its untrusted endpoints."""
 import hashlib
 import os
 import socket
@@ -219,4 +220,36 @@ def test_the_bridge_forwards_signed_frames_byte_for_byte(sitl_run, bridge):
     ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
     assert ack.result == mav2.MAV_RESULT_ACCEPTED
     assert ack.get_signed(), "the boat's signed answer came back through the bridge intact"
+    u.close()
+
+
+def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoint(
+        sitl_run, bridge, tmp_path):
+    s = sitl_run()
+    set_key_over_tcp(s).close()
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text(PASSPHRASE + "\n")
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    boat = f"tcpout://127.0.0.1:{s.tcp_port(0)}"
+    # The boat's TCP port takes anything: the bridge is what keeps unsigned
+    # frames from the UDP side away from it.
+    b = bridge(f"udpin://127.0.0.1:{port}", boat,
+               extra=["--signing-key-file", str(key_file), "--trusted", boat])
+    plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
+                                       source_component=190)
+    gcs_heartbeat(plain)
+    wait_heartbeat(plain)
+    plain.write(set_mode_frame(plain, MANUAL))
+    deadline = time.monotonic() + 15
+    while "unsigned" not in b.log():
+        assert time.monotonic() < deadline, f"no unsigned reject counted:\n{b.log()}"
+        plain.recv_match(blocking=True, timeout=0.5)
+    assert mode_of(plain) == HOLD
+    plain.close()
+    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
+                                   source_component=190)
+    u.setup_signing(KEY, sign_outgoing=True, link_id=5)
+    ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED
+    assert ack.get_signed()
     u.close()

@@ -12,6 +12,12 @@
 //!   intact; message ids the dialect does not know are forwarded too (as
 //!   broadcasts: their target cannot be read).
 //!
+//! With a signing key ([`BridgeConfig::signing_key`]) the endpoint takes
+//! only frames signed with it on endpoints that are not trusted (counted
+//! as rejects otherwise), and SETUP_SIGNING is forwarded only when it came
+//! in on a trusted endpoint. Signed frames go out as they came: the bridge
+//! never signs or re-signs.
+//!
 //! The bridge sends nothing of its own. Its counters, per endpoint, go to
 //! the log every `stats_every` seconds and at exit.
 
@@ -19,9 +25,13 @@ use std::future::Future;
 use std::time::{Duration, Instant};
 
 use fleet_link::router::{Route, Router};
-use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, UnknownIds};
+use fleet_link::signing::wall_clock_timestamp;
+use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, Signing, UnknownIds};
 
 use crate::config::BridgeConfig;
+
+/// SETUP_SIGNING's message id.
+const SETUP_SIGNING_ID: u32 = 256;
 
 /// Per-endpoint figures: the link layer's counters and the router's.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -53,6 +63,10 @@ impl Bridge {
         ec.tlog_max_bytes = config.tlog_max_bytes;
         ec.max_udp_peers = config.max_udp_peers;
         ec.unknown_ids = UnknownIds::Forward;
+        ec.signing = config
+            .signing_key
+            .map(|k| Signing::new(k, wall_clock_timestamp()));
+        ec.trusted = config.trusted.clone();
         let endpoint = Endpoint::open(ec).await?;
         Ok(Self {
             no_route: vec![0; config.endpoints.len()],
@@ -94,6 +108,14 @@ impl Bridge {
             LinkEvent::Frame(inbound) => {
                 let now = self.now();
                 let frame = &inbound.frame;
+                if frame.message_id() == SETUP_SIGNING_ID
+                    && self.endpoint.signing().is_some()
+                    && !inbound.trusted
+                {
+                    tracing::warn!(from = %inbound.from, "SETUP_SIGNING from an untrusted endpoint: not forwarded");
+                    self.no_route[inbound.transport] += 1;
+                    return;
+                }
                 self.router.heard(now, inbound.link, frame.sender());
                 match self.router.route(now, inbound.link, frame.target()) {
                     Route::AllBut(source) => self.endpoint.forward(frame, |l| l != source),

@@ -8,11 +8,20 @@
 //! stats_every = 10         # s between counter lines; 0: only at exit
 //! forget_after = 60        # s after which a silent system is not routed to
 //! max_udp_peers = 32       # senders kept per udpin endpoint
+//! signing_key_file = "fleet.key"   # check signatures (see below)
+//! trusted = ["tcpout://127.0.0.1:5760"]
 //! ```
+//!
+//! Signing: with `signing_key_file` (one line: the passphrase, hashed with
+//! SHA-256 as MAVProxy and QGroundControl do, or the key itself as 64
+//! hexadecimal digits) the bridge takes only frames signed with that key
+//! on every endpoint not listed in `trusted`, and forwards SETUP_SIGNING
+//! only from a trusted one. It never signs or re-signs: frames go out
+//! byte for byte, signatures intact.
 
 use std::path::{Path, PathBuf};
 
-use fleet_link::{url, Transport};
+use fleet_link::{url, SecretKey, Transport};
 use serde::Deserialize;
 
 /// The command line.
@@ -45,6 +54,14 @@ pub struct Args {
     /// Senders kept per UDP endpoint; more are refused while these speak [default: 32].
     #[arg(long)]
     pub max_udp_peers: Option<usize>,
+    /// A file holding the signing passphrase (or the key as 64 hex
+    /// digits): frames on endpoints not `--trusted` must be signed with it.
+    #[arg(long)]
+    pub signing_key_file: Option<PathBuf>,
+    /// An endpoint (written as among the ENDPOINTs) that takes unsigned
+    /// frames while signing is on; repeatable.
+    #[arg(long = "trusted", value_name = "ENDPOINT")]
+    pub trusted: Vec<String>,
     /// The endpoints to route between (added to the config file's).
     pub endpoints: Vec<String>,
 }
@@ -60,6 +77,9 @@ struct File {
     stats_every: Option<f64>,
     forget_after: Option<f64>,
     max_udp_peers: Option<usize>,
+    signing_key_file: Option<PathBuf>,
+    #[serde(default)]
+    trusted: Vec<String>,
 }
 
 /// Everything the bridge runs with.
@@ -72,6 +92,10 @@ pub struct BridgeConfig {
     pub stats_every_s: f64,
     pub forget_after_s: f64,
     pub max_udp_peers: usize,
+    /// The signing key, when frames are to be checked.
+    pub signing_key: Option<SecretKey>,
+    /// Indices into `endpoints` of the trusted ones.
+    pub trusted: Vec<usize>,
 }
 
 /// Why the configuration was refused.
@@ -88,6 +112,10 @@ pub enum ConfigError {
     Endpoint(#[from] url::UrlError),
     #[error("no endpoints: give at least two, e.g. udpin://0.0.0.0:14550 tcpout://127.0.0.1:5760")]
     NoEndpoints,
+    #[error("trusted endpoint {0} is not one of the endpoints")]
+    NotAnEndpoint(String),
+    #[error("signing key file {path}: {message}")]
+    SigningKey { path: PathBuf, message: String },
     #[error("{field} must be {want}, got {got}")]
     Value {
         field: &'static str,
@@ -151,8 +179,23 @@ impl BridgeConfig {
             };
             fleet_link::tlog::next_path(&dir, &stem)
         });
+        let mut trusted = Vec::new();
+        for t in file.trusted.iter().chain(&args.trusted) {
+            let parsed = url::parse(t)?;
+            let i = endpoints
+                .iter()
+                .position(|e| *e == parsed)
+                .ok_or_else(|| ConfigError::NotAnEndpoint(t.clone()))?;
+            trusted.push(i);
+        }
+        let signing_key = match args.signing_key_file.clone().or(file.signing_key_file) {
+            Some(path) => Some(read_key(&path)?),
+            None => None,
+        };
         Ok(Self {
             endpoints,
+            signing_key,
+            trusted,
             tlog,
             tlog_max_bytes: tlog_max_mb << 20,
             stats_every_s,
@@ -160,6 +203,32 @@ impl BridgeConfig {
             max_udp_peers,
         })
     }
+}
+
+/// A key file: 64 hexadecimal digits are the key, anything else on its
+/// first line is a passphrase.
+fn read_key(path: &Path) -> Result<SecretKey, ConfigError> {
+    let err = |message: String| ConfigError::SigningKey {
+        path: path.into(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let line = text.lines().next().unwrap_or("").trim();
+    if line.is_empty() {
+        return Err(err(
+            "the first line is empty: write the passphrase there".into()
+        ));
+    }
+    let key = match SecretKey::from_hex(line) {
+        Ok(k) => k,
+        Err(_) => SecretKey::from_passphrase(line),
+    };
+    if key.is_zero() {
+        return Err(err(
+            "the all-zero key means no signing: leave the option out".into(),
+        ));
+    }
+    Ok(key)
 }
 
 fn read_file(path: &Path) -> Result<File, ConfigError> {
@@ -230,6 +299,57 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("stats_every"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_signing_key_file_and_trusted_endpoints() {
+        let dir = std::env::temp_dir().join(format!("bridge-signing-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let key = dir.join("fleet.key");
+        std::fs::write(&key, "harbour_survey\n").unwrap();
+        let k = key.to_str().unwrap();
+        let c = BridgeConfig::from_args(&args(&[
+            "--signing-key-file",
+            k,
+            "--trusted",
+            "tcpout://127.0.0.1:5760",
+            "udpin://127.0.0.1:14550",
+            "tcpout://127.0.0.1:5760",
+        ]))
+        .unwrap();
+        assert_eq!(
+            c.signing_key,
+            Some(SecretKey::from_passphrase("harbour_survey"))
+        );
+        assert_eq!(c.trusted, vec![1]);
+        let hex = SecretKey::from_passphrase("x").to_hex();
+        std::fs::write(&key, &hex).unwrap();
+        let c = BridgeConfig::from_args(&args(&["--signing-key-file", k, "udpin://127.0.0.1:1"]))
+            .unwrap();
+        assert_eq!(
+            c.signing_key.unwrap().to_hex(),
+            hex,
+            "64 hex digits are the key"
+        );
+        let e = BridgeConfig::from_args(&args(&[
+            "--trusted",
+            "tcpout://127.0.0.1:9",
+            "udpin://127.0.0.1:1",
+        ]))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("not one of the endpoints"), "{e}");
+        std::fs::write(&key, "\n").unwrap();
+        let e = BridgeConfig::from_args(&args(&["--signing-key-file", k, "udpin://127.0.0.1:1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("empty"), "{e}");
+        std::fs::write(&key, "0".repeat(64)).unwrap();
+        let e = BridgeConfig::from_args(&args(&["--signing-key-file", k, "udpin://127.0.0.1:1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("all-zero"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
