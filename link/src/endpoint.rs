@@ -237,6 +237,9 @@ enum Source {
     Stream(LinkId),
 }
 
+/// SETUP_SIGNING's message id.
+const SETUP_SIGNING_ID: u32 = 256;
+
 /// How long a learned UDP peer must have been silent before a newcomer may
 /// take its place in a full table.
 const UDP_EVICT_SILENCE: Duration = Duration::from_secs(2);
@@ -757,7 +760,11 @@ impl Endpoint {
                     }
                 }
                 self.routes.insert(frame.sender(), link);
-                self.log(&frame);
+                // SETUP_SIGNING carries the secret key in clear: it stays
+                // out of the tlog, which others may read.
+                if frame.message_id() != SETUP_SIGNING_ID {
+                    self.log(&frame);
+                }
                 Some(LinkEvent::Frame(Inbound {
                     link,
                     from,

@@ -543,6 +543,21 @@ async fn every_frame_in_and_out_is_in_the_tlog() {
         .await
         .unwrap();
     recv(&mut ep).await;
+    // A key sent to set up signing is taken, but never written down.
+    let setup = MavMessage::SETUP_SIGNING(crate::dialect::SETUP_SIGNING_DATA {
+        initial_timestamp: 1,
+        target_system: 7,
+        target_component: 1,
+        secret_key: [9; 32],
+    });
+    client
+        .send_to(
+            RawFrame::encode(GCS, 1, &setup).bytes(),
+            ep.local_udp_addr().unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(recv(&mut ep).await.frame.message_id(), 256);
     ep.send(&time_msg(2));
     ep.flush();
     let (records, bad) = read_tlog(&path).unwrap();
