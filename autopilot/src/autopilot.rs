@@ -253,7 +253,15 @@ impl Autopilot {
             );
         }
 
-        let demand = self.mode_demand(now, nav);
+        let mut demand = self.mode_demand(now, nav);
+        if self.formation.take_hold_request() && self.mode.mode() == Mode::Follow {
+            self.enter(Box::new(Hold));
+            self.text(
+                Severity::Warning,
+                "FOLLOW: coordinator lost for FOLL_TIMEOUT -> HOLD",
+            );
+            demand = Demand::Stop;
+        }
         let state = nav.unwrap_or_else(|| {
             let e = self.nav.estimate();
             NavState {

@@ -12,16 +12,40 @@
 //!   intact; message ids the dialect does not know are forwarded too (as
 //!   broadcasts: their target cannot be read).
 //!
-//! The bridge sends nothing of its own. Its counters, per endpoint, go to
-//! the log every `stats_every` seconds and at exit.
+//! Without `--coordinator` the bridge sends nothing of its own. With it,
+//! the coordinator ([`crate::coordinator`]) sits behind a link of its own
+//! ([`COORDINATOR_LINK`], no socket): the router learns its address there
+//! like any other's, frames routed to it (and broadcasts) are handed to
+//! its vehicle, and what the vehicle sends is framed with its own address
+//! and sequence and goes out on every link (a broadcast, as a boat's
+//! telemetry does) or on the link that asked (an answer). The vehicle's
+//! services run on the host's monotonic clock (they serve ground stations
+//! that wait in wall time); the fleet's motion runs on the boats' clock.
+//! Its frames are not in the tlog (which holds what was received).
+//!
+//! Its counters, per endpoint, go to the log every `stats_every` seconds
+//! and at exit.
 
 use std::future::Future;
 use std::time::{Duration, Instant};
 
+use autopilot::vehicle::Vehicle;
 use fleet_link::router::{Route, Router};
-use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, UnknownIds};
+use fleet_link::UnknownIds;
+use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, LinkId, RawFrame};
 
 use crate::config::BridgeConfig;
+use crate::coordinator::{coordinator_vehicle, Fleet};
+
+/// The link the coordinator is behind (no transport has it: endpoint links
+/// count up from 1).
+pub const COORDINATOR_LINK: LinkId = LinkId::MAX;
+
+/// The coordinator's vehicle, and the sequence of the frames it sends.
+struct Coordinator {
+    vehicle: Vehicle<Fleet>,
+    sequence: u8,
+}
 
 /// Per-endpoint figures: the link layer's counters and the router's.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -40,6 +64,7 @@ pub struct Bridge {
     no_route: Vec<u64>,
     started: Instant,
     stats_every: Option<Duration>,
+    coordinator: Option<Coordinator>,
 }
 
 impl Bridge {
@@ -61,6 +86,10 @@ impl Bridge {
             started: Instant::now(),
             stats_every: (config.stats_every_s > 0.0)
                 .then(|| Duration::from_secs_f64(config.stats_every_s)),
+            coordinator: config.coordinator.map(|id| Coordinator {
+                vehicle: coordinator_vehicle(id, 0.0),
+                sequence: 0,
+            }),
         })
     }
 
@@ -88,6 +117,43 @@ impl Bridge {
         self.started.elapsed().as_secs_f64()
     }
 
+    /// The coordinator's vehicle, when it runs.
+    pub fn coordinator(&self) -> Option<&Vehicle<Fleet>> {
+        self.coordinator.as_ref().map(|c| &c.vehicle)
+    }
+
+    /// Hands a frame to the coordinator and sends what it answers.
+    fn hand_to_coordinator(&mut self, now: f64, link: LinkId, frame: &RawFrame) {
+        if let Some(c) = self.coordinator.as_mut() {
+            // A frame it cannot use (an unknown id) needs no answer.
+            let _ = c.vehicle.handle_frame(now, link, frame);
+        }
+        self.poll_coordinator(now);
+    }
+
+    /// Sends what the coordinator has to send at `now`.
+    fn poll_coordinator(&mut self, now: f64) {
+        let Some(c) = self.coordinator.as_mut() else {
+            return;
+        };
+        let me = c.vehicle.identity();
+        let me = Addr::new(me.system_id, me.component_id);
+        let mut heard = false;
+        while let Some(out) = c.vehicle.poll_transmit(now) {
+            let frame = out.msg.encode(me, c.sequence);
+            c.sequence = c.sequence.wrapping_add(1);
+            heard = true;
+            match out.to {
+                Some(to) => self.endpoint.forward(&frame, |l| l == to.link),
+                None => self.endpoint.forward(&frame, |_| true),
+            }
+        }
+        while c.vehicle.poll_event().is_some() {}
+        if heard {
+            self.router.heard(now, COORDINATOR_LINK, me);
+        }
+    }
+
     /// Routes one event.
     fn handle(&mut self, event: LinkEvent) {
         match event {
@@ -95,10 +161,22 @@ impl Bridge {
                 let now = self.now();
                 let frame = &inbound.frame;
                 self.router.heard(now, inbound.link, frame.sender());
-                match self.router.route(now, inbound.link, frame.target()) {
-                    Route::AllBut(source) => self.endpoint.forward(frame, |l| l != source),
-                    Route::Links(links) => self.endpoint.forward(frame, |l| links.contains(&l)),
-                    Route::Nowhere => self.no_route[inbound.transport] += 1,
+                let to_coordinator = match self.router.route(now, inbound.link, frame.target()) {
+                    Route::AllBut(source) => {
+                        self.endpoint.forward(frame, |l| l != source);
+                        true
+                    }
+                    Route::Links(links) => {
+                        self.endpoint.forward(frame, |l| links.contains(&l));
+                        links.contains(&COORDINATOR_LINK)
+                    }
+                    Route::Nowhere => {
+                        self.no_route[inbound.transport] += 1;
+                        false
+                    }
+                };
+                if to_coordinator && self.coordinator.is_some() {
+                    self.hand_to_coordinator(now, inbound.link, &inbound.frame);
                 }
             }
             LinkEvent::Up { link, addr } => tracing::info!(link, %addr, "link up"),
@@ -114,8 +192,17 @@ impl Bridge {
         tokio::pin!(stop);
         let period = self.stats_every.unwrap_or(Duration::from_secs(3600));
         let mut tick = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+        // The coordinator's services (heartbeat, parameter lists, mission
+        // retries) are polled at 20 Hz besides every frame it is handed.
+        let mut services = tokio::time::interval(Duration::from_millis(50));
+        services.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let coordinating = self.coordinator.is_some();
         loop {
             tokio::select! {
+                _ = services.tick(), if coordinating => {
+                    let now = self.now();
+                    self.poll_coordinator(now);
+                }
                 event = self.endpoint.event() => match event {
                     Some(e) => {
                         self.handle(e);

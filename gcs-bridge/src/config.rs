@@ -8,6 +8,7 @@
 //! stats_every = 10         # s between counter lines; 0: only at exit
 //! forget_after = 60        # s after which a silent system is not routed to
 //! max_udp_peers = 32       # senders kept per udpin endpoint
+//! coordinator = 250        # run the swarm coordinator as this system id
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -45,6 +46,10 @@ pub struct Args {
     /// Senders kept per UDP endpoint; more are refused while these speak [default: 32].
     #[arg(long)]
     pub max_udp_peers: Option<usize>,
+    /// Run the swarm coordinator inside the bridge as MAVLink system SYSID
+    /// (1-254): the fleet's virtual leader, a vehicle of its own.
+    #[arg(long, value_name = "SYSID")]
+    pub coordinator: Option<u8>,
     /// The endpoints to route between (added to the config file's).
     pub endpoints: Vec<String>,
 }
@@ -60,6 +65,7 @@ struct File {
     stats_every: Option<f64>,
     forget_after: Option<f64>,
     max_udp_peers: Option<usize>,
+    coordinator: Option<u8>,
 }
 
 /// Everything the bridge runs with.
@@ -72,6 +78,8 @@ pub struct BridgeConfig {
     pub stats_every_s: f64,
     pub forget_after_s: f64,
     pub max_udp_peers: usize,
+    /// The swarm coordinator's system id, when it runs.
+    pub coordinator: Option<u8>,
 }
 
 /// Why the configuration was refused.
@@ -140,6 +148,16 @@ impl BridgeConfig {
                 got: "0".into(),
             });
         }
+        let coordinator = args.coordinator.or(file.coordinator);
+        if let Some(id) = coordinator {
+            if !(1..=254).contains(&id) {
+                return Err(ConfigError::Value {
+                    field: "coordinator",
+                    want: "a system id 1-254",
+                    got: id.to_string(),
+                });
+            }
+        }
         let tlog = args.tlog.clone().or(file.tlog).map(|p| {
             let stem = p
                 .file_stem()
@@ -158,6 +176,7 @@ impl BridgeConfig {
             stats_every_s,
             forget_after_s,
             max_udp_peers,
+            coordinator,
         })
     }
 }
@@ -241,6 +260,13 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("forget_after must be"), "{e}");
+        let e = BridgeConfig::from_args(&args(&["udpin://127.0.0.1:1", "--coordinator", "0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("coordinator must be"), "{e}");
+        let c = BridgeConfig::from_args(&args(&["udpin://127.0.0.1:1", "--coordinator", "250"]))
+            .unwrap();
+        assert_eq!(c.coordinator, Some(250));
         let e = BridgeConfig::from_args(&args(&["httpx://a:1"]))
             .unwrap_err()
             .to_string();

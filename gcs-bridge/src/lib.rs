@@ -7,8 +7,11 @@
 //!   deciding where each frame goes. Frames are forwarded byte for byte
 //!   (sequence numbers and signatures intact), unknown message ids included.
 //!
-//! The swarm coordinator (the virtual leader as a MAVLink vehicle of its
-//! own) will live beside the router here.
+//! - [`coordinator`]: the swarm coordinator (`--coordinator SYSID`), the
+//!   fleet's virtual leader as a MAVLink vehicle of its own, sans-IO; the
+//!   bridge hands it every frame routed to its system id (and every
+//!   broadcast) and sends what it says as a link of its own.
 
 pub mod bridge;
 pub mod config;
+pub mod coordinator;

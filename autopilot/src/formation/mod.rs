@@ -246,6 +246,9 @@ pub struct Formation {
     last: Option<FormationStep>,
     /// When FOLLOW last found its leader lost, s.
     lost_t: Option<f64>,
+    /// FOLLOW lost the coordinator's virtual leader: the autopilot goes to
+    /// HOLD on its next step.
+    hold_requested: bool,
 }
 
 /// A status older than this is not reported: FOLLOW is not running, s.
@@ -264,7 +267,18 @@ impl Formation {
             repulsors: Vec::new(),
             last: None,
             lost_t: None,
+            hold_requested: false,
         }
+    }
+
+    /// FOLLOW asks the autopilot for HOLD (the coordinator is lost).
+    pub fn request_hold(&mut self) {
+        self.hold_requested = true;
+    }
+
+    /// Whether HOLD was asked for since the last call.
+    pub fn take_hold_request(&mut self) -> bool {
+        std::mem::take(&mut self.hold_requested)
     }
 
     /// A position report of another system, heard at `now`.

@@ -202,6 +202,18 @@ impl VirtualLeader {
         }
     }
 
+    /// The operator stopped the fleet (HOLD, RTL): the leader stops where it
+    /// is at once (the boats were told to stop too) and, when resumed,
+    /// waits there until the formation is in place again (algorithm 2).
+    pub fn stop_here(&mut self) {
+        self.speed = 0.0;
+        self.turn_rate = 0.0;
+        if self.phase != LeaderPhase::Done {
+            self.hold = true;
+            self.phase = LeaderPhase::Waiting;
+        }
+    }
+
     /// A boat's status, heard at `now`.
     pub fn handle_status(&mut self, now: f64, system_id: u8, s: &FormationStatus) {
         if s.formation_id == self.cfg.formation_id {

@@ -17,7 +17,9 @@
 //!
 //! A coordinator's slot assignment, when there is one, replaces FOLL_SYSID
 //! and the offsets, and brings the strategy (echelon, duckling, potential
-//! field): [`crate::formation`]. When the leader stops and the boat is in
+//! field): [`crate::formation`]. A coordinator's virtual leader silent for
+//! FOLL_TIMEOUT (followed by extrapolation until then) means the
+//! coordinator is lost: the boat goes to HOLD. When the leader stops and the boat is in
 //! its slot it keeps station there instead of circling it (ArduPilot issue
 //! 29786).
 
@@ -275,6 +277,20 @@ impl ModeBehaviour for Follow {
             return self.wait(cx, Waiting::NoLeader, &nav);
         };
         let Some((leader, kind)) = cx.formation.leader(id, &frame, cx.now, follow.timeout_s) else {
+            // A coordinator's virtual leader, heard before and silent for
+            // FOLL_TIMEOUT (followed, extrapolated, until then): the
+            // coordinator is lost, and the boat stops in HOLD rather than
+            // run on or keep station on a plan nobody drives.
+            let was_virtual = cx
+                .formation
+                .neighbours()
+                .get(id)
+                .is_some_and(|n| n.best_kind == ReportKind::VirtualLeader);
+            if cx.formation.assignment().is_some() && was_virtual {
+                cx.formation.set_leader_lost(cx.now);
+                cx.formation.request_hold();
+                return Demand::Stop;
+            }
             return self.wait(cx, Waiting::NoLeader, &nav);
         };
         if (leader.pos - nav.pos).norm() > follow.dist_max_m {

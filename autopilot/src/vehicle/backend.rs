@@ -1,13 +1,17 @@
 //! The narrow interface between the MAVLink vehicle services and whatever
-//! they speak for: a boat's autopilot, or (later) the swarm coordinator.
+//! they speak for: a boat's autopilot, or the swarm coordinator (in
+//! `gcs-bridge`).
 //!
 //! The services read the vehicle only through a [`VehicleSnapshot`] (plain
 //! data, copied once per telemetry tick) and change it only through the
 //! operations of [`VehicleBackend`]. Nothing here knows MAVLink framing.
 
+use fleet_link::dialect::MavMessage;
+use fleet_link::Addr;
 use mission::geo::Geo;
+use mission::item::MissionPlan;
 
-use crate::formation::PeerReport;
+use crate::formation::{FormationStatus, PeerReport};
 use crate::params::{ParamError, ParamStore};
 use crate::sensors::{BatterySample, DepthSample, GpsFix};
 
@@ -58,6 +62,10 @@ pub enum BackendEvent {
     StatusText { severity: Severity, text: String },
     /// A mission item was reached (sent as MISSION_ITEM_REACHED).
     MissionItemReached { seq: u16 },
+    /// A message of the backend's own, sent from this vehicle's address on
+    /// every link (the coordinator's commands to its boats, slot
+    /// assignments and the virtual leader's state).
+    Send(Box<MavMessage>),
 }
 
 /// Attitude estimate, radians and rad/s (roll, pitch, yaw from north).
@@ -266,4 +274,30 @@ pub trait VehicleBackend {
     /// Another system's position (its GLOBAL_POSITION_INT or
     /// FOLLOW_TARGET), heard at `now`: the formation layer's input.
     fn heard_peer(&mut self, _now: f64, _report: &PeerReport) {}
+    /// Any message another system sent, heard at `now`, whoever it was
+    /// addressed to (the formation messages, a boat's HEARTBEAT, a
+    /// COMMAND_ACK for the coordinator's own commands); `to_me`: its target
+    /// system is this vehicle's.
+    fn heard_message(&mut self, _now: f64, _from: Addr, _to_me: bool, _msg: &MavMessage) {}
+    /// This vehicle's formation status at `now`, while it keeps a slot:
+    /// the vehicle broadcasts it as FLEET_FORMATION_STATUS at
+    /// [`super::FORMATION_STATUS_HZ`].
+    fn formation_status(&self, _now: f64) -> Option<FormationStatus> {
+        None
+    }
+}
+
+/// What the mission protocol's vehicle side needs of whatever executes the
+/// plan: a boat's mission executor, or the coordinator's virtual leader.
+pub trait MissionHost {
+    /// An accepted (or restored, or cleared: empty) mission plan.
+    fn set_mission(&mut self, plan: MissionPlan);
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; the error is told to
+    /// the operator.
+    fn set_mission_current(&mut self, seq: u16) -> Result<(), String>;
+    /// The item being sailed to.
+    fn mission_current(&self) -> u16;
+    fn mission_run_state(&self) -> MissionRunState;
+    /// The vehicle is in AUTO (MISSION_CURRENT's `mission_mode`).
+    fn in_auto(&self) -> bool;
 }

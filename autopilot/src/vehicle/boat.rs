@@ -15,6 +15,7 @@ use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::FixType;
 
 use super::backend::*;
+use super::formation_wire::FormationMessage;
 use super::identity::Identity;
 use super::{modes, MissionEndpoint, MissionNote, Vehicle, VehicleEvent};
 use fleet_link::{Origin, Outgoing, RawMessage};
@@ -236,6 +237,23 @@ impl VehicleBackend for Autopilot {
         Autopilot::handle_peer(self, now, report);
     }
 
+    /// The coordinator's formation messages: this boat's slot (and the
+    /// others', for the field's shape term) and the virtual leader.
+    fn heard_message(&mut self, now: f64, from: fleet_link::Addr, to_me: bool, msg: &MavMessage) {
+        match super::formation_wire::decode(msg) {
+            Some(FormationMessage::Slot(a)) => self.handle_slot_assignment(a, to_me),
+            Some(FormationMessage::Leader(s)) => self.handle_leader_state(now, from.system_id, &s),
+            Some(FormationMessage::Status(_)) | None => {}
+        }
+    }
+
+    fn formation_status(&self, now: f64) -> Option<crate::formation::FormationStatus> {
+        // Only a boat holding a coordinator's slot reports (plain FOLLOW
+        // of FOLL_SYSID has nobody waiting on it).
+        self.formation().assignment()?;
+        Autopilot::formation_status(self, now)
+    }
+
     fn poll_event(&mut self) -> Option<BackendEvent> {
         loop {
             match Autopilot::poll_event(self)? {
@@ -255,7 +273,31 @@ impl VehicleBackend for Autopilot {
     }
 }
 
-impl MissionEndpoint<Autopilot> for MissionServer {
+impl MissionHost for Autopilot {
+    fn set_mission(&mut self, plan: MissionPlan) {
+        Autopilot::set_mission(self, plan);
+    }
+
+    fn set_mission_current(&mut self, seq: u16) -> Result<(), String> {
+        Autopilot::set_mission_current(self, seq).map_err(|r| r.reason)
+    }
+
+    fn mission_current(&self) -> u16 {
+        Autopilot::mission_current(self)
+    }
+
+    fn mission_run_state(&self) -> MissionRunState {
+        mission_run_state(self)
+    }
+
+    fn in_auto(&self) -> bool {
+        self.mode() == Mode::Auto
+    }
+}
+
+/// The mission server over any [`MissionHost`]: the boat's autopilot, or
+/// the coordinator's fleet.
+impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
     fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
         MissionServer::handle(self, now, from, msg)
     }
@@ -282,7 +324,7 @@ impl MissionEndpoint<Autopilot> for MissionServer {
         MissionServer::poll_timeout(self)
     }
 
-    fn sync(&mut self, now: f64, ap: &mut Autopilot, notes: &mut Vec<MissionNote>) {
+    fn sync(&mut self, now: f64, ap: &mut B, notes: &mut Vec<MissionNote>) {
         while let Some(e) = self.poll_event() {
             match e {
                 MissionEvent::PlanAccepted {
@@ -320,7 +362,7 @@ impl MissionEndpoint<Autopilot> for MissionServer {
                 }
                 MissionEvent::SetCurrent(seq) => {
                     if let Err(r) = ap.set_mission_current(seq) {
-                        notes.push(MissionNote::Text(Severity::Warning, r.reason));
+                        notes.push(MissionNote::Text(Severity::Warning, r));
                     }
                 }
                 MissionEvent::SetCurrentRejected { seq, count } => notes.push(MissionNote::Text(
@@ -338,8 +380,8 @@ impl MissionEndpoint<Autopilot> for MissionServer {
             }
         }
         self.report_current(ap.mission_current());
-        let state = super::telemetry::mission_state(mission_run_state(ap));
-        self.set_execution_state(state, u8::from(ap.mode() == Mode::Auto));
+        let state = super::telemetry::mission_state(ap.mission_run_state());
+        self.set_execution_state(state, u8::from(ap.in_auto()));
         let _ = now;
     }
 

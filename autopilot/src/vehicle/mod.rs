@@ -24,6 +24,7 @@
 pub mod backend;
 pub mod boat;
 mod commands;
+pub mod formation_wire;
 pub mod ftp;
 pub mod identity;
 pub mod modes;
@@ -132,6 +133,10 @@ pub const PARAMS: &[ParamDef] = &[
 /// backend's store with the other subsystems' groups.
 pub const PARAM_GROUPS: [&[ParamDef]; 2] = [PARAMS, streams::PARAMS];
 
+/// FLEET_FORMATION_STATUS goes out at this rate while the backend keeps a
+/// slot (the dialect asks 1-5 Hz; the virtual leader waits on it), Hz.
+pub const FORMATION_STATUS_HZ: f64 = 5.0;
+
 /// One MAVLink vehicle over a backend.
 pub struct Vehicle<B: VehicleBackend> {
     identity: Identity,
@@ -152,6 +157,8 @@ pub struct Vehicle<B: VehicleBackend> {
     /// be read, a directory that cannot be written): told at once and again
     /// to every ground station that connects later.
     notices: Vec<(Severity, String)>,
+    /// When the next FLEET_FORMATION_STATUS is due.
+    next_status_t: f64,
 }
 
 impl<B: VehicleBackend> Vehicle<B> {
@@ -172,6 +179,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             due: Vec::new(),
             last_now: now,
             notices: Vec::new(),
+            next_status_t: now,
         };
         let banner = v.identity.banner();
         v.text(Severity::Info, &banner);
@@ -330,6 +338,8 @@ impl<B: VehicleBackend> Vehicle<B> {
         if let Some(r) = systems::peer_report(from.addr, msg) {
             self.backend.heard_peer(now, &r);
         }
+        let to_me = msg.target_system_id() == Some(self.identity.system_id);
+        self.backend.heard_message(now, from.addr, to_me, msg);
         let target = Addr::new(
             msg.target_system_id().unwrap_or(0),
             msg.target_component_id().unwrap_or(0),
@@ -557,6 +567,7 @@ impl<B: VehicleBackend> Vehicle<B> {
                     ),
                     None,
                 ),
+                BackendEvent::Send(m) => self.send(*m, None),
             }
         }
         said
@@ -609,6 +620,13 @@ impl<B: VehicleBackend> Vehicle<B> {
         if self.outbox.is_empty() {
             self.fill_streams(now);
         }
+        if now >= self.next_status_t {
+            self.next_status_t = now + 1.0 / FORMATION_STATUS_HZ;
+            if let Some(s) = self.backend.formation_status(now) {
+                let m = formation_wire::status_message(&s, self.time_boot_ms(now));
+                self.send(m, None);
+            }
+        }
         self.outbox.pop_front()
     }
 
@@ -620,6 +638,9 @@ impl<B: VehicleBackend> Vehicle<B> {
             self.streams.poll_timeout(params),
             self.lists.poll_timeout(),
             self.mission.as_ref().and_then(|m| m.poll_timeout()),
+            self.backend
+                .formation_status(self.last_now)
+                .map(|_| self.next_status_t),
         ]
         .into_iter()
         .flatten()

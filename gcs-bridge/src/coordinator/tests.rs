@@ -1,0 +1,176 @@
+//! The coordinator on virtual time, sans-IO: scripted boats (HEARTBEAT,
+//! GLOBAL_POSITION_INT stamped with their own time) and what the fleet
+//! sends back.
+
+use fleet_link::dialect::*;
+use mission::item::MissionItem;
+
+use super::*;
+
+const HOME: Geo = Geo::new(57.05, 9.92, 0.0);
+
+fn at(north: f64, east: f64) -> Geo {
+    LocalFrame::new(HOME).to_geo(Ned {
+        north,
+        east,
+        down: 0.0,
+    })
+}
+
+fn heartbeat(armed: bool, mode: u32) -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: mode,
+        mavtype: MavType::MAV_TYPE_SURFACE_BOAT,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode: if armed {
+            MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+        } else {
+            MavModeFlag::empty()
+        },
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    })
+}
+
+fn position(t_s: f64, g: Geo) -> MavMessage {
+    let (lat, lon) = g.to_e7();
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: (t_s * 1000.0) as u32,
+        lat,
+        lon,
+        hdg: 0,
+        ..GLOBAL_POSITION_INT_DATA::DEFAULT
+    })
+}
+
+/// Boat `id` says it is at `g` at its time `t_s`.
+fn hear(f: &mut Fleet, id: u8, t_s: f64, g: Geo, armed: bool, mode: u32) {
+    let from = Addr::new(id, 1);
+    f.heard_message(0.0, from, false, &heartbeat(armed, mode));
+    let p = position(t_s, g);
+    if let Some(r) = autopilot::vehicle::systems::peer_report(from, &p) {
+        f.heard_peer(0.0, &r);
+    }
+    f.heard_message(0.0, from, false, &p);
+}
+
+fn sent(f: &mut Fleet) -> Vec<MavMessage> {
+    std::iter::from_fn(|| f.poll_event())
+        .filter_map(|e| match e {
+            BackendEvent::Send(m) => Some(*m),
+            _ => None,
+        })
+        .collect()
+}
+
+fn plan() -> MissionPlan {
+    let mut items = vec![MissionItem::waypoint(0, HOME)];
+    items.push(MissionItem::waypoint(1, at(30.0, 7.5)));
+    items.push(MissionItem::waypoint(2, at(130.0, 7.5)));
+    let mut p = MissionPlan::new(items);
+    p.renumber();
+    p
+}
+
+#[test]
+fn auto_forms_the_fleet_heard_arms_it_and_puts_it_in_follow_on_the_boats_clock() {
+    let mut f = Fleet::new(250);
+    for id in 1..=4u8 {
+        hear(
+            &mut f,
+            id,
+            100.0,
+            at(0.0, 5.0 * f64::from(id - 1)),
+            false,
+            modes::HOLD,
+        );
+    }
+    assert_eq!(f.fleet_time(), 100.0);
+    f.set_mission(plan());
+    assert!(VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).is_ok());
+    f.arm(0.0, false).unwrap();
+    // The host's clock does not move the fleet; the boats' does.
+    let before = f.leader().unwrap().motion().t;
+    assert!(sent(&mut f).is_empty());
+    hear(&mut f, 1, 100.2, at(0.0, 0.0), false, modes::HOLD);
+    let out = sent(&mut f);
+    let slots: Vec<_> = out
+        .iter()
+        .filter_map(|m| match m {
+            MavMessage::FLEET_FORMATION_SLOT(s) => Some((s.target_system, s.offset_y)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(slots, vec![(1, -12.0), (2, -4.0), (3, 4.0), (4, 12.0)]);
+    let arms = out
+        .iter()
+        .filter(|m| {
+            matches!(m, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && c.param1 == 1.0)
+        })
+        .count();
+    let follows = out
+        .iter()
+        .filter(|m| {
+            matches!(m, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == modes::FOLLOW as f32)
+        })
+        .count();
+    assert_eq!((arms, follows), (4, 4));
+    assert!(out
+        .iter()
+        .any(|m| matches!(m, MavMessage::FLEET_VIRTUAL_LEADER(l) if l.time_usec.abs_diff(100_200_000) <= 1)));
+    assert!(f.leader().unwrap().motion().t > before);
+    // Waiting at the fleet's centre until the boats report in place.
+    assert_eq!(f.leader().unwrap().phase(), LeaderPhase::Waiting);
+    assert_eq!(f.mission_run_state(), MissionRunState::Active);
+}
+
+#[test]
+fn a_silent_boat_loses_its_slot_with_its_swath_told_and_gets_it_back() {
+    let mut f = Fleet::new(250);
+    for id in 1..=4u8 {
+        hear(
+            &mut f,
+            id,
+            10.0,
+            at(0.0, 5.0 * f64::from(id - 1)),
+            true,
+            modes::FOLLOW,
+        );
+    }
+    f.set_mission(plan());
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    let mut t = 10.0;
+    while t < 17.0 {
+        t += 0.25;
+        for id in [1u8, 2, 4] {
+            hear(
+                &mut f,
+                id,
+                t,
+                at(0.0, 5.0 * f64::from(id - 1)),
+                true,
+                modes::FOLLOW,
+            );
+        }
+    }
+    let texts: Vec<String> = std::iter::from_fn(|| f.poll_event())
+        .filter_map(|e| match e {
+            BackendEvent::StatusText { text, .. } => Some(text),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        texts
+            .iter()
+            .any(|t| t == "Boat 3 silent: slot 2 lost, swath at +4.0 m unsounded"),
+        "{texts:?}"
+    );
+    assert_eq!(f.slots().len(), 3);
+    assert!(f.slots().iter().all(|a| a.target_system != 3));
+    hear(&mut f, 3, t, at(0.0, 10.0), true, modes::FOLLOW);
+    hear(&mut f, 1, t + 1.5, at(0.0, 0.0), true, modes::FOLLOW);
+    assert_eq!(f.slots().len(), 4);
+}

@@ -1,0 +1,408 @@
+"""The swarm coordinator over the wire: `sitl run --ships 4 --speedup 4` and
+`gcs-bridge --coordinator 250` as separate processes, driven by pymavlink
+through the bridge as a ground station would drive one boat.
+
+The figures come from what the boats report: their simulated truth
+(SIM_STATE) against the slot each should hold around the virtual leader
+the coordinator reports (its GLOBAL_POSITION_INT and course), the slot
+being FORM_SPACING apart across the leader's course (FORM_SHAPE 3, the
+defaults).
+"""
+import math
+import os
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+
+from conftest import ROOT, free_port_block  # noqa: E402
+from mission_gcs import HOME, item, offset, upload  # noqa: E402
+
+pytestmark = pytest.mark.timeout(300)
+
+COORD = 250
+SHIPS = 4
+SPEEDUP = 4
+SPACING = 8.0  # FORM_SPACING's default
+SAFETY_R = 3.0  # the boats' FORM_R_MIN default
+FOLLOW, HOLD, AUTO = 6, 4, 10
+EARTH_R = 6_371_000.0
+
+
+def bridge_bin() -> Path:
+    path = Path(os.environ.get("BRIDGE_BIN", ROOT / "target" / "release" / "gcs-bridge"))
+    if not path.exists():
+        pytest.fail(f"gcs-bridge not found at {path}: cargo build --release -p gcs-bridge")
+    return path
+
+
+class Coordinator:
+    """A `gcs-bridge --coordinator 250` routing to every boat's TCP port and
+    serving a ground station on a TCP port of its own."""
+
+    def __init__(self, tmp_path, sitl, extra=()):
+        self.port = free_port_block(socket.SOCK_STREAM, 1)
+        self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
+        endpoints = [f"tcpout://127.0.0.1:{sitl.tcp_port(i)}" for i in range(sitl.ships)]
+        log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(
+            [str(bridge_bin()), "--coordinator", str(COORD), "--stats-every", "0",
+             *endpoints, f"tcpin://127.0.0.1:{self.port}", *extra],
+            stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
+        log.close()
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def connect(self):
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                return mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255,
+                                                  source_component=190)
+            except OSError:
+                assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
+                assert time.monotonic() < deadline, "gcs-bridge did not listen"
+                time.sleep(0.1)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode
+
+
+MAVSDK_PORT = free_port_block(socket.SOCK_DGRAM, 1)
+QGC_PORT = free_port_block(socket.SOCK_DGRAM, 1)
+
+
+@pytest.fixture
+def fleet(sitl_run, tmp_path):
+    """Four boats and the coordinator; a pymavlink ground station on it (and
+    a UDP endpoint towards MAVSDK_PORT)."""
+    s = sitl_run(ships=SHIPS, speedup=str(SPEEDUP))
+    coord = Coordinator(tmp_path, s, [f"udpout://127.0.0.1:{MAVSDK_PORT}",
+                                      f"udpin://127.0.0.1:{QGC_PORT}"])
+    c = coord.connect()
+    yield s, coord, c
+    c.close()
+    code = coord.stop()
+    assert "panicked" not in coord.log()
+    assert code in (0, -signal.SIGKILL), f"gcs-bridge exited with {code}:\n{coord.log()}"
+
+
+class Station:
+    """Everything heard on one connection, read with a deadline; a GCS
+    heartbeat every second."""
+
+    def __init__(self, conn):
+        self.c = conn
+        self.next_hb = 0.0
+        self.texts = []
+        self.truth = {}
+        self.leader = None
+        self.leader_t = 0.0
+        self.heartbeats = {}
+
+    def poll(self, timeout=0.1):
+        now = time.monotonic()
+        if now >= self.next_hb:
+            self.c.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                      mav2.MAV_STATE_ACTIVE)
+            self.next_hb = now + 1.0
+        m = self.c.recv_match(blocking=True, timeout=timeout)
+        if m is None:
+            return None
+        src, kind = m.get_srcSystem(), m.get_type()
+        if kind == "STATUSTEXT" and src == COORD:
+            self.texts.append(m.text)
+        elif kind == "SIM_STATE":
+            self.truth[src] = m
+        elif kind == "GLOBAL_POSITION_INT" and src == COORD:
+            self.leader, self.leader_t = m, time.monotonic()
+        elif kind == "HEARTBEAT" and m.get_srcComponent() == 1:
+            self.heartbeats[src] = m
+        return m
+
+    def wait(self, cond, what, timeout=60.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            m = self.poll()
+            if m is not None and cond(m):
+                return m
+        pytest.fail(f"{what} not seen within {timeout} s; coordinator said {self.texts[-10:]}")
+
+    def command(self, cmd, *params):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.c.mav.command_long_send(COORD, 1, cmd, 0, *p)
+        return self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == COORD
+                         and m.command == cmd, f"COMMAND_ACK {cmd}", timeout=10.0)
+
+
+def ne(lat, lon):
+    """North, east of HOME, m."""
+    return (math.radians(lat - HOME[0]) * EARTH_R,
+            math.radians(lon - HOME[1]) * EARTH_R * math.cos(math.radians(HOME[0])))
+
+
+def plan(length_m):
+    """Home at the first boat, then a straight line north through the
+    fleet's centre (the boats start 5 m apart eastwards)."""
+    centre_e = 5.0 * (SHIPS - 1) / 2.0
+    wps = [offset(*HOME, n, centre_e) for n in (30.0, 30.0 + length_m)]
+    return [item(0, *HOME, frame=mav2.MAV_FRAME_GLOBAL)] + [
+        item(k + 1, lat, lon) for k, (lat, lon) in enumerate(wps)]
+
+
+def ready(st):
+    """Every boat and the coordinator heard, with positions."""
+    gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
+    healthy = set()
+    st.wait(lambda m: m.get_type() == "SYS_STATUS"
+            and m.onboard_control_sensors_health & gps
+            and (healthy.add(m.get_srcSystem()) or True)
+            and healthy >= set(range(1, SHIPS + 1)) | {COORD},
+            "healthy GPS on every boat and the coordinator", timeout=90.0)
+
+
+def start_survey(st, length_m):
+    ready(st)
+    ack, _ = upload(st.c, plan(length_m), boat=COORD)
+    assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+    assert st.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
+    assert st.command(mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == mav2.MAV_RESULT_ACCEPTED
+
+
+def slot_error(st):
+    """Each boat's distance from its slot now, m, and the leader's speed.
+    The leader's last position is carried forward by its velocity over its
+    age (wall time times the fleet's speedup): at 4 Hz a report is up to a
+    metre old."""
+    ld = st.leader
+    age = (time.monotonic() - st.leader_t) * SPEEDUP
+    ln, le = ne(ld.lat * 1e-7, ld.lon * 1e-7)
+    ln, le = ln + ld.vx / 100.0 * age, le + ld.vy / 100.0 * age
+    course = math.radians(ld.hdg / 100.0)
+    errs = {}
+    for sysid, t in st.truth.items():
+        if not 1 <= sysid <= SHIPS:
+            continue
+        lateral = (sysid - 1 - (SHIPS - 1) / 2.0) * SPACING
+        sn = ln - lateral * math.sin(course)
+        se = le + lateral * math.cos(course)
+        bn, be = ne(t.lat_int * 1e-7, t.lon_int * 1e-7)
+        errs[sysid] = math.hypot(bn - sn, be - se)
+    return errs, math.hypot(ld.vx, ld.vy) / 100.0
+
+
+def min_separation(st):
+    pts = [ne(t.lat_int * 1e-7, t.lon_int * 1e-7) for s, t in st.truth.items() if 1 <= s <= SHIPS]
+    return min(math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:])
+
+
+def test_pymavlink_sails_four_boats_through_the_coordinator_in_formation(fleet):
+    s, coord, c = fleet
+    st = Station(c)
+    st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == COORD
+            and m.type == mav2.MAV_TYPE_SURFACE_BOAT and m.autopilot == mav2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "the coordinator's HEARTBEAT")
+    start_survey(st, 100.0)
+    st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == FOLLOW
+                          for b in range(1, SHIPS + 1)), "every boat in FOLLOW", timeout=60.0)
+
+    errors, closest, reached, current, per_boat = [], math.inf, set(), None, {}
+    deadline = time.monotonic() + 150
+    while time.monotonic() < deadline:
+        m = st.poll()
+        if m is None:
+            continue
+        kind = m.get_type()
+        if kind == "MISSION_ITEM_REACHED" and m.get_srcSystem() == COORD:
+            reached.add(m.seq)
+        if kind == "MISSION_CURRENT" and m.get_srcSystem() == COORD:
+            current = m
+        if kind == "SIM_STATE" and st.leader is not None and len(st.truth) >= SHIPS:
+            closest = min(closest, min_separation(st))
+            errs, speed = slot_error(st)
+            # On the straight at cruise (not while the leader gets going or
+            # stops at the end).
+            if speed >= 0.9 and m.get_srcSystem() in errs:
+                errors.append(errs[m.get_srcSystem()])
+                per_boat.setdefault(m.get_srcSystem(), []).append(errs[m.get_srcSystem()])
+        if "Mission complete" in st.texts and current is not None \
+                and current.mission_state == mav2.MISSION_STATE_COMPLETE:
+            break
+    else:
+        pytest.fail(f"no mission complete; coordinator said {st.texts[-10:]}")
+    assert {1, 2} <= reached, reached
+    assert any(t.startswith("Reached waypoint #2") for t in st.texts), st.texts
+    assert len(errors) > 100, len(errors)
+    rms = math.sqrt(sum(e * e for e in errors) / len(errors))
+    print(f"formation error on the straight: RMS {rms:.2f} m, worst {max(errors):.2f} m over "
+          f"{len(errors)} samples; closest pair {closest:.2f} m")
+    for b, e in sorted(per_boat.items()):
+        print(f"  boat {b}: RMS {math.sqrt(sum(x * x for x in e) / len(e)):.2f} m")
+    assert rms <= 0.5, rms
+    assert closest >= SAFETY_R, closest
+    # At the end the fleet holds.
+    st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == HOLD
+                          for b in range(1, SHIPS + 1)), "every boat in HOLD at the end", timeout=30.0)
+    # Disarming the coordinator disarms the fleet.
+    armed = mav2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert all(st.heartbeats[b].base_mode & armed for b in range(1, SHIPS + 1))
+    assert st.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mav2.MAV_RESULT_ACCEPTED
+    st.wait(lambda m: all(not st.heartbeats[b].base_mode & armed for b in range(1, SHIPS + 1)),
+            "every boat disarmed", timeout=15.0)
+
+
+def test_the_coordinator_killed_every_boat_is_in_hold_within_its_timeout_plus_5_s(fleet):
+    s, coord, c = fleet
+    st = Station(c)
+    start_survey(st, 200.0)
+    st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == FOLLOW
+                          for b in range(1, SHIPS + 1)), "every boat in FOLLOW", timeout=60.0)
+    st.wait(lambda m: st.leader is not None and math.hypot(st.leader.vx, st.leader.vy) > 50,
+            "the leader under way", timeout=90.0)
+    # The boats' own GCS port, which does not go through the bridge.
+    boats = Station(mavutil.mavlink_connection(f"udpin:127.0.0.1:{s.gcs_port}"))
+    coord.proc.send_signal(signal.SIGKILL)
+    coord.proc.wait()
+    killed = time.monotonic()
+    # FOLL_TIMEOUT is 3 s of boat time (0.75 s at --speedup 4); the issue's margin is 5 s more.
+    boats.heartbeats.clear()
+    boats.wait(lambda m: all(boats.heartbeats.get(b) is not None and boats.heartbeats[b].custom_mode == HOLD
+                             for b in range(1, SHIPS + 1)), "every boat in HOLD", timeout=3.0 + 5.0)
+    print(f"every boat in HOLD {time.monotonic() - killed:.1f} s after the coordinator died")
+
+
+def test_mavsdk_uploads_starts_pauses_continues_and_finishes_through_the_coordinator(fleet):
+    import asyncio
+    import gc
+    import traceback
+
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+
+    s, coord, c = fleet
+    st = Station(c)
+    ready(st)  # the boats have positions: the coordinator has one too
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        asyncio.run(mavsdk_scenario(drone))
+        error = None
+    except BaseException:  # noqa: B902 - re-raised below, after the cleanup
+        error = traceback.format_exc()
+    gc.collect()
+    del drone
+    gc.collect()
+    if error:
+        pytest.fail(f"{error}\ncoordinator said {st.texts[-10:]}", pytrace=False)
+
+
+async def mavsdk_scenario(drone):
+    import asyncio
+
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
+    from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+    async def first(gen, cond=lambda x: True, timeout=60.0):
+        async def take():
+            async for x in gen:
+                if cond(x):
+                    return x
+        return await asyncio.wait_for(take(), timeout)
+
+    await drone.add_any_connection(f"udpin://127.0.0.1:{MAVSDK_PORT}")
+    system = None
+    for _ in range(300):
+        for candidate in await drone.get_systems():
+            if await candidate.get_system_id() == COORD:
+                system = candidate
+        if system is not None:
+            break
+        await asyncio.sleep(0.1)
+    assert system is not None, "MAVSDK never saw system 250"
+    tel, action, mission = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
+    await first(tel.subscribe_health(),
+                lambda h: h.is_global_position_ok and h.is_home_position_ok, 60)
+    centre_e = 5.0 * (SHIPS - 1) / 2.0
+    points = [offset(*HOME, n, centre_e) for n in (30.0, 130.0)]
+    # No speed: with speed_m_s set MAVSDK 4.1 sends only DO_CHANGE_SPEED items.
+    await mission.upload_mission(MissionPlan([
+        MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=0.0,
+                    is_fly_through=True, acceptance_radius_m=3.0) for lat, lon in points]))
+    await action.arm()
+    assert await first(tel.subscribe_armed(), lambda a: a, 10)
+    await mission.start_mission()
+    assert await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.MISSION, 10)
+    # Under way towards the second waypoint, then paused: the leader stops.
+    await first(mission.subscribe_mission_progress(), lambda p: p.current == 1, 120)
+    await first(tel.subscribe_velocity_ned(), lambda v: math.hypot(v.north_m_s, v.east_m_s) > 0.5, 60)
+    await mission.pause_mission()
+    assert await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 10)
+    v = await first(tel.subscribe_velocity_ned(), timeout=5)
+    assert math.hypot(v.north_m_s, v.east_m_s) < 0.05, v
+    held = await first(tel.subscribe_position())
+    await asyncio.sleep(2.0)  # 8 s of fleet time
+    still = await first(tel.subscribe_position())
+    moved = math.dist(ne(held.latitude_deg, held.longitude_deg),
+                      ne(still.latitude_deg, still.longitude_deg))
+    assert moved < 0.1, moved
+    # Continued: to the end.
+    await mission.start_mission()
+    assert await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.MISSION, 10)
+    done = await first(mission.subscribe_mission_progress(), lambda p: p.current == p.total == 2, 150)
+    assert done.total == 2
+    assert await mission.is_mission_finished()
+
+
+def test_a_qgc_style_session_on_one_udp_port_sees_five_vehicles_with_complete_parameters(fleet):
+    """As QGroundControl connects: one UDP link, a vehicle per component-1
+    HEARTBEAT of a vehicle type, then PARAM_REQUEST_LIST to each until
+    every index 0..count-1 has arrived (re-asking for missing ones by
+    index, as QGC does)."""
+    s, coord, _ = fleet
+    st = Station(mavutil.mavlink_connection(f"udpout:127.0.0.1:{QGC_PORT}", source_system=255,
+                                            source_component=190))
+    vehicles = {}
+    st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
+            and m.type not in (mav2.MAV_TYPE_GCS, mav2.MAV_TYPE_ONBOARD_CONTROLLER)
+            and (vehicles.setdefault(m.get_srcSystem(), m) or True)
+            and len(vehicles) >= SHIPS + 1, "five vehicles", timeout=30.0)
+    assert set(vehicles) == set(range(1, SHIPS + 1)) | {COORD}, sorted(vehicles)
+    assert all(h.type == mav2.MAV_TYPE_SURFACE_BOAT for h in vehicles.values())
+    got = {v: {} for v in vehicles}
+    counts = {}
+    for v in vehicles:
+        st.c.mav.param_request_list_send(v, 0)
+    deadline = time.monotonic() + 60
+    next_ask = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        m = st.poll()
+        if m is not None and m.get_type() == "PARAM_VALUE" and m.get_srcSystem() in got:
+            got[m.get_srcSystem()][m.param_index] = m.param_id
+            counts[m.get_srcSystem()] = m.param_count
+        if all(v in counts and len(got[v]) == counts[v] for v in vehicles):
+            break
+        if time.monotonic() >= next_ask:
+            next_ask = time.monotonic() + 1.0
+            for v in vehicles:
+                for i in set(range(counts.get(v, 0))) - set(got[v]):
+                    st.c.mav.param_request_read_send(v, 1, b"", i)
+    else:
+        pytest.fail(f"incomplete parameters: {({v: (len(got[v]), counts.get(v)) for v in vehicles})}")
+    names = set(got[COORD].values())
+    assert {"FORM_SHAPE", "FORM_SPACING", "FORM_FLEET", "FORM_BOAT_TOUT", "FORM_RESPACE",
+            "WP_SPEED"} <= names, names
+    print("parameters:", {v: counts[v] for v in sorted(counts)})
