@@ -22,7 +22,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
-from conftest import ROOT, free_port_block  # noqa: E402
+from conftest import ROOT, free_port_block, start_sitl  # noqa: E402
 from mission_gcs import HOME, item, offset, upload  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
@@ -47,10 +47,10 @@ class Coordinator:
     """A `gcs-bridge --coordinator 250` routing to every boat's TCP port and
     serving a ground station on a TCP port of its own."""
 
-    def __init__(self, tmp_path, sitl, extra=()):
+    def __init__(self, tmp_path, boat_ports, extra=()):
         self.port = free_port_block(socket.SOCK_STREAM, 1)
         self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
-        endpoints = [f"tcpout://127.0.0.1:{sitl.tcp_port(i)}" for i in range(sitl.ships)]
+        endpoints = [f"tcpout://127.0.0.1:{p}" for p in boat_ports]
         log = open(self.log_path, "w")
         self.proc = subprocess.Popen(
             [str(bridge_bin()), "--coordinator", str(COORD), "--stats-every", "0",
@@ -92,7 +92,8 @@ def fleet(sitl_run, tmp_path):
     """Four boats and the coordinator; a pymavlink ground station on it (and
     a UDP endpoint towards MAVSDK_PORT)."""
     s = sitl_run(ships=SHIPS, speedup=str(SPEEDUP))
-    coord = Coordinator(tmp_path, s, [f"udpout://127.0.0.1:{MAVSDK_PORT}",
+    coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)],
+                        [f"udpout://127.0.0.1:{MAVSDK_PORT}",
                                       f"udpin://127.0.0.1:{QGC_PORT}"])
     c = coord.connect()
     yield s, coord, c
@@ -406,3 +407,37 @@ def test_a_qgc_style_session_on_one_udp_port_sees_five_vehicles_with_complete_pa
     assert {"FORM_SHAPE", "FORM_SPACING", "FORM_FLEET", "FORM_BOAT_TOUT", "FORM_RESPACE",
             "WP_SPEED"} <= names, names
     print("parameters:", {v: counts[v] for v in sorted(counts)})
+
+
+def test_a_boat_killed_mid_survey_loses_its_slot_and_the_others_finish(sitl_run, tmp_path):
+    """Boats 1-3 in one `sitl run`, boat 4 in another (started 15 m east,
+    where it would be in one process), joined by the coordinator's bridge;
+    boat 4's process is killed with the leader under way."""
+    a = sitl_run(ships=SHIPS - 1, speedup=str(SPEEDUP))
+    b_base = free_port_block(socket.SOCK_STREAM, SHIPS, 10)
+    lat, lon = offset(*HOME, 0.0, 15.0)
+    (tmp_path / "b").mkdir()
+    b = start_sitl(tmp_path / "b", ships=1, speedup=str(SPEEDUP), wait=False, tcp_base=b_base,
+                   extra=["--first-sysid", str(SHIPS), "--home", f"{lat},{lon},0,0"])
+    coord = Coordinator(tmp_path, [a.tcp_port(i) for i in range(SHIPS - 1)]
+                        + [b_base + 10 * (SHIPS - 1)])
+    st = Station(coord.connect())
+    try:
+        start_survey(st, 150.0)
+        st.wait(lambda m: all(st.heartbeats.get(k) is not None and st.heartbeats[k].custom_mode == FOLLOW
+                              for k in range(1, SHIPS + 1)), "every boat in FOLLOW", timeout=60.0)
+        st.wait(lambda m: st.leader is not None and math.hypot(st.leader.vx, st.leader.vy) > 80,
+                "the leader at cruise", timeout=90.0)
+        b.proc.send_signal(signal.SIGKILL)
+        b.proc.wait()
+        lost = st.wait(lambda m: m.get_type() == "STATUSTEXT" and m.get_srcSystem() == COORD
+                       and m.text.startswith(f"Boat {SHIPS} silent"), "the missing slot reported",
+                       timeout=30.0)
+        assert lost.text == f"Boat {SHIPS} silent: slot {SHIPS - 1} lost, +12.0 m unsounded", lost.text
+        st.wait(lambda m: "Mission complete" in st.texts, "mission complete", timeout=120.0)
+        assert "missing slot" not in coord.log()
+        assert f"Boat {SHIPS} silent" in coord.log()
+    finally:
+        st.c.close()
+        coord.stop()
+        b.stop()

@@ -389,7 +389,7 @@ impl Fleet {
                 let respace = self.params.get("FORM_RESPACE") >= 1.0;
                 let msg = match (slot, respace) {
                     (Some(a), false) => format!(
-                        "Boat {id} silent: slot {} lost, swath at {:+.1} m unsounded",
+                        "Boat {id} silent: slot {} lost, {:+.1} m unsounded",
                         a.slot, a.offset_y
                     ),
                     (Some(a), true) => format!(

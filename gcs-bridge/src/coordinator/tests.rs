@@ -165,7 +165,7 @@ fn a_silent_boat_loses_its_slot_with_its_swath_told_and_gets_it_back() {
     assert!(
         texts
             .iter()
-            .any(|t| t == "Boat 3 silent: slot 2 lost, swath at +4.0 m unsounded"),
+            .any(|t| t == "Boat 3 silent: slot 2 lost, +4.0 m unsounded"),
         "{texts:?}"
     );
     assert_eq!(f.slots().len(), 3);
