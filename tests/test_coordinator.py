@@ -23,7 +23,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
 from conftest import ROOT, free_port_block, start_sitl  # noqa: E402
-from mission_gcs import HOME, item, offset, upload  # noqa: E402
+from mission_gcs import HOME, download, item, offset, upload  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -441,3 +441,39 @@ def test_a_boat_killed_mid_survey_loses_its_slot_and_the_others_finish(sitl_run,
         st.c.close()
         coord.stop()
         b.stop()
+
+
+def test_the_coordinators_parameters_and_plan_survive_a_restart(tmp_path):
+    """Its state directory (./coordinator-state of the bridge's working
+    directory by default) keeps what was accepted, as a boat's does."""
+    def session():
+        coord = Coordinator(tmp_path, [])
+        return coord, Station(coord.connect())
+
+    coord, st = session()
+    try:
+        st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == COORD, "HEARTBEAT")
+        st.c.mav.param_set_send(COORD, 1, b"FORM_SPACING", 10.0, mav2.MAV_PARAM_TYPE_REAL32)
+        st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SPACING"
+                and m.param_value == 10.0, "FORM_SPACING set")
+        # Out of range: refused, the old value answers.
+        st.c.mav.param_set_send(COORD, 1, b"FORM_SHAPE", 7.0, mav2.MAV_PARAM_TYPE_REAL32)
+        st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SHAPE"
+                and m.param_value == 3.0, "FORM_SHAPE refused")
+        items = plan(50.0)
+        ack, _ = upload(st.c, items, boat=COORD)
+        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+    finally:
+        st.c.close()
+        assert coord.stop() == 0, coord.log()
+    coord, st = session()
+    try:
+        st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == COORD, "HEARTBEAT")
+        st.c.mav.param_request_read_send(COORD, 1, b"FORM_SPACING", -1)
+        st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SPACING"
+                and m.param_value == 10.0, "FORM_SPACING kept")
+        back = download(st.c, boat=COORD)
+        assert [(i["x"], i["y"]) for i in back] == [(i["x"], i["y"]) for i in items]
+    finally:
+        st.c.close()
+        assert coord.stop() == 0, coord.log()

@@ -35,16 +35,40 @@ use fleet_link::UnknownIds;
 use fleet_link::{Addr, Endpoint, EndpointConfig, LinkCounts, LinkEvent, LinkId, RawFrame};
 
 use crate::config::BridgeConfig;
-use crate::coordinator::{coordinator_vehicle, Fleet};
+use crate::coordinator::{coordinator_vehicle, param_defs, Fleet};
+use autopilot::vehicle::backend::Severity;
+use autopilot::vehicle::storage::BoatStorage;
+use autopilot::vehicle::VehicleEvent;
 
 /// The link the coordinator is behind (no transport has it: endpoint links
 /// count up from 1).
 pub const COORDINATOR_LINK: LinkId = LinkId::MAX;
 
-/// The coordinator's vehicle, and the sequence of the frames it sends.
+/// The coordinator's vehicle, the sequence of the frames it sends, and its
+/// state directory.
 struct Coordinator {
     vehicle: Vehicle<Fleet>,
     sequence: u8,
+    storage: BoatStorage,
+}
+
+impl Coordinator {
+    /// The coordinator from its saved state; what could not be used is a
+    /// standing notice of its vehicle and in the log.
+    fn open(system_id: u8, dir: &std::path::Path) -> Self {
+        let mut storage = BoatStorage::new(dir);
+        let o = storage.open_with(None, param_defs());
+        let mut vehicle = coordinator_vehicle(system_id, o.params, o.plans, 0.0);
+        for p in &o.problems {
+            tracing::warn!("coordinator: {p}");
+            vehicle.notice(Severity::Warning, p);
+        }
+        Self {
+            vehicle,
+            sequence: 0,
+            storage,
+        }
+    }
 }
 
 /// Per-endpoint figures: the link layer's counters and the router's.
@@ -86,10 +110,9 @@ impl Bridge {
             started: Instant::now(),
             stats_every: (config.stats_every_s > 0.0)
                 .then(|| Duration::from_secs_f64(config.stats_every_s)),
-            coordinator: config.coordinator.map(|id| Coordinator {
-                vehicle: coordinator_vehicle(id, 0.0),
-                sequence: 0,
-            }),
+            coordinator: config
+                .coordinator
+                .map(|id| Coordinator::open(id, &config.coordinator_state)),
         })
     }
 
@@ -136,6 +159,17 @@ impl Bridge {
         let Some(c) = self.coordinator.as_mut() else {
             return;
         };
+        // Saved before the client hears its ACK (a plan that could not be
+        // saved is answered with an error instead).
+        while let Some(e) = c.vehicle.poll_event() {
+            if let Err(err) = c.storage.persist(&c.vehicle, &e) {
+                tracing::warn!("coordinator: {err}");
+                c.vehicle.text(Severity::Error, &err.to_string());
+                if let VehicleEvent::MissionChanged { mission_type, .. } = e {
+                    c.vehicle.plan_not_saved(now, mission_type);
+                }
+            }
+        }
         let me = c.vehicle.identity();
         let me = Addr::new(me.system_id, me.component_id);
         let mut heard = false;
@@ -148,7 +182,6 @@ impl Bridge {
                 None => self.endpoint.forward(&frame, |_| true),
             }
         }
-        while c.vehicle.poll_event().is_some() {}
         if heard {
             self.router.heard(now, COORDINATOR_LINK, me);
         }

@@ -9,6 +9,7 @@
 //! forget_after = 60        # s after which a silent system is not routed to
 //! max_udp_peers = 32       # senders kept per udpin endpoint
 //! coordinator = 250        # run the swarm coordinator as this system id
+//! coordinator_state = "coordinator-state"  # its parameters and plans
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -50,6 +51,10 @@ pub struct Args {
     /// (1-254): the fleet's virtual leader, a vehicle of its own.
     #[arg(long, value_name = "SYSID")]
     pub coordinator: Option<u8>,
+    /// Where the coordinator keeps its parameters and plans across restarts
+    /// [default: ./coordinator-state].
+    #[arg(long, value_name = "DIR")]
+    pub coordinator_state: Option<PathBuf>,
     /// The endpoints to route between (added to the config file's).
     pub endpoints: Vec<String>,
 }
@@ -66,6 +71,7 @@ struct File {
     forget_after: Option<f64>,
     max_udp_peers: Option<usize>,
     coordinator: Option<u8>,
+    coordinator_state: Option<PathBuf>,
 }
 
 /// Everything the bridge runs with.
@@ -80,6 +86,8 @@ pub struct BridgeConfig {
     pub max_udp_peers: usize,
     /// The swarm coordinator's system id, when it runs.
     pub coordinator: Option<u8>,
+    /// Its state directory (parameters, accepted plans).
+    pub coordinator_state: PathBuf,
 }
 
 /// Why the configuration was refused.
@@ -177,6 +185,11 @@ impl BridgeConfig {
             forget_after_s,
             max_udp_peers,
             coordinator,
+            coordinator_state: args
+                .coordinator_state
+                .clone()
+                .or(file.coordinator_state)
+                .unwrap_or_else(|| PathBuf::from("coordinator-state")),
         })
     }
 }

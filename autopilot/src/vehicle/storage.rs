@@ -28,7 +28,7 @@ use mission::item::{MissionPlan, MissionType};
 use mission::store::{PlanStore, StoreError};
 
 use crate::autopilot::Autopilot;
-use crate::params::{ParamStore, PersistError, PARAM_FILE};
+use crate::params::{ParamDef, ParamStore, PersistError, PARAM_FILE};
 
 use super::backend::{Severity, VehicleBackend};
 use super::boat::{boat_vehicle, param_defs};
@@ -98,6 +98,13 @@ impl BoatStorage {
     /// that cannot be used). `sysid` overrides `SYSID_THISMAV` (the
     /// simulator numbers its boats).
     pub fn open(&mut self, sysid: Option<u8>) -> Opened {
+        self.open_with(sysid, param_defs())
+    }
+
+    /// [`Self::open`] for a vehicle whose parameters are `groups` (the
+    /// swarm coordinator's, not a boat's); `sysid` sets `SYSID_THISMAV`
+    /// when the store has it.
+    pub fn open_with(&mut self, sysid: Option<u8>, groups: Vec<&'static [ParamDef]>) -> Opened {
         let mut problems = Vec::new();
         for stale in atomic::clean_stale(&self.dir) {
             tracing::info!("removed {}, left by an interrupted write", stale.display());
@@ -108,7 +115,7 @@ impl BoatStorage {
                 self.dir.display()
             ));
         }
-        let mut params = ParamStore::new(param_defs());
+        let mut params = ParamStore::new(groups);
         let path = self.params_path();
         self.params_kept = None;
         match params.load(&path) {

@@ -47,7 +47,7 @@ use autopilot::vehicle::{modes, streams, Vehicle};
 use fleet_link::dialect::{MavCmd, MavMessage, MavModeFlag, MavType, COMMAND_LONG_DATA};
 use fleet_link::Addr;
 use mission::geo::{Geo, LocalFrame, Ned};
-use mission::item::{cmd, MissionPlan};
+use mission::item::{cmd, MissionPlan, MissionType};
 use mission::protocol::{first_item_is_home, MissionServer, ServerConfig};
 use nalgebra::Vector2;
 
@@ -116,16 +116,29 @@ pub const COMMAND_RETRY_S: f64 = 2.0;
 const HEARD_S: f64 = 5.0;
 
 /// The coordinator's vehicle: `Fleet` behind the MAVLink services, with the
-/// mission server embedded.
-pub fn coordinator_vehicle(system_id: u8, now: f64) -> Vehicle<Fleet> {
+/// mission server embedded, holding `params` (the groups of
+/// [`param_defs`]) and `plans` (e.g. reloaded from its state directory).
+pub fn coordinator_vehicle(
+    system_id: u8,
+    params: ParamStore,
+    plans: Vec<(MissionType, MissionPlan)>,
+    now: f64,
+) -> Vehicle<Fleet> {
     let identity = Identity {
         uid: 0x5342_0000_0000_0100 | u64::from(system_id),
         ..Identity::survey_boat(system_id)
     };
-    let mut v = Vehicle::new(identity, Fleet::new(system_id), now);
-    v.set_mission_endpoint(Box::new(MissionServer::new(ServerConfig::new(
-        system_id, 1,
-    ))));
+    let mut fleet = Fleet::new(system_id);
+    fleet.params = params;
+    let mut server = MissionServer::new(ServerConfig::new(system_id, 1));
+    for (t, plan) in plans {
+        if t == MissionType::Mission {
+            fleet.set_mission(plan.clone());
+        }
+        server.restore(t, plan);
+    }
+    let mut v = Vehicle::new(identity, fleet, now);
+    v.set_mission_endpoint(Box::new(server));
     v.notice(
         Severity::Info,
         "Swarm coordinator: the virtual leader of the fleet",
