@@ -29,7 +29,10 @@
 //!   the others close the gap. Heard again, it gets a slot back (and is
 //!   armed and put in FOLLOW again).
 //!
-//! GUIDED is refused (UNSUPPORTED): a formation "go to" is not built yet.
+//! - GUIDED: the leader stops; a "go to" (DO_REPOSITION, a guided target)
+//!   sends it, with the formation around it (every boat in FOLLOW), in a
+//!   straight line to the target, where it stops. AUTO afterwards starts
+//!   the plan again from the item it was at.
 
 pub mod clock;
 pub mod slots;
@@ -179,6 +182,8 @@ pub struct Fleet {
     formation_id: u8,
     /// The boats must be disarmed (the operator disarmed the coordinator).
     disarm_fleet: bool,
+    /// The leader sails a GUIDED "go to", not the plan.
+    guided: bool,
     current_seq: u16,
     finished: bool,
     last_segment: usize,
@@ -205,6 +210,7 @@ impl Fleet {
             assignments: Vec::new(),
             formation_id: 0,
             disarm_fleet: false,
+            guided: false,
             current_seq: 0,
             finished: false,
             last_segment: 1,
@@ -339,6 +345,7 @@ impl Fleet {
         self.current_seq = self.seqs.get(1).copied().flatten().unwrap_or(0);
         self.last_segment = 1;
         self.leader = Some(leader);
+        self.guided = false;
         self.finished = false;
         self.disarm_fleet = false;
         self.next_round_t = now;
@@ -436,6 +443,7 @@ impl Fleet {
         self.leader.as_ref()?;
         Some(match self.mode {
             modes::AUTO if self.armed && !self.finished => (true, modes::FOLLOW),
+            modes::GUIDED if self.armed => (true, modes::FOLLOW),
             modes::RTL => (true, modes::RTL),
             _ => (true, modes::HOLD),
         })
@@ -498,7 +506,9 @@ impl Fleet {
 
     /// Steps the leader to fleet time `now` and broadcasts it.
     fn step_leader(&mut self, now: f64) {
-        let moving = self.mode == modes::AUTO && self.armed && !self.finished;
+        let moving = self.armed
+            && ((self.mode == modes::AUTO && !self.finished && !self.guided)
+                || (self.mode == modes::GUIDED && self.guided));
         let Some(l) = self.leader.as_mut() else {
             return;
         };
@@ -507,7 +517,7 @@ impl Fleet {
         let done = l.phase() == LeaderPhase::Done;
         let hold = !moving;
         self.send(formation_wire::leader_message(&s, (now * 1e6) as u64, hold));
-        if !moving {
+        if !moving || self.guided {
             return;
         }
         while self.last_segment < seg {
@@ -562,7 +572,11 @@ impl Fleet {
     }
 
     fn engage(&mut self, now: f64, first: Option<u16>) -> Result<(), Refusal> {
-        let resume = self.running() && first.is_none();
+        let resume = self.running() && first.is_none() && !self.guided;
+        let first = match (self.guided, first) {
+            (true, None) => Some(self.current_seq),
+            (_, f) => f,
+        };
         if !resume {
             self.start(self.fleet_time(), first)?;
         }
@@ -580,7 +594,8 @@ impl VehicleBackend for Fleet {
     fn snapshot(&self, now: f64) -> VehicleSnapshot {
         let mut s = VehicleSnapshot::empty(self.mode);
         s.armed = self.armed;
-        s.underway = self.armed && self.mode == modes::AUTO && self.running();
+        s.underway =
+            self.armed && matches!(self.mode, modes::AUTO | modes::GUIDED) && self.running();
         let ids: Vec<u8> = self.boats.keys().copied().collect();
         let (geo, vel, course) = match &self.leader {
             Some(l) => {
@@ -652,7 +667,7 @@ impl VehicleBackend for Fleet {
     fn set_mode(&mut self, now: f64, custom_mode: u32) -> Result<(), Refusal> {
         match custom_mode {
             modes::AUTO => self.engage(now, None),
-            modes::HOLD | modes::RTL => {
+            modes::HOLD | modes::RTL | modes::GUIDED => {
                 if let Some(l) = self.leader.as_mut() {
                     l.stop_here();
                 }
@@ -700,11 +715,42 @@ impl VehicleBackend for Fleet {
         Ok(())
     }
 
-    fn guided_goto(&mut self, _now: f64, _t: Geo, _v: Option<f64>) -> Result<(), Refusal> {
-        Err(Refusal::new(
-            RefusalKind::Unsupported,
-            "GUIDED is not available on the coordinator",
-        ))
+    fn guided_goto(&mut self, _now: f64, target: Geo, speed: Option<f64>) -> Result<(), Refusal> {
+        let now = self.fleet_time();
+        if self.roster.is_empty() {
+            self.roster = self.fleet_members(now);
+            if self.roster.is_empty() {
+                return Err(Refusal::failed("GUIDED: no boat of the fleet heard"));
+            }
+            self.formation_id = self.formation_id.wrapping_add(1).max(1);
+            self.lost.clear();
+            self.replan_slots();
+        }
+        let from = match &self.leader {
+            Some(l) => {
+                let m = l.motion();
+                l.frame().to_geo(Ned {
+                    north: m.pos.x,
+                    east: m.pos.y,
+                    down: 0.0,
+                })
+            }
+            None => self.centre(&self.roster).unwrap_or(target),
+        };
+        let frame = LocalFrame::new(from);
+        let t = frame.to_ned(target);
+        let spd = speed.unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
+        let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
+        cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
+        let path = vec![Vector2::zeros(), Vector2::new(t.north, t.east)];
+        let leader = VirtualLeader::new(cfg, frame, path, now)
+            .map_err(|_| Refusal::failed("GUIDED: the target is where the fleet is"))?;
+        self.leader = Some(leader);
+        self.guided = true;
+        self.mode = modes::GUIDED;
+        self.disarm_fleet = false;
+        self.next_round_t = now;
+        Ok(())
     }
 
     fn params(&self) -> &ParamStore {
@@ -811,7 +857,7 @@ impl MissionHost for Fleet {
             MissionRunState::NoMission
         } else if self.finished {
             MissionRunState::Complete
-        } else if self.mode == modes::AUTO && self.running() {
+        } else if self.mode == modes::AUTO && self.running() && !self.guided {
             MissionRunState::Active
         } else if self.running() {
             MissionRunState::Paused

@@ -174,3 +174,39 @@ fn a_silent_boat_loses_its_slot_with_its_swath_told_and_gets_it_back() {
     hear(&mut f, 1, t + 1.5, at(0.0, 0.0), true, modes::FOLLOW);
     assert_eq!(f.slots().len(), 4);
 }
+
+#[test]
+fn guided_sends_the_formation_to_a_point_and_auto_then_sails_the_plan() {
+    let mut f = Fleet::new(250);
+    for id in 1..=2u8 {
+        hear(
+            &mut f,
+            id,
+            5.0,
+            at(0.0, 8.0 * f64::from(id - 1)),
+            true,
+            modes::HOLD,
+        );
+    }
+    f.set_mission(plan());
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(&mut f, 0.0, modes::GUIDED).unwrap();
+    f.guided_goto(0.0, at(50.0, 4.0), None).unwrap();
+    assert_eq!(f.snapshot(0.0).custom_mode, modes::GUIDED);
+    hear(&mut f, 1, 5.5, at(0.0, 0.0), true, modes::HOLD);
+    let follows = sent(&mut f)
+        .iter()
+        .filter(|m| {
+            matches!(m, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == modes::FOLLOW as f32)
+        })
+        .count();
+    assert_eq!(follows, 2);
+    let wps = f.leader().unwrap().waypoints().to_vec();
+    assert!((wps[1] - Vector2::new(50.0, 0.0)).norm() < 0.1, "{wps:?}");
+    // No mission progress is told for a go-to.
+    assert_eq!(f.mission_current(), 0);
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    assert_eq!(f.leader().unwrap().waypoints().len(), 3);
+    assert_eq!(f.mission_run_state(), MissionRunState::Active);
+}
