@@ -102,7 +102,7 @@ pub const PARAMS: &[ParamDef] = &[
         0.2,
         1.7,
         1.0,
-        "Speed of the virtual leader on straight legs",
+        "Speed of the virtual leader on straight legs (a plan's DO_CHANGE_SPEED overrides it from that item on)",
     ),
 ];
 
@@ -175,6 +175,8 @@ pub struct Fleet {
     /// The mission item of each of the leader's waypoints (`None`: the
     /// start at the fleet's centre).
     seqs: Vec<Option<u16>>,
+    /// The speed each leg asks for (DO_CHANGE_SPEED), by leader waypoint.
+    speeds: Vec<Option<f64>>,
     /// The fleet in slot order, as formed at AUTO.
     roster: Vec<u8>,
     lost: BTreeSet<u8>,
@@ -205,6 +207,7 @@ impl Fleet {
             plan: MissionPlan::default(),
             leader: None,
             seqs: Vec::new(),
+            speeds: Vec::new(),
             roster: Vec::new(),
             lost: BTreeSet::new(),
             assignments: Vec::new(),
@@ -290,16 +293,27 @@ impl Fleet {
         })
     }
 
-    /// The plan's waypoints with their mission items (home left out).
-    fn waypoints(&self) -> Vec<(u16, Geo)> {
+    /// The plan's waypoints with their mission items (home left out), and
+    /// the speed a DO_CHANGE_SPEED before each asked for (m/s, within
+    /// WP_SPEED's range). Other items are not sailed by the leader.
+    fn waypoints(&self) -> Vec<(u16, Geo, Option<f64>)> {
         let skip = usize::from(first_item_is_home(&self.plan));
-        self.plan
-            .items
-            .iter()
-            .skip(skip)
-            .filter(|i| i.command == cmd::NAV_WAYPOINT)
-            .filter_map(|i| Some((i.seq, i.global_position()?)))
-            .collect()
+        let mut speed = None;
+        let mut out = Vec::new();
+        for i in self.plan.items.iter().skip(skip) {
+            match i.command {
+                cmd::NAV_WAYPOINT => {
+                    if let Some(g) = i.global_position() {
+                        out.push((i.seq, g, speed));
+                    }
+                }
+                cmd::DO_CHANGE_SPEED if i.param2 > 0.0 => {
+                    speed = Some(f64::from(i.param2.clamp(0.2, 1.7)));
+                }
+                _ => {}
+            }
+        }
+        out
     }
 
     /// Forms the fleet and places the leader for the plan, from item
@@ -307,7 +321,7 @@ impl Fleet {
     fn start(&mut self, now: f64, first: Option<u16>) -> Result<(), Refusal> {
         let mut wps = self.waypoints();
         if let Some(f) = first {
-            wps.retain(|(s, _)| *s >= f);
+            wps.retain(|(s, _, _)| *s >= f);
         }
         if wps.len() < 2 {
             return Err(Refusal::failed("AUTO: the plan needs two waypoints"));
@@ -323,25 +337,28 @@ impl Fleet {
             Vector2::new(n.north, n.east)
         };
         let mut path = vec![(None, local(start))];
-        for (seq, g) in &wps {
+        let mut speeds = vec![wps[0].2];
+        for (seq, g, v) in &wps {
             let p = local(*g);
             if path.last().is_some_and(|(_, l)| (p - l).norm() <= 1e-3) {
                 // The leader merges it: this item is reached with the last.
                 continue;
             }
             path.push((Some(*seq), p));
+            speeds.push(*v);
         }
         self.roster = members;
         self.lost.clear();
         self.formation_id = self.formation_id.wrapping_add(1).max(1);
         self.replan_slots();
-        let spd = f64::from(self.params.get("WP_SPEED"));
+        let spd = speeds[1].unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
         let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
         cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
         let points = path.iter().map(|(_, p)| *p).collect();
         let leader = VirtualLeader::new(cfg, frame, points, now)
             .map_err(|e| Refusal::failed(format!("AUTO: {e}")))?;
         self.seqs = path.iter().map(|(s, _)| *s).collect();
+        self.speeds = speeds;
         self.current_seq = self.seqs.get(1).copied().flatten().unwrap_or(0);
         self.last_segment = 1;
         self.leader = Some(leader);
@@ -525,6 +542,12 @@ impl Fleet {
                 self.reached(seq);
             }
             self.last_segment += 1;
+            if let (Some(Some(v)), Some(l)) = (
+                self.speeds.get(self.last_segment).copied(),
+                self.leader.as_mut(),
+            ) {
+                l.cfg.cruise_m_s = v;
+            }
         }
         if let Some(Some(seq)) = self.seqs.get(seg).copied() {
             self.current_seq = seq;

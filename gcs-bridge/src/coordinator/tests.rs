@@ -64,7 +64,14 @@ fn sent(f: &mut Fleet) -> Vec<MavMessage> {
 }
 
 fn plan() -> MissionPlan {
-    let mut items = vec![MissionItem::waypoint(0, HOME)];
+    let mut items = vec![
+        MissionItem::waypoint(0, HOME),
+        MissionItem::command(
+            1,
+            mission::item::cmd::DO_CHANGE_SPEED,
+            [1.0, 1.4, -1.0, 0.0],
+        ),
+    ];
     items.push(MissionItem::waypoint(1, at(30.0, 7.5)));
     items.push(MissionItem::waypoint(2, at(130.0, 7.5)));
     let mut p = MissionPlan::new(items);
@@ -121,6 +128,8 @@ fn auto_forms_the_fleet_heard_arms_it_and_puts_it_in_follow_on_the_boats_clock()
         .iter()
         .any(|m| matches!(m, MavMessage::FLEET_VIRTUAL_LEADER(l) if l.time_usec.abs_diff(100_200_000) <= 1)));
     assert!(f.leader().unwrap().motion().t > before);
+    // The plan's DO_CHANGE_SPEED is the leader's cruise.
+    assert_eq!(f.leader().unwrap().cfg.cruise_m_s, f64::from(1.4f32));
     // Waiting at the fleet's centre until the boats report in place.
     assert_eq!(f.leader().unwrap().phase(), LeaderPhase::Waiting);
     assert_eq!(f.mission_run_state(), MissionRunState::Active);
