@@ -477,3 +477,35 @@ def test_the_coordinators_parameters_and_plan_survive_a_restart(tmp_path):
     finally:
         st.c.close()
         assert coord.stop() == 0, coord.log()
+
+
+def test_guided_go_to_sends_the_whole_formation_to_the_point_and_hold_stops_every_boat(fleet):
+    s, coord, c = fleet
+    st = Station(c)
+    ready(st)
+    assert st.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
+    centre_e = 5.0 * (SHIPS - 1) / 2.0
+    lat, lon = offset(*HOME, 40.0, centre_e)
+    st.c.mav.command_int_send(COORD, 1, mav2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                              mav2.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                              mav2.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, float("nan"),
+                              int(lat * 1e7), int(lon * 1e7), 0)
+    ack = st.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == COORD
+                  and m.command == mav2.MAV_CMD_DO_REPOSITION, "DO_REPOSITION's ACK", timeout=10)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED, ack
+    st.wait(lambda m: st.heartbeats.get(COORD) is not None and st.heartbeats[COORD].custom_mode == 15
+            and all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == FOLLOW
+                    for b in range(1, SHIPS + 1)), "GUIDED, every boat in FOLLOW", timeout=30.0)
+
+    def arrived(m):
+        if st.leader is None or len(st.truth) < SHIPS:
+            return False
+        ln, le = ne(st.leader.lat * 1e-7, st.leader.lon * 1e-7)
+        tn, te = ne(lat, lon)
+        errs, speed = slot_error(st)
+        return math.hypot(ln - tn, le - te) < 1.0 and speed < 0.05 and max(errs.values()) < 2.0
+
+    st.wait(arrived, "the formation at the point", timeout=120.0)
+    assert st.command(mav2.MAV_CMD_DO_SET_MODE, 1, HOLD).result == mav2.MAV_RESULT_ACCEPTED
+    st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == HOLD
+                          for b in range(1, SHIPS + 1)), "every boat in HOLD", timeout=15.0)
