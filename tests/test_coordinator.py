@@ -212,12 +212,17 @@ def min_separation(st):
     return min(math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:])
 
 
-def test_pymavlink_sails_four_boats_through_the_coordinator_in_formation(fleet):
+@pytest.mark.parametrize("shape", [3, 0], ids=["potential-field", "line-abreast"])
+def test_pymavlink_sails_four_boats_through_the_coordinator_in_formation(fleet, shape):
     s, coord, c = fleet
     st = Station(c)
     st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == COORD
             and m.type == mav2.MAV_TYPE_SURFACE_BOAT and m.autopilot == mav2.MAV_AUTOPILOT_ARDUPILOTMEGA,
             "the coordinator's HEARTBEAT")
+    # FORM_SHAPE 3 (the default) and 0 put the slots at the same offsets.
+    st.c.mav.param_set_send(COORD, 1, b"FORM_SHAPE", float(shape), mav2.MAV_PARAM_TYPE_REAL32)
+    st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SHAPE"
+            and m.param_value == shape, "FORM_SHAPE set")
     start_survey(st, 100.0)
     st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == FOLLOW
                           for b in range(1, SHIPS + 1)), "every boat in FOLLOW", timeout=60.0)
