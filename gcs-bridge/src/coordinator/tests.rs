@@ -219,3 +219,86 @@ fn guided_sends_the_formation_to_a_point_and_auto_then_sails_the_plan() {
     assert_eq!(f.leader().unwrap().waypoints().len(), 3);
     assert_eq!(f.mission_run_state(), MissionRunState::Active);
 }
+
+#[test]
+fn form_fleet_picks_the_boats_and_form_respace_closes_the_gap_of_a_lost_one() {
+    let mut f = Fleet::new(250);
+    for id in 1..=4u8 {
+        hear(
+            &mut f,
+            id,
+            10.0,
+            at(0.0, 5.0 * f64::from(id - 1)),
+            true,
+            modes::FOLLOW,
+        );
+    }
+    f.set_param(0.0, "FORM_FLEET", 11.0).unwrap(); // bits 0, 1, 3: boats 1, 2, 4
+    f.set_param(0.0, "FORM_RESPACE", 1.0).unwrap();
+    f.set_mission(plan());
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    let ids: Vec<u8> = f.slots().iter().map(|a| a.target_system).collect();
+    assert_eq!(ids, vec![1, 2, 4]);
+    let id0 = f.slots()[0].formation_id;
+    // Boat 2 falls silent: with FORM_RESPACE 1 the other two close up,
+    // in a formation of their own.
+    let mut t = 10.0;
+    while t < 17.0 {
+        t += 0.25;
+        for id in [1u8, 4] {
+            hear(
+                &mut f,
+                id,
+                t,
+                at(0.0, 5.0 * f64::from(id - 1)),
+                true,
+                modes::FOLLOW,
+            );
+        }
+    }
+    let ys: Vec<(u8, f32)> = f
+        .slots()
+        .iter()
+        .map(|a| (a.target_system, a.offset_y))
+        .collect();
+    assert_eq!(ys, vec![(1, -4.0), (4, 4.0)]);
+    assert_ne!(f.slots()[0].formation_id, id0);
+    assert_eq!(
+        f.leader().unwrap().cfg.formation_id,
+        f.slots()[0].formation_id
+    );
+}
+
+#[test]
+fn every_parameter_the_coordinator_declares_is_read_by_some_code() {
+    let mut v = coordinator_vehicle(250, ParamStore::new(param_defs()), Vec::new(), 0.0);
+    let f = v.backend_mut();
+    for id in 1..=2u8 {
+        hear(
+            f,
+            id,
+            10.0,
+            at(0.0, 5.0 * f64::from(id - 1)),
+            true,
+            modes::FOLLOW,
+        );
+    }
+    // A plan without DO_CHANGE_SPEED: the leader sails at WP_SPEED.
+    let mut p = plan();
+    p.items
+        .retain(|i| i.command != mission::item::cmd::DO_CHANGE_SPEED);
+    p.renumber();
+    f.set_mission(p);
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(f, 0.0, modes::AUTO).unwrap();
+    assert_eq!(f.leader().unwrap().cfg.cruise_m_s, 1.0);
+    hear(f, 1, 12.0, at(0.0, 0.0), true, modes::FOLLOW);
+    let mut t = 0.0;
+    while t < 3.0 {
+        t += 0.05;
+        while v.poll_transmit(t).is_some() {}
+    }
+    let unread = v.backend().params().unread();
+    assert!(unread.is_empty(), "declared, read by nobody: {unread:?}");
+}
