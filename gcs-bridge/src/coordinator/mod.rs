@@ -351,7 +351,11 @@ impl Fleet {
         self.lost.clear();
         self.formation_id = self.formation_id.wrapping_add(1).max(1);
         self.replan_slots();
-        let spd = speeds[1].unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
+        let spd = speeds
+            .get(1)
+            .copied()
+            .flatten()
+            .unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
         let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
         cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
         let points = path.iter().map(|(_, p)| *p).collect();

@@ -302,3 +302,20 @@ fn every_parameter_the_coordinator_declares_is_read_by_some_code() {
     let unread = v.backend().params().unread();
     assert!(unread.is_empty(), "declared, read by nobody: {unread:?}");
 }
+
+#[test]
+fn a_plan_whose_waypoints_all_lie_where_the_fleet_is_is_refused_not_a_panic() {
+    let mut f = Fleet::new(250);
+    hear(&mut f, 1, 1.0, at(0.0, 0.0), false, modes::HOLD);
+    let here = at(0.0, 0.0);
+    let mut p = MissionPlan::new(vec![
+        MissionItem::waypoint(0, HOME),
+        MissionItem::waypoint(1, here),
+        MissionItem::waypoint(2, here),
+    ]);
+    p.renumber();
+    f.set_mission(p);
+    let e = VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap_err();
+    assert!(e.reason.starts_with("AUTO:"), "{e:?}");
+    assert!(f.leader().is_none());
+}
