@@ -10,6 +10,8 @@
 //! max_udp_peers = 32       # senders kept per udpin endpoint
 //! signing_key_file = "fleet.key"   # check signatures (see below)
 //! trusted = ["tcpout://127.0.0.1:5760"]
+//! coordinator = 250        # run the swarm coordinator as this system id
+//! coordinator_state = "coordinator-state"  # its parameters and plans
 //! ```
 //!
 //! Signing: with `signing_key_file` (one line: the passphrase, hashed with
@@ -62,6 +64,14 @@ pub struct Args {
     /// frames while signing is on; repeatable.
     #[arg(long = "trusted", value_name = "ENDPOINT")]
     pub trusted: Vec<String>,
+    /// Run the swarm coordinator inside the bridge as MAVLink system SYSID
+    /// (1-254): the fleet's virtual leader, a vehicle of its own.
+    #[arg(long, value_name = "SYSID")]
+    pub coordinator: Option<u8>,
+    /// Where the coordinator keeps its parameters and plans across restarts
+    /// [default: ./coordinator-state].
+    #[arg(long, value_name = "DIR")]
+    pub coordinator_state: Option<PathBuf>,
     /// The endpoints to route between (added to the config file's).
     pub endpoints: Vec<String>,
 }
@@ -80,6 +90,8 @@ struct File {
     signing_key_file: Option<PathBuf>,
     #[serde(default)]
     trusted: Vec<String>,
+    coordinator: Option<u8>,
+    coordinator_state: Option<PathBuf>,
 }
 
 /// Everything the bridge runs with.
@@ -96,6 +108,10 @@ pub struct BridgeConfig {
     pub signing_key: Option<SecretKey>,
     /// Indices into `endpoints` of the trusted ones.
     pub trusted: Vec<usize>,
+    /// The swarm coordinator's system id, when it runs.
+    pub coordinator: Option<u8>,
+    /// Its state directory (parameters, accepted plans).
+    pub coordinator_state: PathBuf,
 }
 
 /// Why the configuration was refused.
@@ -168,6 +184,16 @@ impl BridgeConfig {
                 got: "0".into(),
             });
         }
+        let coordinator = args.coordinator.or(file.coordinator);
+        if let Some(id) = coordinator {
+            if !(1..=254).contains(&id) {
+                return Err(ConfigError::Value {
+                    field: "coordinator",
+                    want: "a system id 1-254",
+                    got: id.to_string(),
+                });
+            }
+        }
         let tlog = args.tlog.clone().or(file.tlog).map(|p| {
             let stem = p
                 .file_stem()
@@ -201,6 +227,12 @@ impl BridgeConfig {
             stats_every_s,
             forget_after_s,
             max_udp_peers,
+            coordinator,
+            coordinator_state: args
+                .coordinator_state
+                .clone()
+                .or(file.coordinator_state)
+                .unwrap_or_else(|| PathBuf::from("coordinator-state")),
         })
     }
 }
@@ -361,6 +393,13 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("forget_after must be"), "{e}");
+        let e = BridgeConfig::from_args(&args(&["udpin://127.0.0.1:1", "--coordinator", "0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("coordinator must be"), "{e}");
+        let c = BridgeConfig::from_args(&args(&["udpin://127.0.0.1:1", "--coordinator", "250"]))
+            .unwrap();
+        assert_eq!(c.coordinator, Some(250));
         let e = BridgeConfig::from_args(&args(&["httpx://a:1"]))
             .unwrap_err()
             .to_string();

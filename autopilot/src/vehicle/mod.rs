@@ -24,6 +24,7 @@
 pub mod backend;
 pub mod boat;
 mod commands;
+pub mod formation_wire;
 pub mod ftp;
 pub mod identity;
 pub mod modes;
@@ -132,6 +133,10 @@ pub const PARAMS: &[ParamDef] = &[ParamDef::int(
 /// backend's store with the other subsystems' groups.
 pub const PARAM_GROUPS: [&[ParamDef]; 2] = [PARAMS, streams::PARAMS];
 
+/// FLEET_FORMATION_STATUS goes out at this rate while the backend keeps a
+/// slot (the dialect asks 1-5 Hz; the virtual leader waits on it), Hz.
+pub const FORMATION_STATUS_HZ: f64 = 5.0;
+
 /// One MAVLink vehicle over a backend.
 pub struct Vehicle<B: VehicleBackend> {
     identity: Identity,
@@ -155,6 +160,8 @@ pub struct Vehicle<B: VehicleBackend> {
     /// Whether the frame being handled came in on a trusted link (only
     /// there is SETUP_SIGNING taken).
     inbound_trusted: bool,
+    /// When the next FLEET_FORMATION_STATUS is due.
+    next_status_t: f64,
 }
 
 impl<B: VehicleBackend> Vehicle<B> {
@@ -176,6 +183,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             last_now: now,
             notices: Vec::new(),
             inbound_trusted: false,
+            next_status_t: now,
         };
         let banner = v.identity.banner();
         v.text(Severity::Info, &banner);
@@ -361,6 +369,8 @@ impl<B: VehicleBackend> Vehicle<B> {
         if let Some(r) = systems::peer_report(from.addr, msg) {
             self.backend.heard_peer(now, &r);
         }
+        let to_me = msg.target_system_id() == Some(self.identity.system_id);
+        self.backend.heard_message(now, from.addr, to_me, msg);
         let target = Addr::new(
             msg.target_system_id().unwrap_or(0),
             msg.target_component_id().unwrap_or(0),
@@ -590,6 +600,7 @@ impl<B: VehicleBackend> Vehicle<B> {
                     ),
                     None,
                 ),
+                BackendEvent::Send(m) => self.send(*m, None),
             }
         }
         said
@@ -642,6 +653,13 @@ impl<B: VehicleBackend> Vehicle<B> {
         if self.outbox.is_empty() {
             self.fill_streams(now);
         }
+        if now >= self.next_status_t {
+            self.next_status_t = now + 1.0 / FORMATION_STATUS_HZ;
+            if let Some(s) = self.backend.formation_status(now) {
+                let m = formation_wire::status_message(&s, self.time_boot_ms(now));
+                self.send(m, None);
+            }
+        }
         self.outbox.pop_front()
     }
 
@@ -653,6 +671,9 @@ impl<B: VehicleBackend> Vehicle<B> {
             self.streams.poll_timeout(params),
             self.lists.poll_timeout(),
             self.mission.as_ref().and_then(|m| m.poll_timeout()),
+            self.backend
+                .formation_status(self.last_now)
+                .map(|_| self.next_status_t),
         ]
         .into_iter()
         .flatten()
