@@ -16,8 +16,7 @@
 //! a barrier comes last: the speed at which the demand closes on any
 //! repulsor is limited to what the boat can still brake away before
 //! [`BARRIER_MARGIN_M`] outside its safety radius at rest,
-//! `sqrt(2 a (d - r_min - margin))`, to nothing in the outer half of the
-//! margin and, deeper, to a demand to open the distance again. The seed's
+//! `sqrt(2 a (d - r_min - margin))`, and to nothing inside. The seed's
 //! repulsion is zero at the radius and balances the attraction somewhere
 //! inside it, and an under-actuated boat at 1.7 m/s needs metres to stop;
 //! the barrier keeps both outside `r_min`, so that no two boats come
@@ -43,25 +42,6 @@ use super::trail::Trail;
 /// the EKF), the two errors add, and a boat stopping coasts on a little.
 /// At 2 m, two of 200 seeded batch runs came within 2.7 and 2.95 m.
 pub const BARRIER_MARGIN_M: f64 = 3.0;
-
-/// Deeper inside the margin than this, m, the barrier asks the boat to
-/// open the distance again; in the outer half it only forbids closing
-/// (that much is the two position estimates' error, and a pocket between
-/// two boats stays the seed's local minimum there, fig. 7.4).
-pub const BARRIER_OPEN_FROM_M: f64 = BARRIER_MARGIN_M / 2.0;
-
-/// The rate at which the barrier asks the boat to open the distance per
-/// metre deeper than [`BARRIER_OPEN_FROM_M`], 1/s, up to
-/// [`BARRIER_OPEN_MAX_M_S`]. Only stopping the closing is not enough: a
-/// boat that may slide round a circle at whatever distance it finds
-/// itself stays where the noise of two position estimates, the current
-/// and its own turning put it, and each of those nudges it further in. In
-/// 1000 seeded batch runs two boats jammed side by side while forming up
-/// crept to 2.3 m that way.
-pub const BARRIER_OPEN_GAIN: f64 = 0.3;
-
-/// The fastest the barrier asks a boat to open the distance, m/s.
-pub const BARRIER_OPEN_MAX_M_S: f64 = 0.5;
 
 /// The settings of the law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -271,14 +251,7 @@ fn barrier(
         }
         let n = away / d;
         let room = d - c.r - BARRIER_MARGIN_M;
-        let allowed = if room >= 0.0 {
-            (2.0 * cfg.brake_m_s2 * room).sqrt()
-        } else {
-            // Inside the margin: hold the distance in its outer part,
-            // open it beyond, faster the deeper in.
-            let depth = -room - BARRIER_OPEN_FROM_M;
-            -(BARRIER_OPEN_GAIN * depth.max(0.0)).min(BARRIER_OPEN_MAX_M_S)
-        };
+        let allowed = (2.0 * cfg.brake_m_s2 * room.max(0.0)).sqrt();
         // Closing -(v - v_c) . n <= allowed  <=>  v . n >= v_c . n - allowed.
         let b = c.vel.dot(&n) - allowed;
         // A constraint no demand within the speed limit can break is left out.
@@ -518,40 +491,33 @@ mod tests {
     }
 
     #[test]
-    fn inside_the_margin_the_barrier_opens_the_distance_again() {
-        let cfg = cfg();
-        let g = cfg.gains;
-        let other = [Repulsor {
-            pos: Vector2::zeros(),
+    fn a_boat_inside_a_cluster_still_keeps_off_the_boat_beside_it() {
+        let c = |n: f64, e: f64| Repulsor {
+            pos: Vector2::new(n, e),
             vel: Vector2::zeros(),
             extra_radius: 0.0,
             kind: RepulsorKind::Agent,
-        }];
+        };
+        let cfg = cfg();
+        assert!(cfg.gains.cluster);
+        // Two boats 5 m apart merge into one circle of 5.5 m round (0, 2.5);
+        // this boat is inside it, 4.1 m from the first, and wants to go
+        // at it. Seen through the cluster alone the way out is away from
+        // its centre, and that still closes on the first boat (in 1000
+        // seeded runs three came to 2.3 m that way).
+        let pair = [c(0.0, 0.0), c(0.0, 5.0)];
+        let p = Vector2::new(-4.0, -1.0);
         let mut s = Scratch::default();
-        let slide = Vector2::new(0.0, 0.8);
-        // In the outer half of the margin, wanting to slide round the
-        // other boat: it may, closing on it no further.
-        let p = Vector2::new(
-            -(g.r_min + BARRIER_MARGIN_M - 0.5 * BARRIER_OPEN_FROM_M),
-            0.0,
+        let (v, _) = barrier(&cfg, p, 0.0, Vector2::new(1.0, 0.25), &pair, &mut s);
+        let towards_first = (Vector2::zeros() - p).normalize();
+        assert!(
+            v.dot(&towards_first) <= 1e-6,
+            "closes on the first boat: {v}"
         );
-        let (v, _) = barrier(&cfg, p, 0.0, Vector2::new(0.5, 0.8), &other, &mut s);
-        assert!(v.x.abs() < 1e-6 && (v.y - 0.8).abs() < 1e-6, "{v}");
-        // 1 m deeper than that: the slide stays, and the distance opens
-        // at the gain's rate.
-        let p = Vector2::new(
-            -(g.r_min + BARRIER_MARGIN_M - BARRIER_OPEN_FROM_M - 1.0),
-            0.0,
-        );
-        let (v, _) = barrier(&cfg, p, 0.0, slide, &other, &mut s);
-        assert!((v.x + BARRIER_OPEN_GAIN).abs() < 1e-6, "{v}");
-        assert!((v.y - 0.8).abs() < 1e-6, "{v}");
-        // Inside the safety radius itself: capped.
-        let p = Vector2::new(-(g.r_min - 1.0), 0.0);
-        let (v, cap) = barrier(&cfg, p, 0.0, Vector2::zeros(), &other, &mut s);
-        assert!((v.x + BARRIER_OPEN_MAX_M_S).abs() < 1e-6, "{v}");
-        // Pointing at it: no speed ahead.
-        assert_eq!(cap, 0.0);
+        // The cluster it is inside is not among the barrier's circles; the
+        // boats' own are.
+        assert_eq!(s.barrier.len(), 2);
+        assert!(s.barrier.iter().all(|c| c.members == 1));
     }
 
     #[test]
