@@ -175,9 +175,13 @@ fn start_bridge() -> Router {
 fn start_mavproxy(path: &str) -> Router {
     let input: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
     let output = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // MAVProxy writes its own tlog; keep it out of the source tree.
+    let logs = std::env::temp_dir().join(format!("forward-bench-mavproxy-{}", std::process::id()));
+    std::fs::create_dir_all(&logs).expect("a directory for MAVProxy's logs");
     let child = Command::new(path)
         .args([
             format!("--master=udpin:{input}"),
+            format!("--state-basedir={}", logs.display()),
             format!("--out=udpout:{}", output.local_addr().unwrap()),
             "--daemon".into(),
             "--non-interactive".into(),
