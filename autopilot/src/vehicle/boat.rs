@@ -630,21 +630,11 @@ mod tests {
                     && o.to == Some(GCS)),
                 "no request for {seq}"
             );
-            r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                param4: f32::NAN,
-                x: 570_500_000 + 2000 * i32::from(seq),
-                y: 99_200_000 + 3000,
-                z: 0.0,
+            r.send(waypoint_item(
                 seq,
-                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-                target_system: 3,
-                target_component: 1,
-                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                current: u8::from(seq == 0),
-                autocontinue: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                ..MISSION_ITEM_INT_DATA::DEFAULT
-            }));
+                570_500_000 + 2000 * i32::from(seq),
+                99_200_000 + 3000,
+            ));
         }
         assert!(r.sent.iter().any(|o| matches!(o.msg.typed(), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED)));
         assert!(r.events.iter().any(|e| matches!(e,
@@ -676,6 +666,25 @@ mod tests {
             vx: vx_cm_s,
             hdg: 0,
             ..GLOBAL_POSITION_INT_DATA::DEFAULT
+        })
+    }
+
+    /// Mission item `seq` of an upload to boat 3: a waypoint at `x`, `y`
+    /// (degE7), the first one current.
+    fn waypoint_item(seq: u16, x: i32, y: i32) -> MavMessage {
+        MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param4: f32::NAN,
+            x,
+            y,
+            seq,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            target_system: 3,
+            target_component: 1,
+            frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            current: u8::from(seq == 0),
+            autocontinue: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            ..MISSION_ITEM_INT_DATA::DEFAULT
         })
     }
 
@@ -731,20 +740,11 @@ mod tests {
             opaque_id: 0,
         }));
         for seq in 0..2u16 {
-            r.send(MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                param4: f32::NAN,
-                x: 570_500_000 + 18_000 * i32::from(seq),
-                y: 99_200_000,
+            r.send(waypoint_item(
                 seq,
-                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-                target_system: 3,
-                target_component: 1,
-                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                current: u8::from(seq == 0),
-                autocontinue: 1,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                ..MISSION_ITEM_INT_DATA::DEFAULT
-            }));
+                570_500_000 + 18_000 * i32::from(seq),
+                99_200_000,
+            ));
         }
         assert_eq!(r.v.backend().mission().len(), 2);
     }
