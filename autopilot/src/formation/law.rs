@@ -296,23 +296,20 @@ pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> L
         }
         _ => {
             scratch.circles.clear();
-            scratch.barrier.clear();
             (slot, slot_vel, None, false)
         }
     };
     let raw = ff + cfg.pos_p * (reference - input.p);
-    let (mut velocity, speed_limited) = limit(raw, cfg.speed_max);
-    let mut speed_cap = f64::INFINITY;
-    if input.strategy == Strategy::PotentialField {
-        (velocity, speed_cap) = barrier(
-            cfg,
-            input.p,
-            input.heading,
-            velocity,
-            input.repulsors,
-            scratch,
-        );
-    }
+    let (velocity, speed_limited) = limit(raw, cfg.speed_max);
+    // The barrier keeps every strategy's demand clear of the other boats.
+    let (velocity, speed_cap) = barrier(
+        cfg,
+        input.p,
+        input.heading,
+        velocity,
+        input.repulsors,
+        scratch,
+    );
     let turn_rate = match input.strategy {
         Strategy::Duckling => 0.0,
         _ => input.leader.turn_rate,
@@ -433,13 +430,13 @@ mod tests {
         i.offset = Offset::heading(50.0, 8.0);
         let o = follow(&cfg(), &i, &mut Scratch::default());
         assert!(o.velocity.x <= 1e-12, "{}", o.velocity);
-        // Echelon has no field: it sails on.
+        // Echelon has no field, but the barrier holds for it too.
         let e = follow(
             &cfg(),
             &input(Vector2::new(0.0, 8.0), Strategy::Echelon, &rep),
             &mut Scratch::default(),
         );
-        assert!(e.velocity.x > 0.9);
+        assert!(e.velocity.x <= 1e-12, "{}", e.velocity);
     }
 
     #[test]
@@ -518,6 +515,35 @@ mod tests {
         // boats' own are.
         assert_eq!(s.barrier.len(), 2);
         assert!(s.barrier.iter().all(|c| c.members == 1));
+    }
+
+    #[test]
+    fn echelon_and_duckling_keep_clear_of_a_boat_on_the_way_to_their_slot() {
+        // Echelon and duckling have no field, but the barrier holds for
+        // them as for the potential field: a boat stopped 4 m ahead, on
+        // the straight way to the slot 20 m ahead, is not closed on (a
+        // duckling line forming from abreast crossed boats 0.16 m apart
+        // before).
+        let rep = [Repulsor {
+            pos: Vector2::new(4.0, 8.0),
+            vel: Vector2::zeros(),
+            extra_radius: 0.0,
+            kind: RepulsorKind::Agent,
+        }];
+        for s in [Strategy::Echelon, Strategy::Duckling] {
+            let mut i = input(Vector2::new(0.0, 8.0), s, &rep);
+            i.offset = Offset::heading(20.0, 8.0);
+            let o = follow(&cfg(), &i, &mut Scratch::default());
+            // 4 m off, 3 m safety radius: a closing speed the brake can
+            // still stop within what is left of the margin, at most.
+            let room = (4.0 - cfg().gains.r_min - BARRIER_MARGIN_M).max(0.0);
+            let allowed = (2.0 * cfg().brake_m_s2 * room).sqrt();
+            assert!(o.velocity.x <= allowed + 1e-9, "{s:?} closes at {}", o.velocity);
+            assert!(o.speed_cap.is_finite(), "{s:?}");
+            // Without the boat it would have gone straight for the slot.
+            let free = follow(&cfg(), &LawInput { repulsors: &[], ..i }, &mut Scratch::default());
+            assert!(free.velocity.x > 1.6, "{s:?}: {}", free.velocity);
+        }
     }
 
     #[test]

@@ -373,35 +373,36 @@ impl Formation {
         }
         self.members.clear();
         self.repulsors.clear();
-        if strategy == Strategy::PotentialField {
-            let formation = self.assignment.map(|a| a.formation_id);
-            for n in self.neighbours.iter() {
-                let id = n.report.system_id;
-                // A virtual leader is nothing to collide with.
-                if id == leader_system && leader_kind == ReportKind::VirtualLeader {
-                    continue;
-                }
-                if n.best_kind == ReportKind::VirtualLeader {
-                    continue;
-                }
-                let seen = cfg.rules.see(n, frame, now);
-                self.repulsors.push(seen.repulsor);
-                if !seen.fresh {
-                    continue;
-                }
-                let Some(a) = self.others.get(&id) else {
-                    continue;
-                };
-                if Some(a.formation_id) != formation || a.leader_system != leader_system {
-                    continue;
-                }
-                let (slot, _) = leader.slot(&a.offset());
-                if (slot - seen.pos).norm() <= cfg.member_error_max_m {
-                    self.members.push(Member {
-                        pos: seen.pos,
-                        slot,
-                    });
-                }
+        // Every other boat is kept clear of whatever the strategy (the
+        // barrier is a safety filter on the demand); only the potential
+        // field also takes formation members into its field.
+        let formation = self.assignment.map(|a| a.formation_id);
+        for n in self.neighbours.iter() {
+            let id = n.report.system_id;
+            // A virtual leader is nothing to collide with.
+            if id == leader_system && leader_kind == ReportKind::VirtualLeader {
+                continue;
+            }
+            if n.best_kind == ReportKind::VirtualLeader {
+                continue;
+            }
+            let seen = cfg.rules.see(n, frame, now);
+            self.repulsors.push(seen.repulsor);
+            if strategy != Strategy::PotentialField || !seen.fresh {
+                continue;
+            }
+            let Some(a) = self.others.get(&id) else {
+                continue;
+            };
+            if Some(a.formation_id) != formation || a.leader_system != leader_system {
+                continue;
+            }
+            let (slot, _) = leader.slot(&a.offset());
+            if (slot - seen.pos).norm() <= cfg.member_error_max_m {
+                self.members.push(Member {
+                    pos: seen.pos,
+                    slot,
+                });
             }
         }
         let trail = self.trail.as_ref().map(|(_, t)| t);
