@@ -44,8 +44,6 @@ use crate::sim_params::SimFaults;
 pub const SIM_DT: f64 = 0.01;
 /// Autopilot period, s (the seed's 20 Hz control loop).
 pub const CONTROL_DT: f64 = 0.05;
-/// SIM_STATE period, s.
-const SIM_STATE_DT: f64 = 0.2;
 /// How often rejected-frame counts may be reported, s of sim time.
 const REJECT_REPORT_DT: f64 = 5.0;
 /// Distance between neighbouring boats at the start, m.
@@ -250,7 +248,6 @@ pub struct Boat {
     cmd: ActuatorCommand,
     measurements: Vec<Measurement>,
     next_control_t: f64,
-    next_sim_state_t: f64,
     rejects: RejectReporter,
     next_reject_check_t: f64,
     /// What it broadcast on this step for the other boats of the fleet.
@@ -320,7 +317,6 @@ impl Boat {
             cmd: ActuatorCommand::default(),
             measurements: Vec::with_capacity(16),
             next_control_t: 0.0,
-            next_sim_state_t: 0.0,
             rejects: RejectReporter::new(REJECT_REPORT_DT),
             next_reject_check_t: 1.0,
             bus_out: Vec::new(),
@@ -462,10 +458,17 @@ impl Boat {
             }
             match out.to {
                 None => {
-                    if let Some(m) = out.msg.typed().filter(|m| for_the_bus(m)) {
+                    let typed = out.msg.typed();
+                    if let Some(m) = typed.filter(|m| for_the_bus(m)) {
                         self.bus_out.push(m.clone());
                     }
-                    self.endpoint.send_any(&out.msg)
+                    self.endpoint.send_any(&out.msg);
+                    // The truth at the instant of the estimate: a client
+                    // pairs SIM_STATE with the GLOBAL_POSITION_INT before
+                    // it, and so with its `time_boot_ms`.
+                    if matches!(typed, Some(MavMessage::GLOBAL_POSITION_INT(_))) {
+                        self.endpoint.send(&sim_state(self.sim.truth()));
+                    }
                 }
                 Some(to) => self.endpoint.send_to(to.link, &out.msg),
             }
@@ -495,11 +498,6 @@ impl Boat {
             self.report_rejects(t);
         }
         self.transmit(t);
-        if due(self.next_sim_state_t) {
-            let s = sim_state(self.sim.truth());
-            self.endpoint.send(&s);
-            self.next_sim_state_t += SIM_STATE_DT;
-        }
     }
 
     /// Saves what the vehicle asks to keep. A failure is told to the
