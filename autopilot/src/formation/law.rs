@@ -538,10 +538,21 @@ mod tests {
             // still stop within what is left of the margin, at most.
             let room = (4.0 - cfg().gains.r_min - BARRIER_MARGIN_M).max(0.0);
             let allowed = (2.0 * cfg().brake_m_s2 * room).sqrt();
-            assert!(o.velocity.x <= allowed + 1e-9, "{s:?} closes at {}", o.velocity);
+            assert!(
+                o.velocity.x <= allowed + 1e-9,
+                "{s:?} closes at {}",
+                o.velocity
+            );
             assert!(o.speed_cap.is_finite(), "{s:?}");
             // Without the boat it would have gone straight for the slot.
-            let free = follow(&cfg(), &LawInput { repulsors: &[], ..i }, &mut Scratch::default());
+            let free = follow(
+                &cfg(),
+                &LawInput {
+                    repulsors: &[],
+                    ..i
+                },
+                &mut Scratch::default(),
+            );
             assert!(free.velocity.x > 1.6, "{s:?}: {}", free.velocity);
         }
     }
