@@ -119,7 +119,7 @@ impl Bridge {
             .map(|k| Signing::new(k, wall_clock_timestamp()));
         ec.trusted = config.trusted.clone();
         let endpoint = Endpoint::open(ec).await?;
-        Ok(Self {
+        let mut bridge = Self {
             no_route: vec![0; config.endpoints.len()],
             endpoint,
             router: Router::new(config.forget_after_s),
@@ -129,7 +129,15 @@ impl Bridge {
             coordinator: config
                 .coordinator
                 .map(|id| Coordinator::open(id, &config.coordinator_state)),
-        })
+        };
+        // The coordinator is behind its link from the start: a request that
+        // comes before its first HEARTBEAT has somewhere to go.
+        if let Some(c) = &bridge.coordinator {
+            let me = c.vehicle.identity();
+            let me = Addr::new(me.system_id, me.component_id);
+            bridge.router.heard(0.0, COORDINATOR_LINK, me);
+        }
+        Ok(bridge)
     }
 
     /// The endpoint, for its bound addresses.

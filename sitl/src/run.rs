@@ -325,7 +325,21 @@ struct Pacer {
     /// Sim time and wall time at the last (re)anchoring.
     anchor: Option<(f64, Instant, f64)>,
     steps_since_yield: u32,
+    /// When "falling behind" was last logged.
+    warned: Option<Instant>,
 }
+
+/// How far behind the wall clock the simulation may fall and still catch
+/// up: [`MAX_BURST_SIM_S`] of sim time (at `--speedup 10`, 50 ms of wall
+/// time), and never more than a second of wall time.
+fn max_lag(factor: f64) -> Duration {
+    Duration::from_secs_f64((MAX_BURST_SIM_S / factor).min(1.0))
+}
+
+/// The most sim time a catch-up may run ahead of real-time peers, s.
+const MAX_BURST_SIM_S: f64 = 0.5;
+/// "Falling behind" is logged at most this often.
+const WARN_EVERY: Duration = Duration::from_secs(10);
 
 impl Pacer {
     fn new(speedup: Speedup, wake: Arc<Notify>) -> Self {
@@ -335,6 +349,7 @@ impl Pacer {
             started: Instant::now(),
             anchor: None,
             steps_since_yield: 0,
+            warned: None,
         }
     }
 
@@ -380,10 +395,18 @@ impl Pacer {
                     _ = self.wake.notified() => fleet.service_link(),
                 }
             }
-        } else if now > target + Duration::from_secs(1) {
-            // More than a second behind: the machine cannot keep this pace.
-            // Start over from here instead of racing to catch up.
-            tracing::warn!(t, factor = f0, "falling behind the requested speed");
+        } else if now > target + max_lag(f0) {
+            // Too far behind: the machine cannot keep this pace. Start over
+            // from here instead of racing to catch up: a burst of sim time
+            // would outrun the processes the boats talk to (a coordinator
+            // is silent for FOLL_TIMEOUT of the boats' time).
+            if self
+                .warned
+                .is_none_or(|w| now.duration_since(w) >= WARN_EVERY)
+            {
+                tracing::warn!(t, factor = f0, "falling behind the requested speed");
+                self.warned = Some(now);
+            }
             self.anchor = Some((t, now, factor));
             tokio::task::yield_now().await;
         } else {
