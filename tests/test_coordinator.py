@@ -414,21 +414,26 @@ def test_a_qgc_style_session_on_one_udp_port_sees_five_vehicles_with_complete_pa
     print("parameters:", {v: counts[v] for v in sorted(counts)})
 
 
-def test_a_boat_killed_mid_survey_loses_its_slot_and_the_others_finish(sitl_run, tmp_path):
+def test_a_boat_killed_mid_survey_loses_its_slot_and_gets_it_back_when_it_returns(sitl_run, tmp_path):
     """Boats 1-3 in one `sitl run`, boat 4 in another (started 15 m east,
     where it would be in one process), joined by the coordinator's bridge;
-    boat 4's process is killed with the leader under way."""
+    boat 4's process is killed with the leader under way, then started
+    again on the same state directory and ports."""
     a = sitl_run(ships=SHIPS - 1, speedup=str(SPEEDUP))
     b_base = free_port_block(socket.SOCK_STREAM, SHIPS, 10)
     lat, lon = offset(*HOME, 0.0, 15.0)
     (tmp_path / "b").mkdir()
-    b = start_sitl(tmp_path / "b", ships=1, speedup=str(SPEEDUP), wait=False, tcp_base=b_base,
-                   extra=["--first-sysid", str(SHIPS), "--home", f"{lat},{lon},0,0"])
+
+    def boat_4():
+        return start_sitl(tmp_path / "b", ships=1, speedup=str(SPEEDUP), wait=False, tcp_base=b_base,
+                          extra=["--first-sysid", str(SHIPS), "--home", f"{lat},{lon},0,0"])
+
+    b = boat_4()
     coord = Coordinator(tmp_path, [a.tcp_port(i) for i in range(SHIPS - 1)]
                         + [b_base + 10 * (SHIPS - 1)])
     st = Station(coord.connect())
     try:
-        start_survey(st, 150.0)
+        start_survey(st, 200.0)
         st.wait(lambda m: all(st.heartbeats.get(k) is not None and st.heartbeats[k].custom_mode == FOLLOW
                               for k in range(1, SHIPS + 1)), "every boat in FOLLOW", timeout=60.0)
         st.wait(lambda m: st.leader is not None and math.hypot(st.leader.vx, st.leader.vy) > 80,
@@ -439,13 +444,50 @@ def test_a_boat_killed_mid_survey_loses_its_slot_and_the_others_finish(sitl_run,
                        and m.text.startswith(f"Boat {SHIPS} silent"), "the missing slot reported",
                        timeout=30.0)
         assert lost.text == f"Boat {SHIPS} silent: slot {SHIPS - 1} lost, +12.0 m unsounded", lost.text
-        st.wait(lambda m: "Mission complete" in st.texts, "mission complete", timeout=120.0)
+        # The others sail on without it.
+        seq = st.wait(lambda m: m.get_type() == "MISSION_CURRENT" and m.get_srcSystem() == COORD,
+                      "MISSION_CURRENT").seq
+        assert all(st.heartbeats[k].custom_mode == FOLLOW for k in range(1, SHIPS)), st.heartbeats
+        # Back: a slot again, armed and in FOLLOW by the coordinator.
+        b = boat_4()
+        st.wait(lambda m: m.get_type() == "STATUSTEXT" and m.get_srcSystem() == COORD
+                and m.text == f"Boat {SHIPS} heard again: slot back", "the slot given back", timeout=60.0)
+        armed = mav2.MAV_MODE_FLAG_SAFETY_ARMED
+        st.heartbeats.pop(SHIPS, None)
+        st.wait(lambda m: st.heartbeats.get(SHIPS) is not None
+                and st.heartbeats[SHIPS].custom_mode == FOLLOW
+                and st.heartbeats[SHIPS].base_mode & armed, "the returned boat armed in FOLLOW",
+                timeout=60.0)
+        st.wait(lambda m: "Mission complete" in st.texts, "mission complete", timeout=180.0)
+        # The leader waited for it: at the end every boat is in its slot.
+        st.wait(lambda m: st.leader is not None and len(st.truth) >= SHIPS
+                and max(slot_error(st)[0].values()) < 2.0, "every boat in its slot at the end",
+                timeout=30.0)
+        assert seq >= 1
         assert "missing slot" not in coord.log()
         assert f"Boat {SHIPS} silent" in coord.log()
     finally:
         st.c.close()
         coord.stop()
         b.stop()
+
+
+def test_a_request_sent_before_the_coordinators_first_heartbeat_is_answered(tmp_path):
+    """A script that asks at once, before it has heard anything: the
+    bridge knows where system 250 is from the start (it dropped such a
+    request as "no route" when it came before the coordinator's first
+    frame)."""
+    for _ in range(5):
+        coord = Coordinator(tmp_path, [])
+        st = Station(coord.connect())
+        try:
+            st.c.mav.param_request_read_send(COORD, 1, b"FORM_SPACING", -1)
+            st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SPACING",
+                    "FORM_SPACING", timeout=10.0)
+        finally:
+            st.c.close()
+            assert coord.stop() == 0, coord.log()
+        assert "no route 0" in coord.log(), coord.log()
 
 
 def test_the_coordinators_parameters_and_plan_survive_a_restart(tmp_path):
@@ -514,3 +556,256 @@ def test_guided_go_to_sends_the_whole_formation_to_the_point_and_hold_stops_ever
     assert st.command(mav2.MAV_CMD_DO_SET_MODE, 1, HOLD).result == mav2.MAV_RESULT_ACCEPTED
     st.wait(lambda m: all(st.heartbeats.get(b) is not None and st.heartbeats[b].custom_mode == HOLD
                           for b in range(1, SHIPS + 1)), "every boat in HOLD", timeout=15.0)
+
+
+def survey_plan(tmp_path, area, ships):
+    """`mission survey --ships N` of `area`, read back by pymavlink's own
+    waypoint loader: the leader's plan (item 0 the home)."""
+    from pymavlink import mavwp
+
+    out = tmp_path / f"survey-{ships}.waypoints"
+    mission = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
+    subprocess.run([str(mission), "survey", "--area", str(area), "--spacing", str(SPACING),
+                    "--ships", str(ships), "--out", str(out)], check=True, capture_output=True)
+    wp = mavwp.MAVWPLoader()
+    wp.load(str(out))
+    items = []
+    for k in range(wp.count()):
+        w = wp.wp(k)
+        items.append(dict(seq=k, frame=w.frame, command=w.command, current=0,
+                          autocontinue=w.autocontinue, param1=w.param1, param2=w.param2,
+                          param3=w.param3, param4=w.param4, x=round(w.x * 1e7),
+                          y=round(w.y * 1e7), z=w.z, mission_type=0))
+    return items
+
+
+class Truth:
+    """Per boat, what its slot error on the truth needs: the boat steers
+    for the slot point its FLEET_FORMATION_STATUS gives (slot minus its
+    estimated position), and SIM_STATE, sent beside every
+    GLOBAL_POSITION_INT, gives the truth at the instant of that estimate.
+    The true error is the status's error less the estimate's own error
+    (truth minus estimate, which changes slowly), so no fast-moving
+    quantity is compared across instants. Fleet time, the leader's turns
+    and its waits come from FLEET_VIRTUAL_LEADER: a sample is on a straight
+    20 s after the leader last turned or waited (the formation report's
+    rule; while it waits the boats are still closing on their slots). With
+    `own_turns`, also 20 s after the boat's own course last turned: a boat
+    that follows another one's track (duckling) or sits far back in
+    echelon turns well after the leader does."""
+
+    def __init__(self, ships, dialect, own_turns=False):
+        self.ships = ships
+        self.moving = dialect.FLEET_LEADER_STATE_MOVING
+        self.own_turns = own_turns
+        self.course = {}  # boat -> (t s, course rad) of the truth
+        self.own_turn = {}  # boat -> boat time of its last turn, s
+        self.gpi = {}
+        self.est_error = {}  # boat -> (north, east) truth minus estimate, m
+        self.at = {}  # boat -> (t s, north, east, vn, ve) of the truth
+        self.last_turn = None
+        self.leader_t = None
+        self.straight, self.turn, self.per_boat = [], [], {}
+        self.closest = math.inf
+        self.worst = (0.0, 0, 0.0)  # error, boat, fleet time
+        self.track = []  # every boat's true positions, (lat, lon)
+
+    def take(self, m):
+        src, kind = m.get_srcSystem(), m.get_type()
+        if kind == "FLEET_VIRTUAL_LEADER" and src == COORD:
+            self.leader_t = m.time_usec * 1e-6
+            if self.last_turn is None or abs(m.turn_rate) > 2e-3 or m.state != self.moving:
+                self.last_turn = self.leader_t
+        elif not 1 <= src <= self.ships:
+            return
+        elif kind == "GLOBAL_POSITION_INT":
+            self.gpi[src] = m
+        elif kind == "SIM_STATE" and src in self.gpi:
+            g = self.gpi.pop(src)
+            self.track.append((m.lat_int * 1e-7, m.lon_int * 1e-7))
+            tn, te = ne(m.lat_int * 1e-7, m.lon_int * 1e-7)
+            en, ee = ne(g.lat * 1e-7, g.lon * 1e-7)
+            self.est_error[src] = (tn - en, te - ee)
+            t = g.time_boot_ms * 1e-3
+            self.at[src] = (t, tn, te, m.vn, m.ve)
+            if math.hypot(m.vn, m.ve) > 0.5:
+                course = math.atan2(m.ve, m.vn)
+                t0, c0 = self.course.get(src, (t, course))
+                dc = (course - c0 + math.pi) % (2 * math.pi) - math.pi
+                if src not in self.own_turn or (t > t0 and abs(dc) / (t - t0) > 0.02):
+                    self.own_turn[src] = t
+                self.course[src] = (t, course)
+            else:
+                self.own_turn[src] = t
+            if len(self.at) == self.ships:
+                t = max(a[0] for a in self.at.values())
+                pts = [(n + vn * (t - s), e + ve * (t - s)) for s, n, e, vn, ve in self.at.values()]
+                self.closest = min(self.closest, min(
+                    math.dist(a, b) for i, a in enumerate(pts) for b in pts[i + 1:]))
+        elif kind == "FLEET_FORMATION_STATUS" and src in self.est_error \
+                and self.leader_t is not None and not math.isnan(m.error_x):
+            dn, de = self.est_error[src]
+            e = math.hypot(m.error_x - dn, m.error_y - de)
+            # As the formation report counts it: 20 s after the last turn.
+            straight = self.leader_t - self.last_turn > 20.0
+            if self.own_turns:
+                straight &= m.time_boot_ms * 1e-3 - self.own_turn.get(src, math.inf) > 20.0
+            if straight:
+                self.straight.append(e)
+                self.worst = max(self.worst, (e, src, round(self.leader_t, 1)))
+                self.per_boat.setdefault(src, []).append(e)
+            else:
+                self.turn.append(e)
+
+    def figures(self):
+        rms = math.sqrt(sum(e * e for e in self.straight) / len(self.straight))
+        turn = sorted(self.turn)
+        return rms, turn[int(0.95 * (len(turn) - 1))] if turn else math.nan
+
+
+def test_pymavlink_sails_the_whole_four_boat_harbour_plan_in_formation(sitl_run, tmp_path,
+                                                                         fleet_dialect):
+    """The issue's case: the 4-boat harbour plan of `mission survey --ships
+    4` uploaded to system 250, armed, AUTO; the four boats sail it to the
+    end. At --speedup 20 (an hour of survey in a few minutes)."""
+    import json
+
+    from conftest import speak
+    from coverage import coverage
+
+    speedup = 20
+    harbour = ROOT / "mission/tests/data/harbour.geojson"
+    items = survey_plan(tmp_path, harbour, SHIPS)
+    home = f"{items[0]['x'] * 1e-7},{items[0]['y'] * 1e-7},0,96"
+    s = sitl_run(ships=SHIPS, speedup=str(speedup), extra=["--home", home])
+    coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)])
+    st = Station(speak(coord.connect(), fleet_dialect))
+    truth = Truth(SHIPS, fleet_dialect)
+    started = time.monotonic()
+    try:
+        ready(st)
+        ack, _ = upload(st.c, items, boat=COORD)
+        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+        assert st.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
+        assert st.command(mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == mav2.MAV_RESULT_ACCEPTED
+        reached, current = set(), None
+        deadline = time.monotonic() + 480
+        while time.monotonic() < deadline:
+            m = st.poll()
+            if m is None:
+                continue
+            truth.take(m)
+            if m.get_srcSystem() == COORD:
+                if m.get_type() == "MISSION_ITEM_REACHED":
+                    reached.add(m.seq)
+                elif m.get_type() == "MISSION_CURRENT":
+                    current = m
+            if "Mission complete" in st.texts and current is not None \
+                    and current.mission_state == mav2.MISSION_STATE_COMPLETE:
+                break
+        else:
+            pytest.fail(f"no mission complete; coordinator said {st.texts[-10:]}; "
+                        f"reached {sorted(reached)[-5:]} of {len(items) - 1}")
+        sim_s = truth.leader_t
+        rms, turn_p95 = truth.figures()
+        print(f"harbour plan, {len(items)} items: mission complete after {sim_s:.0f} s of fleet time "
+              f"({time.monotonic() - started:.0f} s wall); straight RMS {rms:.3f} m over "
+              f"{len(truth.straight)} samples, turn p95 {turn_p95:.3f} m, closest pair "
+              f"{truth.closest:.2f} m; worst straight sample {truth.worst}")
+        for b, e in sorted(truth.per_boat.items()):
+            print(f"  boat {b}: straight RMS {math.sqrt(sum(x * x for x in e) / len(e)):.3f} m")
+        # The formation's swaths: the perimeter passes each boat sails on its
+        # own (the planner's OUT-boatN files) are not the coordinator's.
+        ring = json.loads(harbour.read_text())["features"][0]["geometry"]["coordinates"][0]
+        covered = coverage(ring, truth.track, SPACING / 2)
+        print(f"  the union of the true tracks covers {covered:.2f} % of the harbour "
+              f"(swath {SPACING:.0f} m)")
+        waypoints = {i["seq"] for i in items if i["command"] == mav2.MAV_CMD_NAV_WAYPOINT}
+        assert waypoints - {0} <= reached, sorted(waypoints - reached)
+        assert len(truth.straight) > 1000, len(truth.straight)
+        assert rms <= 0.5, rms
+        assert truth.closest >= SAFETY_R, truth.closest
+    finally:
+        st.c.close()
+        coord.stop()
+
+
+@pytest.mark.parametrize("shape", [1, 2], ids=["echelon", "duckling"])
+def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run, tmp_path,
+                                                                        fleet_dialect, shape):
+    """FORM_SHAPE 1 and 2 set from the ground station: echelon (offsets
+    from the leader, each boat further back) and duckling (each boat on the
+    boat ahead of it, which the coordinator names in its slot), at
+    --speedup 10; the error is on the truth against the slot point each
+    boat reports (Truth). Echelon sails the planner's 4-boat survey of a
+    200 m x 140 m basin north of the start (three passes and the planner's
+    turns, 665 m). Duckling sails two 150 m legs 40 m apart: a line astern
+    takes each of the planner's many turn waypoints one boat after the
+    other while the leader waits, and is twice as slow as the field
+    through a survey (the formation report: 9459 s against 4274 s for the
+    harbour), too slow for the suite."""
+    import json
+
+    from conftest import speak
+
+    if shape == 1:
+        corners = [offset(*HOME, n, e) for n, e in ((0, -60), (200, -60), (200, 80), (0, 80), (0, -60))]
+        area = tmp_path / "basin.geojson"
+        area.write_text(json.dumps({"type": "Polygon",
+                                    "coordinates": [[[lon, lat] for lat, lon in corners]]}))
+        items = survey_plan(tmp_path, area, SHIPS)
+    else:
+        centre_e = 5.0 * (SHIPS - 1) / 2.0
+        legs = [(30.0, centre_e), (180.0, centre_e), (180.0, centre_e + 40.0), (30.0, centre_e + 40.0)]
+        items = [item(0, *HOME, frame=mav2.MAV_FRAME_GLOBAL)] + [
+            item(k + 1, *offset(*HOME, n, e)) for k, (n, e) in enumerate(legs)]
+    s = sitl_run(ships=SHIPS, speedup="10")
+    coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)])
+    st = Station(speak(coord.connect(), fleet_dialect))
+    truth = Truth(SHIPS, fleet_dialect, own_turns=True)
+    try:
+        st.c.mav.param_set_send(COORD, 1, b"FORM_SHAPE", float(shape), mav2.MAV_PARAM_TYPE_REAL32)
+        st.wait(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SHAPE"
+                and m.param_value == shape, "FORM_SHAPE set")
+        ready(st)
+        ack, _ = upload(st.c, items, boat=COORD)
+        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+        assert st.command(mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
+        assert st.command(mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == mav2.MAV_RESULT_ACCEPTED
+        slots = {}
+        deadline = time.monotonic() + 200
+        while time.monotonic() < deadline:
+            m = st.poll()
+            if m is None:
+                continue
+            truth.take(m)
+            if m.get_type() == "FLEET_FORMATION_SLOT" and m.get_srcSystem() == COORD:
+                slots[m.target_system] = m
+            if "Mission complete" in st.texts:
+                break
+        else:
+            pytest.fail(f"no mission complete; coordinator said {st.texts[-10:]}")
+        assert sorted(slots) == list(range(1, SHIPS + 1)), slots
+        echelon, duckling = (fleet_dialect.FLEET_FORMATION_STRATEGY_ECHELON,
+                             fleet_dialect.FLEET_FORMATION_STRATEGY_DUCKLING)
+        got = [(a.strategy, a.leader_system, a.offset_x, a.offset_y)
+               for _, a in sorted(slots.items())]
+        if shape == 1:
+            # Each boat a fixed offset from the leader, FORM_SPACING further
+            # back than the boat to port of it.
+            assert got == [(echelon, COORD, -k * SPACING, (k - 1.5) * SPACING)
+                           for k in range(SHIPS)], got
+        else:
+            # In line astern: the first on the leader, each next one
+            # FORM_SPACING behind the boat ahead of it.
+            assert got == [(echelon, COORD, 0.0, 0.0)] + [
+                (duckling, k, -SPACING, 0.0) for k in range(1, SHIPS)], got
+        rms, turn_p95 = truth.figures()
+        print(f"shape {shape}: straight RMS {rms:.3f} m over {len(truth.straight)} samples, turn p95 "
+              f"{turn_p95:.3f} m, closest pair {truth.closest:.2f} m; worst {truth.worst}")
+        assert len(truth.straight) > 200, len(truth.straight)
+        assert rms <= 1.0, rms
+        assert truth.closest >= SAFETY_R, truth.closest
+    finally:
+        st.c.close()
+        coord.stop()
