@@ -24,6 +24,9 @@ pub struct ParamDef {
     pub integer: bool,
     /// One line for the user.
     pub doc: &'static str,
+    /// For a bitmask, the bits that mean something (0: not a bitmask); a
+    /// value with any other bit set is refused.
+    pub bits: u32,
 }
 
 impl ParamDef {
@@ -44,6 +47,7 @@ impl ParamDef {
             default,
             integer: false,
             doc,
+            bits: 0,
         }
     }
 
@@ -63,6 +67,21 @@ impl ParamDef {
             default,
             integer: true,
             doc,
+            bits: 0,
+        }
+    }
+
+    /// A bitmask of which only `bits` mean something (sent as an integer).
+    pub const fn bitmask(name: &'static str, bits: u32, default: f32, doc: &'static str) -> Self {
+        Self {
+            name,
+            unit: "",
+            min: 0.0,
+            max: bits as f32,
+            default,
+            integer: true,
+            doc,
+            bits,
         }
     }
 
@@ -85,6 +104,13 @@ impl ParamDef {
                 value,
             });
         }
+        if self.bits != 0 && (value as u32) & !self.bits != 0 {
+            return Err(ParamError::UndefinedBits {
+                name: self.name,
+                value,
+                bits: self.bits,
+            });
+        }
         Ok(value)
     }
 }
@@ -105,6 +131,12 @@ pub enum ParamError {
     NotInteger { name: &'static str, value: f32 },
     #[error("{name} must be a finite number")]
     NotFinite { name: &'static str },
+    #[error("{name} = {value} sets a bit outside {bits}")]
+    UndefinedBits {
+        name: &'static str,
+        value: f32,
+        bits: u32,
+    },
 }
 
 /// The current values of a set of parameter definitions, in a stable order
