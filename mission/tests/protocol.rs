@@ -1179,3 +1179,66 @@ fn a_clear_the_host_could_not_save_is_undone_too() {
     assert_eq!(a.mavtype, R::MAV_MISSION_ERROR);
     assert!(s.plan(MissionType::Mission).same_bits(&plan));
 }
+
+#[test]
+fn a_plan_the_host_refuses_is_answered_with_its_result_and_the_old_one_kept() {
+    use mission::protocol::server::PlanRefusal;
+    let mut s = server();
+    let first = survey(3);
+    upload_items(&mut s, &first);
+    sent(&mut s, 0.1);
+    let first_id = s.opaque_id(MissionType::Mission);
+    // The host refuses any plan of 5 items (a mission leaving its fence).
+    let refuse = |t: MissionType, p: &MissionPlan| {
+        if t == MissionType::Mission && p.len() == 5 {
+            Err(PlanRefusal {
+                result: R::MAV_MISSION_INVALID,
+                reason: "Mission refused: item 4 outside fence".into(),
+            })
+        } else {
+            Ok(())
+        }
+    };
+    let second = survey(5);
+    s.handle_checked(
+        0.0,
+        GCS,
+        &count_msg(5, MavMissionType::MAV_MISSION_TYPE_MISSION),
+        &refuse,
+    );
+    sent(&mut s, 0.0);
+    for (i, it) in second.items.iter().enumerate() {
+        s.handle_checked(0.01 * (i + 1) as f64, GCS, &item_msg(it), &refuse);
+        if i + 1 < second.items.len() {
+            sent(&mut s, 0.0);
+        }
+    }
+    let events: Vec<_> = std::iter::from_fn(|| s.poll_event()).collect();
+    assert_eq!(
+        events,
+        vec![
+            MissionEvent::UploadStarted {
+                mission_type: MissionType::Mission,
+                count: 5,
+                from: GCS
+            },
+            MissionEvent::PlanRefused {
+                mission_type: MissionType::Mission,
+                result: R::MAV_MISSION_INVALID,
+                reason: "Mission refused: item 4 outside fence".into(),
+            }
+        ]
+    );
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.2) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_INVALID);
+    assert!(s.plan(MissionType::Mission).same_bits(&first));
+    assert_eq!(s.opaque_id(MissionType::Mission), first_id);
+    // A resent last item (the client lost the ACK) gets the refusal again.
+    s.handle(0.3, GCS, &item_msg(&second.items[4]));
+    let Some(MavMessage::MISSION_ACK(a)) = sent(&mut s, 0.3) else {
+        panic!("an ack")
+    };
+    assert_eq!(a.mavtype, R::MAV_MISSION_INVALID);
+}

@@ -106,6 +106,19 @@ pub enum UploadFailure {
     CancelledByClient(R),
 }
 
+/// A host's refusal of a complete, valid upload (see
+/// [`MissionServer::handle_checked`]): the client hears `result` in its
+/// `MISSION_ACK`, the operator reads `reason`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanRefusal {
+    pub result: R,
+    pub reason: String,
+}
+
+/// The host's last word on a complete upload: `Ok` lets it replace the
+/// stored plan.
+pub type PlanCheck<'a> = &'a dyn Fn(MissionType, &MissionPlan) -> Result<(), PlanRefusal>;
+
 /// What the vehicle should act on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MissionEvent {
@@ -138,6 +151,13 @@ pub enum MissionEvent {
     UploadFailed {
         mission_type: MissionType,
         failure: UploadFailure,
+    },
+    /// A complete, valid upload the host refused ([`PlanRefusal`]): the
+    /// stored plan is kept; tell the operator `reason`.
+    PlanRefused {
+        mission_type: MissionType,
+        result: R,
+        reason: String,
     },
 }
 
@@ -425,6 +445,20 @@ impl MissionServer {
     /// Handle a received message. Returns whether it was a mission-protocol
     /// message for this vehicle.
     pub fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
+        self.handle_checked(now, from, msg, &|_, _| Ok(()))
+    }
+
+    /// [`Self::handle`], with the host's own check of a complete upload
+    /// that passed [`super::validate`]: a plan `check` refuses is answered
+    /// with its result and leaves the stored plan (a mission that leaves
+    /// the boat's geofence, for example).
+    pub fn handle_checked(
+        &mut self,
+        now: f64,
+        from: Origin,
+        msg: &MavMessage,
+        check: PlanCheck<'_>,
+    ) -> bool {
         use MavMessage as M;
         match msg {
             M::MISSION_COUNT(d) if self.for_us(d.target_system, d.target_component) => {
@@ -435,13 +469,13 @@ impl MissionServer {
             }
             M::MISSION_ITEM_INT(d) if self.for_us(d.target_system, d.target_component) => {
                 if let Some(t) = from_wire_type(d.mission_type) {
-                    self.on_item(now, from, t, item_from_int(d, t), false);
+                    self.on_item(now, from, t, item_from_int(d, t), false, check);
                 }
             }
             M::MISSION_ITEM(d) if self.for_us(d.target_system, d.target_component) => {
                 if let Some(t) = from_wire_type(d.mission_type) {
                     match item_from_float(d, t) {
-                        Ok(item) => self.on_item(now, from, t, item, true),
+                        Ok(item) => self.on_item(now, from, t, item, true, check),
                         Err(e) => self.on_bad_item(from, t, d.seq, e.result()),
                     }
                 }
@@ -697,6 +731,7 @@ impl MissionServer {
         t: MissionType,
         mut item: MissionItem,
         float: bool,
+        check: PlanCheck<'_>,
     ) {
         let Some(u) = self.uploads[idx(t)].as_mut() else {
             // No transfer: a client whose final ACK was lost re-sends its last item.
@@ -755,6 +790,21 @@ impl MissionServer {
             self.events.push_back(MissionEvent::UploadFailed {
                 mission_type: t,
                 failure: UploadFailure::InvalidPlan(result),
+            });
+            return;
+        }
+        if let Err(refusal) = check(t, &plan) {
+            self.finished[idx(t)] = Some(Finished {
+                peer: from,
+                last_seq: u.count - 1,
+                result: refusal.result,
+                opaque_id: 0,
+            });
+            self.ack(from, wire_type(t), refusal.result, 0);
+            self.events.push_back(MissionEvent::PlanRefused {
+                mission_type: t,
+                result: refusal.result,
+                reason: refusal.reason,
             });
             return;
         }
