@@ -56,10 +56,15 @@ pub enum Severity {
 #[derive(Debug, Clone, PartialEq)]
 pub enum AutopilotEvent {
     MissionItemReached(u16),
+    /// A fence breach began: FENCE_STATUS should go out now.
+    FenceBreached,
     MissionCurrent(u16),
     MissionFinished,
     ModeChanged(Mode),
-    Text { severity: Severity, text: String },
+    Text {
+        severity: Severity,
+        text: String,
+    },
 }
 
 /// The figures of NAV_CONTROLLER_OUTPUT.
@@ -122,6 +127,7 @@ impl Autopilot {
         g.push(failsafe::PARAMS);
         g.push(failsafe::battery::PARAMS);
         g.push(failsafe::ekf::PARAMS);
+        g.push(failsafe::fence::PARAMS);
         g
     }
 
@@ -348,6 +354,63 @@ impl Autopilot {
         for action in out.actions {
             self.failsafe_action(now, action);
         }
+        let home = self.home.and_then(|h| self.to_local(h));
+        let pos = self.position();
+        let out = self
+            .failsafe
+            .check_fence(now, self.frame.as_ref(), home, pos, self.armed);
+        if out.fence_status_now {
+            self.events.push_back(AutopilotEvent::FenceBreached);
+        }
+        for (severity, text) in out.texts {
+            self.text(severity, text);
+        }
+        for action in out.actions {
+            self.failsafe_action(now, action);
+        }
+    }
+
+    /// The frame the fence is built in: the navigator's, or before the
+    /// boat has one a frame at the fence's first item or home.
+    fn fence_frame(&self) -> Option<LocalFrame> {
+        self.frame.or_else(|| {
+            let first = self
+                .failsafe
+                .fence_plan()
+                .items
+                .iter()
+                .find_map(|it| it.global_position());
+            first.or(self.home).map(LocalFrame::new)
+        })
+    }
+
+    /// The fence as it stands now (FENCE_ENABLE 1), in [`Self::fence_frame`].
+    pub fn fence(&self) -> Option<failsafe::Fence> {
+        let frame = self.fence_frame()?;
+        let home = self.home.map(|h| {
+            let n = frame.to_ned(h);
+            Vector2::new(n.north, n.east)
+        });
+        self.failsafe.build_fence(&frame, home)
+    }
+
+    /// Where `plan` (a mission) leaves the enabled fence or comes within
+    /// FENCE_MARGIN of it.
+    pub fn mission_leaves_fence(&self, plan: &MissionPlan) -> Option<failsafe::fence::Leaves> {
+        let fence = self.fence()?;
+        let frame = self.fence_frame()?;
+        fence.mission_leaves(plan, &frame, self.failsafe.settings.fence.margin_m)
+    }
+
+    /// A fence plan was accepted, cleared or restored. A stored mission
+    /// that leaves the new fence is kept (the fence is never refused for
+    /// it) and told; AUTO will not start it while it does.
+    pub fn set_fence(&mut self, plan: MissionPlan) {
+        self.failsafe.set_fence_plan(plan);
+        let mission = self.executor.plan().clone();
+        if let Some(l) = self.mission_leaves_fence(&mission) {
+            self.text(Severity::Warning, format!("Fence: mission {l}"));
+        }
     }
 
     /// Takes a failsafe action as Rover does: the first of its modes that
@@ -470,6 +533,9 @@ impl Autopilot {
                 }
             }
         }
+        if let Some(reason) = self.prearm_fence() {
+            return Some(format!("PreArm: {reason}"));
+        }
         let ekf_on = s.ekf.action != failsafe::ekf::EkfAction::Disabled && s.ekf.thresh > 0.0;
         if ekf_on {
             let fix = self
@@ -479,6 +545,38 @@ impl Autopilot {
             if !fix {
                 return Some("PreArm: GPS 1: Bad fix".to_string());
             }
+        }
+        None
+    }
+
+    /// The fence's pre-arm check, in AC_Fence's words and order.
+    fn prearm_fence(&self) -> Option<String> {
+        let s = &self.failsafe.settings.fence;
+        if !s.enabled {
+            return None;
+        }
+        if self.failsafe.fence_present() == 0 {
+            return Some("Fences enabled, but none selected".into());
+        }
+        let (Some(pos), Some(fence)) = (self.position(), self.fence()) else {
+            return Some("Fence requires position".into());
+        };
+        if s.types & failsafe::fence::TYPE_CIRCLE != 0 && fence.circle.is_none() {
+            return Some("Fence requires position".into());
+        }
+        let small_circle = fence.plan.iter().any(|z| {
+            matches!(z, failsafe::fence::Zone::Circle { inclusion: true, radius_m, .. }
+                if *radius_m < s.margin_m)
+        });
+        if small_circle {
+            return Some("Polygon fence margin is greater than inclusion circle radius".into());
+        }
+        let breached = fence.breaches(pos);
+        if breached != 0 {
+            return Some(format!(
+                "Vehicle breaching {}",
+                failsafe::fence::fence_names(breached)
+            ));
         }
         None
     }
@@ -520,6 +618,9 @@ impl Autopilot {
         if def.needs_position && pos.is_none() {
             return Err(self.refuse(&format!("{mode}: position estimate not usable")));
         }
+        if mode == Mode::Auto && self.mode() != Mode::Auto {
+            self.auto_inside_fence()?;
+        }
         let home = self.home.and_then(|h| self.to_local(h));
         let mut cx = EntryContext {
             now,
@@ -541,6 +642,16 @@ impl Autopilot {
 
     pub fn mode(&self) -> Mode {
         self.mode.mode()
+    }
+
+    /// AUTO does not start a mission that leaves the enabled fence (a
+    /// fence or FENCE_ENABLE newer than the mission).
+    fn auto_inside_fence(&mut self) -> Result<(), Refusal> {
+        let mission = self.executor.plan().clone();
+        match self.mission_leaves_fence(&mission) {
+            Some(l) => Err(self.refuse(&format!("AUTO: mission {l}"))),
+            None => Ok(()),
+        }
     }
 
     /// MANUAL input: throttle -1..1 (astern..ahead), steering -1..1
@@ -576,6 +687,7 @@ impl Autopilot {
         if self.position().is_none() {
             return Err(self.refuse("AUTO: position estimate not usable"));
         }
+        self.auto_inside_fence()?;
         if self.executor.start().is_err() {
             return Err(self.refuse("AUTO: mission has no navigation items"));
         }

@@ -537,15 +537,17 @@ impl Boat {
     }
 }
 
-/// Failsafes, pre-arm refusals and other warnings the boat tells its
-/// ground stations go to the log too (severity WARNING and worse).
+/// Failsafes, fence breaches, pre-arm refusals and other warnings the boat
+/// tells its ground stations go to the log too (severity NOTICE and worse:
+/// ArduPilot says "Fence Breached" at NOTICE).
 fn log_statustext(sysid: u8, t: f64, st: &fleet_link::dialect::STATUSTEXT_DATA) {
     use fleet_link::dialect::MavSeverity;
-    if (st.severity as u8) > MavSeverity::MAV_SEVERITY_WARNING as u8 {
+    if (st.severity as u8) > MavSeverity::MAV_SEVERITY_NOTICE as u8 {
         return;
     }
     let text = st.text.to_str().unwrap_or("(not UTF-8)");
     match st.severity {
+        MavSeverity::MAV_SEVERITY_NOTICE => tracing::info!(sysid, t, "{text}"),
         MavSeverity::MAV_SEVERITY_WARNING => tracing::warn!(sysid, t, "{text}"),
         _ => tracing::error!(sysid, t, severity = ?st.severity, "{text}"),
     }

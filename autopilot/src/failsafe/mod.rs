@@ -16,19 +16,27 @@
 //!   ArduPilot's battery monitor.
 //! - [`ekf`]: the EKF failsafe (FS_EKF_ACTION, FS_EKF_THRESH) on the
 //!   filter's innovation test ratios and whether its position is usable.
+//! - [`fence`]: the geofence (FENCE_ENABLE, FENCE_TYPE, FENCE_ACTION,
+//!   FENCE_RADIUS, FENCE_MARGIN) on the stored fence plan and a circle
+//!   around home.
 
 pub mod battery;
 pub mod ekf;
 pub mod event;
+pub mod fence;
 pub mod gcs;
 
 use crate::autopilot::Severity;
 use crate::modes::Mode;
 use crate::params::{ParamDef, ParamStore};
 use crate::sensors::BatterySample;
+use mission::geo::LocalFrame;
+use mission::item::MissionPlan;
+use nalgebra::Vector2;
 
 pub use battery::{BatteryLevel, BatterySettings, BatteryWatch};
 pub use ekf::{EkfSettings, EkfWatch};
+pub use fence::{Fence, FenceSettings, FenceWatch};
 
 use crate::nav::NavHealth;
 
@@ -88,6 +96,8 @@ pub enum FsAction {
     SmartRtlOrHold,
     /// Disarm.
     Terminate,
+    /// LOITER, and HOLD if LOITER is refused (FENCE_ACTION 6 only).
+    LoiterOrHold,
 }
 
 impl FsAction {
@@ -109,6 +119,7 @@ impl FsAction {
         match self {
             Self::Rtl | Self::SmartRtlOrRtl => &[Mode::Rtl, Mode::Hold],
             Self::Hold | Self::SmartRtlOrHold => &[Mode::Hold],
+            Self::LoiterOrHold => &[Mode::Loiter, Mode::Hold],
             Self::Nothing | Self::Terminate => &[],
         }
     }
@@ -133,6 +144,7 @@ pub struct FailsafeSettings {
     pub my_gcs: u8,
     pub battery: BatterySettings,
     pub ekf: EkfSettings,
+    pub fence: FenceSettings,
 }
 
 impl FailsafeSettings {
@@ -150,6 +162,7 @@ impl FailsafeSettings {
             my_gcs: p.get("SYSID_MYGCS") as u8,
             battery: BatterySettings::from_params(p),
             ekf: EkfSettings::from_params(p),
+            fence: FenceSettings::from_params(p),
         }
     }
 }
@@ -172,6 +185,9 @@ pub struct FailsafeOutput {
     pub actions: Vec<FsAction>,
     /// Lines for the operator.
     pub texts: Vec<(Severity, String)>,
+    /// A fence breach began: send FENCE_STATUS now (ArduPilot's
+    /// `record_breach`).
+    pub fence_status_now: bool,
 }
 
 /// Every failsafe of one boat.
@@ -183,6 +199,11 @@ pub struct Failsafes {
     event: FailsafeEvent,
     battery: BatteryWatch,
     ekf: EkfWatch,
+    fence: FenceWatch,
+    /// The stored fence plan (mission type 1).
+    fence_plan: MissionPlan,
+    /// The fence built from it, and what it was built for (home, settings).
+    fence_cache: Option<(Option<Vector2<f64>>, FenceSettings, Fence)>,
 }
 
 impl Failsafes {
@@ -193,6 +214,9 @@ impl Failsafes {
             event: FailsafeEvent::default(),
             battery: BatteryWatch::default(),
             ekf: EkfWatch::default(),
+            fence: FenceWatch::default(),
+            fence_plan: MissionPlan::default(),
+            fence_cache: None,
         }
     }
 
@@ -268,6 +292,93 @@ impl Failsafes {
             None => {}
         }
         out
+    }
+
+    /// The stored fence plan changed (accepted, cleared or restored).
+    pub fn set_fence_plan(&mut self, plan: MissionPlan) {
+        self.fence_plan = plan;
+        self.fence_cache = None;
+    }
+
+    pub fn fence_plan(&self) -> &MissionPlan {
+        &self.fence_plan
+    }
+
+    /// The fence as it stands in `frame` with home at `home` (local), when
+    /// FENCE_ENABLE is 1.
+    pub fn build_fence(&self, frame: &LocalFrame, home: Option<Vector2<f64>>) -> Option<Fence> {
+        let s = &self.settings.fence;
+        s.enabled
+            .then(|| Fence::build(&self.fence_plan, frame, home, s))
+    }
+
+    /// The fence check at `now` (every control step): `pos` is the boat's
+    /// position and `home` home's, in `frame` (the navigator's). A new
+    /// breach is "Fence Breached" and FENCE_ACTION when armed (HOLD when
+    /// more than 100 m out), and FENCE_STATUS at once in any case.
+    pub fn check_fence(
+        &mut self,
+        now: f64,
+        frame: Option<&LocalFrame>,
+        home: Option<Vector2<f64>>,
+        pos: Option<Vector2<f64>>,
+        armed: bool,
+    ) -> FailsafeOutput {
+        let mut out = FailsafeOutput::default();
+        let s = self.settings.fence;
+        let fence = match (s.enabled, frame) {
+            (true, Some(frame)) => {
+                let fresh = self
+                    .fence_cache
+                    .as_ref()
+                    .is_some_and(|(h, cs, _)| *h == home && *cs == s);
+                if !fresh {
+                    let f = Fence::build(&self.fence_plan, frame, home, &s);
+                    self.fence_cache = Some((home, s, f));
+                }
+                self.fence_cache.as_ref().map(|(_, _, f)| f)
+            }
+            _ => None,
+        };
+        let had = self.fence.breaches();
+        if let Some(b) = self.fence.update(now, fence, pos, armed) {
+            out.fence_status_now = had == 0;
+            if b.armed {
+                out.texts.push((Severity::Notice, "Fence Breached".into()));
+                if s.action != FsAction::Nothing {
+                    out.actions
+                        .push(if b.distance_m <= fence::GIVE_UP_DISTANCE_M {
+                            s.action
+                        } else {
+                            FsAction::Hold
+                        });
+                }
+            }
+        }
+        out
+    }
+
+    /// The fence's breach state.
+    pub fn fence_watch(&self) -> &FenceWatch {
+        &self.fence
+    }
+
+    /// FENCE_TYPE bits whose zones exist (ArduPilot's `present()`): the
+    /// home circle when configured, the plan's zones when configured and
+    /// stored.
+    pub fn fence_present(&self) -> u8 {
+        let types = self.settings.fence.types;
+        let zones = self.fence_plan.items.iter().any(|it| {
+            (mission::item::cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION
+                ..=mission::item::cmd::NAV_FENCE_CIRCLE_EXCLUSION)
+                .contains(&it.command)
+        });
+        (types & fence::TYPE_CIRCLE)
+            | if zones {
+                types & fence::TYPE_POLYGON
+            } else {
+                0
+            }
     }
 
     /// Each battery bank's failsafe level.

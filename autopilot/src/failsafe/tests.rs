@@ -4,7 +4,7 @@ use super::*;
 use crate::nav::NavHealth;
 
 fn settings(enable: f32, action: f32) -> FailsafeSettings {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS, fence::PARAMS]);
     p.set("FS_GCS_ENABLE", enable).unwrap();
     p.set("FS_ACTION", action).unwrap();
     FailsafeSettings::from_params(&p)
@@ -39,7 +39,7 @@ fn run(fs: &mut Failsafes, t0: f64, t1: f64, boat: BoatState) -> Vec<(f64, Fails
 
 #[test]
 fn defaults_are_rovers() {
-    let p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
+    let p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS, fence::PARAMS]);
     let s = FailsafeSettings::from_params(&p);
     assert_eq!(s.action, FsAction::Hold);
     assert_eq!(s.timeout_s, 1.5);
@@ -50,7 +50,7 @@ fn defaults_are_rovers() {
 
 #[test]
 fn bad_values_are_refused_with_a_reason() {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS, fence::PARAMS]);
     for (name, v) in [
         ("FS_ACTION", 6.0),
         ("FS_ACTION", 1.5),
@@ -106,7 +106,7 @@ fn disabled_never_heard_disarmed_or_another_system_does_nothing() {
 
 #[test]
 fn a_coordinator_counts_as_the_gcs_when_sysid_mygcs_names_it() {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS, fence::PARAMS]);
     p.set("FS_GCS_ENABLE", 1.0).unwrap();
     p.set("SYSID_MYGCS", 200.0).unwrap();
     let mut fs = Failsafes::new(FailsafeSettings::from_params(&p));
@@ -232,7 +232,7 @@ fn sample(t: f64, a: [f64; 4], b: [f64; 4]) -> BatterySample {
 }
 
 fn battery_fs(params: &[(&str, f32)]) -> Failsafes {
-    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS]);
+    let mut p = ParamStore::new([PARAMS, battery::PARAMS, ekf::PARAMS, fence::PARAMS]);
     for (name, v) in params {
         p.set(name, *v).unwrap();
     }

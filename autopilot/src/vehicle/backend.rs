@@ -9,7 +9,7 @@
 use fleet_link::dialect::MavMessage;
 use fleet_link::Addr;
 use mission::geo::Geo;
-use mission::item::MissionPlan;
+use mission::item::{MissionPlan, MissionType};
 
 use crate::formation::{FormationStatus, PeerReport};
 use crate::params::{ParamError, ParamStore};
@@ -66,6 +66,10 @@ pub enum BackendEvent {
     /// every link (the coordinator's commands to its boats, slot
     /// assignments and the virtual leader's state).
     Send(Box<MavMessage>),
+    /// Send telemetry message `msg_id` now, built from the snapshot
+    /// (FENCE_STATUS when a breach begins, as ArduPilot's
+    /// `GCS_SEND_MESSAGE`).
+    SendNow(u32),
 }
 
 /// Attitude estimate, radians and rad/s (roll, pitch, yaw from north).
@@ -175,10 +179,34 @@ pub struct Health {
     pub motors: Subsystem,
     /// Pre-arm checks: healthy when they pass.
     pub prearm: Subsystem,
-    /// A geofence is breached. The GEOFENCE health bit is set whenever it is
-    /// not, fence or no fence, as ArduPilot does (MAVProxy announces "fence
-    /// breach" when the bit drops).
-    pub fence_breached: bool,
+    /// The geofence.
+    pub fence: FenceHealth,
+}
+
+/// The GEOFENCE bits of SYS_STATUS, as ArduPilot sets them: present when a
+/// configured fence has its zones, enabled when it is also on and acts
+/// (FENCE_ENABLE 1, FENCE_ACTION not report-only), and the health bit set
+/// whenever no fence is breached, fence or no fence (MAVProxy announces
+/// "fence breach" when the bit drops).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FenceHealth {
+    pub present: bool,
+    pub enabled: bool,
+    pub breached: bool,
+}
+
+/// FENCE_STATUS's figures, while the fence is enabled.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FenceReport {
+    /// A fence is breached now.
+    pub breached: bool,
+    /// Breaches so far.
+    pub breach_count: u16,
+    /// The fence breached is a boundary (circle or polygon), not an
+    /// altitude (FENCE_BREACH_BOUNDARY, else FENCE_BREACH_NONE).
+    pub boundary: bool,
+    /// How long ago the current or last breach began, s.
+    pub breach_age_s: Option<f64>,
 }
 
 /// What the estimator can say about itself (EKF_STATUS_REPORT); variances are
@@ -217,6 +245,8 @@ pub struct VehicleSnapshot {
     pub mission: MissionStatus,
     pub health: Health,
     pub ekf: Option<EkfReport>,
+    /// FENCE_STATUS (`None`: no fence enabled, and none is sent).
+    pub fence: Option<FenceReport>,
     /// Mean forward thrust demand, percent 0..100 (VFR_HUD throttle).
     pub throttle_pct: f64,
     /// UNIX time, us, when the vehicle knows it (from GNSS); `None` otherwise.
@@ -242,6 +272,7 @@ impl VehicleSnapshot {
             mission: MissionStatus::default(),
             health: Health::default(),
             ekf: None,
+            fence: None,
             throttle_pct: 0.0,
             unix_time_us: None,
         }
@@ -298,6 +329,18 @@ pub trait VehicleBackend {
 pub trait MissionHost {
     /// An accepted (or restored, or cleared: empty) mission plan.
     fn set_mission(&mut self, plan: MissionPlan);
+    /// An accepted (or cleared: empty) fence plan.
+    fn set_fence(&mut self, _plan: MissionPlan) {}
+    /// The host's last word on a complete upload of `mission_type` that
+    /// passed the protocol's checks, before it replaces the stored plan:
+    /// an error refuses it with that MISSION_ACK result and reason.
+    fn check_plan(
+        &self,
+        _mission_type: MissionType,
+        _plan: &MissionPlan,
+    ) -> Result<(), mission::protocol::server::PlanRefusal> {
+        Ok(())
+    }
     /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; the error is told to
     /// the operator.
     fn set_mission_current(&mut self, seq: u16) -> Result<(), String>;

@@ -49,8 +49,10 @@ pub fn boat_vehicle(
     let mut server =
         MissionServer::new(ServerConfig::new(identity.system_id, identity.component_id));
     for (t, plan) in plans {
-        if t == MissionType::Mission {
-            autopilot.set_mission(plan.clone());
+        match t {
+            MissionType::Mission => autopilot.set_mission(plan.clone()),
+            MissionType::Fence => autopilot.set_fence(plan.clone()),
+            MissionType::Rally => {}
         }
         server.restore(t, plan);
     }
@@ -149,8 +151,23 @@ impl VehicleBackend for Autopilot {
                 healthy: true,
             },
             prearm: Subsystem::fitted(prearm_ok),
-            fence_breached: false,
+            fence: FenceHealth::default(),
         };
+        let fs = self.failsafe();
+        let fence = fs.settings.fence;
+        let watch = fs.fence_watch();
+        let present = fs.fence_present() != 0;
+        s.health.fence = FenceHealth {
+            present,
+            enabled: present && fence.enabled && fence.action != crate::failsafe::FsAction::Nothing,
+            breached: watch.breaches() != 0,
+        };
+        s.fence = fence.enabled.then(|| FenceReport {
+            breached: watch.breaches() != 0,
+            breach_count: watch.count(),
+            boundary: watch.breaches() != 0,
+            breach_age_s: watch.breach_time().map(|t| (now - t).max(0.0)),
+        });
         s.ekf = Some(EkfReport {
             velocity_ratio: h.vel_test_ratio,
             pos_horiz_ratio: h.pos_test_ratio,
@@ -271,6 +288,9 @@ impl VehicleBackend for Autopilot {
                 AutopilotEvent::MissionItemReached(seq) => {
                     return Some(BackendEvent::MissionItemReached { seq })
                 }
+                AutopilotEvent::FenceBreached => {
+                    return Some(BackendEvent::SendNow(super::telemetry::id::FENCE_STATUS))
+                }
                 // Told by the autopilot's own text ("Mission complete"), or
                 // carried by HEARTBEAT and MISSION_CURRENT.
                 AutopilotEvent::MissionFinished
@@ -284,6 +304,35 @@ impl VehicleBackend for Autopilot {
 impl MissionHost for Autopilot {
     fn set_mission(&mut self, plan: MissionPlan) {
         Autopilot::set_mission(self, plan);
+    }
+
+    fn set_fence(&mut self, plan: MissionPlan) {
+        Autopilot::set_fence(self, plan);
+    }
+
+    /// A mission whose waypoints or legs leave the enabled fence, or come
+    /// within FENCE_MARGIN of it, is refused with MAV_MISSION_INVALID and
+    /// the place named: each item is valid in itself (INVALID_PARAM5_X or
+    /// 6_Y would say its latitude or longitude is out of range, and a leg
+    /// is two items), DENIED means this sender is not listened to, and
+    /// ERROR says nothing. INVALID ("one of the parameters has an invalid
+    /// value") is what QGC and MAVSDK show as the plan being wrong, and the
+    /// STATUSTEXT says where. A fence is never refused for the mission.
+    fn check_plan(
+        &self,
+        mission_type: MissionType,
+        plan: &MissionPlan,
+    ) -> Result<(), mission::protocol::server::PlanRefusal> {
+        if mission_type != MissionType::Mission {
+            return Ok(());
+        }
+        match self.mission_leaves_fence(plan) {
+            Some(l) => Err(mission::protocol::server::PlanRefusal {
+                result: fleet_link::dialect::MavMissionResult::MAV_MISSION_INVALID,
+                reason: format!("Mission refused: {l}"),
+            }),
+            None => Ok(()),
+        }
     }
 
     fn set_mission_current(&mut self, seq: u16) -> Result<(), String> {
@@ -306,8 +355,8 @@ impl MissionHost for Autopilot {
 /// The mission server over any [`MissionHost`]: the boat's autopilot, or
 /// the coordinator's fleet.
 impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
-    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool {
-        MissionServer::handle(self, now, from, msg)
+    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage, backend: &B) -> bool {
+        MissionServer::handle_checked(self, now, from, msg, &|t, plan| backend.check_plan(t, plan))
     }
 
     fn handle_raw(&mut self, now: f64, from: Origin, msg: &RawMessage) -> bool {
@@ -338,8 +387,10 @@ impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
                 MissionEvent::PlanAccepted {
                     mission_type, plan, ..
                 } => {
-                    if mission_type == MissionType::Mission {
-                        ap.set_mission(plan.clone());
+                    match mission_type {
+                        MissionType::Mission => ap.set_mission(plan.clone()),
+                        MissionType::Fence => ap.set_fence(plan.clone()),
+                        MissionType::Rally => {}
                     }
                     notes.push(MissionNote::Text(
                         Severity::Info,
@@ -351,8 +402,10 @@ impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
                     }));
                 }
                 MissionEvent::Cleared { mission_type } => {
-                    if mission_type == MissionType::Mission {
-                        ap.set_mission(MissionPlan::default());
+                    match mission_type {
+                        MissionType::Mission => ap.set_mission(MissionPlan::default()),
+                        MissionType::Fence => ap.set_fence(MissionPlan::default()),
+                        MissionType::Rally => {}
                     }
                     notes.push(MissionNote::Event(VehicleEvent::MissionChanged {
                         mission_type,
@@ -360,8 +413,10 @@ impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
                     }));
                 }
                 MissionEvent::Reverted { mission_type, plan } => {
-                    if mission_type == MissionType::Mission {
-                        ap.set_mission(plan);
+                    match mission_type {
+                        MissionType::Mission => ap.set_mission(plan),
+                        MissionType::Fence => ap.set_fence(plan),
+                        MissionType::Rally => {}
                     }
                     notes.push(MissionNote::Text(
                         Severity::Error,
@@ -378,6 +433,9 @@ impl<B: MissionHost> MissionEndpoint<B> for MissionServer {
                     format!("Mission has no item {seq} (it has {count})"),
                 )),
                 MissionEvent::UploadStarted { .. } => {}
+                MissionEvent::PlanRefused { reason, .. } => {
+                    notes.push(MissionNote::Text(Severity::Warning, reason))
+                }
                 MissionEvent::UploadFailed {
                     mission_type,
                     failure,

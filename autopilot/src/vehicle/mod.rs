@@ -95,7 +95,9 @@ pub enum MissionNote {
 /// message is offered to it first. `B` is the backend it hands plans to.
 pub trait MissionEndpoint<B> {
     /// Handles `msg`; false when it is not a mission-protocol message.
-    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage) -> bool;
+    /// `backend` has the last word on a complete upload
+    /// ([`backend::MissionHost::check_plan`]).
+    fn handle(&mut self, now: f64, from: Origin, msg: &MavMessage, backend: &B) -> bool;
     /// Handles a message whose fields the dialect's enums cannot hold (an
     /// undefined frame or mission type); false when it is not one of the
     /// mission protocol's.
@@ -379,7 +381,7 @@ impl<B: VehicleBackend> Vehicle<B> {
             return;
         }
         if let Some(m) = self.mission.as_mut() {
-            if m.handle(now, from, msg) {
+            if m.handle(now, from, msg, &self.backend) {
                 self.sync_mission(now);
                 return;
             }
@@ -601,6 +603,13 @@ impl<B: VehicleBackend> Vehicle<B> {
                     None,
                 ),
                 BackendEvent::Send(m) => self.send(*m, None),
+                BackendEvent::SendNow(id) => {
+                    let snap = self.backend.snapshot(self.last_now);
+                    let msgs = telemetry::build(id, &snap, &self.context(self.last_now));
+                    for m in msgs {
+                        self.send(m, None);
+                    }
+                }
             }
         }
         said

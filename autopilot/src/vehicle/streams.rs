@@ -79,6 +79,7 @@ pub const STREAMED: &[(u32, Group)] = &[
     (id::NAV_CONTROLLER_OUTPUT, Group::ExtStatus),
     (id::EXTENDED_SYS_STATE, Group::ExtStatus),
     (id::HOME_POSITION, Group::ExtStatus),
+    (id::FENCE_STATUS, Group::ExtStatus),
     (id::GLOBAL_POSITION_INT, Group::Position),
     (id::ATTITUDE, Group::Extra1),
     (id::VFR_HUD, Group::Extra2),
@@ -91,7 +92,7 @@ pub const STREAMED: &[(u32, Group)] = &[
 
 /// Start-up stream rates (Hz; 0 = off), the telemetry port's `SR0_*`.
 pub const PARAMS: &[ParamDef] = &[
-    ParamDef::real("SR0_EXT_STAT", "Hz", 0.0, 50.0, 1.0, "rate of SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, NAV_CONTROLLER_OUTPUT, EXTENDED_SYS_STATE, HOME_POSITION"),
+    ParamDef::real("SR0_EXT_STAT", "Hz", 0.0, 50.0, 1.0, "rate of SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, NAV_CONTROLLER_OUTPUT, EXTENDED_SYS_STATE, HOME_POSITION, FENCE_STATUS"),
     ParamDef::real("SR0_POSITION", "Hz", 0.0, 50.0, 4.0, "rate of GLOBAL_POSITION_INT"),
     ParamDef::real("SR0_EXTRA1", "Hz", 0.0, 50.0, 4.0, "rate of ATTITUDE"),
     ParamDef::real("SR0_EXTRA2", "Hz", 0.0, 50.0, 4.0, "rate of VFR_HUD"),

@@ -23,6 +23,7 @@ pub mod id {
     pub const DISTANCE_SENSOR: u32 = 132;
     pub const BATTERY_STATUS: u32 = 147;
     pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const FENCE_STATUS: u32 = 162;
     pub const EKF_STATUS_REPORT: u32 = 193;
     pub const HOME_POSITION: u32 = 242;
     pub const EXTENDED_SYS_STATE: u32 = 245;
@@ -57,6 +58,7 @@ pub fn build(msg_id: u32, s: &VehicleSnapshot, cx: &Context) -> Vec<MavMessage> 
         id::BATTERY_STATUS => battery_status(s, cx),
         id::AUTOPILOT_VERSION => vec![cx.identity.autopilot_version()],
         id::EKF_STATUS_REPORT => ekf_status_report(s).into_iter().collect(),
+        id::FENCE_STATUS => fence_status(s, cx).into_iter().collect(),
         id::HOME_POSITION => home_position(s).into_iter().collect(),
         id::EXTENDED_SYS_STATE => vec![extended_sys_state(s)],
         id::PROTOCOL_VERSION => vec![identity::protocol_version()],
@@ -82,6 +84,7 @@ pub fn is_known(msg_id: u32) -> bool {
             | id::BATTERY_STATUS
             | id::AUTOPILOT_VERSION
             | id::EKF_STATUS_REPORT
+            | id::FENCE_STATUS
             | id::HOME_POSITION
             | id::EXTENDED_SYS_STATE
             | id::PROTOCOL_VERSION
@@ -127,8 +130,15 @@ fn sensor_bits(s: &VehicleSnapshot) -> [MavSysStatusSensor; 3] {
         (h.prearm, MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK),
     ];
     let mut out = [MavSysStatusSensor::empty(); 3];
-    if !h.fence_breached {
-        out[2] |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+    let fence = MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+    if h.fence.present {
+        out[0] |= fence;
+    }
+    if h.fence.enabled {
+        out[1] |= fence;
+    }
+    if !h.fence.breached {
+        out[2] |= fence;
     }
     for (sub, bit) in parts {
         if sub.present {
@@ -196,6 +206,27 @@ fn remaining_pct(consumed_mah: f64, capacity_mah: f64) -> i8 {
     } else {
         -1
     }
+}
+
+/// FENCE_STATUS, while a fence is enabled (ArduPilot sends none otherwise).
+pub fn fence_status(s: &VehicleSnapshot, cx: &Context) -> Option<MavMessage> {
+    let f = s.fence?;
+    let breach_time = f.breach_age_s.map_or(0, |age| {
+        cx.time_boot_ms
+            .saturating_sub((age.max(0.0) * 1000.0).round() as u32)
+    });
+    Some(MavMessage::FENCE_STATUS(FENCE_STATUS_DATA {
+        breach_time,
+        breach_count: f.breach_count,
+        breach_status: u8::from(f.breached),
+        breach_type: if f.boundary {
+            FenceBreach::FENCE_BREACH_BOUNDARY
+        } else {
+            FenceBreach::FENCE_BREACH_NONE
+        },
+        // No avoidance slows the boat before the fence.
+        breach_mitigation: FenceMitigate::FENCE_MITIGATE_NONE,
+    }))
 }
 
 pub fn system_time(s: &VehicleSnapshot, cx: &Context) -> MavMessage {

@@ -171,7 +171,7 @@ impl VehicleBackend for TestBoat {
                 healthy: true,
             },
             prearm: Subsystem::fitted(self.gps_fix),
-            fence_breached: false,
+            fence: FenceHealth::default(),
         };
         s
     }
