@@ -83,6 +83,10 @@ impl Coordinator {
 /// SETUP_SIGNING's message id.
 const SETUP_SIGNING_ID: u32 = 256;
 
+/// Frames routed per wake-up before the other duties (counters, the
+/// coordinator, stopping) get a turn.
+const ROUTE_PER_WAKEUP: usize = 256;
+
 /// Per-endpoint figures: the link layer's counters and the router's.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct EndpointStats {
@@ -262,14 +266,18 @@ impl Bridge {
                 }
                 event = self.endpoint.event() => match event {
                     Some(e) => {
+                        // Route what else has arrived before waiting
+                        // again, and send it all in batches (many UDP
+                        // datagrams per system call).
+                        self.endpoint.hold_sends();
                         self.handle(e);
-                        // Route what else has arrived before waiting again.
-                        for _ in 0..256 {
+                        for _ in 0..ROUTE_PER_WAKEUP {
                             match self.endpoint.try_event() {
                                 Some(e) => self.handle(e),
                                 None => break,
                             }
                         }
+                        self.endpoint.flush_sends();
                     }
                     None => break,
                 },

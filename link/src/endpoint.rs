@@ -24,6 +24,13 @@
 //! The receive work runs in tokio tasks (one per socket or client); the owner
 //! of the endpoint calls `send` and `try_recv` from its own loop, without
 //! locks. Dropping the endpoint stops its tasks and closes its sockets.
+//!
+//! UDP moves in batches ([`crate::udp_batch`]): a receive task reads what
+//! its socket holds, many datagrams per system call; sends go out at once,
+//! unless the owner holds them ([`Endpoint::hold_sends`]) while it routes a
+//! burst: then each socket's datagrams leave a batch per call at
+//! [`Endpoint::flush_sends`], when a batch is full, or before the endpoint
+//! waits.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -34,7 +41,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter, Interest};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::{mpsc, Notify};
 use tokio::task::{JoinHandle, JoinSet};
@@ -44,6 +51,7 @@ use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 use crate::signing::{self, Signing};
 use crate::stats::{LinkCounts, LinkStats};
 use crate::tlog::{TlogWriter, Written};
+use crate::udp_batch;
 use crate::{Addr, AnyMessage, LinkId};
 
 /// Where a link's peer is.
@@ -361,11 +369,31 @@ impl UdpPeers {
     }
 }
 
-/// A UDP transport: the socket's sending handle and its peers.
+/// A UDP transport: the socket's sending handle, its peers, and the
+/// datagrams waiting to go out in one batch.
 struct UdpTransport {
     index: usize,
     socket: std::net::UdpSocket,
     peers: UdpPeers,
+    outbox: Vec<(SocketAddr, RawFrame)>,
+}
+
+/// Sends what waits in a UDP transport's outbox, a batch per system call,
+/// counting each datagram as the single sends would.
+fn flush_outbox(
+    socket: &std::net::UdpSocket,
+    outbox: &mut Vec<(SocketAddr, RawFrame)>,
+    stats: &LinkStats,
+) {
+    if outbox.is_empty() {
+        return;
+    }
+    udp_batch::send(socket, outbox, |_, result| match result {
+        Ok(n) => stats.frame_out(n),
+        Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
+        Err(_) => stats.send_error(),
+    });
+    outbox.clear();
 }
 
 /// The two queues of a stream link: HEARTBEATs ahead of everything else.
@@ -380,6 +408,9 @@ const PRIORITY_QUEUE: usize = 16;
 
 /// Kernel receive buffer asked for each UDP socket.
 const UDP_RECV_BUFFER: usize = 1 << 20;
+
+/// Datagrams read per system call.
+const UDP_RECV_BATCH: usize = 32;
 
 /// Kernel send buffer of a TCP link (Linux doubles it). The default grows
 /// to megabytes, behind which a slow client would see our HEARTBEATs only
@@ -420,10 +451,13 @@ pub struct Endpoint {
     tasks: Vec<JoinHandle<()>>,
     signing: Option<Signing>,
     trusted: Vec<bool>,
+    /// UDP datagrams wait in their outboxes until [`Endpoint::flush_sends`].
+    holding: bool,
 }
 
 impl Drop for Endpoint {
     fn drop(&mut self) {
+        self.flush_sends();
         for t in &self.tasks {
             t.abort();
         }
@@ -506,6 +540,11 @@ impl Endpoint {
                     let sending = bound
                         .try_clone()
                         .map_err(|source| LinkError::UdpBind { addr, source })?;
+                    // Batched reads go through a handle of their own too;
+                    // the reactor watches the socket's readiness.
+                    let reading = bound
+                        .try_clone()
+                        .map_err(|source| LinkError::UdpBind { addr, source })?;
                     let socket = UdpSocket::from_std(bound)
                         .map_err(|source| LinkError::UdpBind { addr, source })?;
                     if let Ok(a) = socket.local_addr() {
@@ -519,8 +558,9 @@ impl Endpoint {
                         index,
                         socket: sending,
                         peers,
+                        outbox: Vec::with_capacity(udp_batch::MAX_BATCH),
                     });
-                    tasks.push(tokio::spawn(udp_receive(Arc::new(socket), cx)));
+                    tasks.push(tokio::spawn(udp_receive(socket, reading, cx)));
                 }
                 Transport::TcpIn { listen } => {
                     let addr = *listen;
@@ -570,6 +610,7 @@ impl Endpoint {
             tasks,
             signing: config.signing.filter(|s| !s.key().is_zero()),
             trusted,
+            holding: false,
         })
     }
 
@@ -669,8 +710,9 @@ impl Endpoint {
     }
 
     /// Waits for the next received frame. `None` only if every receive task
-    /// has ended (no transport left).
+    /// has ended (no transport left). Held sends go out first.
     pub async fn recv(&mut self) -> Option<Inbound> {
+        self.flush_sends();
         loop {
             if let LinkEvent::Frame(inbound) = self.event().await? {
                 return Some(inbound);
@@ -688,8 +730,9 @@ impl Endpoint {
         }
     }
 
-    /// Waits for the next frame or link change.
+    /// Waits for the next frame or link change. Held sends go out first.
     pub async fn event(&mut self) -> Option<LinkEvent> {
+        self.flush_sends();
         loop {
             let event = self.events.recv().await?;
             if let Some(e) = self.handle(event) {
@@ -862,6 +905,23 @@ impl Endpoint {
         self.dispatch(frame.clone(), to, false);
     }
 
+    /// Holds UDP datagrams from now on, to go out in batches (many per
+    /// system call) at [`Endpoint::flush_sends`], or when a socket has a
+    /// full batch, or before [`Endpoint::event`] / [`Endpoint::recv`]
+    /// wait: a router holds its sends while it routes what one wake-up
+    /// brought. Stream links are queued as ever.
+    pub fn hold_sends(&mut self) {
+        self.holding = true;
+    }
+
+    /// Sends every held datagram and stops holding.
+    pub fn flush_sends(&mut self) {
+        self.holding = false;
+        for u in &mut self.udp {
+            flush_outbox(&u.socket, &mut u.outbox, &self.stats[u.index]);
+        }
+    }
+
     /// Appends a record to the tlog; a failure closes it, the cap stops it,
     /// each said once.
     fn log(&mut self, frame: &RawFrame) {
@@ -920,11 +980,13 @@ impl Endpoint {
                 if let Some(s) = signing.as_deref_mut() {
                     s.sign(&mut out, p.id as u8, sign_now);
                 }
-                match u.socket.send_to(out.bytes(), p.addr) {
-                    Ok(n) => stats.frame_out(n),
-                    Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
-                    Err(_) => stats.send_error(),
+                u.outbox.push((p.addr, out));
+                if u.outbox.len() >= udp_batch::MAX_BATCH {
+                    flush_outbox(&u.socket, &mut u.outbox, stats);
                 }
+            }
+            if !self.holding {
+                flush_outbox(&u.socket, &mut u.outbox, stats);
             }
         }
         let stats = &self.stats;
@@ -1010,23 +1072,25 @@ async fn drain(decoder: &mut FrameDecoder, from: Source, cx: &TaskContext) -> bo
     true
 }
 
-/// One datagram is one unit: a frame never spans two datagrams. After a
-/// wake-up, what else the kernel holds is read at once (a router under load
-/// then pays one reactor round per burst, not per datagram).
-async fn udp_receive(socket: Arc<UdpSocket>, cx: TaskContext) {
-    /// Datagrams read per wake-up before yielding to other tasks.
-    const BURST: usize = 64;
-    let mut buf = vec![0u8; 65536];
+/// One datagram is one unit: a frame never spans two datagrams. A wake-up
+/// reads what the kernel holds, a batch of datagrams per system call (a
+/// router under load then pays one reactor round and a few calls per
+/// burst, not a call per datagram). `reading` is a handle of the same
+/// socket as `socket`, whose readiness the reactor tracks.
+async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskContext) {
+    let mut batch = udp_batch::RecvBatch::new(UDP_RECV_BATCH);
     let mut decoder = cx.decoder();
     loop {
-        let first = socket.recv_from(&mut buf).await;
-        let mut next = Some(first);
-        let mut read = 0;
-        while let Some(result) = next.take() {
-            match result {
-                Ok((n, addr)) => {
-                    cx.stats.bytes_in(n);
-                    decoder.push(&buf[..n]);
+        let read = match socket.readable().await {
+            Ok(()) => socket.try_io(Interest::READABLE, || udp_batch::recv(&reading, &mut batch)),
+            Err(e) => Err(e),
+        };
+        match read {
+            Ok(_) => {
+                for (bytes, addr) in batch.iter() {
+                    cx.stats.bytes_in(bytes.len());
+                    let Some(addr) = addr else { continue };
+                    decoder.push(bytes);
                     decoder.finish();
                     let from = Source::Udp {
                         transport: cx.transport,
@@ -1036,24 +1100,19 @@ async fn udp_receive(socket: Arc<UdpSocket>, cx: TaskContext) {
                         return;
                     }
                 }
-                // ICMP "port unreachable" from a destination nobody listens
-                // on comes back as an error on some systems: not ours to
-                // stop for.
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
-                Err(e) => {
-                    tracing::trace!("link: UDP receive error: {e}");
-                    if !matches!(
-                        e.kind(),
-                        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
-                    ) {
-                        tokio::time::sleep(Duration::from_millis(10)).await;
-                    }
-                    break;
-                }
             }
-            read += 1;
-            if read < BURST {
-                next = Some(socket.try_recv_from(&mut buf));
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
+            // ICMP "port unreachable" from a destination nobody listens
+            // on comes back as an error on some systems: not ours to
+            // stop for.
+            Err(e) => {
+                tracing::trace!("link: UDP receive error: {e}");
+                if !matches!(
+                    e.kind(),
+                    io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
+                ) {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                }
             }
         }
     }

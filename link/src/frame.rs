@@ -351,6 +351,12 @@ impl fmt::Debug for RawFrame {
     }
 }
 
+impl AsRef<[u8]> for RawFrame {
+    fn as_ref(&self) -> &[u8] {
+        self.bytes()
+    }
+}
+
 impl PartialEq for RawFrame {
     fn eq(&self, other: &Self) -> bool {
         self.bytes() == other.bytes()

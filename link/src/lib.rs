@@ -15,6 +15,8 @@
 //! - [`tlog`]: the `.tlog` format, written for every frame in and out.
 //! - [`stats`]: counters per reason, and when to tell the operator.
 //! - [`url`]: endpoints written as MAVSDK writes them (`udpin://`, ...).
+//! - [`udp_batch`]: many UDP datagrams per system call (`recvmmsg`,
+//!   `sendmmsg` on Linux), for the endpoint and for load generators.
 //!
 //! This crate is the only place that opens sockets or serial ports and the
 //! only one that reads the wall clock for link purposes (tlog timestamps,
@@ -27,6 +29,7 @@ pub mod router;
 pub mod signing;
 pub mod stats;
 pub mod tlog;
+pub mod udp_batch;
 pub mod url;
 
 pub use fleet_dialect as dialect;

@@ -701,3 +701,57 @@ async fn with_signing_on_untrusted_links_take_only_signed_frames_and_we_sign_our
     gcs.send_to(unsigned.bytes(), udp).await.unwrap();
     assert_eq!(recv(&mut ep).await.frame, unsigned);
 }
+
+#[tokio::test]
+async fn held_sends_go_out_in_order_at_the_flush_and_are_counted() {
+    let dest = UdpSocket::bind(local(0)).await.unwrap();
+    let mut ep = Endpoint::open(config(vec![udp(vec![dest.local_addr().unwrap()])]))
+        .await
+        .unwrap();
+    // More than a batch, with a full batch along the way.
+    let n = 3 * udp_batch::MAX_BATCH + 5;
+    ep.hold_sends();
+    for i in 0..n {
+        let f = RawFrame::encode(GCS, i as u8, &time_msg(i as u32));
+        ep.forward(&f, |_| true);
+    }
+    let full_batches = 3 * udp_batch::MAX_BATCH as u64;
+    assert_eq!(
+        ep.counts().frames_out,
+        full_batches,
+        "full batches go at once, the rest waits"
+    );
+    ep.flush_sends();
+    assert_eq!(ep.counts().frames_out, n as u64);
+    for i in 0..n {
+        let (got, _) = udp_frame(&dest).await;
+        assert!(
+            matches!(got.msg, MavMessage::SYSTEM_TIME(t) if t.time_boot_ms == i as u32),
+            "frame {i} in its place"
+        );
+    }
+    // Not holding: out at once.
+    ep.send(&time_msg(9999));
+    assert_eq!(ep.counts().frames_out, n as u64 + 1);
+    let (got, _) = udp_frame(&dest).await;
+    assert!(matches!(got.msg, MavMessage::SYSTEM_TIME(t) if t.time_boot_ms == 9999));
+}
+
+#[tokio::test]
+async fn held_sends_go_out_before_the_endpoint_waits() {
+    let dest = UdpSocket::bind(local(0)).await.unwrap();
+    let mut ep = Endpoint::open(config(vec![udp(vec![dest.local_addr().unwrap()])]))
+        .await
+        .unwrap();
+    ep.hold_sends();
+    ep.forward(&RawFrame::encode(GCS, 0, &time_msg(1)), |_| true);
+    // Nothing will arrive: polling the wait once must have sent what was
+    // held.
+    tokio::select! {
+        biased;
+        _ = ep.event() => panic!("no event expected"),
+        () = std::future::ready(()) => {}
+    }
+    let (got, _) = udp_frame(&dest).await;
+    assert!(matches!(got.msg, MavMessage::SYSTEM_TIME(t) if t.time_boot_ms == 1));
+}
