@@ -5,15 +5,32 @@
 //! ```text
 //! cargo bench -p gcs-bridge --bench forward                 # the bridge alone
 //! MAVPROXY=.venv/bin/mavproxy.py cargo bench -p gcs-bridge --bench forward
+//! FORWARD_RATES=10000,200000 cargo bench -p gcs-bridge --bench forward
 //! ```
 //!
-//! A sender thread offers MAVLink 2 SYSTEM_TIME frames (one per datagram,
-//! as every MAVLink router sends them) at a paced rate to the router's
-//! `udpin` port; a receiver thread counts what the router sends on to its
-//! `udpout` port and reads each frame's send time from its payload. The
-//! same sender and receiver talking directly give the loopback baseline
-//! that "added latency" is measured against. Figures vary from run to run
-//! on a shared machine; compare the two routers within one run.
+//! How the figures are made, the same way for every row:
+//! - A sender thread offers MAVLink 2 SYSTEM_TIME frames, one per datagram
+//!   (as every MAVLink router sends them), to the router's `udpin` port,
+//!   paced in 100 us steps: the frames due at each step leave in one
+//!   `sendmmsg` (64 a call at most). One sender socket serves the whole
+//!   ladder (a router answers every sender it heard lately; a socket per
+//!   rate would leave it dead links to feed).
+//! - A receiver thread reads the router's `udpout` port with `recvmmsg`
+//!   (4 MiB socket buffer), parses every datagram and counts the
+//!   SYSTEM_TIME frames that decode; each carries its send time, so the
+//!   latency is send to parse, batching on both sides included.
+//! - "asked" is the rate wanted, "offered" what the sender managed, "lost"
+//!   offered minus delivered frames, counted at the receiver.
+//! - "direct" is the same sender and receiver with no router between: the
+//!   loopback baseline that "added latency" is measured against.
+//! - Each router climbs the ladder of rates, 2 s each, and stops at the
+//!   first it loses more than a fifth of. The summary gives the highest
+//!   offered rate up to which nothing at all was lost, the peak delivered
+//!   rate, and p50/p99 at 10 000 msg/s with the direct ones subtracted.
+//!
+//! The sender, the receiver and the router share the machine's cores;
+//! figures vary from run to run on a shared machine, so compare the rows
+//! of one run.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::process::{Child, Command, Stdio};
@@ -23,9 +40,16 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use fleet_link::dialect::{MavMessage, SYSTEM_TIME_DATA};
-use fleet_link::{Addr, FrameDecoder, RawFrame};
+use fleet_link::{udp_batch, Addr, FrameDecoder, RawFrame};
 
 const SENDER: Addr = Addr::new(1, 1);
+
+/// The receiver's socket, with room for a burst (every router's alike).
+fn receiving_socket() -> UdpSocket {
+    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let _ = socket2::SockRef::from(&s).set_recv_buffer_size(4 << 20);
+    s
+}
 
 fn free_udp_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
@@ -44,6 +68,11 @@ struct Run {
 }
 
 impl Run {
+    /// What the sender managed to offer (it may fall short of the rate asked).
+    fn sent_per_s(&self) -> f64 {
+        self.sent as f64 / self.elapsed_s
+    }
+
     fn delivered_per_s(&self) -> f64 {
         self.received as f64 / self.elapsed_s
     }
@@ -63,29 +92,37 @@ impl Run {
 }
 
 /// Offers `rate` frames/s for `duration` to `to`, receiving on `rx`.
-fn offer(to: SocketAddr, rx: UdpSocket, rate: f64, duration: Duration) -> Run {
+///
+/// The sender sends the frames due every 100 us in one `sendmmsg` (up to
+/// 64 a call); the receiver reads with `recvmmsg` (up to 64 a call) and
+/// counts the SYSTEM_TIME frames it parses. Both are the same for every
+/// router, so that the harness costs each the same CPU time.
+fn offer(tx: &UdpSocket, to: SocketAddr, rx: UdpSocket, rate: f64, duration: Duration) -> Run {
     let start = Instant::now();
     let stop = Arc::new(AtomicBool::new(false));
     rx.set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
     let stop_rx = stop.clone();
     let receiver = thread::spawn(move || {
-        let mut buf = [0u8; 2048];
+        let mut batch = udp_batch::RecvBatch::new(udp_batch::MAX_BATCH);
         let mut got = 0u64;
         let mut latencies = Vec::new();
         let mut last_arrival = Instant::now();
         let mut d = FrameDecoder::new();
         loop {
-            match rx.recv(&mut buf) {
-                Ok(n) => {
+            match udp_batch::recv(&rx, &mut batch) {
+                Ok(_) => {
                     last_arrival = Instant::now();
-                    d.push(&buf[..n]);
-                    d.finish();
-                    while let Some(Ok(f)) = d.next_frame() {
-                        if let Ok(MavMessage::SYSTEM_TIME(t)) = f.decode() {
-                            got += 1;
-                            let now_ns = start.elapsed().as_nanos() as u64;
-                            latencies.push((now_ns.saturating_sub(t.time_unix_usec)) as f64 / 1e3);
+                    let now_ns = start.elapsed().as_nanos() as u64;
+                    for (bytes, _) in batch.iter() {
+                        d.push(bytes);
+                        d.finish();
+                        while let Some(Ok(f)) = d.next_frame() {
+                            if let Ok(MavMessage::SYSTEM_TIME(t)) = f.decode() {
+                                got += 1;
+                                latencies
+                                    .push((now_ns.saturating_sub(t.time_unix_usec)) as f64 / 1e3);
+                            }
                         }
                     }
                 }
@@ -100,20 +137,24 @@ fn offer(to: SocketAddr, rx: UdpSocket, rate: f64, duration: Duration) -> Run {
             }
         }
     });
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut sent = 0u64;
+    let mut burst: Vec<(SocketAddr, RawFrame)> = Vec::with_capacity(udp_batch::MAX_BATCH);
     let send_start = Instant::now();
     while send_start.elapsed() < duration {
         // Frames due by now, sent back to back (pacing in 100 us steps).
         let due = (send_start.elapsed().as_secs_f64() * rate) as u64;
         while sent < due {
-            let msg = MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
-                time_unix_usec: start.elapsed().as_nanos() as u64,
-                time_boot_ms: sent as u32,
-            });
-            let f = RawFrame::encode(SENDER, sent as u8, &msg);
-            let _ = tx.send_to(f.bytes(), to);
-            sent += 1;
+            burst.clear();
+            let now_ns = start.elapsed().as_nanos() as u64;
+            while sent < due && burst.len() < udp_batch::MAX_BATCH {
+                let msg = MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+                    time_unix_usec: now_ns,
+                    time_boot_ms: sent as u32,
+                });
+                burst.push((to, RawFrame::encode(SENDER, sent as u8, &msg)));
+                sent += 1;
+            }
+            udp_batch::send(tx, &burst, |_, _| {});
         }
         let next = Duration::from_secs_f64((sent + 1) as f64 / rate);
         let now = send_start.elapsed();
@@ -139,6 +180,9 @@ struct Router {
     child: Option<Child>,
     input: SocketAddr,
     output: UdpSocket,
+    /// The one sender of the whole ladder: a router answers every sender it
+    /// heard lately, so a new socket per rate would add links to feed.
+    sender: UdpSocket,
 }
 
 impl Drop for Router {
@@ -152,7 +196,7 @@ impl Drop for Router {
 
 fn start_bridge() -> Router {
     let input: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
-    let output = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let output = receiving_socket();
     let child = Command::new(env!("CARGO_BIN_EXE_gcs-bridge"))
         .args([
             format!("udpin://{input}"),
@@ -169,12 +213,13 @@ fn start_bridge() -> Router {
         child: Some(child),
         input,
         output,
+        sender: UdpSocket::bind("127.0.0.1:0").unwrap(),
     }
 }
 
 fn start_mavproxy(path: &str) -> Router {
     let input: SocketAddr = format!("127.0.0.1:{}", free_udp_port()).parse().unwrap();
-    let output = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let output = receiving_socket();
     // MAVProxy writes its own tlog; keep it out of the source tree.
     let logs = std::env::temp_dir().join(format!("forward-bench-mavproxy-{}", std::process::id()));
     std::fs::create_dir_all(&logs).expect("a directory for MAVProxy's logs");
@@ -197,22 +242,23 @@ fn start_mavproxy(path: &str) -> Router {
         child: Some(child),
         input,
         output,
+        sender: UdpSocket::bind("127.0.0.1:0").unwrap(),
     }
 }
 
 fn direct() -> Router {
-    let output = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let output = receiving_socket();
     Router {
         name: "direct (no router)",
         child: None,
         input: output.local_addr().unwrap(),
         output,
+        sender: UdpSocket::bind("127.0.0.1:0").unwrap(),
     }
 }
 
 /// Sends probes until one comes through (the router is up), then drains.
 fn wait_ready(r: &Router) -> bool {
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     r.output
         .set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
@@ -223,7 +269,7 @@ fn wait_ready(r: &Router) -> bool {
     );
     let mut buf = [0u8; 2048];
     for _ in 0..100 {
-        let _ = tx.send_to(probe.bytes(), r.input);
+        let _ = r.sender.send_to(probe.bytes(), r.input);
         if r.output.recv(&mut buf).is_ok() {
             while r.output.recv(&mut buf).is_ok() {}
             return true;
@@ -233,57 +279,121 @@ fn wait_ready(r: &Router) -> bool {
 }
 
 fn measure(r: &Router, rate: f64, duration: Duration) -> Run {
-    offer(r.input, r.output.try_clone().unwrap(), rate, duration)
+    offer(
+        &r.sender,
+        r.input,
+        r.output.try_clone().unwrap(),
+        rate,
+        duration,
+    )
+}
+
+/// Offered rates, each for [`SECONDS`]; a router's ladder stops at the
+/// first rate it loses more than a fifth of.
+const RATES: [f64; 14] = [
+    1_000.0, 2_000.0, 5_000.0, 10_000.0, 20_000.0, 50_000.0, 100_000.0, 150_000.0, 200_000.0,
+    250_000.0, 300_000.0, 400_000.0, 500_000.0, 600_000.0,
+];
+const SECONDS: u64 = 2;
+/// The rate the latencies are compared at.
+const LATENCY_RATE: f64 = 10_000.0;
+
+/// What one router did over the ladder.
+struct Summary {
+    name: &'static str,
+    /// The highest rate up to which every rate was delivered whole.
+    lossless_to: Option<f64>,
+    peak_delivered: f64,
+    /// p50 and p99 at [`LATENCY_RATE`].
+    latency: Option<(f64, f64)>,
 }
 
 fn main() {
     // `cargo bench` passes `--bench`; nothing else is taken.
-    let duration = Duration::from_secs(2);
-    let rates = [
-        10_000.0, 50_000.0, 100_000.0, 200_000.0, 300_000.0, 400_000.0,
-    ];
+    let duration = Duration::from_secs(SECONDS);
+    // FORWARD_RATES=50000,100000: only these rates (a quick look).
+    let rates: Vec<f64> = match std::env::var("FORWARD_RATES") {
+        Ok(list) => list
+            .split(',')
+            .filter_map(|r| r.trim().parse().ok())
+            .collect(),
+        Err(_) => RATES.to_vec(),
+    };
     let mut routers = vec![direct(), start_bridge()];
     if let Ok(path) = std::env::var("MAVPROXY") {
         routers.push(start_mavproxy(&path));
     }
     println!("UDP to UDP on loopback, one frame per datagram, {duration:?} per rate\n");
     println!(
-        "{:<20} {:>10} {:>12} {:>8} {:>10} {:>10}",
-        "router", "offered/s", "delivered/s", "loss %", "p50 us", "p99 us"
+        "{:<20} {:>10} {:>10} {:>12} {:>9} {:>7} {:>9} {:>9}",
+        "router", "asked/s", "offered/s", "delivered/s", "lost", "loss %", "p50 us", "p99 us"
     );
-    let mut p99_at_10k = Vec::new();
+    let mut summaries = Vec::new();
     for r in &routers {
         if !wait_ready(r) {
             println!("{:<20} did not forward a probe: skipped", r.name);
             continue;
         }
+        let mut summary = Summary {
+            name: r.name,
+            lossless_to: None,
+            peak_delivered: 0.0,
+            latency: None,
+        };
+        let mut whole_so_far = true;
         for &rate in &rates {
             let mut run = measure(r, rate, duration);
             let (p50, p99) = (run.percentile(0.5), run.percentile(0.99));
+            let lost = run.sent.saturating_sub(run.received);
             println!(
-                "{:<20} {:>10.0} {:>12.0} {:>8.2} {:>10.1} {:>10.1}",
+                "{:<20} {:>10.0} {:>10.0} {:>12.0} {:>9} {:>7.2} {:>9.1} {:>9.1}",
                 r.name,
                 run.offered_per_s,
+                run.sent_per_s(),
                 run.delivered_per_s(),
+                lost,
                 run.loss_percent(),
                 p50,
                 p99
             );
-            if rate == 10_000.0 {
-                p99_at_10k.push((r.name, p99));
+            whole_so_far &= lost == 0;
+            if whole_so_far {
+                summary.lossless_to = Some(run.sent_per_s());
+            }
+            summary.peak_delivered = summary.peak_delivered.max(run.delivered_per_s());
+            if rate == LATENCY_RATE {
+                summary.latency = Some((p50, p99));
             }
             // Past saturation the rest only says "saturated" again.
-            if run.loss_percent() > 50.0 {
+            if run.loss_percent() > 20.0 {
                 break;
             }
         }
+        summaries.push(summary);
     }
-    if let Some(&(_, base)) = p99_at_10k.first() {
+    let base = summaries
+        .first()
+        .and_then(|s| s.latency)
+        .unwrap_or((f64::NAN, f64::NAN));
+    println!(
+        "\nsummary (latency at {LATENCY_RATE:.0} msg/s; added: minus the direct loopback's)\n"
+    );
+    println!(
+        "{:<20} {:>14} {:>14} {:>8} {:>8} {:>10} {:>10}",
+        "router", "lossless to/s", "peak deliv./s", "p50 us", "p99 us", "+p50 us", "+p99 us"
+    );
+    let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
+    for s in &summaries {
+        let (p50, p99) = s.latency.unwrap_or((f64::NAN, f64::NAN));
         println!(
-            "\np99 latency added at 10 000 msg/s (minus the direct loopback p99 of {base:.1} us):"
+            "{:<20} {:>14} {:>14.0} {:>8.1} {:>8.1} {:>10.1} {:>10.1}",
+            s.name,
+            fmt(s.lossless_to),
+            s.peak_delivered,
+            p50,
+            p99,
+            p50 - base.0,
+            p99 - base.1
         );
-        for (name, p99) in p99_at_10k.iter().skip(1) {
-            println!("  {name:<18} {:>8.1} us", p99 - base);
-        }
     }
 }
