@@ -28,6 +28,12 @@
 //!   offered rate up to which nothing at all was lost, the peak delivered
 //!   rate, and p50/p99 at 10 000 msg/s with the direct ones subtracted.
 //!
+//! - The sender and receiver threads run SCHED_BATCH, the routers under the
+//!   normal policy: the harness gets its share of the cores but does not
+//!   preempt the router each time a datagram wakes it (with three busy
+//!   threads on two cores, the receiver would otherwise interrupt the
+//!   router between every two datagrams of a batch).
+//!
 //! The sender, the receiver and the router share the machine's cores;
 //! figures vary from run to run on a shared machine, so compare the rows
 //! of one run.
@@ -288,6 +294,25 @@ fn measure(r: &Router, rate: f64, duration: Duration) -> Run {
     )
 }
 
+/// Puts the calling thread, and the threads it starts from now on, under
+/// SCHED_BATCH: they take their share of the cores but do not preempt
+/// the router each time a datagram wakes them (on two cores the receiver,
+/// woken by every datagram, would otherwise interrupt the router between
+/// every two datagrams of a batch). Routers started earlier keep the
+/// normal policy.
+fn harness_scheduling() {
+    #[cfg(target_os = "linux")]
+    {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: a plain system call on the calling thread (id 0) with a
+        // valid parameter block; failure only leaves the policy as it was.
+        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) };
+        if r != 0 {
+            eprintln!("SCHED_BATCH refused; the harness may preempt the routers");
+        }
+    }
+}
+
 /// Offered rates, each for [`SECONDS`]; a router's ladder stops at the
 /// first rate it loses more than a fifth of.
 const RATES: [f64; 14] = [
@@ -323,6 +348,7 @@ fn main() {
     if let Ok(path) = std::env::var("MAVPROXY") {
         routers.push(start_mavproxy(&path));
     }
+    harness_scheduling();
     println!("UDP to UDP on loopback, one frame per datagram, {duration:?} per rate\n");
     println!(
         "{:<20} {:>10} {:>10} {:>12} {:>9} {:>7} {:>9} {:>9}",
