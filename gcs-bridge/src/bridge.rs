@@ -207,11 +207,10 @@ impl Bridge {
         }
     }
 
-    /// Routes one event.
-    fn handle(&mut self, event: LinkEvent) {
+    /// Routes one event at `now` (the time of its wake-up).
+    fn handle(&mut self, event: LinkEvent, now: f64) {
         match event {
             LinkEvent::Frame(inbound) => {
-                let now = self.now();
                 let frame = &inbound.frame;
                 if frame.message_id() == SETUP_SIGNING_ID
                     && self.endpoint.signing().is_some()
@@ -269,11 +268,12 @@ impl Bridge {
                         // Route what else has arrived before waiting
                         // again, and send it all in batches (many UDP
                         // datagrams per system call).
+                        let now = self.now();
                         self.endpoint.hold_sends();
-                        self.handle(e);
+                        self.handle(e, now);
                         for _ in 0..ROUTE_PER_WAKEUP {
                             match self.endpoint.try_event() {
-                                Some(e) => self.handle(e),
+                                Some(e) => self.handle(e, now),
                                 None => break,
                             }
                         }

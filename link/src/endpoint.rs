@@ -225,6 +225,8 @@ enum Event {
     Frame {
         from: Source,
         frame: RawFrame,
+        /// When its datagram or read arrived (one clock reading a batch).
+        at: Instant,
     },
     StreamOpened {
         id: LinkId,
@@ -453,6 +455,8 @@ pub struct Endpoint {
     trusted: Vec<bool>,
     /// UDP datagrams wait in their outboxes until [`Endpoint::flush_sends`].
     holding: bool,
+    /// While holding: the time the burst is routed at.
+    held_at: Option<Instant>,
 }
 
 impl Drop for Endpoint {
@@ -611,6 +615,7 @@ impl Endpoint {
             signing: config.signing.filter(|s| !s.key().is_zero()),
             trusted,
             holding: false,
+            held_at: None,
         })
     }
 
@@ -770,11 +775,11 @@ impl Endpoint {
                     addr: s.addr,
                 })
             }
-            Event::Frame { from, frame } => {
+            Event::Frame { from, frame, at } => {
                 let v1 = frame.version() == MavlinkVersion::V1;
                 let (link, transport, from) = match from {
                     Source::Udp { transport, addr } => {
-                        let link = self.touch_udp_peer(transport, addr, v1)?;
+                        let link = self.touch_udp_peer(transport, addr, v1, at)?;
                         (link, transport, PeerAddr::Udp(addr))
                     }
                     Source::Stream(id) => {
@@ -819,12 +824,19 @@ impl Endpoint {
         }
     }
 
-    fn touch_udp_peer(&mut self, transport: usize, addr: SocketAddr, v1: bool) -> Option<LinkId> {
+    fn touch_udp_peer(
+        &mut self,
+        transport: usize,
+        addr: SocketAddr,
+        v1: bool,
+        at: Instant,
+    ) -> Option<LinkId> {
         let next = &self.next_link;
         let udp = self.udp.iter_mut().find(|u| u.index == transport)?;
-        match udp.peers.heard(addr, Instant::now(), v1, || {
-            next.fetch_add(1, Ordering::Relaxed)
-        }) {
+        match udp
+            .peers
+            .heard(addr, at, v1, || next.fetch_add(1, Ordering::Relaxed))
+        {
             Heard::Known(id) => Some(id),
             Heard::New(id) => {
                 tracing::info!(me = ?self.me, %addr, "link: new UDP peer");
@@ -848,19 +860,19 @@ impl Endpoint {
     /// Sends `msg` from us to every link.
     pub fn send(&mut self, msg: &MavMessage) {
         let frame = RawFrame::encode(self.me, 0, msg);
-        self.dispatch(frame, |_| true, true);
+        self.dispatch(&frame, |_| true, true);
     }
 
     /// Sends `msg` (typed or raw) from us to every link.
     pub fn send_any(&mut self, msg: &AnyMessage) {
         let frame = msg.encode(self.me, 0);
-        self.dispatch(frame, |_| true, true);
+        self.dispatch(&frame, |_| true, true);
     }
 
     /// Sends `msg` from us on one link only (an answer to what came in on it).
     pub fn send_to(&mut self, link: LinkId, msg: &AnyMessage) {
         let frame = msg.encode(self.me, 0);
-        self.dispatch(frame, |l| l == link, true);
+        self.dispatch(&frame, |l| l == link, true);
     }
 
     /// Sends `msg` to the link `target` (a MAVLink system and component) was
@@ -902,7 +914,7 @@ impl Endpoint {
     /// to every link for which `to` is true: a router's forwarding. (The
     /// tlog has the frame already, from its arrival.)
     pub fn forward(&mut self, frame: &RawFrame, to: impl Fn(LinkId) -> bool) {
-        self.dispatch(frame.clone(), to, false);
+        self.dispatch(frame, to, false);
     }
 
     /// Holds UDP datagrams from now on, to go out in batches (many per
@@ -912,11 +924,13 @@ impl Endpoint {
     /// brought. Stream links are queued as ever.
     pub fn hold_sends(&mut self) {
         self.holding = true;
+        self.held_at = Some(Instant::now());
     }
 
     /// Sends every held datagram and stops holding.
     pub fn flush_sends(&mut self) {
         self.holding = false;
+        self.held_at = None;
         for u in &mut self.udp {
             flush_outbox(&u.socket, &mut u.outbox, &self.stats[u.index]);
         }
@@ -951,8 +965,9 @@ impl Endpoint {
         }
     }
 
-    fn dispatch(&mut self, mut frame: RawFrame, to: impl Fn(LinkId) -> bool, resequence: bool) {
-        let now = Instant::now();
+    fn dispatch(&mut self, frame: &RawFrame, to: impl Fn(LinkId) -> bool, resequence: bool) {
+        // Routing a burst, one reading of the clock serves it all.
+        let now = self.held_at.unwrap_or_else(Instant::now);
         let heartbeat = frame.message_id() == 0;
         // Our own frames are signed per link (the signature covers the
         // sequence number and the link id); forwarded ones never.
@@ -970,7 +985,7 @@ impl Endpoint {
             u.peers.expire(now);
             let stats = &self.stats[u.index];
             for p in u.peers.peers.iter_mut().filter(|p| to(p.id)) {
-                let Some(mut out) = for_peer(&frame, p.v1) else {
+                let Some(mut out) = for_peer(frame, p.v1) else {
                     continue;
                 };
                 if resequence {
@@ -994,7 +1009,7 @@ impl Endpoint {
             if !to(s.id) {
                 return true;
             }
-            let Some(mut out) = for_peer(&frame, s.v1) else {
+            let Some(mut out) = for_peer(frame, s.v1) else {
                 return true;
             };
             if resequence {
@@ -1025,6 +1040,7 @@ impl Endpoint {
         // A forwarded frame was logged when it arrived; our own frames are
         // logged once, with a sequence of their own.
         if resequence && self.tlog.is_some() {
+            let mut frame = frame.clone();
             frame.set_sequence(self.tlog_seq);
             self.tlog_seq = self.tlog_seq.wrapping_add(1);
             self.log(&frame);
@@ -1052,13 +1068,13 @@ fn for_peer(frame: &RawFrame, v1: bool) -> Option<RawFrame> {
 }
 
 /// Moves decoder output to the endpoint; false once the endpoint is gone.
-async fn drain(decoder: &mut FrameDecoder, from: Source, cx: &TaskContext) -> bool {
+async fn drain(decoder: &mut FrameDecoder, from: Source, at: Instant, cx: &TaskContext) -> bool {
     let skipped_before = decoder.skipped_bytes();
     while let Some(result) = decoder.next_frame() {
         match result {
             Ok(frame) => {
                 cx.stats.frame_in(frame.version() == MavlinkVersion::V1);
-                if !cx.send(Event::Frame { from, frame }).await {
+                if !cx.send(Event::Frame { from, frame, at }).await {
                     return false;
                 }
             }
@@ -1087,6 +1103,7 @@ async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskCo
         };
         match read {
             Ok(_) => {
+                let at = Instant::now();
                 for (bytes, addr) in batch.iter() {
                     cx.stats.bytes_in(bytes.len());
                     let Some(addr) = addr else { continue };
@@ -1096,7 +1113,7 @@ async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskCo
                         transport: cx.transport,
                         addr,
                     };
-                    if !drain(&mut decoder, from, &cx).await {
+                    if !drain(&mut decoder, from, at, &cx).await {
                         return;
                     }
                 }
@@ -1220,7 +1237,7 @@ async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskCon
                 Err(_) => {
                     // Silence with a partial frame pending: give it up.
                     decoder.finish();
-                    if !drain(&mut decoder, from, cx).await {
+                    if !drain(&mut decoder, from, Instant::now(), cx).await {
                         return;
                     }
                     continue;
@@ -1232,13 +1249,13 @@ async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskCon
         match read {
             Ok(0) | Err(_) => {
                 decoder.finish();
-                drain(&mut decoder, from, cx).await;
+                drain(&mut decoder, from, Instant::now(), cx).await;
                 return;
             }
             Ok(n) => {
                 cx.stats.bytes_in(n);
                 decoder.push(&buf[..n]);
-                if !drain(&mut decoder, from, cx).await {
+                if !drain(&mut decoder, from, Instant::now(), cx).await {
                     return;
                 }
             }
