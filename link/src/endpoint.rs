@@ -26,7 +26,8 @@
 //! locks. Dropping the endpoint stops its tasks and closes its sockets.
 //!
 //! UDP moves in batches ([`crate::udp_batch`]): a receive task reads what
-//! its socket holds, many datagrams per system call; sends go out at once,
+//! its socket holds, many datagrams per system call, and passes their
+//! frames to the endpoint as one event (counted once); sends go out at once,
 //! unless the owner holds them ([`Endpoint::hold_sends`]) while it routes a
 //! burst: then each socket's datagrams leave a batch per call at
 //! [`Endpoint::flush_sends`], when a batch is full, or before the endpoint
@@ -219,9 +220,17 @@ pub enum LinkEvent {
 }
 
 /// What the receive tasks tell the endpoint. Frames are by far the most
-/// common event, so they travel unboxed (no allocation per frame).
+/// common event: a stream's travel unboxed (no allocation per frame), a UDP
+/// socket's a batch at a time (one allocation per system call's worth).
 #[allow(clippy::large_enum_variant)]
 enum Event {
+    /// The frames of the datagrams one UDP read brought, each with its
+    /// sender.
+    UdpFrames {
+        transport: usize,
+        at: Instant,
+        frames: Vec<(SocketAddr, RawFrame)>,
+    },
     Frame {
         from: Source,
         frame: RawFrame,
@@ -390,11 +399,16 @@ fn flush_outbox(
     if outbox.is_empty() {
         return;
     }
+    let (mut frames, mut bytes) = (0, 0);
     udp_batch::send(socket, outbox, |_, result| match result {
-        Ok(n) => stats.frame_out(n),
+        Ok(n) => {
+            frames += 1;
+            bytes += n;
+        }
         Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
         Err(_) => stats.send_error(),
     });
+    stats.frames_out(frames, bytes);
     outbox.clear();
 }
 
@@ -413,6 +427,11 @@ const UDP_RECV_BUFFER: usize = 1 << 20;
 
 /// Datagrams read per system call.
 const UDP_RECV_BATCH: usize = 32;
+
+/// Events waiting for the endpoint's owner: a stream frame each, a UDP read
+/// (up to [`UDP_RECV_BATCH`] datagrams' frames) each. Behind a full queue
+/// the receive tasks wait and the kernel's buffers fill.
+const EVENT_QUEUE: usize = 256;
 
 /// Kernel send buffer of a TCP link (Linux doubles it). The default grows
 /// to megabytes, behind which a slow client would see our HEARTBEATs only
@@ -457,6 +476,10 @@ pub struct Endpoint {
     holding: bool,
     /// While holding: the time the burst is routed at.
     held_at: Option<Instant>,
+    /// The rest of the last UDP batch taken from `events`.
+    inbox: std::vec::IntoIter<(SocketAddr, RawFrame)>,
+    inbox_transport: usize,
+    inbox_at: Instant,
 }
 
 impl Drop for Endpoint {
@@ -509,7 +532,7 @@ impl Endpoint {
     pub async fn open(config: EndpointConfig) -> Result<Self, LinkError> {
         tokio::runtime::Handle::try_current().map_err(|_| LinkError::NoRuntime)?;
         let next_link = Arc::new(AtomicU32::new(1));
-        let (events_tx, events) = mpsc::channel(1024);
+        let (events_tx, events) = mpsc::channel(EVENT_QUEUE);
         let mut tasks = Vec::new();
         let mut stats = Vec::new();
         let mut udp = Vec::new();
@@ -616,6 +639,9 @@ impl Endpoint {
             trusted,
             holding: false,
             held_at: None,
+            inbox: Vec::new().into_iter(),
+            inbox_transport: 0,
+            inbox_at: Instant::now(),
         })
     }
 
@@ -728,6 +754,9 @@ impl Endpoint {
     /// The next frame or link change, if one is waiting.
     pub fn try_event(&mut self) -> Option<LinkEvent> {
         loop {
+            if let Some(e) = self.next_in_inbox() {
+                return Some(e);
+            }
             let event = self.events.try_recv().ok()?;
             if let Some(e) = self.handle(event) {
                 return Some(e);
@@ -739,6 +768,9 @@ impl Endpoint {
     pub async fn event(&mut self) -> Option<LinkEvent> {
         self.flush_sends();
         loop {
+            if let Some(e) = self.next_in_inbox() {
+                return Some(e);
+            }
             let event = self.events.recv().await?;
             if let Some(e) = self.handle(event) {
                 return Some(e);
@@ -746,8 +778,32 @@ impl Endpoint {
         }
     }
 
+    /// The next frame of the UDP batch at hand that is taken.
+    fn next_in_inbox(&mut self) -> Option<LinkEvent> {
+        while let Some((addr, frame)) = self.inbox.next() {
+            let from = Source::Udp {
+                transport: self.inbox_transport,
+                addr,
+            };
+            if let Some(e) = self.arrived(from, frame, self.inbox_at) {
+                return Some(e);
+            }
+        }
+        None
+    }
+
     fn handle(&mut self, event: Event) -> Option<LinkEvent> {
         match event {
+            Event::UdpFrames {
+                transport,
+                at,
+                frames,
+            } => {
+                self.inbox = frames.into_iter();
+                self.inbox_transport = transport;
+                self.inbox_at = at;
+                self.next_in_inbox()
+            }
             Event::StreamOpened {
                 id,
                 transport,
@@ -775,53 +831,57 @@ impl Endpoint {
                     addr: s.addr,
                 })
             }
-            Event::Frame { from, frame, at } => {
-                let v1 = frame.version() == MavlinkVersion::V1;
-                let (link, transport, from) = match from {
-                    Source::Udp { transport, addr } => {
-                        let link = self.touch_udp_peer(transport, addr, v1, at)?;
-                        (link, transport, PeerAddr::Udp(addr))
-                    }
-                    Source::Stream(id) => {
-                        let s = self.streams.iter_mut().find(|s| s.id == id)?;
-                        s.v1 = v1;
-                        (id, s.transport, s.addr)
-                    }
-                };
-                let trusted = self.is_trusted(transport);
-                if let Some(signing) = &mut self.signing {
-                    let now = signing::wall_clock_timestamp();
-                    let checked = if trusted {
-                        // Trusted: taken either way; a valid signature
-                        // still counts for its stream.
-                        if frame.is_signed() {
-                            let _ = signing.check(&frame, now);
-                        }
-                        Ok(())
-                    } else {
-                        signing.accept_untrusted(&frame, now)
-                    };
-                    if let Err(why) = checked {
-                        self.stats[transport].rejected(why.into());
-                        tracing::debug!(me = ?self.me, %from, "link: frame refused: {why}");
-                        return None;
-                    }
+            Event::Frame { from, frame, at } => self.arrived(from, frame, at),
+        }
+    }
+
+    /// A frame that arrived: its link learned, its signature checked, its
+    /// sender's route noted, logged; `None` when it is refused.
+    fn arrived(&mut self, from: Source, frame: RawFrame, at: Instant) -> Option<LinkEvent> {
+        let v1 = frame.version() == MavlinkVersion::V1;
+        let (link, transport, from) = match from {
+            Source::Udp { transport, addr } => {
+                let link = self.touch_udp_peer(transport, addr, v1, at)?;
+                (link, transport, PeerAddr::Udp(addr))
+            }
+            Source::Stream(id) => {
+                let s = self.streams.iter_mut().find(|s| s.id == id)?;
+                s.v1 = v1;
+                (id, s.transport, s.addr)
+            }
+        };
+        let trusted = self.is_trusted(transport);
+        if let Some(signing) = &mut self.signing {
+            let now = signing::wall_clock_timestamp();
+            let checked = if trusted {
+                // Trusted: taken either way; a valid signature
+                // still counts for its stream.
+                if frame.is_signed() {
+                    let _ = signing.check(&frame, now);
                 }
-                self.routes.insert(frame.sender(), link);
-                // SETUP_SIGNING carries the secret key in clear: it stays
-                // out of the tlog, which others may read.
-                if frame.message_id() != SETUP_SIGNING_ID {
-                    self.log(&frame);
-                }
-                Some(LinkEvent::Frame(Inbound {
-                    link,
-                    from,
-                    transport,
-                    trusted,
-                    frame,
-                }))
+                Ok(())
+            } else {
+                signing.accept_untrusted(&frame, now)
+            };
+            if let Err(why) = checked {
+                self.stats[transport].rejected(why.into());
+                tracing::debug!(me = ?self.me, %from, "link: frame refused: {why}");
+                return None;
             }
         }
+        self.routes.insert(frame.sender(), link);
+        // SETUP_SIGNING carries the secret key in clear: it stays
+        // out of the tlog, which others may read.
+        if frame.message_id() != SETUP_SIGNING_ID {
+            self.log(&frame);
+        }
+        Some(LinkEvent::Frame(Inbound {
+            link,
+            from,
+            transport,
+            trusted,
+            frame,
+        }))
     }
 
     fn touch_udp_peer(
@@ -1104,16 +1164,37 @@ async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskCo
         match read {
             Ok(_) => {
                 let at = Instant::now();
+                let mut frames = Vec::with_capacity(batch.len());
+                let (mut bytes_in, mut v1_in) = (0, 0);
+                let skipped_before = decoder.skipped_bytes();
                 for (bytes, addr) in batch.iter() {
-                    cx.stats.bytes_in(bytes.len());
+                    bytes_in += bytes.len();
                     let Some(addr) = addr else { continue };
                     decoder.push(bytes);
                     decoder.finish();
-                    let from = Source::Udp {
+                    while let Some(result) = decoder.next_frame() {
+                        match result {
+                            Ok(frame) => {
+                                v1_in += u64::from(frame.version() == MavlinkVersion::V1);
+                                frames.push((addr, frame));
+                            }
+                            Err(rejected) => {
+                                cx.stats.rejected(rejected.reason);
+                                tracing::debug!(?rejected, %addr, "link: frame rejected");
+                            }
+                        }
+                    }
+                }
+                cx.stats.bytes_in(bytes_in);
+                cx.stats.frames_in(frames.len() as u64, v1_in);
+                cx.stats.noise(decoder.skipped_bytes() - skipped_before);
+                if !frames.is_empty() {
+                    let event = Event::UdpFrames {
                         transport: cx.transport,
-                        addr,
+                        at,
+                        frames,
                     };
-                    if !drain(&mut decoder, from, at, &cx).await {
+                    if !cx.send(event).await {
                         return;
                     }
                 }

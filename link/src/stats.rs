@@ -35,12 +35,28 @@ impl LinkStats {
             self.frames_in_v1.fetch_add(1, Ordering::Relaxed);
         }
     }
+    /// `n` frames received whole, `v1` of them MAVLink 1.
+    pub fn frames_in(&self, n: u64, v1: u64) {
+        if n > 0 {
+            self.frames_in.fetch_add(n, Ordering::Relaxed);
+        }
+        if v1 > 0 {
+            self.frames_in_v1.fetch_add(v1, Ordering::Relaxed);
+        }
+    }
     pub fn bytes_in(&self, n: usize) {
         self.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
     }
     pub fn frame_out(&self, bytes: usize) {
         self.frames_out.fetch_add(1, Ordering::Relaxed);
         self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
+    }
+    /// `n` frames sent, `bytes` in all.
+    pub fn frames_out(&self, n: u64, bytes: usize) {
+        if n > 0 {
+            self.frames_out.fetch_add(n, Ordering::Relaxed);
+            self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
+        }
     }
     pub fn noise(&self, bytes: u64) {
         self.noise_bytes.fetch_add(bytes, Ordering::Relaxed);
