@@ -422,8 +422,12 @@ struct Queues {
 /// Room for HEARTBEATs queued ahead of a stream link's other frames.
 const PRIORITY_QUEUE: usize = 16;
 
-/// Kernel receive buffer asked for each UDP socket.
-const UDP_RECV_BUFFER: usize = 1 << 20;
+/// Kernel receive buffer asked for each UDP socket (a cap, not an
+/// allocation: the kernel charges only the datagrams waiting). A router
+/// forwarding 200 000 small datagrams a second fills 1 MiB in a few
+/// milliseconds of being scheduled out; 4 MiB (Linux doubles it, as far as
+/// `net.core.rmem_max` allows) rides out a busy machine's longer gaps.
+const UDP_RECV_BUFFER: usize = 4 << 20;
 
 /// Datagrams read per system call.
 const UDP_RECV_BATCH: usize = 32;
