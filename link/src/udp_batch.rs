@@ -9,8 +9,9 @@
 //! MAVLink receivers take one datagram as one unit), and every outcome is
 //! reported per datagram, as the single calls would.
 //!
-//! This is the only module of the workspace with `unsafe` code: the two
-//! calls and the socket addresses they fill, each block with its reason.
+//! This is the only module of the workspace's crates with `unsafe` code:
+//! the two calls and the socket addresses they fill, each block with its
+//! reason.
 
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
