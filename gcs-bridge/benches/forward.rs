@@ -24,15 +24,17 @@
 //! - "direct" is the same sender and receiver with no router between: the
 //!   loopback baseline that "added latency" is measured against.
 //! - Each router climbs the ladder of rates, 2 s each, and stops at the
-//!   first it loses more than a fifth of. The summary gives the highest
-//!   offered rate up to which nothing at all was lost, the peak delivered
-//!   rate, and p50/p99 at 10 000 msg/s with the direct ones subtracted.
-//!
-//! - The sender and receiver threads run SCHED_BATCH, the routers under the
-//!   normal policy: the harness gets its share of the cores but does not
-//!   preempt the router each time a datagram wakes it (with three busy
-//!   threads on two cores, the receiver would otherwise interrupt the
-//!   router between every two datagrams of a batch).
+//!   first it loses more than a fifth of; then a latency run at 10 000
+//!   msg/s. The summary gives the highest offered rate up to which nothing
+//!   at all was lost, the peak delivered rate, and the latency run's loss
+//!   and p50/p99, also with the direct ones subtracted.
+//! - On the ladder the sender and receiver threads run SCHED_BATCH, the
+//!   routers under the normal policy: the harness gets its share of the
+//!   cores but does not preempt the router each time a datagram wakes it
+//!   (with three busy threads on two cores the receiver would otherwise
+//!   interrupt the router between every two datagrams of a batch). The
+//!   latency run is under the normal policy, as a ground station would
+//!   be: a datagram wakes the receiver at once.
 //!
 //! The sender, the receiver and the router share the machine's cores;
 //! figures vary from run to run on a shared machine, so compare the rows
@@ -103,13 +105,22 @@ impl Run {
 /// 64 a call); the receiver reads with `recvmmsg` (up to 64 a call) and
 /// counts the SYSTEM_TIME frames it parses. Both are the same for every
 /// router, so that the harness costs each the same CPU time.
-fn offer(tx: &UdpSocket, to: SocketAddr, rx: UdpSocket, rate: f64, duration: Duration) -> Run {
+fn offer(
+    tx: &UdpSocket,
+    to: SocketAddr,
+    rx: UdpSocket,
+    rate: f64,
+    duration: Duration,
+    policy: Policy,
+) -> Run {
+    policy.apply();
     let start = Instant::now();
     let stop = Arc::new(AtomicBool::new(false));
     rx.set_read_timeout(Some(Duration::from_millis(50)))
         .unwrap();
     let stop_rx = stop.clone();
     let receiver = thread::spawn(move || {
+        policy.apply();
         let mut batch = udp_batch::RecvBatch::new(udp_batch::MAX_BATCH);
         let mut got = 0u64;
         let mut latencies = Vec::new();
@@ -284,31 +295,48 @@ fn wait_ready(r: &Router) -> bool {
     false
 }
 
-fn measure(r: &Router, rate: f64, duration: Duration) -> Run {
+fn measure(r: &Router, rate: f64, duration: Duration, policy: Policy) -> Run {
     offer(
         &r.sender,
         r.input,
         r.output.try_clone().unwrap(),
         rate,
         duration,
+        policy,
     )
 }
 
-/// Puts the calling thread, and the threads it starts from now on, under
-/// SCHED_BATCH: they take their share of the cores but do not preempt
-/// the router each time a datagram wakes them (on two cores the receiver,
-/// woken by every datagram, would otherwise interrupt the router between
-/// every two datagrams of a batch). Routers started earlier keep the
-/// normal policy.
-fn harness_scheduling() {
-    #[cfg(target_os = "linux")]
-    {
-        let param = libc::sched_param { sched_priority: 0 };
-        // SAFETY: a plain system call on the calling thread (id 0) with a
-        // valid parameter block; failure only leaves the policy as it was.
-        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) };
-        if r != 0 {
-            eprintln!("SCHED_BATCH refused; the harness may preempt the routers");
+/// How the harness threads are scheduled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Policy {
+    /// The normal policy, as a ground station's would be: a datagram wakes
+    /// the receiver at once. For the latency run.
+    Normal,
+    /// SCHED_BATCH: the threads take their share of the cores but do not
+    /// preempt the router each time a datagram wakes them (with three
+    /// busy threads on two cores the receiver, woken by every datagram,
+    /// would otherwise interrupt the router between every two datagrams of
+    /// a batch). For the rate ladder.
+    Batch,
+}
+
+impl Policy {
+    /// Puts the calling thread under this policy (routers are processes of
+    /// their own and keep the normal one).
+    fn apply(self) {
+        #[cfg(target_os = "linux")]
+        {
+            let policy = match self {
+                Policy::Normal => libc::SCHED_OTHER,
+                Policy::Batch => libc::SCHED_BATCH,
+            };
+            let param = libc::sched_param { sched_priority: 0 };
+            // SAFETY: a plain system call on the calling thread (id 0) with
+            // a valid parameter block; failure leaves the policy as it was.
+            let r = unsafe { libc::sched_setscheduler(0, policy, &param) };
+            if r != 0 {
+                eprintln!("{self:?} scheduling refused");
+            }
         }
     }
 }
@@ -320,17 +348,33 @@ const RATES: [f64; 14] = [
     250_000.0, 300_000.0, 400_000.0, 500_000.0, 600_000.0,
 ];
 const SECONDS: u64 = 2;
-/// The rate the latencies are compared at.
+/// The rate of the latency run.
 const LATENCY_RATE: f64 = 10_000.0;
 
-/// What one router did over the ladder.
+/// What one router did.
 struct Summary {
     name: &'static str,
-    /// The highest rate up to which every rate was delivered whole.
+    /// The highest offered rate up to which every rate of the ladder was
+    /// delivered whole.
     lossless_to: Option<f64>,
     peak_delivered: f64,
-    /// p50 and p99 at [`LATENCY_RATE`].
-    latency: Option<(f64, f64)>,
+    /// The latency run.
+    latency: Run,
+}
+
+fn print_row(name: &str, run: &mut Run) {
+    let (p50, p99) = (run.percentile(0.5), run.percentile(0.99));
+    println!(
+        "{:<26} {:>10.0} {:>10.0} {:>12.0} {:>9} {:>7.2} {:>9.1} {:>9.1}",
+        name,
+        run.offered_per_s,
+        run.sent_per_s(),
+        run.delivered_per_s(),
+        run.sent.saturating_sub(run.received),
+        run.loss_percent(),
+        p50,
+        p99
+    );
 }
 
 fn main() {
@@ -348,74 +392,71 @@ fn main() {
     if let Ok(path) = std::env::var("MAVPROXY") {
         routers.push(start_mavproxy(&path));
     }
-    harness_scheduling();
-    println!("UDP to UDP on loopback, one frame per datagram, {duration:?} per rate\n");
+    println!("UDP to UDP on loopback, one frame per datagram, {duration:?} per rate");
+    println!("(ladder: harness SCHED_BATCH; latency run: normal scheduling)\n");
     println!(
-        "{:<20} {:>10} {:>10} {:>12} {:>9} {:>7} {:>9} {:>9}",
+        "{:<26} {:>10} {:>10} {:>12} {:>9} {:>7} {:>9} {:>9}",
         "router", "asked/s", "offered/s", "delivered/s", "lost", "loss %", "p50 us", "p99 us"
     );
     let mut summaries = Vec::new();
     for r in &routers {
         if !wait_ready(r) {
-            println!("{:<20} did not forward a probe: skipped", r.name);
+            println!("{:<26} did not forward a probe: skipped", r.name);
             continue;
         }
-        let mut summary = Summary {
-            name: r.name,
-            lossless_to: None,
-            peak_delivered: 0.0,
-            latency: None,
-        };
+        let mut lossless_to = None;
+        let mut peak_delivered: f64 = 0.0;
         let mut whole_so_far = true;
         for &rate in &rates {
-            let mut run = measure(r, rate, duration);
-            let (p50, p99) = (run.percentile(0.5), run.percentile(0.99));
-            let lost = run.sent.saturating_sub(run.received);
-            println!(
-                "{:<20} {:>10.0} {:>10.0} {:>12.0} {:>9} {:>7.2} {:>9.1} {:>9.1}",
-                r.name,
-                run.offered_per_s,
-                run.sent_per_s(),
-                run.delivered_per_s(),
-                lost,
-                run.loss_percent(),
-                p50,
-                p99
-            );
-            whole_so_far &= lost == 0;
+            let mut run = measure(r, rate, duration, Policy::Batch);
+            print_row(r.name, &mut run);
+            whole_so_far &= run.received >= run.sent;
             if whole_so_far {
-                summary.lossless_to = Some(run.sent_per_s());
+                lossless_to = Some(run.sent_per_s());
             }
-            summary.peak_delivered = summary.peak_delivered.max(run.delivered_per_s());
-            if rate == LATENCY_RATE {
-                summary.latency = Some((p50, p99));
-            }
+            peak_delivered = peak_delivered.max(run.delivered_per_s());
             // Past saturation the rest only says "saturated" again.
             if run.loss_percent() > 20.0 {
                 break;
             }
         }
-        summaries.push(summary);
+        let mut latency = measure(r, LATENCY_RATE, duration, Policy::Normal);
+        print_row(&format!("{} (lat.)", r.name), &mut latency);
+        summaries.push(Summary {
+            name: r.name,
+            lossless_to,
+            peak_delivered,
+            latency,
+        });
     }
     let base = summaries
-        .first()
-        .and_then(|s| s.latency)
+        .first_mut()
+        .map(|s| (s.latency.percentile(0.5), s.latency.percentile(0.99)))
         .unwrap_or((f64::NAN, f64::NAN));
     println!(
-        "\nsummary (latency at {LATENCY_RATE:.0} msg/s; added: minus the direct loopback's)\n"
+        "\nsummary: saturation from the ladder; latency from the run at {LATENCY_RATE:.0} msg/s,"
     );
+    println!("added = minus the direct loopback's\n");
     println!(
-        "{:<20} {:>14} {:>14} {:>8} {:>8} {:>10} {:>10}",
-        "router", "lossless to/s", "peak deliv./s", "p50 us", "p99 us", "+p50 us", "+p99 us"
+        "{:<20} {:>13} {:>13} {:>7} {:>8} {:>8} {:>8} {:>8}",
+        "router",
+        "lossless to/s",
+        "peak deliv/s",
+        "loss %",
+        "p50 us",
+        "p99 us",
+        "+p50 us",
+        "+p99 us"
     );
-    let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
-    for s in &summaries {
-        let (p50, p99) = s.latency.unwrap_or((f64::NAN, f64::NAN));
+    for s in &mut summaries {
+        let (p50, p99) = (s.latency.percentile(0.5), s.latency.percentile(0.99));
         println!(
-            "{:<20} {:>14} {:>14.0} {:>8.1} {:>8.1} {:>10.1} {:>10.1}",
+            "{:<20} {:>13} {:>13.0} {:>7.2} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
             s.name,
-            fmt(s.lossless_to),
+            s.lossless_to
+                .map_or_else(|| "-".to_string(), |v| format!("{v:.0}")),
             s.peak_delivered,
+            s.latency.loss_percent(),
             p50,
             p99,
             p50 - base.0,
