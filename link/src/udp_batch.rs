@@ -52,6 +52,11 @@ impl RecvBatch {
         }
     }
 
+    /// Datagrams one call reads at most.
+    pub fn capacity(&self) -> usize {
+        self.slots
+    }
+
     /// Datagrams of the last call.
     pub fn len(&self) -> usize {
         self.received
