@@ -83,6 +83,10 @@ impl Coordinator {
 /// SETUP_SIGNING's message id.
 const SETUP_SIGNING_ID: u32 = 256;
 
+/// Frames routed per wake-up before the other duties (counters, the
+/// coordinator, stopping) get a turn.
+const ROUTE_PER_WAKEUP: usize = 256;
+
 /// Per-endpoint figures: the link layer's counters and the router's.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct EndpointStats {
@@ -211,11 +215,10 @@ impl Bridge {
         }
     }
 
-    /// Routes one event.
-    fn handle(&mut self, event: LinkEvent) {
+    /// Routes one event at `now` (the time of its wake-up).
+    fn handle(&mut self, event: LinkEvent, now: f64) {
         match event {
             LinkEvent::Frame(inbound) => {
-                let now = self.now();
                 let frame = &inbound.frame;
                 if frame.message_id() == SETUP_SIGNING_ID
                     && self.endpoint.signing().is_some()
@@ -270,14 +273,19 @@ impl Bridge {
                 }
                 event = self.endpoint.event() => match event {
                     Some(e) => {
-                        self.handle(e);
-                        // Route what else has arrived before waiting again.
-                        for _ in 0..256 {
+                        // Route what else has arrived before waiting
+                        // again, and send it all in batches (many UDP
+                        // datagrams per system call).
+                        let now = self.now();
+                        self.endpoint.hold_sends();
+                        self.handle(e, now);
+                        for _ in 0..ROUTE_PER_WAKEUP {
                             match self.endpoint.try_event() {
-                                Some(e) => self.handle(e),
+                                Some(e) => self.handle(e, now),
                                 None => break,
                             }
                         }
+                        self.endpoint.flush_sends();
                     }
                     None => break,
                 },

@@ -24,6 +24,14 @@
 //! The receive work runs in tokio tasks (one per socket or client); the owner
 //! of the endpoint calls `send` and `try_recv` from its own loop, without
 //! locks. Dropping the endpoint stops its tasks and closes its sockets.
+//!
+//! UDP moves in batches ([`crate::udp_batch`]): a receive task reads what
+//! its socket holds, many datagrams per system call, and passes their
+//! frames to the endpoint as one event (counted once); sends go out at once,
+//! unless the owner holds them ([`Endpoint::hold_sends`]) while it routes a
+//! burst: then each socket's datagrams leave a batch per call at
+//! [`Endpoint::flush_sends`], when a batch is full, or before the endpoint
+//! waits.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -34,7 +42,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter, Interest};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::{mpsc, Notify};
 use tokio::task::{JoinHandle, JoinSet};
@@ -44,6 +52,7 @@ use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 use crate::signing::{self, Signing};
 use crate::stats::{LinkCounts, LinkStats};
 use crate::tlog::{TlogWriter, Written};
+use crate::udp_batch;
 use crate::{Addr, AnyMessage, LinkId};
 
 /// Where a link's peer is.
@@ -211,12 +220,22 @@ pub enum LinkEvent {
 }
 
 /// What the receive tasks tell the endpoint. Frames are by far the most
-/// common event, so they travel unboxed (no allocation per frame).
+/// common event: a stream's travel unboxed (no allocation per frame), a UDP
+/// socket's a batch at a time (one allocation per system call's worth).
 #[allow(clippy::large_enum_variant)]
 enum Event {
+    /// The frames of the datagrams one UDP read brought, each with its
+    /// sender.
+    UdpFrames {
+        transport: usize,
+        at: Instant,
+        frames: Vec<(SocketAddr, RawFrame)>,
+    },
     Frame {
         from: Source,
         frame: RawFrame,
+        /// When its datagram or read arrived (one clock reading a batch).
+        at: Instant,
     },
     StreamOpened {
         id: LinkId,
@@ -361,11 +380,36 @@ impl UdpPeers {
     }
 }
 
-/// A UDP transport: the socket's sending handle and its peers.
+/// A UDP transport: the socket's sending handle, its peers, and the
+/// datagrams waiting to go out in one batch.
 struct UdpTransport {
     index: usize,
     socket: std::net::UdpSocket,
     peers: UdpPeers,
+    outbox: Vec<(SocketAddr, RawFrame)>,
+}
+
+/// Sends what waits in a UDP transport's outbox, a batch per system call,
+/// counting each datagram as the single sends would.
+fn flush_outbox(
+    socket: &std::net::UdpSocket,
+    outbox: &mut Vec<(SocketAddr, RawFrame)>,
+    stats: &LinkStats,
+) {
+    if outbox.is_empty() {
+        return;
+    }
+    let (mut frames, mut bytes) = (0, 0);
+    udp_batch::send(socket, outbox, |_, result| match result {
+        Ok(n) => {
+            frames += 1;
+            bytes += n;
+        }
+        Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
+        Err(_) => stats.send_error(),
+    });
+    stats.frames_out(frames, bytes);
+    outbox.clear();
 }
 
 /// The two queues of a stream link: HEARTBEATs ahead of everything else.
@@ -378,8 +422,20 @@ struct Queues {
 /// Room for HEARTBEATs queued ahead of a stream link's other frames.
 const PRIORITY_QUEUE: usize = 16;
 
-/// Kernel receive buffer asked for each UDP socket.
-const UDP_RECV_BUFFER: usize = 1 << 20;
+/// Kernel receive buffer asked for each UDP socket (a cap, not an
+/// allocation: the kernel charges only the datagrams waiting). A router
+/// forwarding 200 000 small datagrams a second fills 1 MiB in a few
+/// milliseconds of being scheduled out; 4 MiB (Linux doubles it, as far as
+/// `net.core.rmem_max` allows) rides out a busy machine's longer gaps.
+const UDP_RECV_BUFFER: usize = 4 << 20;
+
+/// Datagrams read per system call.
+const UDP_RECV_BATCH: usize = 32;
+
+/// Events waiting for the endpoint's owner: a stream frame each, a UDP read
+/// (up to [`UDP_RECV_BATCH`] datagrams' frames) each. Behind a full queue
+/// the receive tasks wait and the kernel's buffers fill.
+const EVENT_QUEUE: usize = 256;
 
 /// Kernel send buffer of a TCP link (Linux doubles it). The default grows
 /// to megabytes, behind which a slow client would see our HEARTBEATs only
@@ -420,10 +476,19 @@ pub struct Endpoint {
     tasks: Vec<JoinHandle<()>>,
     signing: Option<Signing>,
     trusted: Vec<bool>,
+    /// UDP datagrams wait in their outboxes until [`Endpoint::flush_sends`].
+    holding: bool,
+    /// While holding: the time the burst is routed at.
+    held_at: Option<Instant>,
+    /// The rest of the last UDP batch taken from `events`.
+    inbox: std::vec::IntoIter<(SocketAddr, RawFrame)>,
+    inbox_transport: usize,
+    inbox_at: Instant,
 }
 
 impl Drop for Endpoint {
     fn drop(&mut self) {
+        self.flush_sends();
         for t in &self.tasks {
             t.abort();
         }
@@ -471,7 +536,7 @@ impl Endpoint {
     pub async fn open(config: EndpointConfig) -> Result<Self, LinkError> {
         tokio::runtime::Handle::try_current().map_err(|_| LinkError::NoRuntime)?;
         let next_link = Arc::new(AtomicU32::new(1));
-        let (events_tx, events) = mpsc::channel(1024);
+        let (events_tx, events) = mpsc::channel(EVENT_QUEUE);
         let mut tasks = Vec::new();
         let mut stats = Vec::new();
         let mut udp = Vec::new();
@@ -506,6 +571,11 @@ impl Endpoint {
                     let sending = bound
                         .try_clone()
                         .map_err(|source| LinkError::UdpBind { addr, source })?;
+                    // Batched reads go through a handle of their own too;
+                    // the reactor watches the socket's readiness.
+                    let reading = bound
+                        .try_clone()
+                        .map_err(|source| LinkError::UdpBind { addr, source })?;
                     let socket = UdpSocket::from_std(bound)
                         .map_err(|source| LinkError::UdpBind { addr, source })?;
                     if let Ok(a) = socket.local_addr() {
@@ -519,8 +589,9 @@ impl Endpoint {
                         index,
                         socket: sending,
                         peers,
+                        outbox: Vec::with_capacity(udp_batch::MAX_BATCH),
                     });
-                    tasks.push(tokio::spawn(udp_receive(Arc::new(socket), cx)));
+                    tasks.push(tokio::spawn(udp_receive(socket, reading, cx)));
                 }
                 Transport::TcpIn { listen } => {
                     let addr = *listen;
@@ -570,6 +641,11 @@ impl Endpoint {
             tasks,
             signing: config.signing.filter(|s| !s.key().is_zero()),
             trusted,
+            holding: false,
+            held_at: None,
+            inbox: Vec::new().into_iter(),
+            inbox_transport: 0,
+            inbox_at: Instant::now(),
         })
     }
 
@@ -669,8 +745,9 @@ impl Endpoint {
     }
 
     /// Waits for the next received frame. `None` only if every receive task
-    /// has ended (no transport left).
+    /// has ended (no transport left). Held sends go out first.
     pub async fn recv(&mut self) -> Option<Inbound> {
+        self.flush_sends();
         loop {
             if let LinkEvent::Frame(inbound) = self.event().await? {
                 return Some(inbound);
@@ -681,6 +758,9 @@ impl Endpoint {
     /// The next frame or link change, if one is waiting.
     pub fn try_event(&mut self) -> Option<LinkEvent> {
         loop {
+            if let Some(e) = self.next_in_inbox() {
+                return Some(e);
+            }
             let event = self.events.try_recv().ok()?;
             if let Some(e) = self.handle(event) {
                 return Some(e);
@@ -688,9 +768,13 @@ impl Endpoint {
         }
     }
 
-    /// Waits for the next frame or link change.
+    /// Waits for the next frame or link change. Held sends go out first.
     pub async fn event(&mut self) -> Option<LinkEvent> {
+        self.flush_sends();
         loop {
+            if let Some(e) = self.next_in_inbox() {
+                return Some(e);
+            }
             let event = self.events.recv().await?;
             if let Some(e) = self.handle(event) {
                 return Some(e);
@@ -698,8 +782,32 @@ impl Endpoint {
         }
     }
 
+    /// The next frame of the UDP batch at hand that is taken.
+    fn next_in_inbox(&mut self) -> Option<LinkEvent> {
+        while let Some((addr, frame)) = self.inbox.next() {
+            let from = Source::Udp {
+                transport: self.inbox_transport,
+                addr,
+            };
+            if let Some(e) = self.arrived(from, frame, self.inbox_at) {
+                return Some(e);
+            }
+        }
+        None
+    }
+
     fn handle(&mut self, event: Event) -> Option<LinkEvent> {
         match event {
+            Event::UdpFrames {
+                transport,
+                at,
+                frames,
+            } => {
+                self.inbox = frames.into_iter();
+                self.inbox_transport = transport;
+                self.inbox_at = at;
+                self.next_in_inbox()
+            }
             Event::StreamOpened {
                 id,
                 transport,
@@ -727,61 +835,72 @@ impl Endpoint {
                     addr: s.addr,
                 })
             }
-            Event::Frame { from, frame } => {
-                let v1 = frame.version() == MavlinkVersion::V1;
-                let (link, transport, from) = match from {
-                    Source::Udp { transport, addr } => {
-                        let link = self.touch_udp_peer(transport, addr, v1)?;
-                        (link, transport, PeerAddr::Udp(addr))
-                    }
-                    Source::Stream(id) => {
-                        let s = self.streams.iter_mut().find(|s| s.id == id)?;
-                        s.v1 = v1;
-                        (id, s.transport, s.addr)
-                    }
-                };
-                let trusted = self.is_trusted(transport);
-                if let Some(signing) = &mut self.signing {
-                    let now = signing::wall_clock_timestamp();
-                    let checked = if trusted {
-                        // Trusted: taken either way; a valid signature
-                        // still counts for its stream.
-                        if frame.is_signed() {
-                            let _ = signing.check(&frame, now);
-                        }
-                        Ok(())
-                    } else {
-                        signing.accept_untrusted(&frame, now)
-                    };
-                    if let Err(why) = checked {
-                        self.stats[transport].rejected(why.into());
-                        tracing::debug!(me = ?self.me, %from, "link: frame refused: {why}");
-                        return None;
-                    }
-                }
-                self.routes.insert(frame.sender(), link);
-                // SETUP_SIGNING carries the secret key in clear: it stays
-                // out of the tlog, which others may read.
-                if frame.message_id() != SETUP_SIGNING_ID {
-                    self.log(&frame);
-                }
-                Some(LinkEvent::Frame(Inbound {
-                    link,
-                    from,
-                    transport,
-                    trusted,
-                    frame,
-                }))
-            }
+            Event::Frame { from, frame, at } => self.arrived(from, frame, at),
         }
     }
 
-    fn touch_udp_peer(&mut self, transport: usize, addr: SocketAddr, v1: bool) -> Option<LinkId> {
+    /// A frame that arrived: its link learned, its signature checked, its
+    /// sender's route noted, logged; `None` when it is refused.
+    fn arrived(&mut self, from: Source, frame: RawFrame, at: Instant) -> Option<LinkEvent> {
+        let v1 = frame.version() == MavlinkVersion::V1;
+        let (link, transport, from) = match from {
+            Source::Udp { transport, addr } => {
+                let link = self.touch_udp_peer(transport, addr, v1, at)?;
+                (link, transport, PeerAddr::Udp(addr))
+            }
+            Source::Stream(id) => {
+                let s = self.streams.iter_mut().find(|s| s.id == id)?;
+                s.v1 = v1;
+                (id, s.transport, s.addr)
+            }
+        };
+        let trusted = self.is_trusted(transport);
+        if let Some(signing) = &mut self.signing {
+            let now = signing::wall_clock_timestamp();
+            let checked = if trusted {
+                // Trusted: taken either way; a valid signature
+                // still counts for its stream.
+                if frame.is_signed() {
+                    let _ = signing.check(&frame, now);
+                }
+                Ok(())
+            } else {
+                signing.accept_untrusted(&frame, now)
+            };
+            if let Err(why) = checked {
+                self.stats[transport].rejected(why.into());
+                tracing::debug!(me = ?self.me, %from, "link: frame refused: {why}");
+                return None;
+            }
+        }
+        self.routes.insert(frame.sender(), link);
+        // SETUP_SIGNING carries the secret key in clear: it stays
+        // out of the tlog, which others may read.
+        if frame.message_id() != SETUP_SIGNING_ID {
+            self.log(&frame);
+        }
+        Some(LinkEvent::Frame(Inbound {
+            link,
+            from,
+            transport,
+            trusted,
+            frame,
+        }))
+    }
+
+    fn touch_udp_peer(
+        &mut self,
+        transport: usize,
+        addr: SocketAddr,
+        v1: bool,
+        at: Instant,
+    ) -> Option<LinkId> {
         let next = &self.next_link;
         let udp = self.udp.iter_mut().find(|u| u.index == transport)?;
-        match udp.peers.heard(addr, Instant::now(), v1, || {
-            next.fetch_add(1, Ordering::Relaxed)
-        }) {
+        match udp
+            .peers
+            .heard(addr, at, v1, || next.fetch_add(1, Ordering::Relaxed))
+        {
             Heard::Known(id) => Some(id),
             Heard::New(id) => {
                 tracing::info!(me = ?self.me, %addr, "link: new UDP peer");
@@ -805,19 +924,19 @@ impl Endpoint {
     /// Sends `msg` from us to every link.
     pub fn send(&mut self, msg: &MavMessage) {
         let frame = RawFrame::encode(self.me, 0, msg);
-        self.dispatch(frame, |_| true, true);
+        self.dispatch(&frame, |_| true, true);
     }
 
     /// Sends `msg` (typed or raw) from us to every link.
     pub fn send_any(&mut self, msg: &AnyMessage) {
         let frame = msg.encode(self.me, 0);
-        self.dispatch(frame, |_| true, true);
+        self.dispatch(&frame, |_| true, true);
     }
 
     /// Sends `msg` from us on one link only (an answer to what came in on it).
     pub fn send_to(&mut self, link: LinkId, msg: &AnyMessage) {
         let frame = msg.encode(self.me, 0);
-        self.dispatch(frame, |l| l == link, true);
+        self.dispatch(&frame, |l| l == link, true);
     }
 
     /// Sends `msg` to the link `target` (a MAVLink system and component) was
@@ -859,7 +978,26 @@ impl Endpoint {
     /// to every link for which `to` is true: a router's forwarding. (The
     /// tlog has the frame already, from its arrival.)
     pub fn forward(&mut self, frame: &RawFrame, to: impl Fn(LinkId) -> bool) {
-        self.dispatch(frame.clone(), to, false);
+        self.dispatch(frame, to, false);
+    }
+
+    /// Holds UDP datagrams from now on, to go out in batches (many per
+    /// system call) at [`Endpoint::flush_sends`], or when a socket has a
+    /// full batch, or before [`Endpoint::event`] / [`Endpoint::recv`]
+    /// wait: a router holds its sends while it routes what one wake-up
+    /// brought. Stream links are queued as ever.
+    pub fn hold_sends(&mut self) {
+        self.holding = true;
+        self.held_at = Some(Instant::now());
+    }
+
+    /// Sends every held datagram and stops holding.
+    pub fn flush_sends(&mut self) {
+        self.holding = false;
+        self.held_at = None;
+        for u in &mut self.udp {
+            flush_outbox(&u.socket, &mut u.outbox, &self.stats[u.index]);
+        }
     }
 
     /// Appends a record to the tlog; a failure closes it, the cap stops it,
@@ -891,8 +1029,9 @@ impl Endpoint {
         }
     }
 
-    fn dispatch(&mut self, mut frame: RawFrame, to: impl Fn(LinkId) -> bool, resequence: bool) {
-        let now = Instant::now();
+    fn dispatch(&mut self, frame: &RawFrame, to: impl Fn(LinkId) -> bool, resequence: bool) {
+        // Routing a burst, one reading of the clock serves it all.
+        let now = self.held_at.unwrap_or_else(Instant::now);
         let heartbeat = frame.message_id() == 0;
         // Our own frames are signed per link (the signature covers the
         // sequence number and the link id); forwarded ones never.
@@ -910,7 +1049,7 @@ impl Endpoint {
             u.peers.expire(now);
             let stats = &self.stats[u.index];
             for p in u.peers.peers.iter_mut().filter(|p| to(p.id)) {
-                let Some(mut out) = for_peer(&frame, p.v1) else {
+                let Some(mut out) = for_peer(frame, p.v1) else {
                     continue;
                 };
                 if resequence {
@@ -920,11 +1059,13 @@ impl Endpoint {
                 if let Some(s) = signing.as_deref_mut() {
                     s.sign(&mut out, p.id as u8, sign_now);
                 }
-                match u.socket.send_to(out.bytes(), p.addr) {
-                    Ok(n) => stats.frame_out(n),
-                    Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
-                    Err(_) => stats.send_error(),
+                u.outbox.push((p.addr, out));
+                if u.outbox.len() >= udp_batch::MAX_BATCH {
+                    flush_outbox(&u.socket, &mut u.outbox, stats);
                 }
+            }
+            if !self.holding {
+                flush_outbox(&u.socket, &mut u.outbox, stats);
             }
         }
         let stats = &self.stats;
@@ -932,7 +1073,7 @@ impl Endpoint {
             if !to(s.id) {
                 return true;
             }
-            let Some(mut out) = for_peer(&frame, s.v1) else {
+            let Some(mut out) = for_peer(frame, s.v1) else {
                 return true;
             };
             if resequence {
@@ -963,6 +1104,7 @@ impl Endpoint {
         // A forwarded frame was logged when it arrived; our own frames are
         // logged once, with a sequence of their own.
         if resequence && self.tlog.is_some() {
+            let mut frame = frame.clone();
             frame.set_sequence(self.tlog_seq);
             self.tlog_seq = self.tlog_seq.wrapping_add(1);
             self.log(&frame);
@@ -990,13 +1132,13 @@ fn for_peer(frame: &RawFrame, v1: bool) -> Option<RawFrame> {
 }
 
 /// Moves decoder output to the endpoint; false once the endpoint is gone.
-async fn drain(decoder: &mut FrameDecoder, from: Source, cx: &TaskContext) -> bool {
+async fn drain(decoder: &mut FrameDecoder, from: Source, at: Instant, cx: &TaskContext) -> bool {
     let skipped_before = decoder.skipped_bytes();
     while let Some(result) = decoder.next_frame() {
         match result {
             Ok(frame) => {
                 cx.stats.frame_in(frame.version() == MavlinkVersion::V1);
-                if !cx.send(Event::Frame { from, frame }).await {
+                if !cx.send(Event::Frame { from, frame, at }).await {
                     return false;
                 }
             }
@@ -1010,50 +1152,69 @@ async fn drain(decoder: &mut FrameDecoder, from: Source, cx: &TaskContext) -> bo
     true
 }
 
-/// One datagram is one unit: a frame never spans two datagrams. After a
-/// wake-up, what else the kernel holds is read at once (a router under load
-/// then pays one reactor round per burst, not per datagram).
-async fn udp_receive(socket: Arc<UdpSocket>, cx: TaskContext) {
-    /// Datagrams read per wake-up before yielding to other tasks.
-    const BURST: usize = 64;
-    let mut buf = vec![0u8; 65536];
+/// One datagram is one unit: a frame never spans two datagrams. A wake-up
+/// reads what the kernel holds, a batch of datagrams per system call (a
+/// router under load then pays one reactor round and a few calls per
+/// burst, not a call per datagram). `reading` is a handle of the same
+/// socket as `socket`, whose readiness the reactor tracks.
+async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskContext) {
+    let mut batch = udp_batch::RecvBatch::new(UDP_RECV_BATCH);
     let mut decoder = cx.decoder();
     loop {
-        let first = socket.recv_from(&mut buf).await;
-        let mut next = Some(first);
-        let mut read = 0;
-        while let Some(result) = next.take() {
-            match result {
-                Ok((n, addr)) => {
-                    cx.stats.bytes_in(n);
-                    decoder.push(&buf[..n]);
+        let read = match socket.readable().await {
+            Ok(()) => socket.try_io(Interest::READABLE, || udp_batch::recv(&reading, &mut batch)),
+            Err(e) => Err(e),
+        };
+        match read {
+            Ok(_) => {
+                let at = Instant::now();
+                let mut frames = Vec::with_capacity(batch.len());
+                let (mut bytes_in, mut v1_in) = (0, 0);
+                let skipped_before = decoder.skipped_bytes();
+                for (bytes, addr) in batch.iter() {
+                    bytes_in += bytes.len();
+                    let Some(addr) = addr else { continue };
+                    decoder.push(bytes);
                     decoder.finish();
-                    let from = Source::Udp {
+                    while let Some(result) = decoder.next_frame() {
+                        match result {
+                            Ok(frame) => {
+                                v1_in += u64::from(frame.version() == MavlinkVersion::V1);
+                                frames.push((addr, frame));
+                            }
+                            Err(rejected) => {
+                                cx.stats.rejected(rejected.reason);
+                                tracing::debug!(?rejected, %addr, "link: frame rejected");
+                            }
+                        }
+                    }
+                }
+                cx.stats.bytes_in(bytes_in);
+                cx.stats.frames_in(frames.len() as u64, v1_in);
+                cx.stats.noise(decoder.skipped_bytes() - skipped_before);
+                if !frames.is_empty() {
+                    let event = Event::UdpFrames {
                         transport: cx.transport,
-                        addr,
+                        at,
+                        frames,
                     };
-                    if !drain(&mut decoder, from, &cx).await {
+                    if !cx.send(event).await {
                         return;
                     }
                 }
-                // ICMP "port unreachable" from a destination nobody listens
-                // on comes back as an error on some systems: not ours to
-                // stop for.
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
-                Err(e) => {
-                    tracing::trace!("link: UDP receive error: {e}");
-                    if !matches!(
-                        e.kind(),
-                        io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
-                    ) {
-                        tokio::time::sleep(Duration::from_millis(10)).await;
-                    }
-                    break;
-                }
             }
-            read += 1;
-            if read < BURST {
-                next = Some(socket.try_recv_from(&mut buf));
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
+            // ICMP "port unreachable" from a destination nobody listens
+            // on comes back as an error on some systems: not ours to
+            // stop for.
+            Err(e) => {
+                tracing::trace!("link: UDP receive error: {e}");
+                if !matches!(
+                    e.kind(),
+                    io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
+                ) {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                }
             }
         }
     }
@@ -1161,7 +1322,7 @@ async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskCon
                 Err(_) => {
                     // Silence with a partial frame pending: give it up.
                     decoder.finish();
-                    if !drain(&mut decoder, from, cx).await {
+                    if !drain(&mut decoder, from, Instant::now(), cx).await {
                         return;
                     }
                     continue;
@@ -1173,13 +1334,13 @@ async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskCon
         match read {
             Ok(0) | Err(_) => {
                 decoder.finish();
-                drain(&mut decoder, from, cx).await;
+                drain(&mut decoder, from, Instant::now(), cx).await;
                 return;
             }
             Ok(n) => {
                 cx.stats.bytes_in(n);
                 decoder.push(&buf[..n]);
-                if !drain(&mut decoder, from, cx).await {
+                if !drain(&mut decoder, from, Instant::now(), cx).await {
                     return;
                 }
             }
