@@ -253,3 +253,34 @@ def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoin
     assert ack.result == mav2.MAV_RESULT_ACCEPTED
     assert ack.get_signed()
     u.close()
+
+
+def test_the_coordinator_signs_its_own_frames_with_the_bridges_key(bridge, tmp_path):
+    """`gcs-bridge --coordinator 250 --signing-key-file`: a ground station
+    that takes only signed frames (pymavlink with the key and no unsigned
+    callback) hears the coordinator and is answered by it; without the key
+    the coordinator's frames are plain."""
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text(PASSPHRASE + "\n")
+    for keyed in (True, False):
+        port = free_port_block(socket.SOCK_DGRAM, 1)
+        extra = ["--coordinator", "250", "--coordinator-state", str(tmp_path / f"state-{keyed}")]
+        if keyed:
+            extra += ["--signing-key-file", str(key_file)]
+        b = bridge(f"udpin://127.0.0.1:{port}", extra=extra)
+        u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
+                                       source_component=190)
+        if keyed:
+            u.setup_signing(KEY, sign_outgoing=True, link_id=3)
+        gcs_heartbeat(u)
+        hb = wait_heartbeat(u, sysid=250)
+        assert hb.get_signed() == keyed, hb
+        u.mav.param_request_read_send(250, 1, b"FORM_SPACING", -1)
+        deadline = time.monotonic() + 10
+        while True:
+            m = u.recv_match(type="PARAM_VALUE", blocking=True, timeout=1.0)
+            if m is not None and m.get_srcSystem() == 250:
+                break
+            assert time.monotonic() < deadline, f"no PARAM_VALUE:\n{b.log()}"
+        assert m.param_id == "FORM_SPACING" and m.get_signed() == keyed, m
+        u.close()

@@ -53,11 +53,9 @@ use autopilot::vehicle::VehicleEvent;
 /// count up from 1).
 pub const COORDINATOR_LINK: LinkId = LinkId::MAX;
 
-/// The coordinator's vehicle, the sequence of the frames it sends, and its
-/// state directory.
+/// The coordinator's vehicle and its state directory.
 struct Coordinator {
     vehicle: Vehicle<Fleet>,
-    sequence: u8,
     storage: BoatStorage,
 }
 
@@ -72,11 +70,7 @@ impl Coordinator {
             tracing::warn!("coordinator: {p}");
             vehicle.notice(Severity::Warning, p);
         }
-        Self {
-            vehicle,
-            sequence: 0,
-            storage,
-        }
+        Self { vehicle, storage }
     }
 }
 
@@ -202,12 +196,13 @@ impl Bridge {
         let me = Addr::new(me.system_id, me.component_id);
         let mut heard = false;
         while let Some(out) = c.vehicle.poll_transmit(now) {
-            let frame = out.msg.encode(me, c.sequence);
-            c.sequence = c.sequence.wrapping_add(1);
+            // Sequenced per link and, with the fleet's key, signed by the
+            // endpoint, as a boat's own frames are.
+            let frame = out.msg.encode(me, 0);
             heard = true;
             match out.to {
-                Some(to) => self.endpoint.forward(&frame, |l| l == to.link),
-                None => self.endpoint.forward(&frame, |_| true),
+                Some(to) => self.endpoint.send_own(&frame, |l| l == to.link),
+                None => self.endpoint.send_own(&frame, |_| true),
             }
         }
         if heard {

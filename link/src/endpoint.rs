@@ -974,6 +974,14 @@ impl Endpoint {
             })
     }
 
+    /// Sends a frame this program built under another address of its own
+    /// (a coordinator's vehicle inside a router) to every link for which
+    /// `to` is true, as its own frames go: sequenced per link and, with a
+    /// signing key, signed.
+    pub fn send_own(&mut self, frame: &RawFrame, to: impl Fn(LinkId) -> bool) {
+        self.dispatch(frame, to, true);
+    }
+
     /// Sends a frame exactly as received (sequence, CRC and signature kept)
     /// to every link for which `to` is true: a router's forwarding. (The
     /// tlog has the frame already, from its arrival.)
