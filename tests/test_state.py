@@ -50,14 +50,20 @@ def test_plans_and_parameters_come_back_bit_for_bit_after_a_restart(tmp_path):
             f32(rng.uniform(-1e6, 1e6)) for _ in range(4)]
         items.append(item(i, lat, lon, alt_m=f32(rng.uniform(-5, 5)), params=tuple(p),
                           command=mav2.MAV_CMD_NAV_WAYPOINT))
+    # The edges of float32: -0, subnormals, the largest, QGC's NaN.
+    edges = [(-0.0, 1e-45, -1e-45, float("nan")), (1.1754942e-38, f32(3.4028235e38),
+                                                    f32(-3.4028235e38), 0.0)]
+    for p in edges:
+        items.append(item(len(items), *HOME, alt_m=-0.0, params=p))
     state = tmp_path / "state"
     s = start_sitl(tmp_path, state_dir=state)
     c = s.tcp()
     wait_heartbeat(c)
     ack, _ = upload(c, items)
     assert ack.type == mav2.MAV_MISSION_ACCEPTED
-    for name, value in [("WP_SPEED", 1.1), ("WP_RADIUS", 2.3)]:
-        param_set(c, name, value)
+    # HDG_P to 0 and then to -0: a change of bits only, saved all the same.
+    for name, value in [("WP_SPEED", 1.1), ("WP_RADIUS", 2.3), ("HDG_P", 0.0), ("HDG_P", -0.0)]:
+        assert bits(param_set(c, name, value).param_value) == bits(value), name
     c.close()
     assert s.stop() == 0
 
@@ -72,6 +78,7 @@ def test_plans_and_parameters_come_back_bit_for_bit_after_a_restart(tmp_path):
         assert (a["x"], a["y"], a["command"]) == (b["x"], b["y"], b["command"])
     assert bits(param_read(c, "WP_SPEED").param_value) == bits(1.1)
     assert bits(param_read(c, "WP_RADIUS").param_value) == bits(2.3)
+    assert bits(param_read(c, "HDG_P").param_value) == bits(-0.0)
     c.close()
     s.stop()
 

@@ -565,7 +565,8 @@ impl<B: VehicleBackend> Vehicle<B> {
         let old = self.backend.params().get(name);
         match self.backend.set_param(now, name, value) {
             Ok(v) => {
-                if v != old {
+                // By bits: -0.0 replacing 0.0 is a change to save too.
+                if v.to_bits() != old.to_bits() {
                     self.events.push_back(VehicleEvent::ParamsChanged);
                 }
                 // Broadcast: every client's copy must follow.

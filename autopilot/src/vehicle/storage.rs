@@ -441,6 +441,284 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// The values users type, the edges of the format, then seeded random
+    /// bit patterns (NaN payloads and infinities among them): 10 000 in all.
+    fn awkward_f32s(seed: u64) -> Vec<f32> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut v = vec![
+            10.4f32,
+            9.1,
+            3.9,
+            57.123,
+            0.1,
+            1.0 / 3.0,
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            f32::from_bits(0x8000_0001),
+            f32::from_bits(0x007F_FFFF),
+            f32::MAX,
+            f32::MIN,
+            f32::EPSILON,
+            1.0 + f32::EPSILON,
+            16_777_217.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7F80_0001),
+            f32::from_bits(0xFFFF_FFFF),
+        ];
+        while v.len() < 10_000 {
+            // Half subnormal or near the edges, half any pattern.
+            let bits: u32 = rng.gen();
+            v.push(f32::from_bits(match rng.gen_range(0..4) {
+                0 => bits & 0x807F_FFFF,
+                1 => bits | 0x7F00_0000,
+                _ => bits,
+            }));
+        }
+        v
+    }
+
+    fn persist_all(storage: &BoatStorage, v: &mut Vehicle<Autopilot>) {
+        while let Some(e) = v.poll_event() {
+            storage.persist(v, &e).unwrap();
+        }
+    }
+
+    /// Uploads `items` through the vehicle's mission server as a client
+    /// would (COUNT, then every requested item), persisting what the
+    /// vehicle asks for before its answers leave; the final result.
+    fn upload(
+        storage: &BoatStorage,
+        v: &mut Vehicle<Autopilot>,
+        items: &[mission::item::MissionItem],
+    ) -> MavMissionResult {
+        let gcs = Origin::local(255, 190);
+        v.handle(
+            1.0,
+            gcs,
+            &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: items.len() as u16,
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                opaque_id: 0,
+            }),
+        );
+        loop {
+            persist_all(storage, v);
+            let mut answered = false;
+            while let Some(o) = v.poll_transmit(1.0) {
+                match o.msg.typed() {
+                    Some(MavMessage::MISSION_REQUEST_INT(r)) => {
+                        let it = &items[r.seq as usize];
+                        let m = mission::protocol::wire::int_msg(it, fleet_link::Addr::new(1, 1))
+                            .unwrap();
+                        v.handle(1.0, gcs, &MavMessage::MISSION_ITEM_INT(m));
+                        answered = true;
+                        break;
+                    }
+                    Some(MavMessage::MISSION_ACK(a)) => return a.mavtype,
+                    _ => {}
+                }
+            }
+            assert!(answered, "the upload stalled");
+        }
+    }
+
+    /// Downloads the mission through the vehicle (REQUEST_LIST, then
+    /// REQUEST_INT for every item), as the MISSION_ITEM_INTs it sends.
+    fn download(v: &mut Vehicle<Autopilot>) -> Vec<MISSION_ITEM_INT_DATA> {
+        let gcs = Origin::local(255, 190);
+        let mt = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        v.handle(
+            2.0,
+            gcs,
+            &MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+                mission_type: mt,
+            }),
+        );
+        let mut count = None;
+        while let Some(o) = v.poll_transmit(2.0) {
+            if let Some(MavMessage::MISSION_COUNT(c)) = o.msg.typed() {
+                count = Some(c.count);
+            }
+        }
+        let mut out = Vec::new();
+        for seq in 0..count.expect("MISSION_COUNT") {
+            v.handle(
+                2.0,
+                gcs,
+                &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                    seq,
+                    target_system: 1,
+                    target_component: 1,
+                    mission_type: mt,
+                }),
+            );
+            while let Some(o) = v.poll_transmit(2.0) {
+                if let Some(MavMessage::MISSION_ITEM_INT(m)) = o.msg.typed() {
+                    assert_eq!(m.seq, seq);
+                    out.push(m.clone());
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn ten_thousand_awkward_f32s_in_a_plan_come_back_bit_for_bit_after_a_restart() {
+        use mission::item::{cmd, MissionItem};
+        // DO_CHANGE_SPEED in the mission frame: no parameter is validated,
+        // so every bit pattern (NaN is legitimate in MAVLink mission
+        // parameters, QGC's "no yaw") must be kept as it came.
+        let values = awkward_f32s(10_400);
+        let items: Vec<MissionItem> = values
+            .chunks(5)
+            .enumerate()
+            .map(|(i, v)| {
+                let mut it = MissionItem::command(i as u16, cmd::DO_CHANGE_SPEED, [0.0; 4]);
+                (it.param1, it.param2, it.param3, it.param4, it.z) = (v[0], v[1], v[2], v[3], v[4]);
+                it
+            })
+            .collect();
+        let dir = temp_dir("plan-f32");
+        let mut storage = BoatStorage::new(&dir);
+        let (mut v, _) = storage.open_boat(Some(1), 0.0);
+        assert_eq!(
+            upload(&storage, &mut v, &items),
+            MavMissionResult::MAV_MISSION_ACCEPTED
+        );
+        drop(v);
+        let (mut v, problems) = BoatStorage::new(&dir).open_boat(Some(1), 0.0);
+        assert!(problems.is_empty(), "{problems:?}");
+        let back = download(&mut v);
+        assert_eq!(back.len(), items.len());
+        for (a, b) in items.iter().zip(&back) {
+            for (k, x, y) in [
+                ("param1", a.param1, b.param1),
+                ("param2", a.param2, b.param2),
+                ("param3", a.param3, b.param3),
+                ("param4", a.param4, b.param4),
+                ("z", a.z, b.z),
+            ] {
+                assert_eq!(
+                    x.to_bits(),
+                    y.to_bits(),
+                    "seq {} {k}: {x:?} ({:#010x}) came back as {y:?} ({:#010x})",
+                    a.seq,
+                    x.to_bits(),
+                    y.to_bits()
+                );
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ten_thousand_awkward_f32s_as_parameters_come_back_bit_for_bit_or_are_refused() {
+        // A hundred parameters that take any finite value, set over the
+        // vehicle's PARAM_SET in a hundred rounds, each round saved and the
+        // state directory opened again. NaN and the infinities are refused
+        // (the old value answers and stays, in memory and in the file).
+        const N: usize = 100;
+        let defs: Vec<ParamDef> = (0..N)
+            .map(|i| {
+                let name: &'static str = Box::leak(format!("RT_{i:03}").into_boxed_str());
+                ParamDef::real(name, "", f32::MIN, f32::MAX, 0.0, "any finite value")
+            })
+            .collect();
+        let group: &'static [ParamDef] = Box::leak(defs.into_boxed_slice());
+        let values = awkward_f32s(91);
+        let dir = temp_dir("param-f32");
+        let mut expected = [0.0f32; N];
+        let (mut refused, mut kept) = (0, 0);
+        for round in values.chunks(N) {
+            let mut storage = BoatStorage::new(&dir).with_params([group]);
+            let (mut v, problems) = storage.open_boat(Some(1), 0.0);
+            assert!(problems.is_empty(), "{problems:?}");
+            for (i, d) in group.iter().enumerate() {
+                let got = v.backend().params().get(d.name);
+                assert_eq!(
+                    got.to_bits(),
+                    expected[i].to_bits(),
+                    "{}: {:?} came back as {got:?}",
+                    d.name,
+                    expected[i]
+                );
+                kept += 1;
+            }
+            for (i, (d, &x)) in group.iter().zip(round).enumerate() {
+                set(&mut v, d.name, x);
+                if x.is_finite() {
+                    expected[i] = x;
+                } else {
+                    refused += 1;
+                }
+                let answer = std::iter::from_fn(|| v.poll_transmit(1.0))
+                    .find_map(|o| match o.msg.typed() {
+                        Some(MavMessage::PARAM_VALUE(p)) => Some(p.param_value),
+                        _ => None,
+                    })
+                    .expect("PARAM_VALUE answers every PARAM_SET");
+                assert_eq!(answer.to_bits(), expected[i].to_bits(), "{}", d.name);
+            }
+            persist_all(&storage, &mut v);
+        }
+        assert_eq!(kept, 10_000);
+        assert!(refused > 50, "{refused} non-finite values tried");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_negative_zero_set_alone_is_saved() {
+        // -0.0 == 0.0 as numbers; the change is one of bits and must be
+        // saved all the same (it was not, when compared as numbers).
+        const G: &[ParamDef] = &[ParamDef::real("RT_ZERO", "", -1.0, 1.0, 0.0, "")];
+        let dir = temp_dir("neg-zero");
+        let mut storage = BoatStorage::new(&dir).with_params([G]);
+        let (mut v, _) = storage.open_boat(Some(1), 0.0);
+        set(&mut v, "RT_ZERO", -0.0);
+        persist_all(&storage, &mut v);
+        let (v, _) = BoatStorage::new(&dir)
+            .with_params([G])
+            .open_boat(Some(1), 0.0);
+        assert_eq!(
+            v.backend().params().get("RT_ZERO").to_bits(),
+            (-0.0f32).to_bits()
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_hand_written_nan_in_the_parameter_file_is_refused_and_told() {
+        let dir = temp_dir("param-nan");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join(PARAM_FILE),
+            "# survey-boat parameters v1\nWP_SPEED NaN\nWP_RADIUS inf\n# end 2\n",
+        )
+        .unwrap();
+        let (v, problems) = BoatStorage::new(&dir).open_boat(Some(1), 0.0);
+        assert_eq!(problems.len(), 2, "{problems:?}");
+        assert!(
+            problems.iter().all(|p| p.contains("finite")),
+            "{problems:?}"
+        );
+        let defaults = ParamStore::new(param_defs());
+        for name in ["WP_SPEED", "WP_RADIUS"] {
+            assert_eq!(v.backend().params().get(name), defaults.get(name));
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn the_signing_key_and_timestamp_survive_a_restart_in_an_owner_only_file() {
         let dir = temp_dir("signing");
