@@ -25,6 +25,28 @@ fi
 # mode needs only pyserial and numpy, installed by requirements.txt.
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps MAVProxy==1.8.75
 
+echo "== fuzz targets, a few seconds each (cargo-fuzz, nightly toolchain)"
+# The committed seeds already ran in `cargo test` above (stable). Building
+# the targets takes minutes on two cores; running all of them about 100 s.
+if cargo +nightly --version >/dev/null 2>&1; then
+    command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
+    cargo +nightly fuzz build -s none
+    log=$(mktemp)
+    for t in $(cargo +nightly fuzz list); do
+        mkdir -p "fuzz/corpus/$t"
+        if ! cargo +nightly fuzz run -s none "$t" "fuzz/corpus/$t" "fuzz/seeds/$t" -- \
+            -max_total_time=9 -print_final_stats=1 >"$log" 2>&1; then
+            tail -n 40 "$log"
+            echo "fuzz target $t failed: the input is in fuzz/artifacts/$t/"
+            exit 1
+        fi
+        echo "$t: $(grep -E '^#[0-9]+ +DONE' "$log" | sed 's/ \+/ /g')"
+    done
+    rm -f "$log"
+else
+    echo "no nightly toolchain (rustup toolchain install nightly): fuzz step skipped"
+fi
+
 echo "== end-to-end tests"
 export SITL_BIN="$root/target/release/sitl"
 export MISSION_BIN="$root/target/release/mission"

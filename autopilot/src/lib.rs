@@ -28,6 +28,7 @@ pub mod control;
 pub mod exec;
 pub mod failsafe;
 pub mod formation;
+pub mod fuzzing;
 pub mod guidance;
 pub mod model;
 pub mod modes;

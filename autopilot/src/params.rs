@@ -264,6 +264,11 @@ impl ParamStore {
     /// `path` atomically ([`mission::atomic::write`]): a crash leaves either
     /// the old file or the new one, never a mix.
     pub fn save(&self, path: &std::path::Path) -> std::io::Result<()> {
+        mission::atomic::write(path, self.to_text().as_bytes())
+    }
+
+    /// The text [`ParamStore::save`] writes.
+    pub fn to_text(&self) -> String {
         let mut text = String::new();
         text.push_str(FILE_HEADER);
         text.push('\n');
@@ -277,7 +282,7 @@ impl ParamStore {
             n += 1;
         }
         text.push_str(&format!("{FILE_END}{n}\n"));
-        mission::atomic::write(path, text.as_bytes())
+        text
     }
 
     /// Reads values saved by [`ParamStore::save`]. A missing file is not an
@@ -307,7 +312,12 @@ impl ParamStore {
             }
             Err(e) => return Err(e.into()),
         };
-        let entries = parse_param_file(&text)?;
+        self.load_text(&text)
+    }
+
+    /// [`ParamStore::load`] of a file's text.
+    pub fn load_text(&mut self, text: &str) -> Result<LoadReport, PersistError> {
+        let entries = parse_param_file(text)?;
         let mut report = LoadReport::default();
         let mut values = self.values.clone();
         let mut unknown = BTreeMap::new();

@@ -91,7 +91,7 @@ impl RawFrame {
         Self::from_payload_v2(from, sequence, msg.id(), msg.payload_v2())
     }
 
-    fn from_payload_v2(from: Addr, sequence: u8, id: u32, payload: &[u8]) -> Self {
+    pub(crate) fn from_payload_v2(from: Addr, sequence: u8, id: u32, payload: &[u8]) -> Self {
         let mut bytes = [0u8; MAX_FRAME_LEN];
         let id_le = id.to_le_bytes();
         bytes[..V2_HEADER_LEN].copy_from_slice(&[

@@ -23,6 +23,7 @@
 
 pub mod endpoint;
 pub mod frame;
+pub mod fuzzing;
 pub mod router;
 pub mod signing;
 pub mod stats;

@@ -16,6 +16,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod format;
+pub mod fuzzing;
 pub mod geo;
 pub mod item;
 pub mod protocol;

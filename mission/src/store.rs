@@ -203,51 +203,7 @@ impl PlanStore {
             }
             Err(source) => return Err(StoreError::Io { path: p(), source }),
         };
-        let corrupt = |reason: String| StoreError::Corrupt { path: p(), reason };
-        let stored: StoredPlan =
-            serde_json::from_slice(&bytes).map_err(|e| corrupt(e.to_string()))?;
-        if stored.format != FORMAT {
-            return Err(corrupt(format!("format {:?}", stored.format)));
-        }
-        if stored.version > VERSION {
-            return Err(StoreError::Version {
-                path: p(),
-                found: stored.version,
-            });
-        }
-        if stored.mission_type != t.name() {
-            return Err(corrupt(format!("holds a {} plan", stored.mission_type)));
-        }
-        let mut items = Vec::with_capacity(stored.items.len());
-        for (i, s) in stored.items.iter().enumerate() {
-            if s.seq as usize != i {
-                return Err(corrupt(format!("item {i} has seq {}", s.seq)));
-            }
-            items.push(MissionItem {
-                seq: s.seq,
-                frame: s.frame,
-                command: s.command,
-                current: s.current,
-                autocontinue: s.autocontinue,
-                param1: s.params[0].0,
-                param2: s.params[1].0,
-                param3: s.params[2].0,
-                param4: s.params[3].0,
-                x: s.x,
-                y: s.y,
-                z: s.z.0,
-                mission_type: t,
-            });
-        }
-        let plan = MissionPlan::new(items);
-        let id = plan_id(t, &plan);
-        if id != stored.opaque_id {
-            return Err(corrupt(format!(
-                "content does not match its id ({id:#x} != {:#x})",
-                stored.opaque_id
-            )));
-        }
-        Ok(Some(plan))
+        decode(t, &bytes, &p()).map(Some)
     }
 
     /// Load every mission type; unreadable files become empty plans and are
@@ -263,6 +219,56 @@ impl PlanStore {
         }
         r
     }
+}
+
+/// The plan of type `t` in the bytes of a plan file ([`PlanStore::save`]'s);
+/// `path` names the file in errors.
+pub fn decode(t: MissionType, bytes: &[u8], path: &str) -> Result<MissionPlan, StoreError> {
+    let p = || path.to_string();
+    let corrupt = |reason: String| StoreError::Corrupt { path: p(), reason };
+    let stored: StoredPlan = serde_json::from_slice(bytes).map_err(|e| corrupt(e.to_string()))?;
+    if stored.format != FORMAT {
+        return Err(corrupt(format!("format {:?}", stored.format)));
+    }
+    if stored.version > VERSION {
+        return Err(StoreError::Version {
+            path: p(),
+            found: stored.version,
+        });
+    }
+    if stored.mission_type != t.name() {
+        return Err(corrupt(format!("holds a {} plan", stored.mission_type)));
+    }
+    let mut items = Vec::with_capacity(stored.items.len());
+    for (i, s) in stored.items.iter().enumerate() {
+        if s.seq as usize != i {
+            return Err(corrupt(format!("item {i} has seq {}", s.seq)));
+        }
+        items.push(MissionItem {
+            seq: s.seq,
+            frame: s.frame,
+            command: s.command,
+            current: s.current,
+            autocontinue: s.autocontinue,
+            param1: s.params[0].0,
+            param2: s.params[1].0,
+            param3: s.params[2].0,
+            param4: s.params[3].0,
+            x: s.x,
+            y: s.y,
+            z: s.z.0,
+            mission_type: t,
+        });
+    }
+    let plan = MissionPlan::new(items);
+    let id = plan_id(t, &plan);
+    if id != stored.opaque_id {
+        return Err(corrupt(format!(
+            "content does not match its id ({id:#x} != {:#x})",
+            stored.opaque_id
+        )));
+    }
+    Ok(plan)
 }
 
 #[cfg(test)]

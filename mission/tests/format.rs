@@ -303,3 +303,57 @@ fn bad_area_files_get_their_error() {
     .unwrap_err();
     assert!(e.to_string().contains("x,y"), "{e}");
 }
+
+// Found by fuzzing (fuzz/seeds/waypoints_file/regress-nan-home-altitude):
+// a home altitude of `nan` read from a waypoints file was written to a
+// .plan as `null`, which the .plan reader refuses. The writer now refuses it
+// with a clear error instead of writing a file that cannot be read back.
+#[test]
+fn a_home_that_is_not_a_position_is_refused_by_the_plan_writer() {
+    let p = waypoints::from_str("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t5\t05\t9.\tnan\t1\n").unwrap();
+    assert!(p.mission.items[0].z.is_nan());
+    let e = plan::to_string(&p).unwrap_err().to_string();
+    assert!(e.contains("home") && e.contains("not a position"), "{e}");
+}
+
+// Found by fuzzing (fuzz/seeds/plan_file/regress-empty-survey-polygon and
+// fuzz/seeds/geojson_file/regress-empty-ring): a Survey item with
+// `"polygon": []`, or a GeoJSON polygon whose ring is empty, was read as an
+// area with an empty ring, which the KML writer wrote and the KML reader
+// refuses. Both readers now refuse an empty ring, as the KML reader does;
+// a ring of one or two vertices is still left to the area validation,
+// which names its place.
+#[test]
+fn an_empty_area_ring_is_refused_by_every_reader() {
+    let text = std::fs::read_to_string(data("survey_qgc.plan")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let k = v["mission"]["items"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|i| i["complexItemType"] == "survey")
+        .unwrap();
+    v["mission"]["items"][k]["polygon"] = serde_json::json!([]);
+    let e = plan::from_str(&v.to_string()).unwrap_err().to_string();
+    assert!(e.contains("without its area"), "{e}");
+    let e = format::parse(
+        format::Format::GeoJson,
+        r#"{"type": "Polygon", "coordinates": [[]]}"#,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("empty ring"), "{e}");
+    let kml = "<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>\
+               </coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>";
+    assert!(format::parse(format::Format::Kml, kml).is_err());
+}
+
+// Found by fuzzing (fuzz/seeds/waypoints_file/regress-autocontinue-101): a
+// waypoints file with autocontinue 101 was taken as it was, and a .plan
+// (a boolean there) brought it back as 1. MAVLink's autocontinue is 0 or 1.
+#[test]
+fn a_waypoints_autocontinue_other_than_0_or_1_is_refused() {
+    let text = "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t57.05\t9.92\t0\t101\n";
+    let e = waypoints::from_str(text).unwrap_err().to_string();
+    assert!(e.contains("autocontinue"), "{e}");
+}

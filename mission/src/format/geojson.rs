@@ -112,6 +112,11 @@ fn ring(v: &Value, at: &str) -> Result<Vec<Geo>, FormatError> {
             }
         })
         .collect::<Result<_, _>>()?;
+    // An empty ring is no ring (KML has none to write); one with too few
+    // vertices is the area validation's to name, with its place.
+    if ring.is_empty() {
+        return Err(FormatError::schema(format!("{at}: an empty ring")));
+    }
     Ok(open_ring(ring))
 }
 

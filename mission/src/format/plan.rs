@@ -84,8 +84,14 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
                 }
                 if kind == "survey" {
                     if let Some(p) = obj.get("polygon") {
+                        let exterior = latlon_ring(p, &format!("{at}.polygon"))?;
+                        if exterior.is_empty() {
+                            return Err(FormatError::schema(format!(
+                                "{at}.polygon: a survey item without its area"
+                            )));
+                        }
                         survey_polygons.push(GeoPolygon {
-                            exterior: latlon_ring(p, &format!("{at}.polygon"))?,
+                            exterior,
                             holes: vec![],
                         });
                     }
@@ -135,11 +141,17 @@ pub fn to_string(p: &PlanFile) -> Result<String, FormatError> {
                     "mission item 0 must be the home position in a global frame",
                 ));
             }
-            [
+            let home = [
                 xy_to_f64(h.x, h.frame),
                 xy_to_f64(h.y, h.frame),
                 f32_to_json(h.z),
-            ]
+            ];
+            // The reader takes the home only as a position (a NaN altitude
+            // would be written as null): refuse here what it would refuse.
+            Geo::checked(home[0], home[1], home[2]).map_err(|e| {
+                FormatError::schema(format!("mission item 0 (home) is not a position: {e}"))
+            })?;
+            home
         }
         None => {
             let g = p

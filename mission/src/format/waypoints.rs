@@ -80,7 +80,7 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
             x: xy(8, "latitude")?,
             y: xy(9, "longitude")?,
             z: float(10, "altitude")? as f32,
-            autocontinue: int(11, "autocontinue", u8::MAX as u64)? as u8,
+            autocontinue: int(11, "autocontinue", 1)? as u8,
             mission_type: MissionType::Mission,
         });
     }
