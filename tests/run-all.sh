@@ -40,7 +40,7 @@ if cargo +nightly --version >/dev/null 2>&1; then
             echo "fuzz target $t failed: the input is in fuzz/artifacts/$t/"
             exit 1
         fi
-        echo "$t: $(grep -E '^#[0-9]+ +DONE' "$log" | sed 's/ \+/ /g')"
+        echo "$t: $(grep -E '^#[0-9]+[[:space:]]+DONE' "$log" | tr -s '[:space:]' ' ')"
     done
     rm -f "$log"
 else
