@@ -357,3 +357,33 @@ fn a_waypoints_autocontinue_other_than_0_or_1_is_refused() {
     let e = waypoints::from_str(text).unwrap_err().to_string();
     assert!(e.contains("autocontinue"), "{e}");
 }
+
+// Found by fuzzing (fuzz/seeds/kml_file/regress-empty-hole): an empty KML
+// innerBoundaryIs ring was kept as a hole, which the GeoJSON writer wrote
+// and its reader refuses.
+#[test]
+fn an_empty_kml_hole_is_refused() {
+    let kml = "<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>\
+               9.9,57.0,0 9.91,57.0,0 9.91,57.01,0</coordinates></LinearRing>\
+               </outerBoundaryIs><innerBoundaryIs><LinearRing><coordinates> \
+               </coordinates></LinearRing></innerBoundaryIs></Polygon></Placemark></kml>";
+    let e = format::parse(format::Format::Kml, kml)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("innerBoundaryIs"), "{e}");
+}
+
+// Found by fuzzing (fuzz/seeds/plan_file/regress-huge-circle): a fence
+// circle radius of 6.7e76 m is a finite number but not a float32 (the
+// item's param1): written back it became null, which the reader refuses.
+#[test]
+fn a_fence_radius_a_float32_cannot_hold_is_refused() {
+    let text = std::fs::read_to_string(data("survey_qgc.plan")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for r in [6.7e76, 1e-50] {
+        v["geoFence"]["circles"] = serde_json::json!([{"circle": {"center": [57.05, 9.92],
+            "radius": r}, "inclusion": true, "version": 1}]);
+        let e = plan::from_str(&v.to_string()).unwrap_err().to_string();
+        assert!(e.contains("radius"), "{e}");
+    }
+}

@@ -50,6 +50,11 @@ pub fn from_str(text: &str) -> Result<PlanFile, FormatError> {
                     if let Some(p) = current.as_mut() {
                         let ring = parse_coordinates(&coords)?;
                         let in_ = |tag: &[u8]| stack.iter().any(|s| s.as_slice() == tag);
+                        if ring.is_empty() && in_(b"innerBoundaryIs") {
+                            return Err(FormatError::schema(
+                                "KML innerBoundaryIs ring without coordinates",
+                            ));
+                        }
                         if in_(b"innerBoundaryIs") {
                             p.holes.push(ring);
                         } else if in_(b"outerBoundaryIs") {

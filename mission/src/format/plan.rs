@@ -379,7 +379,9 @@ fn read_fence(v: &Value) -> Result<MissionPlan, FormatError> {
             let radius = circle
                 .get("radius")
                 .and_then(Value::as_f64)
-                .filter(|r| *r > 0.0 && r.is_finite())
+                // Carried as a float32 (param1): one that becomes 0 or inf
+                // there could not be written back.
+                .filter(|r| *r as f32 > 0.0 && (*r as f32).is_finite())
                 .ok_or_else(|| {
                     FormatError::schema(format!("{at}: radius must be a positive number"))
                 })?;
