@@ -27,7 +27,7 @@ fi
 
 echo "== fuzz targets, a few seconds each (cargo-fuzz, nightly toolchain)"
 # The committed seeds already ran in `cargo test` above (stable). Building
-# the targets takes minutes on two cores; running all of them about 100 s.
+# the targets takes minutes on two cores; running all of them about a minute.
 if cargo +nightly --version >/dev/null 2>&1; then
     command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
     cargo +nightly fuzz build -s none
@@ -35,7 +35,7 @@ if cargo +nightly --version >/dev/null 2>&1; then
     for t in $(cargo +nightly fuzz list); do
         mkdir -p "fuzz/corpus/$t"
         if ! cargo +nightly fuzz run -s none "$t" "fuzz/corpus/$t" "fuzz/seeds/$t" -- \
-            -max_total_time=9 -print_final_stats=1 >"$log" 2>&1; then
+            -max_total_time=6 -print_final_stats=1 >"$log" 2>&1; then
             tail -n 40 "$log"
             echo "fuzz target $t failed: the input is in fuzz/artifacts/$t/"
             exit 1

@@ -748,7 +748,7 @@ def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run,
     """FORM_SHAPE 1 and 2 set from the ground station: echelon (offsets
     from the leader, each boat further back) and duckling (each boat on the
     boat ahead of it, which the coordinator names in its slot), at
-    --speedup 10; the error is on the truth against the slot point each
+    --speedup 16; the error is on the truth against the slot point each
     boat reports (Truth). Echelon sails the planner's 4-boat survey of a
     200 m x 140 m basin north of the start (three passes and the planner's
     turns, 665 m). Duckling sails two 150 m legs 40 m apart: a line astern
@@ -771,7 +771,7 @@ def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run,
         legs = [(30.0, centre_e), (180.0, centre_e), (180.0, centre_e + 40.0), (30.0, centre_e + 40.0)]
         items = [item(0, *HOME, frame=mav2.MAV_FRAME_GLOBAL)] + [
             item(k + 1, *offset(*HOME, n, e)) for k, (n, e) in enumerate(legs)]
-    s = sitl_run(ships=SHIPS, speedup="10")
+    s = sitl_run(ships=SHIPS, speedup="16")
     coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)])
     st = Station(speak(coord.connect(), fleet_dialect))
     truth = Truth(SHIPS, fleet_dialect, own_turns=True)
