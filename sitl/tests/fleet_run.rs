@@ -45,7 +45,8 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         .iter()
         .map(|b| b.endpoint().local_udp_addr().unwrap())
         .collect();
-    // 2.5 s of sim time: heartbeats at t = 0.01, 1, 2 and SIM_STATE at 5 Hz.
+    // 2.5 s of sim time: heartbeats at t = 0.01, 1, 2 and GLOBAL_POSITION_INT
+    // at 4 Hz, each followed by SIM_STATE.
     for _ in 0..250 {
         fleet.step();
         tokio::task::yield_now().await;
@@ -55,6 +56,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
 
     let mut heartbeats = [0usize; 3];
     let mut sim_states = [0usize; 3];
+    let mut last_id = [u32::MAX; 3];
     let mut buf = vec![0u8; 65536];
     while let Ok(Ok((n, from))) =
         tokio::time::timeout(Duration::from_millis(300), gcs.recv_from(&mut buf)).await
@@ -67,6 +69,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         d.push(&buf[..n]);
         let f = d.next_frame().expect("one frame").expect("valid");
         assert_eq!(usize::from(f.sender().system_id), i + 1);
+        let previous = std::mem::replace(&mut last_id[i], f.message_id());
         match f.decode().unwrap() {
             MavMessage::HEARTBEAT(h) => {
                 assert_eq!(h.mavtype, MavType::MAV_TYPE_SURFACE_BOAT);
@@ -80,6 +83,11 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
                 heartbeats[i] += 1;
             }
             MavMessage::SIM_STATE(s) => {
+                // The truth at the instant of the estimate before it.
+                assert_eq!(
+                    previous, 33,
+                    "boat {i}: SIM_STATE after GLOBAL_POSITION_INT"
+                );
                 // Boats start 5 m apart along the row, east of home.
                 let east_m = (f64::from(s.lon_int) * 1e-7 - 9.92).to_radians()
                     * 6_378_137.0
@@ -94,7 +102,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         }
     }
     assert_eq!(heartbeats, [3, 3, 3]);
-    assert_eq!(sim_states, [13, 13, 13]);
+    assert_eq!(sim_states, [11, 11, 11]);
     for sysid in 1..=3 {
         let tlog = dir.join("tlog").join(format!("sys{sysid:03}-0001.tlog"));
         let (records, bad) = fleet_link::tlog::read_tlog(&tlog).unwrap();
