@@ -187,11 +187,12 @@ def test_tlog_of_a_run_reads_in_pymavlink_with_the_right_counts(tmp_path):
     assert s.proc.wait(timeout=60) == 0, s.log()
     tlog = s.tlog()
     records = read_tlog_raw(tlog)
-    # 20 s of sim time: heartbeats at 1 Hz from the first step, SIM_STATE at 5 Hz.
+    # 20 s of sim time: heartbeats at 1 Hz from the first step, SIM_STATE
+    # after each GLOBAL_POSITION_INT (4 Hz).
     heartbeats = [r for r in records if r[1] == 0]
     sim_states = [r for r in records if r[1] == 108]
     assert len(heartbeats) == 21
-    assert len(sim_states) == 101
+    assert len(sim_states) == 81
     now_us = time.time() * 1e6
     assert all(abs(now_us - r[0]) < 600e6 for r in records), "wall-clock timestamps"
     assert all(a[0] <= b[0] for a, b in zip(records, records[1:]))
