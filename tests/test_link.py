@@ -205,7 +205,7 @@ def test_tlog_of_a_run_reads_in_pymavlink_with_the_right_counts(tmp_path):
             break
         counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
     assert counts.get("HEARTBEAT") == 21
-    assert counts.get("SIM_STATE") == 101
+    assert counts.get("SIM_STATE") == 81
     assert sum(counts.values()) == len(records)
 
     dump = subprocess.run(
