@@ -5,6 +5,7 @@
 //! - [`protocol`]: the MAVLink mission protocol, vehicle and client sides, sans-IO.
 //! - [`atomic`]: files written whole or not at all; unreadable ones kept aside.
 //! - [`store`]: atomic, content-checked persistence of accepted plans.
+//! - [`sounding`]: echosounder readings with position and attitude, their CSV log.
 //! - [`format`]: `.plan`, `.waypoints`, GeoJSON, KML and SVG files.
 //! - [`survey`]: from an area to a lawnmower path with feasible turns, for one
 //!   boat or a formation.
@@ -20,5 +21,6 @@ pub mod fuzzing;
 pub mod geo;
 pub mod item;
 pub mod protocol;
+pub mod sounding;
 pub mod store;
 pub mod survey;
