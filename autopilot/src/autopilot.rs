@@ -61,6 +61,9 @@ pub enum AutopilotEvent {
     MissionCurrent(u16),
     MissionFinished,
     ModeChanged(Mode),
+    /// An echosounder ping arrived: a sounding (WATER_DEPTH) goes out now,
+    /// one per ping, so that the log of what the boat sent holds every one.
+    Sounding,
     Text {
         severity: Severity,
         text: String,
@@ -195,7 +198,10 @@ impl Autopilot {
     pub fn handle_measurement(&mut self, m: &Measurement) {
         match m {
             Measurement::Battery(b) => self.battery = Some(*b),
-            Measurement::Depth(d) => self.depth = Some(*d),
+            Measurement::Depth(d) => {
+                self.depth = Some(*d);
+                self.events.push_back(AutopilotEvent::Sounding);
+            }
             Measurement::Gps(g) => self.gps = Some(*g),
             Measurement::Imu(_) => {}
         }
@@ -295,7 +301,15 @@ impl Autopilot {
                     self.tracking = true;
                 }
                 let g = self.guidance.step(dt, &state, &target);
-                let a = self.control.step(dt, &state, g.heading, g.speed);
+                // FOLLOW's demand went through the formation's barrier
+                // already; every other mode keeps clear of the boats heard.
+                let (heading, speed) = match self.frame {
+                    Some(frame) if self.mode.mode() != Mode::Follow => self
+                        .formation
+                        .keep_clear(now, &frame, state.pos, state.psi, g.heading, g.speed),
+                    _ => (g.heading, g.speed),
+                };
+                let a = self.control.step(dt, &state, heading, speed);
                 self.nav_ctl = NavControllerState {
                     desired_heading: self.control.heading_reference(),
                     guidance_heading: g.heading,

@@ -264,6 +264,20 @@ fn barrier(
     (v, cap_along(heading, &s.constraints))
 }
 
+/// The barrier alone, for a boat sailing on its own (not in a formation):
+/// the velocity nearest to `v` that keeps clear of every repulsor, and
+/// the speed cap along `heading` (see [`follow`] for the rule).
+pub fn keep_clear(
+    cfg: &LawConfig,
+    p: Vector2<f64>,
+    heading: f64,
+    v: Vector2<f64>,
+    repulsors: &[Repulsor],
+    scratch: &mut Scratch,
+) -> (Vector2<f64>, f64) {
+    barrier(cfg, p, heading, v, repulsors, scratch)
+}
+
 /// The desired velocity now; `scratch` holds the field's and the
 /// barrier's circles (kept for the caller to read, and reused).
 pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> LawOutput {

@@ -43,6 +43,14 @@ pub use neighbours::{NeighbourRules, Neighbours, PeerReport, ReportKind};
 pub use virtual_leader::{VirtualLeader, VlConfig};
 
 use field::{Circle, Member, Repulsor};
+
+/// A boat sailing on its own looks this far ahead for boats to give way
+/// to, m.
+pub const GIVE_WAY_LOOK_M: f64 = 20.0;
+/// ...within this cosine of its course (about 25 degrees either side)...
+const GIVE_WAY_COS: f64 = 0.9;
+/// ...and alters course this much to starboard, rad (20 degrees).
+pub const GIVE_WAY_TURN_RAD: f64 = 0.35;
 use trail::Trail;
 
 /// Parameters of the formation layer (the seed's field and the rules for
@@ -337,6 +345,70 @@ impl Formation {
             .then(|| (n.motion(frame).extrapolate(now, timeout_s), n.best_kind))
     }
 
+    /// Collision avoidance for a boat sailing on its own (AUTO, GUIDED,
+    /// RTL, LOITER): the course and speed guidance asks for, kept clear of
+    /// every boat heard by the same braking barrier as in a formation.
+    /// Before that, a boat ahead within [`GIVE_WAY_LOOK_M`] that it closes
+    /// on makes it alter course [`GIVE_WAY_TURN_RAD`] to starboard (COLREG
+    /// rule 14): two boats meeting head-on on one line pass port to port
+    /// instead of stopping nose to nose. Returns (course, speed).
+    pub fn keep_clear(
+        &mut self,
+        now: f64,
+        frame: &LocalFrame,
+        p: Vector2<f64>,
+        heading: f64,
+        course: f64,
+        speed: f64,
+    ) -> (f64, f64) {
+        let cfg = self.config;
+        self.repulsors.clear();
+        for n in self.neighbours.iter() {
+            // A virtual leader is nothing to collide with.
+            if n.best_kind == ReportKind::VirtualLeader {
+                continue;
+            }
+            let seen = cfg.rules.see(n, frame, now);
+            if (seen.pos - p).norm() <= GIVE_WAY_LOOK_M + cfg.gains.r_min {
+                self.repulsors.push(seen.repulsor);
+            }
+        }
+        if self.repulsors.is_empty() {
+            return (course, speed);
+        }
+        let dir = Vector2::new(course.cos(), course.sin());
+        let mut course_now = course;
+        for r in &self.repulsors {
+            let rel = r.pos - p;
+            let d = rel.norm();
+            if d < 1e-6 || d > GIVE_WAY_LOOK_M {
+                continue;
+            }
+            let closing = (speed * dir - r.vel).dot(&(rel / d));
+            if rel.dot(&dir) / d >= GIVE_WAY_COS && closing > 0.1 {
+                course_now = course + GIVE_WAY_TURN_RAD;
+                break;
+            }
+        }
+        let v = speed * Vector2::new(course_now.cos(), course_now.sin());
+        // A boat on its own turns where guidance tells it, and may be in a
+        // turn as it meets another: it counts on half the formation's
+        // braking, so that it slows earlier.
+        let law_cfg = LawConfig {
+            pos_p: 0.0,
+            speed_max: cfg.speed_max,
+            brake_m_s2: 0.5 * cfg.brake_m_s2,
+            gains: cfg.gains,
+        };
+        let (kept, cap) =
+            law::keep_clear(&law_cfg, p, heading, v, &self.repulsors, &mut self.scratch);
+        let s = kept.norm();
+        if s < 0.05 {
+            return (course_now, 0.0);
+        }
+        (kept.y.atan2(kept.x), s.min(cap))
+    }
+
     /// One step of the law for a boat at `p` moving at `v` (over ground)
     /// and heading `heading` (rad), keeping `offset` from `leader` (system
     /// `leader_system`) by `strategy`.
@@ -544,6 +616,68 @@ mod tests {
             offset_frame: OffsetFrame::Heading,
             leader_system: 100,
         }
+    }
+
+    fn moving(frame: &LocalFrame, id: u8, n: f64, e: f64, vel: [f64; 2]) -> PeerReport {
+        PeerReport {
+            vel_ne: vel,
+            heading: Some(vel[1].atan2(vel[0])),
+            ..report(frame, id, ReportKind::GlobalPosition, n, e)
+        }
+    }
+
+    #[test]
+    fn a_boat_on_its_own_meeting_another_head_on_alters_to_starboard() {
+        let frame = LocalFrame::new(HOME);
+        let mut f = formation();
+        let p = Vector2::zeros();
+        // Nobody near: the demand is left alone.
+        f.heard(0.0, &moving(&frame, 2, 60.0, 0.0, [-1.5, 0.0]));
+        assert_eq!(f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
+        // Head-on on its line, 15 m ahead and closing at 3 m/s, far more
+        // than it could brake from: it turns away, to starboard
+        // (clockwise), never to port.
+        f.heard(0.0, &moving(&frame, 2, 15.0, 0.0, [-1.5, 0.0]));
+        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        assert!(
+            course > 0.2 && course < std::f64::consts::PI,
+            "course {course}"
+        );
+        assert!(speed <= 1.5 + 1e-9, "speed {speed}");
+        // Further off, closing slowly: only the starboard alteration.
+        f.heard(0.0, &moving(&frame, 2, 19.0, 0.0, [-0.05, 0.0]));
+        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 0.3);
+        assert!((course - GIVE_WAY_TURN_RAD).abs() < 1e-9, "course {course}");
+        assert!((speed - 0.3).abs() < 1e-9, "speed {speed}");
+        // One abeam and moving the same way is no reason to turn.
+        f.heard(0.0, &moving(&frame, 2, 0.0, 8.0, [1.5, 0.0]));
+        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        assert!(
+            course.abs() < 1e-9 && (speed - 1.5).abs() < 1e-9,
+            "{course} {speed}"
+        );
+    }
+
+    #[test]
+    fn a_boat_on_its_own_does_not_close_on_a_boat_stopped_just_ahead() {
+        let frame = LocalFrame::new(HOME);
+        let mut f = formation();
+        let p = Vector2::zeros();
+        // 5 m dead ahead, stopped: inside the radius plus the margin.
+        f.heard(0.0, &moving(&frame, 2, 5.0, 0.0, [0.0, 0.0]));
+        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        let closing = speed * course.cos();
+        assert!(
+            closing <= 1e-6,
+            "closes at {closing} m/s (course {course}, speed {speed})"
+        );
+        // A virtual leader there is nothing to keep clear of.
+        let mut f = formation();
+        f.heard(
+            0.0,
+            &report(&frame, 100, ReportKind::VirtualLeader, 5.0, 0.0),
+        );
+        assert_eq!(f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
     }
 
     #[test]

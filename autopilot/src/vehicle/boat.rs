@@ -291,6 +291,9 @@ impl VehicleBackend for Autopilot {
                 AutopilotEvent::FenceBreached => {
                     return Some(BackendEvent::SendNow(super::telemetry::id::FENCE_STATUS))
                 }
+                AutopilotEvent::Sounding => {
+                    return Some(BackendEvent::SendNow(super::telemetry::id::WATER_DEPTH))
+                }
                 // Told by the autopilot's own text ("Mission complete"), or
                 // carried by HEARTBEAT and MISSION_CURRENT.
                 AutopilotEvent::MissionFinished

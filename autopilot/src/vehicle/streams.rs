@@ -86,7 +86,6 @@ pub const STREAMED: &[(u32, Group)] = &[
     (id::BATTERY_STATUS, Group::Extra3),
     (id::SYSTEM_TIME, Group::Extra3),
     (id::DISTANCE_SENSOR, Group::Extra3),
-    (id::WATER_DEPTH, Group::Extra3),
     (id::EKF_STATUS_REPORT, Group::Extra3),
 ];
 
@@ -96,7 +95,7 @@ pub const PARAMS: &[ParamDef] = &[
     ParamDef::real("SR0_POSITION", "Hz", 0.0, 50.0, 4.0, "rate of GLOBAL_POSITION_INT"),
     ParamDef::real("SR0_EXTRA1", "Hz", 0.0, 50.0, 4.0, "rate of ATTITUDE"),
     ParamDef::real("SR0_EXTRA2", "Hz", 0.0, 50.0, 4.0, "rate of VFR_HUD"),
-    ParamDef::real("SR0_EXTRA3", "Hz", 0.0, 50.0, 1.0, "rate of BATTERY_STATUS, SYSTEM_TIME, DISTANCE_SENSOR, WATER_DEPTH, EKF_STATUS_REPORT"),
+    ParamDef::real("SR0_EXTRA3", "Hz", 0.0, 50.0, 1.0, "rate of BATTERY_STATUS, SYSTEM_TIME, DISTANCE_SENSOR, EKF_STATUS_REPORT (WATER_DEPTH goes out once per echosounder ping)"),
 ];
 
 /// A rate parameter's value, or its declared default when the backend's

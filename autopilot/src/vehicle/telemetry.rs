@@ -520,6 +520,8 @@ pub fn water_depth(s: &VehicleSnapshot, cx: &Context) -> Option<MavMessage> {
         distance: d.sample.depth_m.unwrap_or(0.0) as f32,
         temperature: 0.0,
         id: 0,
-        healthy: u8::from(d.sample.depth_m.is_some()),
+        // An echo from the bottom at a position the navigation trusts: a
+        // sounding a chart can use.
+        healthy: u8::from(d.sample.depth_m.is_some() && p.is_some()),
     }))
 }

@@ -465,7 +465,6 @@ fn every_minimal_and_expected_message_arrives_within_5_s() {
         id::EXTENDED_SYS_STATE,
         id::SYSTEM_TIME,
         id::DISTANCE_SENSOR,
-        id::WATER_DEPTH,
         253, // STATUSTEXT
     ] {
         assert!(s.count(msg_id) > 0, "message {msg_id} missing");
@@ -513,6 +512,17 @@ fn echosounder_as_distance_sensor_down_and_water_depth() {
     let mut s = Sim::new();
     s.v.backend_mut().gps_acquired();
     s.run_until(0.5);
+    assert_eq!(
+        s.count(id::WATER_DEPTH),
+        0,
+        "WATER_DEPTH is not a stream: it goes out once per ping"
+    );
+    // A ping: the backend asks for its sounding to go out now.
+    s.v.backend_mut()
+        .events
+        .push_back(BackendEvent::SendNow(id::WATER_DEPTH));
+    s.run_until(0.6);
+    assert_eq!(s.count(id::WATER_DEPTH), 1);
     let d = s
         .sent
         .iter()
