@@ -21,6 +21,9 @@
 //!   outer boat, and is broadcast at [`LEADER_HZ`] (FLEET_VIRTUAL_LEADER).
 //!   MISSION_CURRENT, MISSION_ITEM_REACHED and "Reached waypoint #N" follow
 //!   the leader; at the end "Mission complete" and the fleet goes to HOLD.
+//!   A boat seen in HOLD after that is released: no command goes to it
+//!   until the next AUTO, RTL or disarm, so that it can sail passes of its
+//!   own (a survey's perimeter) in AUTO with a plan of its own.
 //! - HOLD, RTL: the leader stops where it is, every boat of the fleet is
 //!   put in that mode; AUTO again resumes (the leader waits for the
 //!   formation first). Disarm disarms every boat of the fleet.
@@ -180,6 +183,8 @@ pub struct Fleet {
     /// The fleet in slot order, as formed at AUTO.
     roster: Vec<u8>,
     lost: BTreeSet<u8>,
+    /// Boats seen in HOLD after the end of the plan: left to the operator.
+    released: BTreeSet<u8>,
     assignments: Vec<SlotAssignment>,
     formation_id: u8,
     /// The boats must be disarmed (the operator disarmed the coordinator).
@@ -210,6 +215,7 @@ impl Fleet {
             speeds: Vec::new(),
             roster: Vec::new(),
             lost: BTreeSet::new(),
+            released: BTreeSet::new(),
             assignments: Vec::new(),
             formation_id: 0,
             disarm_fleet: false,
@@ -236,6 +242,26 @@ impl Fleet {
 
     pub fn leader(&self) -> Option<&VirtualLeader> {
         self.leader.as_ref()
+    }
+
+    /// The leader reached the end of the plan ("Mission complete"; until
+    /// the next AUTO).
+    pub fn plan_finished(&self) -> bool {
+        self.finished
+    }
+
+    pub fn is_armed(&self) -> bool {
+        self.armed
+    }
+
+    /// The coordinator's mode (Rover's numbers).
+    pub fn mode(&self) -> u32 {
+        self.mode
+    }
+
+    /// The mission item the leader sails to.
+    pub fn current_seq(&self) -> u16 {
+        self.current_seq
     }
 
     fn text(&mut self, severity: Severity, text: impl Into<String>) {
@@ -349,6 +375,7 @@ impl Fleet {
         }
         self.roster = members;
         self.lost.clear();
+        self.released.clear();
         self.formation_id = self.formation_id.wrapping_add(1).max(1);
         self.replan_slots();
         let spd = speeds
@@ -485,12 +512,18 @@ impl Fleet {
             return;
         };
         let mut all_disarmed = true;
+        // At the end of the plan each boat is put in HOLD once, then left
+        // alone (until the next AUTO, RTL or disarm).
+        let releasing = self.finished && mode == modes::HOLD && arm;
         for a in self.assignments.clone() {
             let id = a.target_system;
             let Some(b) = self.boats.get(&id).cloned() else {
                 continue;
             };
             all_disarmed &= !b.armed;
+            if releasing && self.released.contains(&id) {
+                continue;
+            }
             let due = now - b.commanded_t >= COMMAND_RETRY_S;
             let sent = match (arm, mode) {
                 (false, _) if b.armed && due => {
@@ -700,6 +733,8 @@ impl VehicleBackend for Fleet {
                 }
                 self.mode = custom_mode;
                 self.next_round_t = self.fleet_time();
+                // The operator's mode: every boat of the fleet again.
+                self.released.clear();
                 Ok(())
             }
             _ => Err(Refusal::new(
@@ -834,6 +869,10 @@ impl VehicleBackend for Fleet {
                 .base_mode
                 .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
             b.mode = h.custom_mode;
+            let (armed, mode) = (b.armed, b.mode);
+            if self.finished && self.mode == modes::HOLD && (mode == modes::HOLD || !armed) {
+                self.released.insert(id);
+            }
         }
         if !self.boats.contains_key(&id) {
             return;

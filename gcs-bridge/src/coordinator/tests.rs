@@ -319,3 +319,61 @@ fn a_plan_whose_waypoints_all_lie_where_the_fleet_is_is_refused_not_a_panic() {
     assert!(e.reason.starts_with("AUTO:"), "{e:?}");
     assert!(f.leader().is_none());
 }
+
+#[test]
+fn after_the_end_of_the_plan_a_boat_seen_in_hold_is_left_to_sail_on_its_own() {
+    let mut f = Fleet::new(250);
+    for id in 1..=2u8 {
+        hear(
+            &mut f,
+            id,
+            10.0,
+            at(0.0, 5.0 * f64::from(id)),
+            false,
+            modes::HOLD,
+        );
+    }
+    f.set_mission(plan());
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    f.arm(0.0, false).unwrap();
+    // The leader at the end of the plan (as `step_leader` leaves it).
+    f.finished = true;
+    f.mode = modes::HOLD;
+    let holds = |out: &[MavMessage], boat: u8| {
+        out.iter()
+            .filter(|m| {
+                matches!(m, MavMessage::COMMAND_LONG(c)
+                if c.target_system == boat && c.command == MavCmd::MAV_CMD_DO_SET_MODE
+                    && c.param2 == modes::HOLD as f32)
+            })
+            .count()
+    };
+    // Boat 1 still in FOLLOW is put in HOLD; boat 2 is in HOLD already.
+    hear(&mut f, 1, 12.0, at(0.0, 5.0), true, modes::FOLLOW);
+    hear(&mut f, 2, 12.0, at(0.0, 10.0), true, modes::HOLD);
+    let out = sent(&mut f);
+    assert_eq!((holds(&out, 1), holds(&out, 2)), (1, 0));
+    // Both then sail plans of their own in AUTO: nobody pulls them back.
+    let mut t = 12.0;
+    hear(&mut f, 1, t, at(0.0, 5.0), true, modes::HOLD);
+    for _ in 0..10 {
+        t += 1.0;
+        hear(&mut f, 1, t, at(0.0, 5.0), true, modes::AUTO);
+        hear(&mut f, 2, t, at(0.0, 10.0), true, modes::AUTO);
+        let out = sent(&mut f);
+        assert_eq!((holds(&out, 1), holds(&out, 2)), (0, 0), "at {t} s");
+    }
+    // RTL of the coordinator takes them all again.
+    VehicleBackend::set_mode(&mut f, 0.0, modes::RTL).unwrap();
+    t += 2.5;
+    hear(&mut f, 1, t, at(0.0, 5.0), true, modes::AUTO);
+    hear(&mut f, 2, t, at(0.0, 10.0), true, modes::AUTO);
+    let rtl = sent(&mut f)
+        .iter()
+        .filter(|m| {
+            matches!(m, MavMessage::COMMAND_LONG(c)
+            if c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == modes::RTL as f32)
+        })
+        .count();
+    assert_eq!(rtl, 2);
+}
