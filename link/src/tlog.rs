@@ -13,6 +13,12 @@ use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
 /// number already there: one file per start, so that a restart never
 /// truncates the log of the run before it (the one that crashed).
 pub fn next_path(dir: &Path, stem: &str) -> PathBuf {
+    next_numbered(dir, stem, ".tlog")
+}
+
+/// [`next_path`] for a log of another kind: `DIR/STEM-NNNN{suffix}`
+/// (e.g. `.soundings.csv`).
+pub fn next_numbered(dir: &Path, stem: &str, suffix: &str) -> PathBuf {
     let prefix = format!("{stem}-");
     let last = std::fs::read_dir(dir)
         .into_iter()
@@ -21,13 +27,13 @@ pub fn next_path(dir: &Path, stem: &str) -> PathBuf {
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
             name.strip_prefix(&prefix)?
-                .strip_suffix(".tlog")?
+                .strip_suffix(suffix)?
                 .parse::<u32>()
                 .ok()
         })
         .max()
         .unwrap_or(0);
-    dir.join(format!("{stem}-{:04}.tlog", last + 1))
+    dir.join(format!("{stem}-{:04}{suffix}", last + 1))
 }
 
 /// Appends records to a tlog file, buffered, up to a size cap.

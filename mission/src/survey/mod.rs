@@ -39,7 +39,7 @@ pub mod validate;
 use crate::format::layers::Layers;
 use crate::format::{fence_from_area, PlanFile};
 use crate::geo::{Geo, LocalFrame};
-use crate::item::{cmd, MissionItem};
+use crate::item::{cmd, MissionItem, MissionPlan};
 use area::{to_geo, Area, AreaError, GeoArea, P2};
 use path::{Path, Role};
 pub use planner::{Angle, NarrowTurns, Params, Plan, PlanError, Speeds, TurnMode};
@@ -167,6 +167,27 @@ impl Survey {
             .boat_paths()
             .iter()
             .map(|p| self.file_for(p, home, chord_tol_m))
+            .collect()
+    }
+
+    /// Per boat of a formation, the plan of what it sails on its own after
+    /// the formation's passes (perimeter passes, pieces of run line the
+    /// formation could not reach), home first; `None` for a boat with
+    /// nothing of its own. A coordinator sails the formation's plan; each
+    /// boat then sails this one in AUTO.
+    pub fn own_plans(&self, home: Option<Geo>, chord_tol_m: f64) -> Vec<Option<MissionPlan>> {
+        let shared = self.plan.leader.pieces.len();
+        self.plan
+            .boats
+            .iter()
+            .map(|b| {
+                let own = Path {
+                    pieces: b.pieces.get(shared..)?.to_vec(),
+                };
+                let start = own.start()?;
+                let home = home.unwrap_or_else(|| self.geo(start.p));
+                Some(PlanFile::with_home(home, self.items_for(&own, chord_tol_m)))
+            })
             .collect()
     }
 
