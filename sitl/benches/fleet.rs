@@ -85,6 +85,9 @@ fn run_fleet(rt: &tokio::runtime::Runtime, boats: usize, sim_s: f64, dir: &Path)
         state_dir: dir.join(format!("state-{boats}")),
         tlog_dir: None,
         tlog_max_bytes: u64::MAX,
+        sounding_dir: None,
+        seabed_origin: None,
+        seabed: None,
         wake: None,
     };
     rt.block_on(async {

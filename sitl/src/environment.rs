@@ -96,6 +96,10 @@ pub struct EnvironmentConfig {
     pub sea_state: SeaState,
     /// The bottom, shared between boats (a grid can be large).
     pub seabed: Arc<Seabed>,
+    /// Where the seabed's own origin lies in the boat's local frame
+    /// (north, east), m: a fleet's boats share one frame, and a survey
+    /// puts the seabed under its area rather than under the start.
+    pub seabed_origin_ned: [f64; 2],
 }
 
 impl EnvironmentConfig {
@@ -116,6 +120,7 @@ impl EnvironmentConfig {
             },
             sea_state: SeaState::CALM,
             seabed: Arc::new(Seabed::harbour()),
+            seabed_origin_ned: [0.0; 2],
         }
     }
 
@@ -305,7 +310,8 @@ impl Environment {
 
     /// Water depth below the surface at a local position, m.
     pub fn water_depth(&self, north: f64, east: f64) -> f64 {
-        self.cfg.seabed.depth_at(north, east)
+        let [n0, e0] = self.cfg.seabed_origin_ned;
+        self.cfg.seabed.depth_at(north - n0, east - e0)
     }
 }
 

@@ -33,6 +33,7 @@ use fleet_link::{
     Signing, Transport,
 };
 use mission::geo::{Geo, LocalFrame, Ned};
+use mission::sounding::{Sounding, SoundingWriter};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tokio::sync::Notify;
@@ -197,6 +198,16 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
     /// Each tlog stops at this many bytes.
     pub tlog_max_bytes: u64,
+    /// Directory for the boats' sounding logs (every WATER_DEPTH a boat
+    /// sends, as CSV: [`mission::sounding`]), one new file per boat and
+    /// start (`sys001-0001.soundings.csv`, numbered as its tlog when both
+    /// share a directory); `None`: none.
+    pub sounding_dir: Option<PathBuf>,
+    /// Where the seabed's origin lies (the built-in harbour's centre);
+    /// `None`: the fleet's home.
+    pub seabed_origin: Option<Geo>,
+    /// The true bottom every boat sounds; `None`: the built-in harbour.
+    pub seabed: Option<Arc<crate::seabed::Seabed>>,
     /// Notified whenever a frame reaches any boat (the runner waits on it).
     pub wake: Option<Arc<Notify>>,
 }
@@ -225,6 +236,12 @@ impl Default for BusConfig {
 /// The link the local bus delivers on: no endpoint link has this id, so
 /// nothing is ever answered onto the bus (it carries broadcasts only).
 const BUS_LINK: LinkId = LinkId::MAX;
+
+/// Links at and above this id are in-process (a coordinator or a ground
+/// station of the same process, [`Boat::deliver_local`]): what a boat
+/// answers on them waits in [`Boat::take_local`] instead of a socket.
+/// Endpoint links count up from 1 and never reach them.
+pub const LOCAL_LINKS: LinkId = LinkId::MAX - 16;
 
 /// Whether another boat acts on `msg`: the bus carries only these.
 fn for_the_bus(msg: &MavMessage) -> bool {
@@ -257,6 +274,13 @@ pub struct Boat {
     signing_stored: Option<StoredSigning>,
     /// A failure to save the signing bound was told already.
     signing_save_warned: bool,
+    /// Every sounding the boat sends, as CSV.
+    soundings: Option<SoundingWriter>,
+    tlog_path: Option<PathBuf>,
+    /// With a listener in process: every message the boat broadcast, and
+    /// its answers on [`LOCAL_LINKS`].
+    tap: bool,
+    local_out: Vec<(Option<LinkId>, MavMessage)>,
 }
 
 impl Boat {
@@ -275,20 +299,47 @@ impl Boat {
                 state_dir.display()
             );
         }
+        let stem = format!("sys{sysid:03}");
         let tlog = config
             .tlog_dir
             .as_ref()
-            .map(|d| fleet_link::tlog::next_path(d, &format!("sys{sysid:03}")));
-        let mut endpoint_config = config.ports.endpoint(i, tlog)?;
+            .map(|d| fleet_link::tlog::next_path(d, &stem));
+        let soundings = match (&config.sounding_dir, &tlog) {
+            (Some(d), Some(t)) if Some(d) == config.tlog_dir.as_ref() => {
+                Some(t.with_extension("soundings.csv"))
+            }
+            (Some(d), _) => Some(fleet_link::tlog::next_numbered(d, &stem, ".soundings.csv")),
+            (None, _) => None,
+        };
+        let soundings = match soundings {
+            Some(path) => Some(
+                SoundingWriter::create(&path)
+                    .with_context(|| format!("boat {sysid}: sounding log {}", path.display()))?,
+            ),
+            None => None,
+        };
+        let mut endpoint_config = config.ports.endpoint(i, tlog.clone())?;
         endpoint_config.tlog_max_bytes = config.tlog_max_bytes;
         endpoint_config.wake = config.wake.clone();
         let endpoint = Endpoint::open(endpoint_config)
             .await
             .with_context(|| format!("boat {sysid}"))?;
-        let mut sim_config =
-            SimConfig::aauship(start_position(config.home, i), boat_seed(config.seed, i));
+        // Every boat of the fleet lives in one local frame (the fleet's
+        // home), so that they sail over one seabed.
+        let frame = LocalFrame::new(config.home);
+        let start = frame.to_ned(start_position(config.home, i));
+        let mut sim_config = SimConfig::aauship(config.home, boat_seed(config.seed, i));
         sim_config.dt = SIM_DT;
+        sim_config.initial.x = start.north;
+        sim_config.initial.y = start.east;
         sim_config.initial.psi = config.heading_rad;
+        if let Some(seabed) = &config.seabed {
+            sim_config.environment.seabed = seabed.clone();
+        }
+        if let Some(origin) = config.seabed_origin {
+            let o = frame.to_ned(origin);
+            sim_config.environment.seabed_origin_ned = [o.north, o.east];
+        }
         let sim = SimBoat::new(sim_config).map_err(|e| anyhow::anyhow!("boat {sysid}: {e}"))?;
         // Parameters and plans of the last run; SYSID_THISMAV is the fleet's.
         let mut storage = BoatStorage::new(&state_dir).with_params([crate::sim_params::PARAMS]);
@@ -322,6 +373,10 @@ impl Boat {
             bus_out: Vec::new(),
             signing_stored,
             signing_save_warned: false,
+            soundings,
+            tlog_path: tlog,
+            tap: false,
+            local_out: Vec::new(),
         };
         boat.keep_signing_bound();
         Ok(boat)
@@ -459,6 +514,12 @@ impl Boat {
             match out.to {
                 None => {
                     let typed = out.msg.typed();
+                    if let Some(MavMessage::WATER_DEPTH(w)) = typed {
+                        self.log_sounding(w);
+                    }
+                    if let (true, Some(m)) = (self.tap, typed) {
+                        self.local_out.push((None, m.clone()));
+                    }
                     if let Some(m) = typed.filter(|m| for_the_bus(m)) {
                         self.bus_out.push(m.clone());
                     }
@@ -468,6 +529,11 @@ impl Boat {
                     // it, and so with its `time_boot_ms`.
                     if matches!(typed, Some(MavMessage::GLOBAL_POSITION_INT(_))) {
                         self.endpoint.send(&sim_state(self.sim.truth()));
+                    }
+                }
+                Some(to) if to.link >= LOCAL_LINKS && to.link != BUS_LINK => {
+                    if let Some(m) = out.msg.typed() {
+                        self.local_out.push((Some(to.link), m.clone()));
                     }
                 }
                 Some(to) => self.endpoint.send_to(to.link, &out.msg),
@@ -529,9 +595,69 @@ impl Boat {
         }
     }
 
+    /// Keeps what the boat broadcasts and answers on [`LOCAL_LINKS`] for
+    /// [`Boat::take_local`] (a listener in the same process).
+    pub fn set_tap(&mut self, on: bool) {
+        self.tap = on;
+        self.local_out.clear();
+    }
+
+    /// A message from a listener in process, as if it came on `from.link`
+    /// (one of [`LOCAL_LINKS`]), at the boat's current time.
+    pub fn deliver_local(&mut self, from: Origin, msg: &MavMessage) {
+        let now = self.sim.time();
+        self.vehicle.handle(now, from, msg);
+    }
+
+    /// What the boat sent since the last call: broadcasts (`None`) and
+    /// answers on a local link.
+    pub fn take_local(&mut self, out: &mut Vec<(Option<LinkId>, MavMessage)>) {
+        out.append(&mut self.local_out);
+    }
+
+    /// Writes a sounding the boat sent to its log; a log that fails is
+    /// closed and told once.
+    fn log_sounding(&mut self, w: &fleet_link::dialect::WATER_DEPTH_DATA) {
+        let Some(log) = self.soundings.as_mut() else {
+            return;
+        };
+        let s = Sounding::from_water_depth(self.endpoint.me().system_id, w);
+        if let Err(e) = log.write(&s) {
+            tracing::error!(
+                sysid = s.system_id,
+                "sounding log {} closed: {e}",
+                log.path().display()
+            );
+            self.vehicle
+                .text(Severity::Error, "Sounding log failed: soundings not logged");
+            self.soundings = None;
+        }
+    }
+
+    /// This start's tlog.
+    pub fn tlog_path(&self) -> Option<&Path> {
+        self.tlog_path.as_deref()
+    }
+
+    /// Soundings logged so far.
+    pub fn soundings_logged(&self) -> u64 {
+        self.soundings.as_ref().map_or(0, SoundingWriter::count)
+    }
+
+    /// The sounding log's path.
+    pub fn sounding_log(&self) -> Option<&Path> {
+        self.soundings.as_ref().map(SoundingWriter::path)
+    }
+
     /// Pushes buffered log records to disk.
     pub fn flush(&mut self) {
         self.endpoint.flush();
+        if let Some(log) = self.soundings.as_mut() {
+            if let Err(e) = log.flush() {
+                tracing::error!(sysid = self.system_id(), "sounding log closed: {e}");
+                self.soundings = None;
+            }
+        }
     }
 }
 
@@ -611,6 +737,11 @@ impl Fleet {
         if let Some(dir) = &config.tlog_dir {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create tlog directory {}", dir.display()))?;
+        }
+        if let Some(dir) = &config.sounding_dir {
+            std::fs::create_dir_all(dir).with_context(|| {
+                format!("cannot create sounding log directory {}", dir.display())
+            })?;
         }
         config.ports.system_id(config.ships - 1)?;
         let mut boats = Vec::with_capacity(config.ships);
@@ -695,6 +826,10 @@ impl Fleet {
 
     pub fn boats(&self) -> &[Boat] {
         &self.boats
+    }
+
+    pub fn boats_mut(&mut self) -> &mut [Boat] {
+        &mut self.boats
     }
 
     /// True while any boat has a client attached.

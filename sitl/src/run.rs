@@ -85,6 +85,15 @@ pub struct RunArgs {
     /// Write no tlog.
     #[arg(long)]
     pub no_tlog: bool,
+    /// Write each boat's sounding log (every echosounder ping with its
+    /// position and attitude, CSV) into DIR, a new file at every start
+    /// (`sys001-0001.soundings.csv`); default: beside the tlogs (the state
+    /// directory with `--no-tlog`).
+    #[arg(long)]
+    pub soundings: Option<PathBuf>,
+    /// Write no sounding log.
+    #[arg(long)]
+    pub no_soundings: bool,
     /// Print a status line every this many simulated seconds (0: never).
     #[arg(long, default_value_t = 10.0)]
     pub status_every: f64,
@@ -129,7 +138,7 @@ pub enum Speedup {
     Max,
 }
 
-fn parse_speedup(s: &str) -> Result<Speedup, String> {
+pub(crate) fn parse_speedup(s: &str) -> Result<Speedup, String> {
     if s.eq_ignore_ascii_case("max") {
         return Ok(Speedup::Max);
     }
@@ -188,6 +197,14 @@ impl RunArgs {
         } else {
             Some(self.tlog.clone().unwrap_or_else(|| self.state_dir.clone()))
         };
+        let sounding_dir = if self.no_soundings {
+            None
+        } else {
+            self.soundings
+                .clone()
+                .or_else(|| tlog_dir.clone())
+                .or_else(|| Some(self.state_dir.clone()))
+        };
         FleetConfig {
             ships: self.ships,
             home: self.home.geo,
@@ -197,14 +214,16 @@ impl RunArgs {
             state_dir: self.state_dir.clone(),
             tlog_dir,
             tlog_max_bytes: self.tlog_max_mb << 20,
+            sounding_dir,
+            seabed_origin: None,
+            seabed: None,
             wake: Some(Arc::new(Notify::new())),
         }
     }
 }
 
-/// Runs the fleet until `--duration` or a stop signal; returns the exit code.
-pub fn run(args: &RunArgs) -> anyhow::Result<i32> {
-    // Log lines go to stderr; RUST_LOG overrides the default level.
+/// Log lines go to stderr; RUST_LOG overrides the default level (info).
+pub(crate) fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     // Colour only on a terminal: a log file or pipe gets plain text.
@@ -213,6 +232,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<i32> {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+}
+
+/// Runs the fleet until `--duration` or a stop signal; returns the exit code.
+pub fn run(args: &RunArgs) -> anyhow::Result<i32> {
+    init_logging();
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("sitl")
@@ -316,12 +340,29 @@ fn status_line(fleet: &Fleet, pacer: &Pacer) {
     );
 }
 
+/// What a paced runner steps: whether a client is attached, and answering
+/// the links between steps.
+pub(crate) trait Paced {
+    fn has_clients(&self) -> bool;
+    fn service_link(&mut self);
+}
+
+impl Paced for Fleet {
+    fn has_clients(&self) -> bool {
+        Fleet::has_clients(self)
+    }
+
+    fn service_link(&mut self) {
+        Fleet::service_link(self)
+    }
+}
+
 /// Paces sim time against the wall clock.
-struct Pacer {
+pub(crate) struct Pacer {
     speedup: Speedup,
     /// Notified by every boat's endpoint when a frame arrives.
     wake: Arc<Notify>,
-    started: Instant,
+    pub(crate) started: Instant,
     /// Sim time and wall time at the last (re)anchoring.
     anchor: Option<(f64, Instant, f64)>,
     steps_since_yield: u32,
@@ -342,7 +383,7 @@ const MAX_BURST_SIM_S: f64 = 0.5;
 const WARN_EVERY: Duration = Duration::from_secs(10);
 
 impl Pacer {
-    fn new(speedup: Speedup, wake: Arc<Notify>) -> Self {
+    pub(crate) fn new(speedup: Speedup, wake: Arc<Notify>) -> Self {
         Self {
             speedup,
             wake,
@@ -365,7 +406,7 @@ impl Pacer {
     /// Waits until sim time `t` is due on the wall clock, answering the
     /// fleet's links whenever a frame arrives meanwhile (a request that
     /// arrives mid-step is answered at once, not at the next step).
-    async fn pace(&mut self, t: f64, fleet: &mut Fleet) {
+    pub(crate) async fn pace(&mut self, t: f64, fleet: &mut impl Paced) {
         let Some(factor) = self.factor(fleet.has_clients()) else {
             self.anchor = None;
             // Unpaced: still let the I/O tasks run now and then.
@@ -415,7 +456,7 @@ impl Pacer {
     }
 }
 
-fn spawn_stop_on_signal(stop: Arc<AtomicBool>) {
+pub(crate) fn spawn_stop_on_signal(stop: Arc<AtomicBool>) {
     tokio::spawn(async move {
         #[cfg(unix)]
         {
@@ -442,7 +483,7 @@ fn spawn_stop_on_signal(stop: Arc<AtomicBool>) {
 
 /// Each boat holds two sockets and a tlog, each client one more: raise the
 /// soft limit of open files to the hard limit so that large fleets fit.
-fn raise_open_file_limit() {
+pub(crate) fn raise_open_file_limit() {
     #[cfg(unix)]
     {
         use nix::sys::resource::{getrlimit, setrlimit, Resource};

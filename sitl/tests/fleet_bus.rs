@@ -27,6 +27,9 @@ async fn two_boats(tag: &str) -> Fleet {
         state_dir: dir,
         tlog_dir: None,
         tlog_max_bytes: u64::MAX,
+        sounding_dir: None,
+        seabed_origin: None,
+        seabed: None,
         wake: None,
     };
     Fleet::open(&config).await.expect("opens")
