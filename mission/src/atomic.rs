@@ -114,6 +114,109 @@ pub fn check_writable(dir: &Path) -> io::Result<()> {
     fs::remove_file(&probe)
 }
 
+/// Why [`write_dir`] refused or failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DirError<E: std::error::Error + 'static> {
+    #[error("{0}: exists and is not a directory this writes (no {1} in it): not replaced")]
+    Foreign(PathBuf, String),
+    #[error("{path}: {err}")]
+    Io { path: PathBuf, err: io::Error },
+    #[error(transparent)]
+    Fill(E),
+}
+
+/// Writes a whole directory atomically: `fill` writes its files into a
+/// new hidden directory beside `target` (same parent, `.NAME.XXXXXX.tmp`),
+/// which is then renamed onto `target`. An existing `target` is replaced
+/// only when it is empty or holds `marker` (a directory written this way
+/// before): the old one is renamed aside, the new one in, the old one
+/// removed. Anything else there is refused before `fill` runs. When `fill`
+/// or a rename fails the temporary directory is removed and `target` is as
+/// it was. The parent directory is created if missing.
+pub fn write_dir<E: std::error::Error + 'static>(
+    target: &Path,
+    marker: &str,
+    fill: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), DirError<E>> {
+    let io_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |err| DirError::Io { path, err }
+    };
+    let name = file_name(target).map_err(io_err(target))?;
+    let replaceable = |t: &Path| -> Result<bool, DirError<E>> {
+        match fs::symlink_metadata(t) {
+            Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(true),
+            Err(e) => Err(DirError::Io {
+                path: t.to_path_buf(),
+                err: e,
+            }),
+            Ok(m) if !m.is_dir() => Ok(false),
+            Ok(_) => {
+                let mut entries = fs::read_dir(t).map_err(io_err(t))?;
+                Ok(entries.next().is_none() || t.join(marker).is_file())
+            }
+        }
+    };
+    if !replaceable(target)? {
+        return Err(DirError::Foreign(target.to_path_buf(), marker.to_string()));
+    }
+    let parent = dir_of(target);
+    fs::create_dir_all(&parent).map_err(io_err(&parent))?;
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .tempdir_in(&parent)
+        .map_err(io_err(&parent))?;
+    fill(tmp.path()).map_err(DirError::Fill)?;
+    // Every file of the new directory on disk before it takes the name.
+    for e in fs::read_dir(tmp.path())
+        .map_err(io_err(tmp.path()))?
+        .flatten()
+    {
+        if let Ok(f) = fs::File::open(e.path()) {
+            let _ = f.sync_all();
+        }
+    }
+    if let Ok(d) = fs::File::open(tmp.path()) {
+        let _ = d.sync_all();
+    }
+    // Checked again: something may have appeared while `fill` ran.
+    if !replaceable(target)? {
+        return Err(DirError::Foreign(target.to_path_buf(), marker.to_string()));
+    }
+    let old = if target.exists() {
+        let aside = tempfile::Builder::new()
+            .prefix(&format!(".{name}.old."))
+            .suffix(".tmp")
+            .tempdir_in(&parent)
+            .map_err(io_err(&parent))?;
+        // Renamed over the empty directory just made: the name is ours.
+        let aside = aside.keep();
+        fs::rename(target, &aside).map_err(io_err(target))?;
+        Some(aside)
+    } else {
+        None
+    };
+    let new = tmp.keep();
+    if let Err(err) = fs::rename(&new, target) {
+        let _ = fs::remove_dir_all(&new);
+        if let Some(o) = &old {
+            let _ = fs::rename(o, target);
+        }
+        return Err(DirError::Io {
+            path: target.to_path_buf(),
+            err,
+        });
+    }
+    if let Some(o) = old {
+        let _ = fs::remove_dir_all(o);
+    }
+    if let Ok(d) = fs::File::open(&parent) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,6 +304,66 @@ mod tests {
             "a file is no directory"
         );
         assert!(write(&d.join("missing").join("x"), b"x").is_err());
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("fill failed")]
+    struct FillFailed;
+
+    fn names(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn a_directory_is_written_whole_replaces_its_own_kind_and_refuses_others() {
+        let d = temp_dir();
+        let out = d.join("report");
+        let fill = |text: &'static str| {
+            move |p: &Path| -> Result<(), FillFailed> {
+                fs::write(p.join("metrics.json"), text).unwrap();
+                fs::write(p.join("a.txt"), text).unwrap();
+                Ok(())
+            }
+        };
+        write_dir(&out, "metrics.json", fill("one")).unwrap();
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "one");
+        write_dir(&out, "metrics.json", fill("two")).unwrap();
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "two");
+        assert_eq!(names(&d), vec!["report"]);
+        // A failing fill leaves the old directory and no temporary.
+        let r = write_dir(&out, "metrics.json", |p: &Path| {
+            fs::write(p.join("half"), "x").unwrap();
+            Err(FillFailed)
+        });
+        assert!(matches!(r, Err(DirError::Fill(_))));
+        assert_eq!(names(&d), vec!["report"]);
+        assert_eq!(names(&out), vec!["a.txt", "metrics.json"]);
+        // Something else is refused, before anything is written.
+        let other = d.join("photos");
+        fs::create_dir_all(&other).unwrap();
+        fs::write(other.join("cat.jpg"), "meow").unwrap();
+        let r = write_dir(&other, "metrics.json", fill("three"));
+        assert!(matches!(r, Err(DirError::Foreign(..))), "{r:?}");
+        assert_eq!(names(&other), vec!["cat.jpg"]);
+        let file = d.join("plain");
+        fs::write(&file, "x").unwrap();
+        assert!(matches!(
+            write_dir(&file, "metrics.json", fill("four")),
+            Err(DirError::Foreign(..))
+        ));
+        // An empty directory is taken.
+        let empty = d.join("empty");
+        fs::create_dir_all(&empty).unwrap();
+        write_dir(&empty, "metrics.json", fill("five")).unwrap();
+        assert_eq!(names(&empty), vec!["a.txt", "metrics.json"]);
+        assert_eq!(names(&d), vec!["empty", "photos", "plain", "report"]);
         fs::remove_dir_all(&d).unwrap();
     }
 }
