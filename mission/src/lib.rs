@@ -9,6 +9,7 @@
 //! - [`format`]: `.plan`, `.waypoints`, GeoJSON, KML and SVG files.
 //! - [`survey`]: from an area to a lawnmower path with feasible turns, for one
 //!   boat or a formation.
+//! - [`report`]: the survey report: depth grid, coverage and gaps, pictures, HTML.
 //! - [`cli`]: the `mission` tool's subcommands.
 //!
 //! Nothing but [`cli`] opens a socket or reads a clock: the protocol state
@@ -21,6 +22,7 @@ pub mod fuzzing;
 pub mod geo;
 pub mod item;
 pub mod protocol;
+pub mod report;
 pub mod sounding;
 pub mod store;
 pub mod survey;
