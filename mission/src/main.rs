@@ -12,7 +12,7 @@ use mission::cli;
 #[command(
     name = "mission",
     version,
-    about = "Survey missions: plan, convert, inspect, upload, download"
+    about = "Survey missions: plan, convert, inspect, upload, download, report"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -31,6 +31,8 @@ enum Command {
     Upload(cli::upload::UploadArgs),
     /// Fetch a vehicle's plans into a file.
     Download(cli::download::DownloadArgs),
+    /// The survey report of sounding logs and tlogs: depth grid, coverage, pictures.
+    Report(cli::report::ReportArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::Info(a) => cli::info::run(a),
         Command::Upload(a) => cli::upload::run(a).map_err(Into::into),
         Command::Download(a) => cli::download::run(a).map_err(Into::into),
+        Command::Report(a) => cli::report::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

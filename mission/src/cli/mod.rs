@@ -7,6 +7,7 @@ pub mod download;
 pub mod info;
 pub mod link;
 pub mod out;
+pub mod report;
 pub mod survey;
 pub mod upload;
 
