@@ -25,6 +25,14 @@ fi
 # mode needs only pyserial and numpy, installed by requirements.txt.
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps MAVProxy==1.8.75
 
+echo "== a headless browser for the survey report's page (tests/test_report.py)"
+# Debian's chromium, driven by Playwright from PyPI (never `playwright install`).
+if ! command -v chromium >/dev/null 2>&1; then
+    if ! apt-get install -y --no-install-recommends chromium; then
+        apt-get update && apt-get install -y --no-install-recommends chromium
+    fi
+fi
+
 echo "== fuzz targets, a few seconds each (cargo-fuzz, nightly toolchain)"
 # The committed seeds already ran in `cargo test` above (stable). Building
 # the targets takes minutes on two cores; running all of them about a minute.
