@@ -192,7 +192,13 @@ pub fn write_dir<E: std::error::Error + 'static>(
             .map_err(io_err(&parent))?;
         // Renamed over the empty directory just made: the name is ours.
         let aside = aside.keep();
-        fs::rename(target, &aside).map_err(io_err(target))?;
+        if let Err(err) = fs::rename(target, &aside) {
+            let _ = fs::remove_dir(&aside);
+            return Err(DirError::Io {
+                path: target.to_path_buf(),
+                err,
+            });
+        }
         Some(aside)
     } else {
         None

@@ -9,14 +9,20 @@
 //! centre (so both neighbouring lines, a swath apart, take part), weights
 //! Gaussian in distance with sigma a quarter swath. The slopes are ridge
 //! regularised: `RIDGE` times the total weight is added to the two slope
-//! terms of the normal equations (in coordinates scaled by the swath). Where
-//! the soundings span two dimensions this changes the fit by well under
-//! a centimetre (a slope bias of about 1.5 %, felt only where the
-//! soundings lie to one side of a cell, at the edge); where they lie on one line (the edge of a survey, a lone
-//! line) the slope across the line, which the data cannot tell, goes to
-//! zero, and the fit becomes the weighted mean across the line and a line
-//! fit along it, instead of a plane tipped by noise. Should the normal
-//! equations still be singular, the weighted mean is taken.
+//! terms of the normal equations (in coordinates scaled by the swath).
+//! Where the soundings span two dimensions this changes the fit by well
+//! under a centimetre; where they lie on one line (the edge of a survey, a
+//! lone line, a cell on a line whose neighbours weigh next to nothing) the
+//! slope across the line, which the data cannot tell, goes to zero, and the
+//! fit becomes the weighted mean across the line and a line fit along it,
+//! instead of a plane tipped by noise. Should the normal equations still be
+//! singular, the weighted mean is taken.
+//!
+//! The error of the fit is its curvature: a plane through two lines a
+//! swath apart misses a bottom of curvature `k` by up to `k s^2 / 8` midway
+//! between them: 76 mm for sand waves 0.15 m high and 25 m long with their
+//! crests along lines 8 m apart, on a crest or in a trough, and an RMS of
+//! about 40 mm over the cells. The tests measure it on analytic seabeds.
 //!
 //! Soundings are bucketed in a grid of squares one swath wide (counting
 //! sort into one array), so a cell looks at the nine buckets around it.
@@ -530,9 +536,27 @@ mod tests {
             + 0.15 * (k * (0.6 * x + 0.8 * y)).cos()
     }
 
+    /// The worst case for lines north-south: sand waves with their crests
+    /// along the lines, on the steepest slope.
+    fn ridged(x: f64, y: f64) -> f64 {
+        let k = std::f64::consts::TAU / 25.0;
+        10.0 + 0.15 * x + 0.15 * (k * x).sin() + 0.02 * y
+    }
+
     /// Lines north-south `spacing` apart over [-w, w] x [-h, h], a ping
     /// every 0.4 m, positions jittered by 0.1 m, depth noise 0.02 m.
     fn lines(spacing: f64, w: f64, h: f64, skip: Option<usize>, seed: u64) -> Vec<Point> {
+        lines_over(seabed, spacing, w, h, skip, seed)
+    }
+
+    fn lines_over(
+        bed: fn(f64, f64) -> f64,
+        spacing: f64,
+        w: f64,
+        h: f64,
+        skip: Option<usize>,
+        seed: u64,
+    ) -> Vec<Point> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut pts = Vec::new();
         let n = (2.0 * w / spacing).round() as usize;
@@ -550,7 +574,7 @@ mod tests {
                 pts.push(Point {
                     x,
                     y: yy,
-                    z: seabed(x, yy) + noise,
+                    z: bed(x, yy) + noise,
                 });
                 y += 0.4;
             }
@@ -566,26 +590,41 @@ mod tests {
         .unwrap()
     }
 
-    #[test]
-    fn the_grid_matches_a_smooth_seabed_to_centimetres() {
-        let pts = lines(8.0, 120.0, 120.0, None, 1);
-        let area = square(116.0);
-        let g = build(&pts, Some(&area), 8.0).unwrap();
-        assert_eq!(g.lattice.cell, 2.0);
+    /// RMS and max |error| of a grid against `bed`, over the cells shown.
+    fn grid_error(g: &DepthGrid, bed: fn(f64, f64) -> f64) -> (usize, f64, f64) {
         let mut e = Vec::new();
         for i in 0..g.lattice.len() {
             if let Some(d) = g.shown(i, true) {
                 let c = g.lattice.centre_of(i);
-                e.push(d - seabed(c[0], c[1]));
+                e.push(d - bed(c[0], c[1]));
             }
         }
         let rms = (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt();
         let max = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        eprintln!(
-            "grid vs seabed: {} cells, RMS {rms:.4} m, max {max:.4} m",
-            e.len()
-        );
-        assert!(e.len() > 13_000, "{}", e.len());
+        (e.len(), rms, max)
+    }
+
+    #[test]
+    fn the_grid_matches_a_smooth_seabed_to_centimetres() {
+        let area = square(116.0);
+        // The worst orientation first: crests along the lines, where the
+        // plane between two lines cannot see the wave's curvature.
+        let g = build(
+            &lines_over(ridged, 8.0, 120.0, 120.0, None, 3),
+            Some(&area),
+            8.0,
+        )
+        .unwrap();
+        let (n, rms, max) = grid_error(&g, ridged);
+        eprintln!("grid vs crests along the lines: {n} cells, RMS {rms:.4} m, max {max:.4} m");
+        assert!(rms < 0.06, "RMS {rms}");
+        assert!(max < 0.1, "max {max}");
+        let pts = lines(8.0, 120.0, 120.0, None, 1);
+        let g = build(&pts, Some(&area), 8.0).unwrap();
+        assert_eq!(g.lattice.cell, 2.0);
+        let (n, rms, max) = grid_error(&g, seabed);
+        eprintln!("grid vs seabed: {n} cells, RMS {rms:.4} m, max {max:.4} m");
+        assert!(n > 13_000, "{n}");
         assert!(rms < 0.05, "RMS {rms}");
         assert!(max < 0.15, "max {max}");
         let c = coverage(&g);

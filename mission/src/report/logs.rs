@@ -20,7 +20,7 @@
 //! kept once: soundings are unique by (system id, time_boot_ms).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use fleet_link::dialect::MavMessage;
 use fleet_link::tlog::read_tlog;
@@ -327,15 +327,4 @@ fn min_separation(tracks: &BTreeMap<u8, Vec<(u32, Geo)>>) -> Option<f64> {
         }
     }
     best
-}
-
-/// `path` is a log `load_logs` reads (by extension).
-pub fn is_log(path: &Path) -> bool {
-    matches!(
-        path.extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref(),
-        Some("csv" | "tlog")
-    )
 }

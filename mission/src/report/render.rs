@@ -8,7 +8,6 @@ use std::fmt::Write;
 
 use super::grid::{DepthGrid, Lattice};
 use super::{Computed, ReportInput, Summary};
-use crate::geo::Geo;
 use crate::survey::area::{to_geo, to_local, Area, P2};
 
 /// NODATA in the ASCII grid.
@@ -677,9 +676,4 @@ fn html(input: &ReportInput, c: &Computed, names: &[String]) -> String {
     );
     h.push_str("</body>\n</html>\n");
     h
-}
-
-/// A position as text for messages.
-pub fn geo_text(g: Geo) -> String {
-    format!("{:.7}, {:.7}", g.lat_deg, g.lon_deg)
 }
