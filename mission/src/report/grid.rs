@@ -7,25 +7,32 @@
 //! value at the centre of a weighted least-squares plane
 //! `z = a + b dx + c dy` through the reduced depths within one swath of the
 //! centre (so both neighbouring lines, a swath apart, take part), weights
-//! Gaussian in distance with sigma a quarter swath. The slopes are ridge
-//! regularised: `RIDGE` times the total weight is added to the two slope
-//! terms of the normal equations (in coordinates scaled by the swath).
-//! Where the soundings span two dimensions this changes the fit by well
-//! under a centimetre; where they lie on one line (the edge of a survey, a
-//! lone line, a cell on a line whose neighbours weigh next to nothing) the
-//! slope across the line, which the data cannot tell, goes to zero, and the
-//! fit becomes the weighted mean across the line and a line fit along it,
-//! instead of a plane tipped by noise. Should the normal equations still be
-//! singular, the weighted mean is taken.
+//! Gaussian in distance with sigma a quarter swath, and the slopes ridge
+//! regularised (`RIDGE` times the total weight added to the two slope
+//! terms of the normal equations, in coordinates scaled by the swath;
+//! well under a centimetre where the soundings span two dimensions).
+//!
+//! Where the near soundings lie on one line in effect (their spread across
+//! the weakest direction under `WEAK_SPREAD` swaths: a cell beside a gap or
+//! beyond the last line, or on a line whose neighbours weigh next to
+//! nothing), the near window cannot tell the slope across, and a plane
+//! through them would be flat or tipped by noise: a cell 3 m beside a line
+//! on a slope of 0.1 would be 0.3 m off. There the slopes come from a
+//! plane fit of a wider window (`WIDE_REACH`, `WIDE_SIGMA`: the lines on
+//! either side), and the depth is the near soundings' weighted mean
+//! carried to the centre along those slopes. When the wider window is one
+//! line too (a lone line), its ridge takes the slope across to zero: the
+//! weighted mean across the line, a line fit along it.
 //!
 //! The error of the fit is its curvature: a plane through two lines a
 //! swath apart misses a bottom of curvature `k` by up to `k s^2 / 8` midway
 //! between them: 76 mm for sand waves 0.15 m high and 25 m long with their
-//! crests along lines 8 m apart, on a crest or in a trough, and an RMS of
-//! about 40 mm over the cells. The tests measure it on analytic seabeds.
+//! crests along lines 8 m apart, on a crest or in a trough (35 mm RMS over
+//! the cells in the tests, which measure it on analytic seabeds).
 //!
 //! Soundings are bucketed in a grid of squares one swath wide (counting
-//! sort into one array), so a cell looks at the nine buckets around it.
+//! sort into one array), so a cell looks at the 9 buckets around it (25 for
+//! the wider window).
 
 use crate::geo::Geo;
 use crate::geo::LocalFrame;
@@ -34,6 +41,13 @@ use crate::survey::area::{to_geo, to_local, Area, P2};
 
 /// Ridge term on the slopes, relative to the total weight.
 pub const RIDGE: f64 = 1e-3;
+
+/// Below this spread (standard deviation, swaths) of the near soundings
+/// across their weakest direction, the near window cannot tell a slope.
+pub const WEAK_SPREAD: f64 = 0.15;
+/// The window the slopes then come from: reach and sigma, swaths.
+pub const WIDE_REACH: f64 = 2.0;
+pub const WIDE_SIGMA: f64 = 0.5;
 
 /// The most cells a grid may have (a swath far too small for the area).
 pub const MAX_CELLS: usize = 20_000_000;
@@ -119,10 +133,12 @@ struct Buckets {
 
 impl Buckets {
     fn new(points: &[Point], lat: &Lattice, size: f64) -> Self {
-        let x0 = lat.xll - size;
-        let y0 = lat.yll - size;
-        let nx = ((lat.cols as f64 * lat.cell + 2.0 * size) / size).ceil() as usize + 1;
-        let ny = ((lat.rows as f64 * lat.cell + 2.0 * size) / size).ceil() as usize + 1;
+        // Soundings up to the widest window's reach beyond the lattice count.
+        let margin = WIDE_REACH * size;
+        let x0 = lat.xll - margin;
+        let y0 = lat.yll - margin;
+        let nx = ((lat.cols as f64 * lat.cell + 2.0 * margin) / size).ceil() as usize + 1;
+        let ny = ((lat.rows as f64 * lat.cell + 2.0 * margin) / size).ceil() as usize + 1;
         let key = |p: &Point| -> Option<usize> {
             let bx = ((p.x - x0) / size).floor();
             let by = ((p.y - y0) / size).floor();
@@ -165,22 +181,24 @@ impl Buckets {
         }
     }
 
-    /// Calls `f` with every point of the 3 x 3 buckets around `c`.
-    fn around(&self, c: P2, mut f: impl FnMut(&Point)) {
+    /// Calls `f` with every point of the buckets within `reach` of `c`
+    /// (a square of them; the caller checks the distance).
+    fn around(&self, c: P2, reach: f64, mut f: impl FnMut(&Point)) {
+        let span = (reach / self.size).ceil() as isize;
         let bx = ((c[0] - self.x0) / self.size).floor() as isize;
         let by = ((c[1] - self.y0) / self.size).floor() as isize;
-        for y in by - 1..=by + 1 {
+        for y in by - span..=by + span {
             if y < 0 || y as usize >= self.ny {
                 continue;
             }
-            let x_lo = (bx - 1).max(0) as usize;
-            let x_hi = ((bx + 1) as usize).min(self.nx - 1);
-            if x_lo > x_hi {
+            let x_lo = (bx - span).max(0) as usize;
+            let x_hi = (bx + span).min(self.nx as isize - 1);
+            if x_hi < 0 || x_lo as isize > x_hi {
                 continue;
             }
-            // Buckets of a row are consecutive: one slice for three.
+            // Buckets of a row are consecutive: one slice for the row.
             let row = y as usize * self.nx;
-            let (a, b) = (self.start[row + x_lo], self.start[row + x_hi + 1]);
+            let (a, b) = (self.start[row + x_lo], self.start[row + x_hi as usize + 1]);
             for p in &self.pts[a as usize..b as usize] {
                 f(p);
             }
@@ -199,47 +217,90 @@ pub struct DepthGrid {
     pub inside: Vec<bool>,
 }
 
-/// The weighted plane fit at `c` (see the module docs); `None` when no
-/// sounding lies within half a swath.
+/// Weighted sums of the normal equations of a plane in (1, u, v), with
+/// u, v the offsets from the centre in swaths.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    s: f64,
+    su: f64,
+    sv: f64,
+    suu: f64,
+    suv: f64,
+    svv: f64,
+    sz: f64,
+    suz: f64,
+    svz: f64,
+    /// A sounding within half a swath.
+    sounded: bool,
+}
+
+impl Sums {
+    fn gather(b: &Buckets, c: P2, swath: f64, reach: f64, sigma: f64) -> Self {
+        let half2 = (swath / 2.0) * (swath / 2.0);
+        let reach2 = reach * reach;
+        let k = -1.0 / (2.0 * sigma * sigma);
+        let mut m = Sums::default();
+        b.around(c, reach, |p| {
+            let dx = p.x - c[0];
+            let dy = p.y - c[1];
+            let d2 = dx * dx + dy * dy;
+            if d2 > reach2 {
+                return;
+            }
+            m.sounded |= d2 <= half2;
+            let w = (k * d2).exp();
+            let (u, v) = (dx / swath, dy / swath);
+            m.s += w;
+            m.su += w * u;
+            m.sv += w * v;
+            m.suu += w * u * u;
+            m.suv += w * u * v;
+            m.svv += w * v * v;
+            m.sz += w * p.z;
+            m.suz += w * u * p.z;
+            m.svz += w * v * p.z;
+        });
+        m
+    }
+
+    /// The smallest weighted variance of the positions along any
+    /// direction, swaths squared: how well the soundings tell a slope.
+    fn weakest_variance(&self) -> f64 {
+        let (mu, mv) = (self.su / self.s, self.sv / self.s);
+        let a = self.suu / self.s - mu * mu;
+        let b = self.suv / self.s - mu * mv;
+        let d = self.svv / self.s - mv * mv;
+        let half_tr = (a + d) / 2.0;
+        half_tr - (half_tr * half_tr - (a * d - b * b)).max(0.0).sqrt()
+    }
+
+    /// The ridge-regularised plane (a, b, c); None when singular.
+    fn plane(&self) -> Option<[f64; 3]> {
+        let r = RIDGE * self.s;
+        let m = [
+            [self.s, self.su, self.sv],
+            [self.su, self.suu + r, self.suv],
+            [self.sv, self.suv, self.svv + r],
+        ];
+        solve3(m, [self.sz, self.suz, self.svz]).filter(|x| x.iter().all(|v| v.is_finite()))
+    }
+}
+
+/// The depth at `c` (see the module docs); `None` when no sounding lies
+/// within half a swath.
 fn fit_at(b: &Buckets, c: P2, swath: f64) -> Option<f64> {
-    let half2 = (swath / 2.0) * (swath / 2.0);
-    let reach2 = swath * swath;
-    let sigma = swath / 4.0;
-    let k = -1.0 / (2.0 * sigma * sigma);
-    // Normal equations in (1, u, v) with u, v = d / swath.
-    let (mut s, mut su, mut sv, mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let (mut sz, mut suz, mut svz) = (0.0, 0.0, 0.0);
-    let mut sounded = false;
-    b.around(c, |p| {
-        let dx = p.x - c[0];
-        let dy = p.y - c[1];
-        let d2 = dx * dx + dy * dy;
-        if d2 > reach2 {
-            return;
-        }
-        sounded |= d2 <= half2;
-        let w = (k * d2).exp();
-        let (u, v) = (dx / swath, dy / swath);
-        s += w;
-        su += w * u;
-        sv += w * v;
-        suu += w * u * u;
-        suv += w * u * v;
-        svv += w * v * v;
-        sz += w * p.z;
-        suz += w * u * p.z;
-        svz += w * v * p.z;
-    });
-    if !sounded || s <= 0.0 {
+    let near = Sums::gather(b, c, swath, swath, swath / 4.0);
+    if !near.sounded || near.s <= 0.0 {
         return None;
     }
-    let r = RIDGE * s;
-    let m = [[s, su, sv], [su, suu + r, suv], [sv, suv, svv + r]];
-    let rhs = [sz, suz, svz];
-    match solve3(m, rhs) {
-        Some(x) if x[0].is_finite() => Some(x[0]),
-        _ => Some(sz / s),
+    if near.weakest_variance() >= WEAK_SPREAD * WEAK_SPREAD {
+        return Some(near.plane().map_or(near.sz / near.s, |x| x[0]));
     }
+    // One line, in effect: the slopes from the wider window, the level
+    // from the near soundings carried to the centre along them.
+    let wide = Sums::gather(b, c, swath, WIDE_REACH * swath, WIDE_SIGMA * swath);
+    let (gu, gv) = wide.plane().map_or((0.0, 0.0), |x| (x[1], x[2]));
+    Some((near.sz - gu * near.su - gv * near.sv) / near.s)
 }
 
 /// Solves a symmetric 3 x 3 system by Cramer's rule; `None` when singular.
@@ -657,6 +718,12 @@ mod tests {
             }
         }
         assert_eq!(c.largest.len(), c.gap_cells);
+        // The cells beside the gap are sounded by one line: their depth
+        // follows the slope across from the lines beyond (0.15 here), not
+        // the flat level of the one line.
+        let (n, rms, max) = grid_error(&g, seabed);
+        eprintln!("grid beside a gap: {n} cells, RMS {rms:.4} m, max {max:.4} m");
+        assert!(rms < 0.05 && max < 0.15, "RMS {rms}, max {max}");
         let ys: Vec<f64> = c
             .largest
             .iter()
