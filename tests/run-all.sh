@@ -60,6 +60,8 @@ export SITL_BIN="$root/target/release/sitl"
 export MISSION_BIN="$root/target/release/mission"
 export BRIDGE_BIN="$root/target/release/gcs-bridge"
 set +e
+# The report page test must find the browser installed above.
+export FLEET_TESTS_REQUIRE_BROWSER=1
 "$venv/bin/python" -m pytest -q tests
 rc=$?
 set -e

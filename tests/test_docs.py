@@ -32,8 +32,10 @@ def test_every_path_in_architecture_exists():
 
 def test_readme_names_the_two_commands():
     readme = (ROOT / "README.md").read_text()
-    assert "cargo run --release -p sitl -- run" in readme
-    assert "bash tests/run-all.sh" in readme
+    two = readme.split("## The two commands", 1)[1].split("\n## ", 1)[0]
+    # The main job is the survey; every test is run-all.sh.
+    assert "    cargo run --release -p sitl -- survey\n" in two
+    assert "    bash tests/run-all.sh\n" in two
     assert "bash tests/run-all.sh" in (ROOT / ".ci" / "run").read_text()
 
 

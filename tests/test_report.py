@@ -5,12 +5,13 @@ inputs, and the report's index.html opened in a real headless Chromium
 import json
 import math
 import os
-import shutil
 import struct
 import subprocess
 from pathlib import Path
 
 import pytest
+
+from browser import check_report_page
 
 from conftest import ROOT
 
@@ -21,7 +22,6 @@ pytestmark = pytest.mark.timeout(240)
 
 AREA = ROOT / "mission" / "tests" / "data" / "harbour.geojson"
 HEADER = "sysid,time_boot_ms,lat_deg,lon_deg,range_m,roll_rad,pitch_rad,yaw_rad,healthy"
-CHROMIUM = "/usr/bin/chromium"
 # Around the harbour's centre: metres per degree (a flat frame is plenty
 # for making up soundings).
 LAT0, LON0 = 57.0545, 9.9578
@@ -272,48 +272,7 @@ def test_bad_inputs_are_refused_with_no_report(csv_report, tmp_path):
 
 
 def test_index_html_in_a_headless_browser(csv_report, tmp_path):
-    # Skipped only where a browser cannot be had; in CI (CI set) a missing
-    # one is a failure: tests/run-all.sh installs both.
-    missing = pytest.fail if os.environ.get("CI") else pytest.skip
-    if not Path(CHROMIUM).exists() and shutil.which("chromium") is None:
-        missing("chromium is not installed (tests/run-all.sh installs it: "
-                "apt-get install chromium)")
-    try:
-        from playwright import sync_api
-    except ImportError:
-        missing("playwright is not installed (pip install -r tests/requirements.txt)")
     _, out, _, _ = csv_report
-    # A report with a truth section too would need the simulator; the
-    # pictures of this one are depth and coverage.
-    with sync_api.sync_playwright() as pw:
-        browser = pw.chromium.launch(
-            executable_path=CHROMIUM if Path(CHROMIUM).exists() else shutil.which("chromium"),
-            args=["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                  "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync"])
-        try:
-            page = browser.new_page()
-            errors = []
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            failed = []
-            page.on("requestfailed", lambda r: failed.append(r.url))
-            page.goto((out / "index.html").as_uri())
-            page.wait_for_load_state("load")
-            images = page.eval_on_selector_all(
-                "img", "els => els.map(e => [e.getAttribute('src'), e.complete, e.naturalWidth])")
-            assert len(images) >= 2, images
-            for src, complete, width in images:
-                assert complete and width > 0, f"{src} did not load"
-            links = page.eval_on_selector_all("a", "els => els.map(e => e.getAttribute('href'))")
-            assert links, "no links"
-            for href in links:
-                assert "://" not in href and not href.startswith("/"), href
-                assert (out / href).is_file(), f"broken link {href}"
-            names = {p.name for p in out.iterdir()}
-            assert names - {"index.html"} <= set(links), names - set(links)
-            assert "Survey report" in page.title()
-            assert not errors, errors
-            assert not failed, failed
-        finally:
-            browser.close()
+    # A report with a truth section too needs the simulator
+    # (tests/test_survey.py); the pictures of this one are depth and coverage.
+    check_report_page(out, min_images=2)

@@ -304,9 +304,15 @@ impl Autopilot {
                 // FOLLOW's demand went through the formation's barrier
                 // already; every other mode keeps clear of the boats heard.
                 let (heading, speed) = match self.frame {
-                    Some(frame) if self.mode.mode() != Mode::Follow => self
-                        .formation
-                        .keep_clear(now, &frame, state.pos, state.psi, g.heading, g.speed),
+                    Some(frame) if self.mode.mode() != Mode::Follow => self.formation.keep_clear(
+                        now,
+                        self.system_id(),
+                        &frame,
+                        state.pos,
+                        state.psi,
+                        g.heading,
+                        g.speed,
+                    ),
                     _ => (g.heading, g.speed),
                 };
                 let a = self.control.step(dt, &state, heading, speed);
@@ -799,6 +805,16 @@ impl Autopilot {
     /// The ILOS crab correction held now, rad (positive steers to port).
     pub fn crab_rad(&self) -> f64 {
         self.guidance.crab_rad()
+    }
+
+    /// This boat's MAVLink system id (SYSID_THISMAV; 1 when its store does
+    /// not carry it).
+    pub fn system_id(&self) -> u8 {
+        if self.params.index_of("SYSID_THISMAV").is_some() {
+            self.params.get("SYSID_THISMAV") as u8
+        } else {
+            1
+        }
     }
 
     pub fn poll_event(&mut self) -> Option<AutopilotEvent> {

@@ -13,6 +13,8 @@
 //! - [`flotilla`]: N closed-loop boats with their MAVLink vehicles and a
 //!   coordinator, joined by a simulated lossy network, on virtual time.
 //! - [`formation_report`]: `sitl formation-report`, the formation scenarios.
+//! - [`survey`]: `sitl survey`, the main job: a survey sailed by a fleet and
+//!   its coordinator in one process, and the bathymetry report.
 //! - [`fleet`], [`run`]: `sitl run`, N boats with their MAVLink vehicles on one
 //!   clock; [`run`] is the only place that paces sim time to the wall clock.
 
@@ -28,5 +30,6 @@ pub mod run;
 pub mod seabed;
 pub mod sensors;
 pub mod sim_params;
+pub mod survey;
 pub mod track_report;
 pub mod vessel;

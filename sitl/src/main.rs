@@ -16,6 +16,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The main job: plan a survey, sail it with a fleet in formation under the swarm coordinator, write the bathymetry report.
+    Survey(sitl::survey::SurveyArgs),
     /// Run N boats (autopilot + simulated vessel each) speaking MAVLink on UDP and TCP.
     Run(sitl::run::RunArgs),
     /// Open-loop runs of one boat for model verification (CSV), or `--report`.
@@ -31,6 +33,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Survey(args) => sitl::survey::run(&args),
         Command::Run(args) => sitl::run::run(&args),
         Command::Model(args) => sitl::model_cmd::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),

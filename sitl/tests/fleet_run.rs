@@ -7,6 +7,7 @@ use std::time::Duration;
 use fleet_link::dialect::{MavMessage, MavModeFlag, MavState, MavType};
 use fleet_link::FrameDecoder;
 use mission::geo::Geo;
+use mission::sounding::{read_soundings, Sounding};
 use sitl::fleet::{Fleet, FleetConfig, PortPlan, SIM_DT};
 use tokio::net::UdpSocket;
 
@@ -37,6 +38,9 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         state_dir: dir.clone(),
         tlog_dir: Some(dir.join("tlog")),
         tlog_max_bytes: u64::MAX,
+        sounding_dir: Some(dir.join("tlog")),
+        seabed_origin: None,
+        seabed: None,
         wake: None,
     };
     let mut fleet = Fleet::open(&config).await.unwrap();
@@ -45,6 +49,18 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         .iter()
         .map(|b| b.endpoint().local_udp_addr().unwrap())
         .collect();
+    // The ground station reads while the fleet steps (a burst of a few
+    // hundred datagrams would overflow its socket's buffer).
+    let reader = tokio::spawn(async move {
+        let mut got = Vec::new();
+        let mut buf = vec![0u8; 65536];
+        while let Ok(Ok((n, from))) =
+            tokio::time::timeout(Duration::from_millis(300), gcs.recv_from(&mut buf)).await
+        {
+            got.push((buf[..n].to_vec(), from));
+        }
+        got
+    });
     // 2.5 s of sim time: heartbeats at t = 0.01, 1, 2 and GLOBAL_POSITION_INT
     // at 4 Hz, each followed by SIM_STATE.
     for _ in 0..250 {
@@ -53,20 +69,18 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
     }
     assert!((fleet.time() - 250.0 * SIM_DT).abs() < 1e-9);
     fleet.flush();
+    let received = reader.await.unwrap();
 
     let mut heartbeats = [0usize; 3];
     let mut sim_states = [0usize; 3];
     let mut last_id = [u32::MAX; 3];
-    let mut buf = vec![0u8; 65536];
-    while let Ok(Ok((n, from))) =
-        tokio::time::timeout(Duration::from_millis(300), gcs.recv_from(&mut buf)).await
-    {
+    for (bytes, from) in received {
         let i = sources
             .iter()
             .position(|s| *s == from)
             .expect("from a boat");
         let mut d = FrameDecoder::new();
-        d.push(&buf[..n]);
+        d.push(&bytes);
         let f = d.next_frame().expect("one frame").expect("valid");
         assert_eq!(usize::from(f.sender().system_id), i + 1);
         let previous = std::mem::replace(&mut last_id[i], f.message_id());
@@ -109,6 +123,23 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         assert_eq!(bad, 0);
         assert!(records.len() > 16, "{} records", records.len());
         assert!(dir.join(format!("sys{sysid:03}")).is_dir());
+        // One WATER_DEPTH per echosounder ping (5 Hz), each one a line of
+        // the sounding log beside the tlog, bit for bit.
+        let sent: Vec<Sounding> = records
+            .iter()
+            .filter_map(|r| match r.frame.decode().ok()? {
+                MavMessage::WATER_DEPTH(w) => Some(Sounding::from_water_depth(sysid, &w)),
+                _ => None,
+            })
+            .collect();
+        assert!(
+            (12..=13).contains(&sent.len()),
+            "{} soundings in 2.5 s",
+            sent.len()
+        );
+        let log = read_soundings(&tlog.with_extension("soundings.csv")).unwrap();
+        assert_eq!(log.bad_count, 0);
+        assert_eq!(log.soundings, sent);
     }
     drop(fleet);
     std::fs::remove_dir_all(&dir).unwrap();

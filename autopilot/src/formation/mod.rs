@@ -51,6 +51,13 @@ pub const GIVE_WAY_LOOK_M: f64 = 20.0;
 const GIVE_WAY_COS: f64 = 0.9;
 /// ...and alters course this much to starboard, rad (20 degrees).
 pub const GIVE_WAY_TURN_RAD: f64 = 0.35;
+/// Held below a third of its speed this long by the barrier, a boat on its
+/// own gives way to the nearest boat with a lower system id, s.
+pub const BLOCKED_S: f64 = 20.0;
+/// It moves away at this speed, m/s...
+const YIELD_SPEED_M_S: f64 = 0.5;
+/// ...until this far from it, m.
+pub const YIELD_CLEAR_M: f64 = 15.0;
 use trail::Trail;
 
 /// Parameters of the formation layer (the seed's field and the rules for
@@ -251,6 +258,11 @@ pub struct Formation {
     scratch: law::Scratch,
     members: Vec<Member>,
     repulsors: Vec<Repulsor>,
+    /// A boat on its own: the repulsors' system ids, when it was first
+    /// blocked, and the boat it gives way to (see [`Formation::keep_clear`]).
+    repulsor_ids: Vec<u8>,
+    blocked_since: Option<f64>,
+    yielding: Option<u8>,
     last: Option<FormationStep>,
     /// When FOLLOW last found its leader lost, s.
     lost_t: Option<f64>,
@@ -273,6 +285,9 @@ impl Formation {
             scratch: law::Scratch::default(),
             members: Vec::new(),
             repulsors: Vec::new(),
+            repulsor_ids: Vec::new(),
+            blocked_since: None,
+            yielding: None,
             last: None,
             lost_t: None,
             hold_requested: false,
@@ -351,10 +366,19 @@ impl Formation {
     /// Before that, a boat ahead within [`GIVE_WAY_LOOK_M`] that it closes
     /// on makes it alter course [`GIVE_WAY_TURN_RAD`] to starboard (COLREG
     /// rule 14): two boats meeting head-on on one line pass port to port
-    /// instead of stopping nose to nose. Returns (course, speed).
+    /// instead of stopping nose to nose.
+    ///
+    /// Two boats that each want to be where the other is (a corner both
+    /// must sound) would block each other for ever: a boat held below a
+    /// third of the speed asked for [`BLOCKED_S`] gives way to the nearest
+    /// boat with a lower system id (`me` is its own), moving away from it
+    /// until [`YIELD_CLEAR_M`] apart, and then sails on. The lower id
+    /// stands on, still inside the barrier. Returns (course, speed).
+    #[allow(clippy::too_many_arguments)]
     pub fn keep_clear(
         &mut self,
         now: f64,
+        me: u8,
         frame: &LocalFrame,
         p: Vector2<f64>,
         heading: f64,
@@ -363,6 +387,7 @@ impl Formation {
     ) -> (f64, f64) {
         let cfg = self.config;
         self.repulsors.clear();
+        self.repulsor_ids.clear();
         for n in self.neighbours.iter() {
             // A virtual leader is nothing to collide with.
             if n.best_kind == ReportKind::VirtualLeader {
@@ -371,26 +396,41 @@ impl Formation {
             let seen = cfg.rules.see(n, frame, now);
             if (seen.pos - p).norm() <= GIVE_WAY_LOOK_M + cfg.gains.r_min {
                 self.repulsors.push(seen.repulsor);
+                self.repulsor_ids.push(n.report.system_id);
             }
         }
+        // Giving way: until the stand-on boat is clear (or out of sight).
+        let yielded = self.yielding.and_then(|id| {
+            let k = self.repulsor_ids.iter().position(|r| *r == id)?;
+            ((self.repulsors[k].pos - p).norm() < YIELD_CLEAR_M).then_some(k)
+        });
+        if yielded.is_none() {
+            self.yielding = None;
+        }
         if self.repulsors.is_empty() {
+            self.blocked_since = None;
             return (course, speed);
         }
         let dir = Vector2::new(course.cos(), course.sin());
-        let mut course_now = course;
-        for r in &self.repulsors {
-            let rel = r.pos - p;
-            let d = rel.norm();
-            if d < 1e-6 || d > GIVE_WAY_LOOK_M {
-                continue;
-            }
-            let closing = (speed * dir - r.vel).dot(&(rel / d));
-            if rel.dot(&dir) / d >= GIVE_WAY_COS && closing > 0.1 {
-                course_now = course + GIVE_WAY_TURN_RAD;
-                break;
+        let mut wanted = speed * dir;
+        if let Some(k) = yielded {
+            let away = p - self.repulsors[k].pos;
+            wanted = YIELD_SPEED_M_S * away / away.norm().max(1e-6);
+        } else {
+            for r in &self.repulsors {
+                let rel = r.pos - p;
+                let d = rel.norm();
+                if !(1e-6..=GIVE_WAY_LOOK_M).contains(&d) {
+                    continue;
+                }
+                let closing = (speed * dir - r.vel).dot(&(rel / d));
+                if rel.dot(&dir) / d >= GIVE_WAY_COS && closing > 0.1 {
+                    let c = course + GIVE_WAY_TURN_RAD;
+                    wanted = speed * Vector2::new(c.cos(), c.sin());
+                    break;
+                }
             }
         }
-        let v = speed * Vector2::new(course_now.cos(), course_now.sin());
         // A boat on its own turns where guidance tells it, and may be in a
         // turn as it meets another: it counts on half the formation's
         // braking, so that it slows earlier.
@@ -400,13 +440,40 @@ impl Formation {
             brake_m_s2: 0.5 * cfg.brake_m_s2,
             gains: cfg.gains,
         };
-        let (kept, cap) =
-            law::keep_clear(&law_cfg, p, heading, v, &self.repulsors, &mut self.scratch);
-        let s = kept.norm();
-        if s < 0.05 {
-            return (course_now, 0.0);
+        let (kept, cap) = law::keep_clear(
+            &law_cfg,
+            p,
+            heading,
+            wanted,
+            &self.repulsors,
+            &mut self.scratch,
+        );
+        let s = kept.norm().min(cap);
+        let blocked = yielded.is_none() && speed > 0.2 && s < speed / 3.0;
+        if !blocked {
+            self.blocked_since = None;
+        } else if now - *self.blocked_since.get_or_insert(now) >= BLOCKED_S {
+            let nearest = self
+                .repulsor_ids
+                .iter()
+                .zip(&self.repulsors)
+                .filter(|(id, _)| **id < me)
+                .map(|(id, r)| (*id, (r.pos - p).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((id, _)) = nearest {
+                self.yielding = Some(id);
+                self.blocked_since = None;
+            }
         }
-        (kept.y.atan2(kept.x), s.min(cap))
+        if kept.norm() < 0.05 {
+            return (wanted.y.atan2(wanted.x), 0.0);
+        }
+        (kept.y.atan2(kept.x), s)
+    }
+
+    /// The boat this one gives way to now, if any ([`Formation::keep_clear`]).
+    pub fn giving_way_to(&self) -> Option<u8> {
+        self.yielding
     }
 
     /// One step of the law for a boat at `p` moving at `v` (over ground)
@@ -633,12 +700,12 @@ mod tests {
         let p = Vector2::zeros();
         // Nobody near: the demand is left alone.
         f.heard(0.0, &moving(&frame, 2, 60.0, 0.0, [-1.5, 0.0]));
-        assert_eq!(f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
+        assert_eq!(f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
         // Head-on on its line, 15 m ahead and closing at 3 m/s, far more
         // than it could brake from: it turns away, to starboard
         // (clockwise), never to port.
         f.heard(0.0, &moving(&frame, 2, 15.0, 0.0, [-1.5, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
         assert!(
             course > 0.2 && course < std::f64::consts::PI,
             "course {course}"
@@ -646,12 +713,12 @@ mod tests {
         assert!(speed <= 1.5 + 1e-9, "speed {speed}");
         // Further off, closing slowly: only the starboard alteration.
         f.heard(0.0, &moving(&frame, 2, 19.0, 0.0, [-0.05, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 0.3);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 0.3);
         assert!((course - GIVE_WAY_TURN_RAD).abs() < 1e-9, "course {course}");
         assert!((speed - 0.3).abs() < 1e-9, "speed {speed}");
         // One abeam and moving the same way is no reason to turn.
         f.heard(0.0, &moving(&frame, 2, 0.0, 8.0, [1.5, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
         assert!(
             course.abs() < 1e-9 && (speed - 1.5).abs() < 1e-9,
             "{course} {speed}"
@@ -665,7 +732,7 @@ mod tests {
         let p = Vector2::zeros();
         // 5 m dead ahead, stopped: inside the radius plus the margin.
         f.heard(0.0, &moving(&frame, 2, 5.0, 0.0, [0.0, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
         let closing = speed * course.cos();
         assert!(
             closing <= 1e-6,
@@ -677,7 +744,7 @@ mod tests {
             0.0,
             &report(&frame, 100, ReportKind::VirtualLeader, 5.0, 0.0),
         );
-        assert_eq!(f.keep_clear(0.0, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
+        assert_eq!(f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
     }
 
     #[test]

@@ -1,0 +1,324 @@
+//! The survey's ground station: what an operator with QGroundControl does
+//! to sail a survey with the fleet, done by the program in the same
+//! process, with the same MAVLink messages.
+//!
+//! 1. Wait until every boat has a position and the coordinator has heard
+//!    them all.
+//! 2. Arm the coordinator and put it in AUTO (COMMAND_LONG, repeated every
+//!    [`RETRY_S`] until its state shows it): it forms the fleet, arms the
+//!    boats, puts them in FOLLOW and sails the formation's plan.
+//! 3. At "Mission complete" the coordinator puts every boat in HOLD and
+//!    releases it. Each boat with passes of its own (perimeter passes,
+//!    pieces of run line the formation could not reach) gets them as its
+//!    plan, uploaded with the mission protocol, and is put in AUTO.
+//! 4. When every boat has finished, the coordinator is disarmed, which
+//!    disarms the fleet.
+
+use std::collections::BTreeMap;
+
+use autopilot::vehicle::modes;
+use fleet_link::dialect::{MavCmd, MavMessage, COMMAND_LONG_DATA};
+use fleet_link::Addr;
+use mission::item::{MissionPlan, MissionType};
+use mission::protocol::client::{ClientEvent, MissionClient};
+use mission::protocol::Timing;
+
+use super::coordinated::{Coordinated, GCS};
+
+/// A command not yet in effect is sent again after this long (sim time), s.
+pub const RETRY_S: f64 = 2.0;
+/// Every boat must have a position this long before the coordinator is
+/// armed (the coordinator forms the fleet of the boats it heard), s.
+const SETTLE_S: f64 = 5.0;
+
+/// Where the survey is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// Waiting for every boat's position.
+    Starting,
+    /// Arming the coordinator and starting its plan.
+    Engaging,
+    /// The fleet sails the formation's plan.
+    Formation,
+    /// Boats sail their own passes (some may be done).
+    OwnPasses,
+    /// Everything sailed; the fleet is being disarmed.
+    Finishing,
+    /// Done: every boat disarmed.
+    Done,
+    /// Given up, with the reason.
+    Failed(String),
+}
+
+/// One boat's own passes.
+struct OwnPasses {
+    plan: MissionPlan,
+    client: MissionClient,
+    uploaded: bool,
+    started: bool,
+    finished: bool,
+    next_command_t: f64,
+}
+
+/// The job.
+pub struct Job {
+    phase: Phase,
+    /// The coordinator sails a formation's plan first (else every boat
+    /// sails its own plan from the start: a survey of one boat).
+    formation: bool,
+    /// Per boat (system id): its own passes, if it has any.
+    own: BTreeMap<u8, OwnPasses>,
+    position_since: Option<f64>,
+    next_command_t: f64,
+    /// Give up at this sim time.
+    deadline_s: f64,
+    /// Texts the fleet told the ground station (severity NOTICE or worse
+    /// are logged by the boats; these are for the report).
+    pub texts: Vec<(f64, u8, String)>,
+}
+
+impl Job {
+    /// `own`: per boat, in fleet order, its own plan (if any).
+    pub fn new(
+        boats: &[u8],
+        formation: bool,
+        own: Vec<Option<MissionPlan>>,
+        deadline_s: f64,
+    ) -> Self {
+        let own = boats
+            .iter()
+            .zip(own)
+            .filter_map(|(id, plan)| {
+                let plan = plan?;
+                Some((
+                    *id,
+                    OwnPasses {
+                        plan,
+                        client: MissionClient::new(GCS, Addr::new(*id, 1), Timing::default()),
+                        uploaded: false,
+                        started: false,
+                        finished: false,
+                        next_command_t: 0.0,
+                    },
+                ))
+            })
+            .collect();
+        Self {
+            phase: Phase::Starting,
+            formation,
+            own,
+            position_since: None,
+            next_command_t: 0.0,
+            deadline_s,
+            texts: Vec::new(),
+        }
+    }
+
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// Waypoints of the boats' own plans reached so far and in all.
+    pub fn own_progress(&self, c: &Coordinated) -> (usize, usize) {
+        let mut done = 0;
+        let mut total = 0;
+        for b in c.fleet.boats() {
+            let Some(o) = self.own.get(&b.system_id()) else {
+                continue;
+            };
+            let n = o.plan.items.len().saturating_sub(1);
+            total += n;
+            done += if o.finished {
+                n
+            } else if o.started {
+                usize::from(b.autopilot().mission_current()).min(n)
+            } else {
+                0
+            };
+        }
+        (done, total)
+    }
+
+    /// Advances the job at the fleet's current time; `inbox`: what reached
+    /// the ground station since the last step.
+    pub fn step(&mut self, c: &mut Coordinated, inbox: &[(Addr, MavMessage)]) {
+        let t = c.time();
+        self.read_inbox(inbox, t);
+        if t > self.deadline_s && !matches!(self.phase, Phase::Done | Phase::Failed(_)) {
+            self.phase = Phase::Failed(format!(
+                "not finished after {t:.0} s of fleet time (phase {:?})",
+                self.phase
+            ));
+            return;
+        }
+        let coordinator = c.coordinator_id();
+        match self.phase.clone() {
+            Phase::Starting => {
+                let all = c
+                    .fleet
+                    .boats()
+                    .iter()
+                    .all(|b| b.autopilot().nav_state().is_some());
+                match (all, self.position_since) {
+                    (false, _) => self.position_since = None,
+                    (true, None) => self.position_since = Some(t),
+                    (true, Some(since)) if t - since >= SETTLE_S => {
+                        self.phase = if self.formation {
+                            Phase::Engaging
+                        } else {
+                            Phase::OwnPasses
+                        };
+                        self.next_command_t = t;
+                    }
+                    _ => {}
+                }
+            }
+            Phase::Engaging => {
+                let f = c.coordinator();
+                if f.is_armed() && f.mode() == modes::AUTO {
+                    tracing::info!(t, "survey: the coordinator sails the formation's plan");
+                    self.phase = Phase::Formation;
+                } else if t >= self.next_command_t {
+                    self.next_command_t = t + RETRY_S;
+                    if !f.is_armed() {
+                        c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(true)));
+                    }
+                    c.send_from_gcs(coordinator, &command(coordinator, mode_cmd(modes::AUTO)));
+                }
+            }
+            Phase::Formation => {
+                if c.coordinator().plan_finished() {
+                    tracing::info!(t, "survey: the formation's plan is sailed; own passes next");
+                    self.phase = Phase::OwnPasses;
+                }
+            }
+            Phase::OwnPasses => {
+                self.own_passes(c, t);
+                if self.own.values().all(|o| o.finished) {
+                    self.phase = Phase::Finishing;
+                    self.next_command_t = t;
+                }
+            }
+            Phase::Finishing => {
+                let armed: Vec<u8> = c
+                    .fleet
+                    .boats()
+                    .iter()
+                    .filter(|b| b.autopilot().armed())
+                    .map(|b| b.system_id())
+                    .collect();
+                if armed.is_empty() && !c.coordinator().is_armed() {
+                    self.phase = Phase::Done;
+                } else if t >= self.next_command_t {
+                    self.next_command_t = t + RETRY_S;
+                    // The coordinator disarms its fleet; a boat that sailed
+                    // on its own only is disarmed directly.
+                    if c.coordinator().is_armed() {
+                        c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(false)));
+                    } else {
+                        for id in armed {
+                            c.send_from_gcs(id, &command(id, arm_cmd(false)));
+                        }
+                    }
+                }
+            }
+            Phase::Done | Phase::Failed(_) => {}
+        }
+    }
+
+    fn own_passes(&mut self, c: &mut Coordinated, t: f64) {
+        let ids: Vec<u8> = self.own.keys().copied().collect();
+        for id in ids {
+            let Some(boat) = c.fleet.boats().iter().find(|b| b.system_id() == id) else {
+                continue;
+            };
+            let ap = boat.autopilot();
+            let (mode, armed, finished) = (ap.mode().number(), ap.armed(), ap.mission_finished());
+            let o = self.own.get_mut(&id).expect("listed");
+            if o.finished {
+                continue;
+            }
+            o.client.handle_timeout(t);
+            let mut out = Vec::new();
+            while let Some(e) = o.client.poll_event() {
+                match e {
+                    ClientEvent::Uploaded { .. } => {
+                        o.uploaded = true;
+                        o.next_command_t = t;
+                    }
+                    ClientEvent::Failed { error, .. } => {
+                        tracing::warn!(boat = id, "own plan upload failed: {error}; again");
+                    }
+                    _ => {}
+                }
+            }
+            // Released by the coordinator (in HOLD) before its plan
+            // changes under it.
+            if !o.uploaded && o.client.is_idle() && mode == modes::HOLD {
+                if let Err(e) = o.client.upload(t, MissionType::Mission, &o.plan) {
+                    self.phase = Phase::Failed(format!("boat {id}: own plan refused: {e}"));
+                    return;
+                }
+            }
+            while let Some(m) = o.client.poll_transmit(t) {
+                out.push(m);
+            }
+            if o.uploaded && !o.started {
+                if mode == modes::AUTO && armed {
+                    o.started = true;
+                    tracing::info!(t, boat = id, "survey: sails its own passes");
+                } else if t >= o.next_command_t {
+                    o.next_command_t = t + RETRY_S;
+                    if !armed {
+                        out.push(command(id, arm_cmd(true)));
+                    }
+                    out.push(command(id, mode_cmd(modes::AUTO)));
+                }
+            }
+            if o.started && finished {
+                o.finished = true;
+                tracing::info!(t, boat = id, "survey: own passes sailed");
+            }
+            for m in out {
+                c.send_from_gcs(id, &m);
+            }
+        }
+    }
+
+    fn read_inbox(&mut self, inbox: &[(Addr, MavMessage)], t: f64) {
+        for (from, msg) in inbox {
+            if let MavMessage::STATUSTEXT(s) = msg {
+                let text = s.text.to_str().unwrap_or("").to_string();
+                if (s.severity as u8) <= 5 {
+                    self.texts.push((t, from.system_id, text));
+                }
+            }
+            if let Some(o) = self.own.get_mut(&from.system_id) {
+                o.client.handle(t, *from, msg);
+            }
+        }
+    }
+}
+
+fn command(target: u8, (command, p1, p2): (MavCmd, f32, f32)) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        target_system: target,
+        target_component: 1,
+        command,
+        param1: p1,
+        param2: p2,
+        ..COMMAND_LONG_DATA::DEFAULT
+    })
+}
+
+fn arm_cmd(arm: bool) -> (MavCmd, f32, f32) {
+    (
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        if arm { 1.0 } else { 0.0 },
+        0.0,
+    )
+}
+
+fn mode_cmd(mode: u32) -> (MavCmd, f32, f32) {
+    (MavCmd::MAV_CMD_DO_SET_MODE, 1.0, mode as f32)
+}
