@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from browser import check_report_page
-from conftest import ROOT, sitl_bin
+from conftest import ROOT, free_port_block, sitl_bin
 
 SAFETY_R = 3.0  # the coordinator's FORM_R_MIN default
 # Every socket on a free port, nothing sent to a ground station: for the
@@ -161,6 +161,58 @@ def test_ctrl_c_on_a_terminal_stops_cleanly_and_writes_what_was_gathered(tmp_pat
     assert 0 < m["coverage_percent"] < 99 and m["soundings"] > 0
     page = (tmp_path / "survey-report" / "index.html").read_text()
     assert "interrupted" in page
+
+
+def test_a_ground_station_watching_a_paced_survey_sees_the_fleet_and_talks_to_the_coordinator(
+        tmp_path, fleet_dialect):
+    """At --speedup N the boats and the coordinator send to the ground
+    station's port as `sitl run` and the bridge do: QGroundControl on 14550
+    sees five vehicles, and the coordinator answers it."""
+    import socket
+
+    gcs_port = free_port_block(socket.SOCK_DGRAM, 1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", gcs_port))
+    sock.settimeout(1.0)
+    mav = fleet_dialect.MAVLink(None, srcSystem=255, srcComponent=190)
+    mav.robust_parsing = True
+    proc = subprocess.Popen([str(sitl_bin()), "survey", "--no-tcp", "--udp-bind-base-port", "0",
+                             "--gcs", f"127.0.0.1:{gcs_port}", "--speedup", "5"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        heard, coordinator_at, leader, answer = set(), None, None, None
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (len(heard) < 5 or leader is None or answer is None):
+            try:
+                data, addr = sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            for m in mav.parse_buffer(data) or []:
+                src = m.get_srcSystem()
+                if m.get_type() == "HEARTBEAT":
+                    heard.add(src)
+                if src == 250 and coordinator_at is None:
+                    # Ask the coordinator itself, at the address it sends from.
+                    coordinator_at = addr
+                    req = mav.param_request_read_encode(250, 1, b"FORM_SPACING", -1)
+                    sock.sendto(req.pack(mav), addr)
+                if src == 250 and m.get_type() == "FLEET_VIRTUAL_LEADER":
+                    leader = m
+                if src == 250 and m.get_type() == "PARAM_VALUE" and m.param_id == "FORM_SPACING":
+                    answer = m
+        assert heard >= {1, 2, 3, 4, 250}, heard
+        assert leader is not None, "no FLEET_VIRTUAL_LEADER from the coordinator"
+        assert answer is not None and abs(answer.param_value - 6.8) < 1e-4, answer
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            rc = proc.wait(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    sock.close()
+    assert rc == 130, proc.stderr.read()[-2000:]
 
 
 def test_bad_input_is_refused_before_anything_sails(tmp_path):
