@@ -18,6 +18,8 @@
 //! - [`autopilot`]: the [`autopilot::Autopilot`] facade that ties them together.
 //! - [`vehicle`]: the boat's MAVLink services (identity, telemetry, commands,
 //!   parameters, the mission protocol), sans-IO.
+//! - [`drivers`]: the sans-IO halves of the real boat's sensor drivers
+//!   (NMEA 0183 GNSS and echosounder), bytes in, [`sensors`] samples out.
 //!
 //! Everything here takes time and inputs as arguments and never touches a
 //! socket or the wall clock; bytes reach the vehicle through the
@@ -25,6 +27,7 @@
 
 pub mod autopilot;
 pub mod control;
+pub mod drivers;
 pub mod exec;
 pub mod failsafe;
 pub mod formation;

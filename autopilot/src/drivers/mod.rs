@@ -1,0 +1,7 @@
+//! The sans-IO halves of the real boat's sensor drivers: bytes in (as a
+//! serial port delivers them, with the host's time), [`crate::sensors`]
+//! samples out. The ports themselves are the binary's business.
+//!
+//! - [`nmea`]: NMEA 0183 GNSS receivers and echosounders.
+
+pub mod nmea;
