@@ -1,5 +1,5 @@
 """Writes the committed seed corpus of the fuzz targets (`seeds/TARGET/`):
-real frames made by pymavlink, and the structured inputs of the targets
+real frames made by pymavlink, NMEA 0183 streams, and the structured inputs of the targets
 that drive a vehicle or a protocol service (see `fleet_link::fuzzing`:
 flags, time step, message id, sender, payload length, payload).
 
@@ -121,6 +121,50 @@ def main():
     write("param_file", "seed-params.txt",
           b"# survey-boat parameters v1\nWP_SPEED 1.5\nWP_RADIUS 2.3\nHDG_P -0\n"
           b"OLD_PARAM 4\n# end 4\n")
+
+    # NMEA 0183: a u-blox M8 (GN talker, GST on), an NMEA 2.1 SiRF, a
+    # Garmin sounder (DPT and DBT) and an Airmar (DBT, no checksum), a
+    # receiver without fix; cut lines and noise between.
+    def nmea(payload):
+        x = 0
+        for c in payload.encode():
+            x ^= c
+        return f"${payload}*{x:02X}\r\n".encode()
+
+    ublox = b"".join(nmea(p) for p in (
+        "GNRMC,083559.00,A,5703.00000,N,00955.20000,E,3.887,77.52,161226,,,A,V",
+        "GNVTG,77.52,T,,M,3.887,N,7.199,K,A",
+        "GNGGA,083559.00,5703.00000,N,00955.20000,E,1,12,0.86,12.4,M,41.2,M,,",
+        "GNGSA,A,3,05,07,13,15,18,23,24,,,,,,1.52,0.86,1.25,1",
+        "GNGSA,A,3,65,66,72,73,88,,,,,,,,1.52,0.86,1.25,2",
+        "GPGSV,2,1,07,05,32,286,41,07,15,046,38,13,61,187,45,15,44,233,40,1",
+        "GNGST,083559.00,12.0,0.80,0.60,45.0,0.71,0.62,1.40",
+        "GNRMC,083600.00,A,5703.00100,N,00955.20200,E,3.901,77.60,161226,,,A,V",
+        "GNVTG,77.60,T,,M,3.901,N,7.225,K,A",
+        "GNGGA,083600.00,5703.00100,N,00955.20200,E,1,12,0.86,12.5,M,41.2,M,,",
+        "GNGSA,A,3,05,07,13,15,18,23,24,,,,,,1.52,0.86,1.25,1",
+        "GNGST,083600.00,12.0,0.80,0.60,45.0,0.71,0.62,1.40"))
+    write("nmea", "seed-ublox-m8", ublox)
+    write("nmea", "seed-sirf", b"".join(nmea(p) for p in (
+        "GPGGA,111500.000,3351.46800,S,15112.34500,E,1,07,1.2,3.1,M,42.5,M,,0000",
+        "GPGSA,A,3,07,02,26,27,09,04,15,,,,,,2.0,1.2,1.6",
+        "GPRMC,111500.000,A,3351.46800,S,15112.34500,E,2.10,185.3,161226,,",
+        "GPGGA,111501.000,3351.46900,S,15112.34400,E,1,07,1.2,3.1,M,42.5,M,,0000",
+        "GPRMC,111501.000,A,3351.46900,S,15112.34400,E,2.10,185.3,161226,,")))
+    write("nmea", "seed-no-fix", b"".join(nmea(p) for p in (
+        "GPGGA,,,,,,0,00,99.99,,,,,,",
+        "GPRMC,,V,,,,,,,,,,N",
+        "GPGSA,A,1,,,,,,,,,,,,,99.99,99.99,99.99",
+        "GNRMC,083559.00,V,,,,,,,161226,,,N,V",
+        "GNGGA,083559.00,,,,,0,00,99.99,,,,,,")))
+    write("nmea", "seed-sounders", b"".join(nmea(p) for p in (
+        "SDDPT,4.2,0.4,100.0",
+        "SDDBT,13.8,f,4.2,M,2.3,F",
+        "SDDPT,,0.4,100.0",
+        "SDDBT,,f,,M,,F")) + b"$IIDBT,036.3,f,011.1,M,006.0,F\r\n$YXDBT,,f,,M,006.0,F\n")
+    write("nmea", "seed-cut-and-noise",
+          ublox[:40] + bytes(range(0, 256, 7)) + b"\r\n" + ublox[40:]
+          + b"$GPGGA,1,2,3*00\r\n" + b"$GPGSV," + b"1" * 150 + b"\r\n" + ublox[:200])
 
 
 if __name__ == "__main__":

@@ -1,12 +1,13 @@
 //! Entry points of the fuzz targets (`fuzz/`) that live in this crate: a
-//! boat's whole MAVLink vehicle, its parameter service, and the parameter
-//! file reader. The corpus regression tests below run the committed seeds
-//! through them on the stable toolchain.
+//! boat's whole MAVLink vehicle, its parameter service, the parameter
+//! file reader, and the NMEA 0183 readers. The corpus regression tests
+//! below run the committed seeds through them on the stable toolchain.
 
 use fleet_link::dialect::MavMessage;
 use fleet_link::fuzzing::frames;
 
 use crate::autopilot::Autopilot;
+use crate::drivers::nmea::{self, Nmea, NmeaOutput};
 use crate::params::ParamStore;
 use crate::vehicle::boat::{boat_vehicle, param_defs};
 use crate::vehicle::{Vehicle, VehicleEvent};
@@ -68,6 +69,57 @@ pub fn param_file(data: &[u8]) {
     }
 }
 
+/// The NMEA 0183 readers (framing, the GNSS and depth assemblers) fed
+/// `data` whole and in chunks of 1 to 16 bytes (the first byte says how
+/// many): the same sentences, fixes, soundings and counts either way; no
+/// more sentences than start bytes; a line never held past its bound; a
+/// fix has a position exactly when its type says so, in range; course in
+/// 0..2pi, speed and depth not negative.
+pub fn nmea(data: &[u8]) {
+    let chunk = data.first().map_or(1, |b| usize::from(b % 16) + 1);
+    let run = |size: usize| {
+        let mut n = Nmea::new();
+        for c in data.chunks(size.max(1)) {
+            n.push(0.0, c);
+            assert!(n.buffered() <= nmea::MAX_LEN);
+        }
+        n.flush();
+        let out: Vec<_> = std::iter::from_fn(|| n.poll()).collect();
+        (format!("{out:?}"), out, n.counts())
+    };
+    let (whole, out, counts) = run(data.len());
+    let (chunked, _, chunked_counts) = run(chunk);
+    assert_eq!(whole, chunked);
+    assert_eq!(counts, chunked_counts);
+    let starts = data.iter().filter(|&&b| b == b'$' || b == b'!').count() as u64;
+    let c = counts;
+    assert!(c.sentences + c.bad_checksum + c.too_long + c.partial <= starts);
+    assert!(c.no_checksum <= c.sentences && c.bad_fields <= c.sentences);
+    for o in out {
+        match o {
+            NmeaOutput::Gps(g) => {
+                let f = g.fix;
+                assert_eq!(f.fix.has_position(), f.lat_deg.is_finite(), "{f:?}");
+                assert_eq!(f.lat_deg.is_finite(), f.lon_deg.is_finite(), "{f:?}");
+                if f.fix.has_position() {
+                    assert!(f.lat_deg.abs() <= 90.0 && f.lon_deg.abs() <= 180.0);
+                    assert!(f.alt_m.is_finite());
+                }
+                assert!((0.0..std::f64::consts::TAU).contains(&f.cog), "{f:?}");
+                assert!(f.sog >= 0.0 && f.sog.is_finite(), "{f:?}");
+                assert!(f.t == 0.0);
+                if let Some(u) = g.utc {
+                    assert!(u.time_of_day_us < 86_401_000_000);
+                    let _ = u.unix_us();
+                }
+            }
+            NmeaOutput::Depth(d) => {
+                assert!(d.sample.depth_m.is_none_or(|m| m >= 0.0 && m.is_finite()));
+            }
+        }
+    }
+}
+
 fn check_store(s: &ParamStore) {
     for (d, v) in s.iter() {
         assert_eq!(d.check(v).map(f32::to_bits), Ok(v.to_bits()), "{}", d.name);
@@ -109,5 +161,10 @@ mod tests {
     fn the_parameter_corpora_run_clean() {
         run_corpus("param_service", param_service);
         run_corpus("param_file", param_file);
+    }
+
+    #[test]
+    fn the_nmea_corpus_runs_clean() {
+        run_corpus("nmea", nmea);
     }
 }
