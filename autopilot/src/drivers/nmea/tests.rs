@@ -528,3 +528,29 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn every_gnss_talker_is_read_the_type_decides() {
+    for (i, talker) in ["GP", "GN", "GL", "GA", "GB", "BD", "GQ", "ZZ"]
+        .iter()
+        .enumerate()
+    {
+        let (la, lo) = pos(i, 1.0);
+        let (la, lo) = (lat(la), lon(lo));
+        let t = hms(500 + i as u32);
+        let text = [
+            s(&format!(
+                "{talker}GGA,{t},{la},{lo},1,09,0.9,1.0,M,40.0,M,,"
+            )),
+            s(&format!("{talker}RMC,{t},A,{la},{lo},1.0,90.0,161226,,,A")),
+            s(&format!("{talker}DBT,,f,7.5,M,,F")),
+        ]
+        .concat();
+        let (out, c) = run(text.as_bytes());
+        let f = fixes(&out);
+        assert_eq!((f.len(), depths(&out).len()), (1, 1), "{talker}");
+        assert_eq!(&f[0].talker, talker.as_bytes());
+        assert_at(&f[0], i, 1.0);
+        assert_eq!((c.unknown_type, c.bad_fields), (0, 0));
+    }
+}
