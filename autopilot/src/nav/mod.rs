@@ -521,6 +521,12 @@ impl Navigator {
     }
 
     fn handle_gps(&mut self, f: &GpsFix) {
+        // A receiver with no fix says so with no position at all (an NMEA
+        // GGA of quality 0 has empty fields): a sample, not a bad one.
+        if !f.fix.has_position() && f.t.is_finite() {
+            self.t = self.t.max(f.t);
+            return;
+        }
         let sane = f.t.is_finite() && f.sog.is_finite() && f.sog >= 0.0 && f.cog.is_finite();
         let geo = Geo::checked(f.lat_deg, f.lon_deg, f.alt_m);
         let Ok(geo) = geo
@@ -908,6 +914,18 @@ mod tests {
         };
         i.accel.x = f64::INFINITY;
         nav.handle(&Measurement::Imu(i));
+        assert_eq!(nav.health().bad_samples, 3);
+        assert_eq!(nav.estimate(), before);
+        // A receiver without a fix gives no position (NaN, as the NMEA
+        // reader does for empty fields): not a bad sample, nothing fused.
+        let Measurement::Gps(mut none) = s.gps(10.0) else {
+            unreachable!()
+        };
+        none.fix = crate::sensors::FixType::NoFix;
+        none.lat_deg = f64::NAN;
+        none.lon_deg = f64::NAN;
+        none.alt_m = f64::NAN;
+        nav.handle(&Measurement::Gps(none));
         assert_eq!(nav.health().bad_samples, 3);
         assert_eq!(nav.estimate(), before);
     }
