@@ -22,6 +22,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
 
+from aio import first  # noqa: E402
 from conftest import ROOT, free_port_block, start_sitl  # noqa: E402
 from mission_gcs import HOME, download, item, offset, upload  # noqa: E402
 
@@ -321,13 +322,6 @@ async def mavsdk_scenario(drone):
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
     from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
-
-    async def first(gen, cond=lambda x: True, timeout=60.0):
-        async def take():
-            async for x in gen:
-                if cond(x):
-                    return x
-        return await asyncio.wait_for(take(), timeout)
 
     await drone.add_any_connection(f"udpin://127.0.0.1:{MAVSDK_PORT}")
     system = None

@@ -15,20 +15,12 @@ from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPla
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
+from aio import first
 from mission_gcs import offset
 
 pytestmark = pytest.mark.timeout(240)
 
 SPEEDUP = "10"
-
-
-async def first(gen, cond=lambda x: True, timeout=60.0):
-    """The first item of an async generator that satisfies `cond`."""
-    async def take():
-        async for x in gen:
-            if cond(x):
-                return x
-    return await asyncio.wait_for(take(), timeout)
 
 
 def waypoint(lat, lon):

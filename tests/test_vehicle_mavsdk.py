@@ -3,20 +3,13 @@ and home positions become usable, telemetry is sane, and arm and hold work."""
 import asyncio
 
 import pytest
+
+from aio import first
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
 pytestmark = pytest.mark.timeout(180)
-
-
-async def first(gen, cond=lambda x: True, timeout=60.0):
-    """The first item of an async generator that satisfies `cond`."""
-    async def take():
-        async for x in gen:
-            if cond(x):
-                return x
-    return await asyncio.wait_for(take(), timeout)
 
 
 async def scenario(port):
