@@ -23,6 +23,7 @@
 //! UDP peer ageing); everything above it takes messages and time as
 //! arguments. It knows nothing of boats.
 
+pub mod device;
 pub mod endpoint;
 pub mod frame;
 pub mod fuzzing;
