@@ -1,0 +1,348 @@
+//! The boat's configuration file, every field checked, every error naming
+//! its field.
+//!
+//! ```toml
+//! [boat]
+//! system_id = 1              # MAVLink system id, 1-254
+//! state_dir = "state"        # parameters and plans (relative: to this file)
+//!
+//! [gps]                      # NMEA 0183 GNSS receiver (GGA, RMC, VTG, GSA, GST)
+//! port = "/dev/ttyACM0"
+//! baud = 9600
+//!
+//! [echosounder]              # NMEA 0183 sounder (DBT, DPT)
+//! port = "/dev/ttyUSB1"
+//! baud = 4800
+//!
+//! [[link]]                   # MAVLink, one table per endpoint
+//! url = "udpout://192.168.1.10:14550"
+//! [[link]]
+//! url = "serial:///dev/ttyUSB0:57600"
+//! ```
+//!
+//! `[gps]` and `[echosounder]` may be left out (a boat without one); at
+//! least one `[[link]]` is needed. An `[lli]` section is refused: the LLI
+//! link is not built yet.
+
+use std::path::{Path, PathBuf};
+
+use fleet_link::{url, Transport};
+use serde::Deserialize;
+
+/// Baud rates a serial port may be set to.
+pub const BAUDS: [u32; 9] = [
+    4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600,
+];
+
+/// What `[lli]` is answered with.
+pub const LLI_REFUSAL: &str =
+    "lli: not supported yet (IMU, battery and propellers over the LLI link come with the HIL work)";
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    boat: BoatSection,
+    gps: Option<PortSection>,
+    echosounder: Option<PortSection>,
+    #[serde(default)]
+    link: Vec<LinkSection>,
+    lli: Option<toml::Value>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoatSection {
+    system_id: i64,
+    state_dir: PathBuf,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PortSection {
+    port: String,
+    baud: i64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkSection {
+    url: String,
+}
+
+/// A serial port of NMEA sentences.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortConfig {
+    pub port: String,
+    pub baud: u32,
+}
+
+/// Everything the boat runs with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoatConfig {
+    pub system_id: u8,
+    /// Absolute, or relative to the working directory (a relative path in
+    /// the file is taken relative to the file's directory).
+    pub state_dir: PathBuf,
+    pub gps: Option<PortConfig>,
+    pub echosounder: Option<PortConfig>,
+    pub links: Vec<Transport>,
+}
+
+/// Why the file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: {field}: {message}")]
+    Field {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+}
+
+impl BoatConfig {
+    /// Reads and checks the file at `path`.
+    pub fn read(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.into(),
+            source,
+        })?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        Self::parse(&text, base).map_err(|e| match e {
+            Problem::Syntax(message) => ConfigError::Parse {
+                path: path.into(),
+                message,
+            },
+            Problem::Field(field, message) => ConfigError::Field {
+                path: path.into(),
+                field,
+                message,
+            },
+        })
+    }
+
+    /// Checks `text`; relative paths are taken from `base`.
+    fn parse(text: &str, base: &Path) -> Result<Self, Problem> {
+        let file: File = toml::from_str(text).map_err(|e| Problem::Syntax(e.to_string()))?;
+        if file.lli.is_some() {
+            let (field, message) = LLI_REFUSAL.split_once(": ").expect("a literal");
+            return Err(Problem::Field(field.into(), message.into()));
+        }
+        let b = &file.boat;
+        let system_id = u8::try_from(b.system_id)
+            .ok()
+            .filter(|id| (1..=254).contains(id))
+            .ok_or_else(|| {
+                Problem::field(
+                    "boat.system_id",
+                    format!("must be 1-254, got {}", b.system_id),
+                )
+            })?;
+        if b.state_dir.as_os_str().is_empty() {
+            return Err(Problem::field("boat.state_dir", "must not be empty".into()));
+        }
+        let state_dir = base.join(&b.state_dir);
+        let gps = file.gps.as_ref().map(|p| port("gps", p)).transpose()?;
+        let echosounder = file
+            .echosounder
+            .as_ref()
+            .map(|p| port("echosounder", p))
+            .transpose()?;
+        if file.link.is_empty() {
+            return Err(Problem::field(
+                "link",
+                "at least one [[link]] is needed, e.g. url = \"udpout://127.0.0.1:14550\"".into(),
+            ));
+        }
+        let mut links = Vec::new();
+        for (i, l) in file.link.iter().enumerate() {
+            let t = url::parse(&l.url)
+                .map_err(|e| Problem::field(&format!("link[{i}].url"), e.to_string()))?;
+            if let Transport::Serial(s) = &t {
+                if !BAUDS.contains(&s.baud) {
+                    return Err(Problem::field(
+                        &format!("link[{i}].url"),
+                        format!("baud must be one of {}, got {}", bauds(), s.baud),
+                    ));
+                }
+            }
+            links.push(t);
+        }
+        let mut serial = Vec::new();
+        serial.extend(gps.iter().map(|p| ("gps.port", p.port.as_str())));
+        serial.extend(
+            echosounder
+                .iter()
+                .map(|p| ("echosounder.port", p.port.as_str())),
+        );
+        for t in &links {
+            if let Transport::Serial(s) = t {
+                serial.push(("link.url", s.path.as_str()));
+            }
+        }
+        for (i, (field, path)) in serial.iter().enumerate() {
+            if let Some((other, _)) = serial[..i].iter().find(|(_, p)| p == path) {
+                return Err(Problem::field(
+                    field,
+                    format!("{path} is already {other}: one port, one device"),
+                ));
+            }
+        }
+        Ok(Self {
+            system_id,
+            state_dir,
+            gps,
+            echosounder,
+            links,
+        })
+    }
+}
+
+enum Problem {
+    Syntax(String),
+    Field(String, String),
+}
+
+impl Problem {
+    fn field(field: &str, message: String) -> Self {
+        Problem::Field(field.into(), message)
+    }
+}
+
+fn bauds() -> String {
+    BAUDS.map(|b| b.to_string()).join(", ")
+}
+
+fn port(section: &str, p: &PortSection) -> Result<PortConfig, Problem> {
+    if p.port.trim().is_empty() {
+        return Err(Problem::field(
+            &format!("{section}.port"),
+            "must be a device path, e.g. /dev/ttyUSB0".into(),
+        ));
+    }
+    let baud = u32::try_from(p.baud)
+        .ok()
+        .filter(|b| BAUDS.contains(b))
+        .ok_or_else(|| {
+            Problem::field(
+                &format!("{section}.baud"),
+                format!("must be one of {}, got {}", bauds(), p.baud),
+            )
+        })?;
+    Ok(PortConfig {
+        port: p.port.clone(),
+        baud,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[boat]
+system_id = 3
+state_dir = "state"
+
+[gps]
+port = "/dev/ttyACM0"
+baud = 9600
+
+[echosounder]
+port = "/dev/ttyUSB1"
+baud = 4800
+
+[[link]]
+url = "udpout://127.0.0.1:14550"
+[[link]]
+url = "serial:///dev/ttyUSB0:57600"
+"#;
+
+    fn parse(text: &str) -> Result<BoatConfig, String> {
+        BoatConfig::parse(text, Path::new("/boat")).map_err(|e| match e {
+            Problem::Syntax(m) => m,
+            Problem::Field(f, m) => format!("{f}: {m}"),
+        })
+    }
+
+    #[test]
+    fn a_whole_file_is_read() {
+        let c = parse(GOOD).unwrap();
+        assert_eq!(c.system_id, 3);
+        assert_eq!(c.state_dir, Path::new("/boat/state"));
+        assert_eq!(
+            c.gps,
+            Some(PortConfig {
+                port: "/dev/ttyACM0".into(),
+                baud: 9600
+            })
+        );
+        assert_eq!(c.echosounder.as_ref().unwrap().baud, 4800);
+        assert_eq!(c.links.len(), 2);
+        assert!(matches!(c.links[1], Transport::Serial(_)));
+    }
+
+    #[test]
+    fn every_bad_value_names_its_field() {
+        let cases = [
+            ("system_id = 3", "system_id = 0", "boat.system_id: must be 1-254, got 0"),
+            ("system_id = 3", "system_id = 255", "boat.system_id: must be 1-254, got 255"),
+            ("state_dir = \"state\"", "state_dir = \"\"", "boat.state_dir: must not be empty"),
+            ("baud = 9600", "baud = 1234", "gps.baud: must be one of 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, got 1234"),
+            ("baud = 4800", "baud = -1", "echosounder.baud: must be one of"),
+            ("port = \"/dev/ttyACM0\"", "port = \"\"", "gps.port: must be a device path"),
+            ("udpout://127.0.0.1:14550", "udpup://x:1", "link[0].url: `udpup://x:1`: expected"),
+            ("ttyUSB0:57600", "ttyUSB0:1234", "link[1].url: baud must be one of"),
+            ("/dev/ttyUSB1", "/dev/ttyACM0", "echosounder.port: /dev/ttyACM0 is already gps.port"),
+            ("baud = 9600", "baud = 9600\nparity = 1", "unknown field `parity`"),
+            ("system_id = 3", "system_id = \"3\"", "invalid type"),
+        ];
+        for (from, to, want) in cases {
+            let text = GOOD.replacen(from, to, 1);
+            let err = parse(&text).expect_err(to);
+            assert!(err.contains(want), "{to}: {err}");
+        }
+    }
+
+    #[test]
+    fn links_are_needed_and_sensors_are_not() {
+        let no_links = GOOD.split("[[link]]").next().unwrap();
+        assert!(parse(no_links)
+            .unwrap_err()
+            .starts_with("link: at least one"));
+        let bare =
+            "[boat]\nsystem_id = 1\nstate_dir = \"/s\"\n[[link]]\nurl = \"tcpin://0.0.0.0:5760\"\n";
+        let c = parse(bare).unwrap();
+        assert_eq!((c.gps, c.echosounder), (None, None));
+        assert_eq!(c.state_dir, Path::new("/s"));
+    }
+
+    #[test]
+    fn an_lli_section_is_refused_plainly() {
+        let text = format!("{GOOD}\n[lli]\nport = \"/dev/ttyS1\"\n");
+        assert_eq!(parse(&text).unwrap_err(), LLI_REFUSAL);
+    }
+
+    #[test]
+    fn errors_from_a_file_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("boat.toml");
+        std::fs::write(&path, GOOD.replace("baud = 9600", "baud = 1234")).unwrap();
+        let err = BoatConfig::read(&path).unwrap_err().to_string();
+        assert!(
+            err.starts_with(&format!("{}: gps.baud:", path.display())),
+            "{err}"
+        );
+        let c = {
+            std::fs::write(&path, GOOD).unwrap();
+            BoatConfig::read(&path).unwrap()
+        };
+        assert_eq!(c.state_dir, dir.path().join("state"));
+    }
+}

@@ -1,0 +1,47 @@
+//! `autopilot --config boat.toml`: see the `boat` crate.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+
+/// The autopilot of one survey boat on its own hardware.
+#[derive(Debug, Parser)]
+#[command(name = "autopilot", version)]
+struct Args {
+    /// The boat's TOML file (`[boat]`, `[gps]`, `[echosounder]`, `[[link]]`).
+    #[arg(long)]
+    config: PathBuf,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    let config = match boat::config::BoatConfig::read(&args.config) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("autopilot: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let rt = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("autopilot: cannot start the runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match rt.block_on(boat::run::run(config)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("autopilot: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

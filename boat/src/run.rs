@@ -1,0 +1,382 @@
+//! The boat's loop.
+//!
+//! Clock: this is a real boat, so the host's monotonic clock is its clock.
+//! `now` is the seconds since the process started on
+//! [`std::time::Instant`] (never stepped by NTP or the operator); every
+//! byte from a sensor port is stamped with it as it is read, the autopilot
+//! steps on it at 20 Hz, and the vehicle's `time_boot_ms` counts it. UTC
+//! comes from the GNSS receiver's own sentences.
+//!
+//! Each wake-up does one of: bytes from the GPS or the echosounder port
+//! (NMEA 0183 through [`Nmea`] into [`Measurement`]s for the autopilot),
+//! frames from the links (to the vehicle), or the control tick (the
+//! autopilot steps, the vehicle's events are saved and its messages sent).
+//! A sensor port that is missing or unplugged is told to the ground
+//! stations (STATUSTEXT) and the log, and retried every second by its
+//! [`SerialDevice`]; the autopilot goes on without it (its GPS health
+//! drops after [`GPS_STALE_S`](autopilot::vehicle::boat::GPS_STALE_S) without a fix).
+//!
+//! Without the LLI link (not built yet) there is no IMU, battery monitor or
+//! propeller output: the autopilot's propeller commands are computed and sent
+//! nowhere.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use autopilot::autopilot::Autopilot;
+use autopilot::drivers::nmea::{Counts, Nmea};
+use autopilot::sensors::Measurement;
+use autopilot::vehicle::backend::Severity;
+use autopilot::vehicle::storage::BoatStorage;
+use autopilot::vehicle::{Vehicle, VehicleEvent};
+use fleet_link::device::{DeviceEvent, SerialDevice};
+use fleet_link::dialect::MavMessage;
+use fleet_link::{Addr, DecodeError, Endpoint, EndpointConfig, RejectReporter};
+use tokio::sync::Notify;
+
+use crate::config::{BoatConfig, PortConfig};
+
+/// The control period, s (the seed's 20 Hz loop).
+pub const CONTROL_DT: f64 = 0.05;
+/// How often grown counts of bad NMEA are logged, s.
+pub const NMEA_REPORT_DT: f64 = 60.0;
+/// A GNSS receiver quiet this long has finished its epoch, s: it is
+/// emitted rather than waiting for the next one to close it.
+pub const GPS_QUIET_S: f64 = 0.2;
+/// How often rejected MAVLink frames may be reported, s.
+const REJECT_REPORT_DT: f64 = 5.0;
+
+/// Where a sensor port stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PortState {
+    Starting,
+    Open,
+    Lost,
+}
+
+/// One NMEA sensor on its serial port.
+struct Sensor {
+    /// "GPS", "Echosounder": how the operator is told about it.
+    name: &'static str,
+    device: SerialDevice,
+    nmea: Nmea,
+    state: PortState,
+    /// When bytes last came, and whether the GNSS epoch since was emitted.
+    last_bytes: Option<f64>,
+    flushed: bool,
+    /// The bad counts last logged.
+    logged_bad: u64,
+}
+
+impl Sensor {
+    fn open(name: &'static str, port: &PortConfig) -> Self {
+        tracing::info!("{name}: {} at {} baud", port.port, port.baud);
+        Self {
+            name,
+            device: SerialDevice::open(&port.port, port.baud),
+            nmea: Nmea::new(),
+            state: PortState::Starting,
+            last_bytes: None,
+            flushed: true,
+            logged_bad: 0,
+        }
+    }
+
+    /// Takes one event of its device.
+    fn handle(&mut self, now: f64, event: DeviceEvent, vehicle: &mut Vehicle<Autopilot>) {
+        let (name, path) = (self.name, self.device.path().to_owned());
+        match event {
+            DeviceEvent::Bytes(b) => {
+                self.last_bytes = Some(now);
+                self.flushed = false;
+                self.nmea.push(now, &b);
+                self.deliver(vehicle);
+            }
+            DeviceEvent::Opened => {
+                if self.state == PortState::Lost {
+                    tracing::info!("{name}: {path} back");
+                    vehicle.text(Severity::Info, &format!("{name}: {path} back"));
+                } else {
+                    tracing::info!("{name}: {path} open");
+                }
+                self.state = PortState::Open;
+            }
+            DeviceEvent::Lost(why) => {
+                let what = if self.state == PortState::Open {
+                    "lost"
+                } else {
+                    "missing"
+                };
+                tracing::warn!("{name}: {path} {what} ({why}); retrying every second");
+                vehicle.text(Severity::Warning, &format!("{name}: {path} {what}"));
+                self.state = PortState::Lost;
+                // What the receiver held of its epoch is all there will be.
+                self.flush(vehicle);
+            }
+        }
+    }
+
+    fn deliver(&mut self, vehicle: &mut Vehicle<Autopilot>) {
+        while let Some(out) = self.nmea.poll() {
+            let m: Measurement = out.measurement();
+            vehicle.backend_mut().handle_measurement(&m);
+        }
+    }
+
+    fn flush(&mut self, vehicle: &mut Vehicle<Autopilot>) {
+        if !self.flushed {
+            self.flushed = true;
+            self.nmea.flush();
+            self.deliver(vehicle);
+        }
+    }
+
+    /// Emits a GNSS epoch once the receiver has gone quiet.
+    fn tick(&mut self, now: f64, vehicle: &mut Vehicle<Autopilot>) {
+        if self.last_bytes.is_some_and(|t| now - t >= GPS_QUIET_S) {
+            self.flush(vehicle);
+        }
+    }
+
+    /// Logs the refusals of its reader if they grew.
+    fn report(&mut self) {
+        let c = self.nmea.counts();
+        let bad = bad(&c);
+        if bad > self.logged_bad {
+            self.logged_bad = bad;
+            tracing::warn!(
+                "{}: {} bad NMEA so far: {} bad checksums, {} too long, {} garbage bytes, \
+                 {} cut, {} bad fields ({} sentences read, {} of types not read)",
+                self.name,
+                bad,
+                c.bad_checksum,
+                c.too_long,
+                c.garbage_bytes,
+                c.partial,
+                c.bad_fields,
+                c.sentences,
+                c.unknown_type
+            );
+        }
+    }
+}
+
+/// What counts as bad input (sentence types not read are not).
+fn bad(c: &Counts) -> u64 {
+    c.bad_checksum + c.too_long + c.garbage_bytes + c.partial + c.bad_fields
+}
+
+/// The next event of an optional sensor (never, without one).
+async fn next_event(sensor: &mut Option<Sensor>) -> DeviceEvent {
+    match sensor {
+        Some(s) => s.device.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// Runs the boat until interrupted (Ctrl-C).
+pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let clock = move || start.elapsed().as_secs_f64();
+    let sysid = config.system_id;
+    std::fs::create_dir_all(&config.state_dir).with_context(|| {
+        format!(
+            "cannot create state directory {}",
+            config.state_dir.display()
+        )
+    })?;
+    // Parameters and plans of the last run; SYSID_THISMAV is the file's.
+    let mut storage = BoatStorage::new(&config.state_dir);
+    let (mut vehicle, signing, problems) = storage.open_boat_signed(Some(sysid), clock());
+    for p in problems {
+        tracing::warn!(sysid, "{p}");
+    }
+    if signing.is_some_and(|s| !s.key.is_zero()) {
+        // Not silently unsigned: say so where it matters.
+        tracing::warn!(
+            sysid,
+            "a signing key is stored but this build does not sign"
+        );
+        vehicle.notice(Severity::Warning, "Signing not supported: links unsigned");
+    }
+    let wake = Arc::new(Notify::new());
+    let mut endpoint_config = EndpointConfig::new(Addr::new(sysid, 1));
+    endpoint_config.transports = config.links.clone();
+    endpoint_config.wake = Some(wake.clone());
+    let mut endpoint = Endpoint::open(endpoint_config)
+        .await
+        .context("cannot open the links")?;
+    for t in &config.links {
+        tracing::info!(sysid, "link {t}");
+    }
+    let mut gps = config.gps.as_ref().map(|p| Sensor::open("GPS", p));
+    let mut sounder = config
+        .echosounder
+        .as_ref()
+        .map(|p| Sensor::open("Echosounder", p));
+    if gps.is_none() {
+        tracing::warn!(sysid, "no [gps] configured: no position");
+    }
+    tracing::warn!(sysid, "no LLI: propeller commands are not sent");
+    tracing::info!(sysid, "state in {}", config.state_dir.display());
+
+    let mut rejects = RejectReporter::new(REJECT_REPORT_DT);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(CONTROL_DT));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut next_reject_check = 1.0;
+    let mut next_nmea_report = NMEA_REPORT_DT;
+    let mut texts = TextLog::default();
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {
+                let now = clock();
+                for s in [&mut gps, &mut sounder].into_iter().flatten() {
+                    s.tick(now, &mut vehicle);
+                }
+                // The propeller command goes nowhere yet (no LLI); the
+                // autopilot keeps it as its last command.
+                let _command = vehicle.backend_mut().step(now);
+                if now >= next_reject_check {
+                    next_reject_check += 1.0;
+                    let counts = endpoint.counts();
+                    if let Some(text) = rejects.poll(now, &counts) {
+                        tracing::warn!(sysid, "{text} ({counts})");
+                        vehicle.text(Severity::Warning, &text);
+                    }
+                }
+                if now >= next_nmea_report {
+                    next_nmea_report += NMEA_REPORT_DT;
+                    for s in [&mut gps, &mut sounder].into_iter().flatten() {
+                        s.report();
+                    }
+                }
+            }
+            e = next_event(&mut gps) => {
+                if let Some(s) = gps.as_mut() {
+                    s.handle(clock(), e, &mut vehicle);
+                }
+            }
+            e = next_event(&mut sounder) => {
+                if let Some(s) = sounder.as_mut() {
+                    s.handle(clock(), e, &mut vehicle);
+                }
+            }
+            _ = wake.notified() => {}
+            r = tokio::signal::ctrl_c() => {
+                r.context("cannot wait for Ctrl-C")?;
+                tracing::info!(sysid, "interrupted; stopping");
+                endpoint.flush();
+                return Ok(());
+            }
+        }
+        let now = clock();
+        receive(now, &mut endpoint, &mut vehicle);
+        transmit(now, &mut endpoint, &mut vehicle, &storage, &mut texts);
+    }
+}
+
+/// Hands the vehicle what the links brought.
+fn receive(now: f64, endpoint: &mut Endpoint, vehicle: &mut Vehicle<Autopilot>) {
+    while let Some(inbound) = endpoint.try_recv() {
+        match vehicle.handle_frame_on(now, inbound.link, inbound.trusted, &inbound.frame) {
+            Ok(()) | Err(DecodeError::InvalidEnum { .. }) => {}
+            Err(e) => {
+                tracing::debug!("frame not decoded: {e}");
+                endpoint.count_undecodable(inbound.transport);
+            }
+        }
+    }
+}
+
+/// Saves what the vehicle asks to keep, then sends what it has to send (in
+/// that order, so a plan is on disk before its MISSION_ACK leaves), as the
+/// simulator's boats do.
+fn transmit(
+    now: f64,
+    endpoint: &mut Endpoint,
+    vehicle: &mut Vehicle<Autopilot>,
+    storage: &BoatStorage,
+    texts: &mut TextLog,
+) {
+    while let Some(event) = vehicle.poll_event() {
+        match event {
+            VehicleEvent::SigningKey { .. } => {
+                vehicle.signing_applied(Err("signing is not supported by this build yet".into()))
+            }
+            e => persist(now, vehicle, storage, &e),
+        }
+    }
+    while let Some(out) = vehicle.poll_transmit(now) {
+        if let Some(MavMessage::STATUSTEXT(st)) = out.msg.typed() {
+            texts.feed(st);
+        }
+        match out.to {
+            None => endpoint.send_any(&out.msg),
+            Some(to) => endpoint.send_to(to.link, &out.msg),
+        }
+    }
+}
+
+fn persist(
+    now: f64,
+    vehicle: &mut Vehicle<Autopilot>,
+    storage: &BoatStorage,
+    event: &VehicleEvent,
+) {
+    if let Err(e) = storage.persist(vehicle, event) {
+        tracing::error!("state not saved: {e}");
+        vehicle.text(Severity::Error, &format!("State not saved: {e}"));
+        if let VehicleEvent::MissionChanged { mission_type, .. } = event {
+            vehicle.plan_not_saved(now, *mission_type);
+        }
+    } else if let VehicleEvent::MissionChanged { mission_type, plan } = event {
+        tracing::info!(
+            ?mission_type,
+            items = plan.items.len(),
+            "plan accepted and saved"
+        );
+    }
+}
+
+/// The autopilot's own warnings (NOTICE and worse) go to the log too, put
+/// together from their STATUSTEXT chunks; the device texts were logged
+/// where they were made, with the reason.
+#[derive(Debug, Default)]
+struct TextLog {
+    /// The chunk id and the text so far of a long text under way.
+    partial: Option<(u16, String)>,
+}
+
+impl TextLog {
+    fn feed(&mut self, st: &fleet_link::dialect::STATUSTEXT_DATA) {
+        use fleet_link::dialect::MavSeverity;
+        if (st.severity as u8) > MavSeverity::MAV_SEVERITY_NOTICE as u8 {
+            return;
+        }
+        let chunk = st.text.to_str().unwrap_or("(not UTF-8)");
+        let text = if st.id == 0 {
+            chunk.to_owned()
+        } else {
+            let mut so_far = match self.partial.take() {
+                Some((id, t)) if id == st.id => t,
+                _ => String::new(),
+            };
+            so_far.push_str(chunk);
+            if chunk.len() == st.text.len() {
+                // A full chunk: more follow.
+                self.partial = Some((st.id, so_far));
+                return;
+            }
+            so_far
+        };
+        if text.starts_with("GPS: ") || text.starts_with("Echosounder: ") {
+            return;
+        }
+        match st.severity {
+            MavSeverity::MAV_SEVERITY_NOTICE => tracing::info!("{text}"),
+            MavSeverity::MAV_SEVERITY_WARNING => tracing::warn!("{text}"),
+            _ => tracing::error!(severity = ?st.severity, "{text}"),
+        }
+    }
+}
