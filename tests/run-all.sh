@@ -13,7 +13,7 @@ echo "== cargo test (release: the simulation tests sail for minutes of sim time)
 cargo test --workspace --release
 
 echo "== build the binaries the end-to-end tests drive"
-cargo build --release -p sitl -p mission -p gcs-bridge --bins
+cargo build --release -p sitl -p mission -p gcs-bridge -p boat --bins
 
 echo "== python environment for the end-to-end tests"
 venv="$root/.venv"
@@ -59,6 +59,7 @@ echo "== end-to-end tests"
 export SITL_BIN="$root/target/release/sitl"
 export MISSION_BIN="$root/target/release/mission"
 export BRIDGE_BIN="$root/target/release/gcs-bridge"
+export AUTOPILOT_BIN="$root/target/release/autopilot"
 set +e
 # The report page test must find the browser installed above.
 export FLEET_TESTS_REQUIRE_BROWSER=1

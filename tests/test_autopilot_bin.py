@@ -1,0 +1,304 @@
+"""The `autopilot` binary on pseudo-terminals: a GPS and an echosounder
+speaking NMEA 0183, telemetry on UDP to pymavlink.
+
+Each sensor is a pty whose slave name is linked at a path of the test's;
+unplugging closes the master, plugging in again makes a new pty and
+re-points the link (pty names change, as USB adapters' do).
+
+There is no IMU here (the LLI link is not built), so what is checked is
+what the boat reports from the GPS fix itself (GPS_RAW_INT) and the
+sounder (DISTANCE_SENSOR, WATER_DEPTH), not an EKF position.
+
+The binary is `$AUTOPILOT_BIN`, or target/release/autopilot.
+"""
+import os
+import socket
+import subprocess
+import threading
+import time
+import tty
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from conftest import ROOT, free_port_block  # noqa: E402
+
+SYSID = 7
+DEPTH_M = 12.3
+
+
+def autopilot_bin() -> Path:
+    path = Path(os.environ.get("AUTOPILOT_BIN", ROOT / "target" / "release" / "autopilot"))
+    if not path.exists():
+        pytest.fail(f"autopilot binary not found at {path}: build it (cargo build --release -p boat) or set AUTOPILOT_BIN")
+    return path
+
+
+def nmea(body: str) -> bytes:
+    cs = 0
+    for c in body.encode():
+        cs ^= c
+    return f"${body}*{cs:02X}\r\n".encode()
+
+
+def ddmm(deg: float, width: int) -> str:
+    d = int(abs(deg))
+    m = (abs(deg) - d) * 60.0
+    return f"{d:0{width}d}{m:08.5f}"
+
+
+def gps_epoch(t: float, lat: float, lon: float) -> bytes:
+    tm = time.gmtime(t)
+    hms = time.strftime("%H%M%S", tm) + ".00"
+    date = time.strftime("%d%m%y", tm)
+    la, lo = ddmm(lat, 2), ddmm(lon, 3)
+    gga = nmea(f"GPGGA,{hms},{la},N,{lo},E,1,09,0.9,2.0,M,40.0,M,,")
+    rmc = nmea(f"GPRMC,{hms},A,{la},N,{lo},E,1.9,45.0,{date},,,A")
+    return gga + rmc
+
+
+def dbt(depth_m: float) -> bytes:
+    return nmea(f"SDDBT,{depth_m / 0.3048:.1f},f,{depth_m:.1f},M,{depth_m / 1.8288:.1f},F")
+
+
+class Pty:
+    """A pty whose slave is linked at `link`; the master is the device."""
+
+    def __init__(self, link: Path):
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.master)
+        tty.setraw(self.slave)
+        os.set_blocking(self.master, False)
+        tmp = link.with_name(link.name + ".new")
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        tmp.symlink_to(os.ttyname(self.slave))
+        os.replace(tmp, link)
+
+    def write(self, data: bytes) -> None:
+        try:
+            os.write(self.master, data)
+        except OSError:
+            pass  # closed, or nobody reads (the buffer is full)
+
+    def close(self) -> None:
+        os.close(self.master)
+        os.close(self.slave)
+
+
+class Sensors:
+    """Writes GGA+RMC at 1 Hz (moving north) and DBT at 5 Hz."""
+
+    def __init__(self, tmp: Path):
+        self.gps_link = tmp / "gps"
+        self.sounder_link = tmp / "sounder"
+        self.gps = Pty(self.gps_link)
+        self.sounder = Pty(self.sounder_link)
+        self.lock = threading.Lock()
+        self.lat0 = 57.0
+        self.written = []  # (lat, lon) of every epoch
+        self.stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        i = 0
+        while not self.stop:
+            with self.lock:
+                if i % 5 == 0 and self.gps is not None:
+                    lat = self.lat0 + (i // 5) * 1e-5
+                    lon = 9.9
+                    self.written.append((lat, lon))
+                    self.gps.write(gps_epoch(time.time(), lat, lon))
+                self.sounder.write(dbt(DEPTH_M))
+            i += 1
+            time.sleep(0.2)
+
+    def unplug_gps(self):
+        with self.lock:
+            self.gps.close()
+            self.gps = None
+
+    def plug_gps(self, lat0: float):
+        with self.lock:
+            self.gps = Pty(self.gps_link)
+            self.lat0 = lat0
+
+    def garbage_on_gps(self, data: bytes):
+        with self.lock:
+            self.gps.write(data)
+
+    def close(self):
+        self.stop = True
+        self.thread.join()
+        if self.gps is not None:
+            self.gps.close()
+        self.sounder.close()
+
+
+def write_config(tmp: Path, udp_port: int, gps: Path, sounder: Path, gps_baud=9600) -> Path:
+    cfg = tmp / "boat.toml"
+    cfg.write_text(
+        f"""
+[boat]
+system_id = {SYSID}
+state_dir = "state"
+
+[gps]
+port = "{gps}"
+baud = {gps_baud}
+
+[echosounder]
+port = "{sounder}"
+baud = 4800
+
+[[link]]
+url = "udpout://127.0.0.1:{udp_port}"
+"""
+    )
+    return cfg
+
+
+@pytest.fixture
+def boat(tmp_path):
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    sensors = Sensors(tmp_path)
+    cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link)
+    log = open(tmp_path / "autopilot.log", "wb")
+    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    try:
+        yield proc, gcs, sensors
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+        sensors.close()
+        gcs.close()
+        print((tmp_path / "autopilot.log").read_text()[-4000:])
+
+
+def wait_for(gcs, want, timeout, what):
+    """The first message for which `want(msg)` is true."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = gcs.recv_match(blocking=True, timeout=0.2)
+        if m is None or m.get_srcSystem() != SYSID:
+            continue
+        if want(m):
+            return m
+    pytest.fail(f"no {what} within {timeout} s")
+
+
+class Texts:
+    """STATUSTEXT chunks put together by their id."""
+
+    def __init__(self):
+        self.parts = {}
+
+    def feed(self, m):
+        if m.get_type() != "STATUSTEXT":
+            return None
+        text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+        text = text.rstrip("\x00")
+        if getattr(m, "id", 0) == 0:
+            return (m.severity, text)
+        self.parts.setdefault(m.id, []).append(text)
+        if len(text) < 50:
+            return (m.severity, "".join(self.parts.pop(m.id)))
+        return None
+
+
+def wait_text(gcs, texts, words, timeout):
+    found = []
+
+    def want(m):
+        t = texts.feed(m)
+        if t and all(w in t[1] for w in words):
+            found.append(t)
+            return True
+        return False
+
+    wait_for(gcs, want, timeout, f"STATUSTEXT with {words}")
+    return found[0]
+
+
+def fix_at(sensors, lat_from):
+    def want(m):
+        if m.get_type() != "GPS_RAW_INT" or m.fix_type < 3:
+            return False
+        return any(abs(m.lat - round(la * 1e7)) <= 2 and abs(m.lon - round(lo * 1e7)) <= 2
+                   for la, lo in list(sensors.written) if la >= lat_from)
+    return want
+
+
+def test_gps_and_sounder_are_reported_and_an_unplugged_gps_comes_back(boat):
+    proc, gcs, sensors = boat
+    hb = wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 10, "HEARTBEAT")
+    assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
+    wait_for(gcs, fix_at(sensors, 57.0), 10, "GPS_RAW_INT at a written position with a 3D fix")
+    ds = wait_for(gcs, lambda m: m.get_type() == "DISTANCE_SENSOR", 10, "DISTANCE_SENSOR")
+    assert ds.current_distance == round(DEPTH_M * 100)
+    wd = wait_for(gcs, lambda m: m.get_type() == "WATER_DEPTH", 10, "WATER_DEPTH")
+    assert wd.distance == pytest.approx(DEPTH_M, abs=1e-3)
+
+    texts = Texts()
+    t0 = time.monotonic()
+    sensors.unplug_gps()
+    sev, text = wait_text(gcs, texts, ["GPS", "lost"], 3)
+    lost_s = time.monotonic() - t0
+    assert sev == mavutil.mavlink.MAV_SEVERITY_WARNING
+    assert str(sensors.gps_link) in text
+    assert proc.poll() is None
+    print(f"unplug to STATUSTEXT: {lost_s:.2f} s")
+    gps_bit = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    wait_for(gcs, lambda m: m.get_type() == "SYS_STATUS"
+             and m.onboard_control_sensors_present & gps_bit
+             and not m.onboard_control_sensors_health & gps_bit, 4,
+             "SYS_STATUS with the GPS unhealthy")
+    print(f"unplug to GPS unhealthy in SYS_STATUS: {time.monotonic() - t0:.2f} s")
+
+    t0 = time.monotonic()
+    sensors.plug_gps(58.0)
+    sev, text = wait_text(gcs, texts, ["GPS", "back"], 5)
+    back_s = time.monotonic() - t0
+    assert sev == mavutil.mavlink.MAV_SEVERITY_INFO
+    wait_for(gcs, fix_at(sensors, 58.0), 5, "GPS_RAW_INT from the new port")
+    print(f"plug to STATUSTEXT back: {back_s:.2f} s, to a new fix: {time.monotonic() - t0:.2f} s")
+    wait_for(gcs, lambda m: m.get_type() == "SYS_STATUS"
+             and m.onboard_control_sensors_health & gps_bit, 4,
+             "SYS_STATUS with the GPS healthy again")
+    assert proc.poll() is None
+
+
+def test_garbage_on_the_gps_port_is_survived(boat):
+    proc, gcs, sensors = boat
+    wait_for(gcs, fix_at(sensors, 57.0), 10, "a first GPS fix")
+    # What a receiver at another baud rate looks like: bytes with the high
+    # bit, framing garbage, stray '$'.
+    junk = bytes((i * 37 + 11) % 256 for i in range(4000))
+    for k in range(0, len(junk), 500):
+        sensors.garbage_on_gps(junk[k:k + 500])
+        time.sleep(0.05)
+    assert proc.poll() is None
+    sensors.lat0 = 59.0
+    wait_for(gcs, fix_at(sensors, 59.0), 10, "GPS_RAW_INT from the sentences after the garbage")
+    assert proc.poll() is None
+
+
+def test_a_bad_field_is_named_and_the_boat_does_not_start(tmp_path):
+    cfg = write_config(tmp_path, 14550, tmp_path / "gps", tmp_path / "sounder", gps_baud=1234)
+    r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
+    assert r.returncode != 0
+    assert "gps.baud" in r.stderr and "1234" in r.stderr, r.stderr
+
+
+def test_an_lli_section_is_refused(tmp_path):
+    cfg = write_config(tmp_path, 14550, tmp_path / "gps", tmp_path / "sounder")
+    cfg.write_text(cfg.read_text() + '\n[lli]\nport = "/dev/ttyS1"\n')
+    r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
+    assert r.returncode != 0
+    assert "lli: not supported yet" in r.stderr, r.stderr
