@@ -302,3 +302,36 @@ def test_an_lli_section_is_refused(tmp_path):
     r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
     assert r.returncode != 0
     assert "lli: not supported yet" in r.stderr, r.stderr
+
+
+def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gps = Pty(tmp_path / "gps")
+    sounder_link = tmp_path / "sounder"
+    cfg = write_config(tmp_path, port, tmp_path / "gps", sounder_link)
+    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sounder = None
+    try:
+        texts = Texts()
+        sev, text = wait_text(gcs, texts, ["Echosounder", "missing"], 10)
+        assert sev == mavutil.mavlink.MAV_SEVERITY_WARNING
+        assert proc.poll() is None
+        sounder = Pty(sounder_link)
+        wait_text(gcs, texts, ["Echosounder", "back"], 5)
+        end = time.monotonic() + 5
+        while time.monotonic() < end:
+            sounder.write(dbt(4.5))
+            m = gcs.recv_match(type="DISTANCE_SENSOR", blocking=True, timeout=0.2)
+            if m is not None and m.current_distance == 450:
+                break
+        else:
+            pytest.fail("no DISTANCE_SENSOR at the depth written after the sounder appeared")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        gps.close()
+        if sounder is not None:
+            sounder.close()
+        gcs.close()
