@@ -235,7 +235,7 @@ def fix_at(sensors, lat_from):
     return want
 
 
-def test_gps_and_sounder_are_reported_and_an_unplugged_gps_comes_back(boat):
+def test_gps_and_sounder_are_reported_and_an_unplugged_gps_comes_back(boat, tmp_path):
     proc, gcs, sensors = boat
     hb = wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 10, "HEARTBEAT")
     assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
@@ -244,6 +244,13 @@ def test_gps_and_sounder_are_reported_and_an_unplugged_gps_comes_back(boat):
     assert ds.current_distance == round(DEPTH_M * 100)
     wd = wait_for(gcs, lambda m: m.get_type() == "WATER_DEPTH", 10, "WATER_DEPTH")
     assert wd.distance == pytest.approx(DEPTH_M, abs=1e-3)
+    # Every sounding sent is a line of the boat's sounding log.
+    logs = list((tmp_path / "state").glob(f"sys{SYSID:03}-*.soundings.csv"))
+    assert len(logs) == 1, logs
+    lines = logs[0].read_text().splitlines()
+    assert lines[0].startswith("sysid,time_boot_ms,lat_deg,lon_deg,range_m")
+    assert len(lines) > 1 and all(float(x.split(",")[4]) == pytest.approx(DEPTH_M, abs=1e-3)
+                                  for x in lines[1:] if x.count(",") == 8)
 
     texts = Texts()
     t0 = time.monotonic()

@@ -33,6 +33,7 @@ use autopilot::vehicle::{Vehicle, VehicleEvent};
 use fleet_link::device::{DeviceEvent, SerialDevice};
 use fleet_link::dialect::MavMessage;
 use fleet_link::{Addr, DecodeError, Endpoint, EndpointConfig, RejectReporter};
+use mission::sounding::{Sounding, SoundingWriter};
 use tokio::sync::Notify;
 
 use crate::config::{BoatConfig, PortConfig};
@@ -220,6 +221,24 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
     }
     tracing::warn!(sysid, "no LLI: propeller commands are not sent");
     tracing::info!(sysid, "state in {}", config.state_dir.display());
+    // Every sounding the boat sends (its WATER_DEPTH), a new numbered log
+    // per start in the state directory, as a simulated boat's.
+    let log_path = fleet_link::tlog::next_numbered(
+        &config.state_dir,
+        &format!("sys{sysid:03}"),
+        ".soundings.csv",
+    );
+    let mut soundings = match SoundingWriter::create(&log_path) {
+        Ok(w) => {
+            tracing::info!(sysid, "soundings to {}", log_path.display());
+            Some(w)
+        }
+        Err(e) => {
+            tracing::error!(sysid, "no sounding log {}: {e}", log_path.display());
+            vehicle.notice(Severity::Error, "Sounding log not written");
+            None
+        }
+    };
 
     let mut rejects = RejectReporter::new(REJECT_REPORT_DT);
     let mut tick = tokio::time::interval(Duration::from_secs_f64(CONTROL_DT));
@@ -272,7 +291,14 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
         }
         let now = clock();
         receive(now, &mut endpoint, &mut vehicle);
-        transmit(now, &mut endpoint, &mut vehicle, &storage, &mut texts);
+        transmit(
+            now,
+            &mut endpoint,
+            &mut vehicle,
+            &storage,
+            &mut texts,
+            &mut soundings,
+        );
     }
 }
 
@@ -298,6 +324,7 @@ fn transmit(
     vehicle: &mut Vehicle<Autopilot>,
     storage: &BoatStorage,
     texts: &mut TextLog,
+    soundings: &mut Option<SoundingWriter>,
 ) {
     while let Some(event) = vehicle.poll_event() {
         match event {
@@ -310,6 +337,15 @@ fn transmit(
     while let Some(out) = vehicle.poll_transmit(now) {
         if let Some(MavMessage::STATUSTEXT(st)) = out.msg.typed() {
             texts.feed(st);
+        }
+        if let (Some(MavMessage::WATER_DEPTH(w)), Some(log)) = (out.msg.typed(), soundings.as_mut())
+        {
+            let s = Sounding::from_water_depth(endpoint.me().system_id, w);
+            // Flushed at once: a boat may lose power at any moment.
+            if let Err(e) = log.write(&s).and_then(|()| log.flush()) {
+                tracing::error!("sounding log closed: {e}");
+                *soundings = None;
+            }
         }
         match out.to {
             None => endpoint.send_any(&out.msg),

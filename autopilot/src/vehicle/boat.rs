@@ -27,6 +27,9 @@ pub const ECHOSOUNDER_MIN_M: f64 = 0.3;
 pub const ECHOSOUNDER_MAX_M: f64 = 100.0;
 /// A GPS fix older than this no longer counts as healthy, s.
 pub const GPS_STALE_S: f64 = 2.0;
+/// An echosounder reading older than this is no reading (the sounder is
+/// lost or silent): no depth is reported and its health bit drops, s.
+pub const DEPTH_STALE_S: f64 = 2.0;
 
 /// Every parameter group of a boat: the autopilot's and the vehicle's.
 pub fn param_defs() -> Vec<&'static [ParamDef]> {
@@ -93,7 +96,9 @@ impl VehicleBackend for Autopilot {
         }
         s.gps = self.latest_gps();
         s.battery = self.latest_battery();
-        s.depth = self.latest_depth().map(|sample| DepthReading {
+        let depth = self.latest_depth();
+        let depth_stale = depth.is_some_and(|d| now - d.t > DEPTH_STALE_S);
+        s.depth = depth.filter(|_| !depth_stale).map(|sample| DepthReading {
             sample,
             min_m: ECHOSOUNDER_MIN_M,
             max_m: ECHOSOUNDER_MAX_M,
@@ -143,6 +148,8 @@ impl VehicleBackend for Autopilot {
             },
             depth: match &s.depth {
                 Some(d) => Subsystem::fitted(d.sample.depth_m.is_some()),
+                // Heard once, silent since: fitted and failing.
+                None if depth_stale => Subsystem::fitted(false),
                 None => Subsystem::ABSENT,
             },
             motors: Subsystem {
@@ -600,6 +607,29 @@ mod tests {
             target_component: 1,
             ..COMMAND_LONG_DATA::DEFAULT
         })
+    }
+
+    #[test]
+    fn an_echosounder_gone_silent_is_no_reading_and_fails_its_health_bit() {
+        use crate::sensors::{DepthSample, Measurement};
+        let mut ap = Autopilot::new(Autopilot::default_params());
+        assert_eq!(
+            VehicleBackend::snapshot(&ap, 0.0).health.depth,
+            Subsystem::ABSENT
+        );
+        ap.handle_measurement(&Measurement::Depth(DepthSample {
+            t: 10.0,
+            depth_m: Some(5.0),
+        }));
+        let fresh = VehicleBackend::snapshot(&ap, 11.0);
+        assert_eq!(fresh.depth.map(|d| d.sample.depth_m), Some(Some(5.0)));
+        assert_eq!(fresh.health.depth, Subsystem::fitted(true));
+        let stale = VehicleBackend::snapshot(&ap, 10.0 + DEPTH_STALE_S + 0.1);
+        assert!(
+            stale.depth.is_none(),
+            "an old depth is not reported as current"
+        );
+        assert_eq!(stale.health.depth, Subsystem::fitted(false));
     }
 
     #[test]
