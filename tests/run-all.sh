@@ -56,6 +56,8 @@ else
 fi
 
 echo "== end-to-end tests"
+# Their boats write tlogs and reports under the temporary directory.
+df -h . "${TMPDIR:-/tmp}" | sed 's/^/   /'
 export SITL_BIN="$root/target/release/sitl"
 export MISSION_BIN="$root/target/release/mission"
 export BRIDGE_BIN="$root/target/release/gcs-bridge"
