@@ -103,5 +103,10 @@
       <field type="uint16_t" name="flags" enum="FLEET_FORMATION_FLAGS" display="bitmask">Formation state.</field>
       <field type="uint8_t" name="slot">The boat's slot.</field>
     </message>
+    <message id="43003" name="FLEET_LLI_PROPELLERS">
+      <description>Autopilot to its low-level interface (LLI) board, over the boat's own serial link, at the control rate (20 Hz): the command of each thruster. The board holds a command for at most 0.5 s and stops every thruster when none follows (its watchdog), so a hung or unplugged autopilot stops the boat. The board sends HIGHRES_IMU at its IMU rate and one BATTERY_STATUS per bank (id 0 and 1) on the same link.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Autopilot time since boot.</field>
+      <field type="int16_t[4]" name="pwm">Signed PWM per thruster, -255..255, in the seed's order: forward bow thruster, aft bow thruster, starboard main propeller, port main propeller. Positive pushes the boat forward (the bow thrusters: to starboard).</field>
+    </message>
   </messages>
 </mavlink>

@@ -150,6 +150,7 @@ mod tests {
             "FLEET_FORMATION_SLOT",
             "FLEET_VIRTUAL_LEADER",
             "FLEET_FORMATION_STATUS",
+            "FLEET_LLI_PROPELLERS",
         ] {
             let m = message_by_name(name).unwrap();
             assert!((43000..43100).contains(&m.id), "{name}: {}", m.id);
