@@ -16,10 +16,17 @@
 //! thruster command, which no common message carries as the seed's signed
 //! PWM.
 //!
-//! Sans-IO: [`LliReader`] turns decoded messages into [`Measurement`]s,
-//! stamped with the host time they arrived at (the board's own clock is
-//! not the autopilot's); the builders below make the messages of either
+//! Sans-IO: [`LliReader`] turns decoded messages into [`Measurement`]s on
+//! the autopilot's clock; the builders below make the messages of either
 //! side.
+//!
+//! Time: the board stamps each sample on its own clock (`time_usec`), and
+//! the serial port delivers samples in bursts, so the arrival time alone
+//! would space them wrongly (the AHRS integrates the gyro over the time
+//! between samples). A sample is placed at its board time plus the
+//! smallest arrival delay seen, which is allowed to grow by
+//! [`CLOCK_DRIFT`] so a board clock running slow is followed: samples keep
+//! the board's spacing, and none is later than its arrival.
 
 use fleet_link::dialect::{
     HighresImuUpdatedFlags, MavBatteryChargeState, MavBatteryFault, MavBatteryFunction,
@@ -33,6 +40,13 @@ use crate::sensors::{ActuatorCommand, BatteryBank, BatterySample, ImuSample, Mea
 /// The board holds a thruster command this long at most, s; then it
 /// stops every thruster until the next.
 pub const WATCHDOG_S: f64 = 0.5;
+
+/// How fast the board's clock may drift from the host's, s/s (crystals
+/// are good to 50 ppm).
+pub const CLOCK_DRIFT: f64 = 1e-4;
+
+/// A board time this far behind the last one is a board restart, s.
+const BOARD_RESTART_S: f64 = 1.0;
 
 /// Cells per bank (the seed's 4S packs, app. F).
 const CELLS: usize = 4;
@@ -140,6 +154,11 @@ pub struct LliReader {
     capacity_mah: f64,
     bank0: Option<BatteryBank>,
     counts: LliCounts,
+    /// Host time minus board time at the smallest delay seen, and the host
+    /// time it was last lowered or allowed to grow at.
+    offset: Option<(f64, f64)>,
+    /// The last board time and host time given out.
+    last: Option<(f64, f64)>,
 }
 
 impl LliReader {
@@ -150,21 +169,43 @@ impl LliReader {
             capacity_mah,
             bank0: None,
             counts: LliCounts::default(),
+            offset: None,
+            last: None,
         }
+    }
+
+    /// The host time of a board time `board` that arrived at `now`.
+    fn place(&mut self, now: f64, board: f64) -> f64 {
+        let delay = now - board;
+        let restart = self.last.is_some_and(|(b, _)| board < b - BOARD_RESTART_S);
+        let offset = match self.offset {
+            Some((off, at)) if !restart => {
+                let grown = off + CLOCK_DRIFT * (now - at).max(0.0);
+                grown.min(delay)
+            }
+            _ => delay,
+        };
+        self.offset = Some((offset, now));
+        let floor = self.last.filter(|_| !restart).map_or(f64::MIN, |(_, t)| t);
+        let t = (board + offset).clamp(floor, now);
+        self.last = Some((board, t));
+        t
     }
 
     pub fn counts(&self) -> LliCounts {
         self.counts
     }
 
-    /// One message from the board, received at host time `now`.
+    /// One message from the board, received at host time `now`. A battery
+    /// reading is stamped with its arrival (its time does not matter to
+    /// the autopilot).
     pub fn take(&mut self, now: f64, msg: &MavMessage) -> Option<Measurement> {
         match msg {
             MavMessage::HIGHRES_IMU(m) => {
                 let v =
                     |x: f32, y: f32, z: f32| Vector3::new(f64::from(x), f64::from(y), f64::from(z));
                 let s = ImuSample {
-                    t: now,
+                    t: self.place(now, m.time_usec as f64 * 1e-6),
                     accel: v(m.xacc, m.yacc, m.zacc),
                     gyro: v(m.xgyro, m.ygyro, m.zgyro),
                     mag: v(m.xmag, m.ymag, m.zmag),
@@ -249,7 +290,7 @@ mod tests {
     }
 
     #[test]
-    fn an_imu_sample_comes_back_stamped_with_the_arrival_time() {
+    fn an_imu_sample_comes_back_at_its_arrival_the_first_time() {
         let mut r = LliReader::new(10_800.0);
         let Some(Measurement::Imu(s)) = r.take(7.5, &imu_message(&sample(), 99)) else {
             panic!("no sample");
@@ -264,6 +305,41 @@ mod tests {
             assert!((a - b).norm() < 1e-6, "{a} against {b}");
         }
         assert_eq!(r.counts().imu, 1);
+    }
+
+    fn imu_t(r: &mut LliReader, now: f64, board_s: f64) -> f64 {
+        match r.take(now, &imu_message(&sample(), (board_s * 1e6) as u64)) {
+            Some(Measurement::Imu(s)) => s.t,
+            m => panic!("{m:?}"),
+        }
+    }
+
+    #[test]
+    fn samples_read_in_a_burst_keep_the_boards_spacing() {
+        let mut r = LliReader::new(10_800.0);
+        // 100 Hz samples arriving 3 at a time, 5-35 ms late.
+        let mut ts = Vec::new();
+        for k in 0..300 {
+            let board = 100.0 + k as f64 * 0.01;
+            let now = 20.0 + (k / 3 * 3 + 2) as f64 * 0.01 + 0.005 + 0.01 * (k % 4) as f64 / 4.0;
+            ts.push(imu_t(&mut r, now, board));
+        }
+        // After the first smallest delay is seen, the spacing is the board's
+        // (to the drift allowed between two smallest delays).
+        for w in ts[10..].windows(2) {
+            assert!((w[1] - w[0] - 0.01).abs() < 2e-5, "{w:?}");
+        }
+        assert!(ts.windows(2).all(|w| w[1] >= w[0]));
+    }
+
+    #[test]
+    fn a_board_restart_is_followed() {
+        let mut r = LliReader::new(10_800.0);
+        assert_eq!(imu_t(&mut r, 50.0, 1000.0), 50.0);
+        assert!((imu_t(&mut r, 50.01, 1000.01) - 50.01).abs() < 1e-9);
+        // Rebooted: its clock starts again from zero.
+        assert_eq!(imu_t(&mut r, 52.0, 0.0), 52.0);
+        assert!((imu_t(&mut r, 52.02, 0.01) - 52.01).abs() < 1e-5);
     }
 
     #[test]
