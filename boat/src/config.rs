@@ -14,15 +14,20 @@
 //! port = "/dev/ttyUSB1"
 //! baud = 4800
 //!
+//! [lli]                      # the LLI board: IMU, battery banks, thrusters
+//! port = "/dev/ttyAMA0"      # (MAVLink 2, see autopilot::drivers::lli)
+//! baud = 115200
+//! bank_capacity_mah = 10800  # each battery bank's (default: the seed's)
+//!
 //! [[link]]                   # MAVLink, one table per endpoint
 //! url = "udpout://192.168.1.10:14550"
 //! [[link]]
 //! url = "serial:///dev/ttyUSB0:57600"
 //! ```
 //!
-//! `[gps]` and `[echosounder]` may be left out (a boat without one); at
-//! least one `[[link]]` is needed. An `[lli]` section is refused: the LLI
-//! link is not built yet.
+//! `[gps]`, `[echosounder]` and `[lli]` may be left out (a boat without
+//! one: without the LLI there is no attitude and no thrust); at least one
+//! `[[link]]` is needed.
 
 use std::path::{Path, PathBuf};
 
@@ -34,9 +39,9 @@ pub const BAUDS: [u32; 9] = [
     4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600,
 ];
 
-/// What `[lli]` is answered with.
-pub const LLI_REFUSAL: &str =
-    "lli: not supported yet (IMU, battery and propellers over the LLI link come with the HIL work)";
+/// Each battery bank's capacity when `[lli]` names none, mAh: the seed's
+/// three 3600 mAh packs per bank (app. F).
+pub const BANK_CAPACITY_MAH: f64 = 10_800.0;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,7 +51,15 @@ struct File {
     echosounder: Option<PortSection>,
     #[serde(default)]
     link: Vec<LinkSection>,
-    lli: Option<toml::Value>,
+    lli: Option<LliSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LliSection {
+    port: String,
+    baud: i64,
+    bank_capacity_mah: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -76,6 +89,14 @@ pub struct PortConfig {
     pub baud: u32,
 }
 
+/// The LLI board's serial port.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LliConfig {
+    pub port: PortConfig,
+    /// Each bank's nominal capacity, mAh.
+    pub bank_capacity_mah: f64,
+}
+
 /// Everything the boat runs with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoatConfig {
@@ -85,6 +106,7 @@ pub struct BoatConfig {
     pub state_dir: PathBuf,
     pub gps: Option<PortConfig>,
     pub echosounder: Option<PortConfig>,
+    pub lli: Option<LliConfig>,
     pub links: Vec<Transport>,
 }
 
@@ -130,10 +152,6 @@ impl BoatConfig {
     /// Checks `text`; relative paths are taken from `base`.
     fn parse(text: &str, base: &Path) -> Result<Self, Problem> {
         let file: File = toml::from_str(text).map_err(|e| Problem::Syntax(e.to_string()))?;
-        if file.lli.is_some() {
-            let (field, message) = LLI_REFUSAL.split_once(": ").expect("a literal");
-            return Err(Problem::Field(field.into(), message.into()));
-        }
         let b = &file.boat;
         let system_id = u8::try_from(b.system_id)
             .ok()
@@ -154,6 +172,7 @@ impl BoatConfig {
             .as_ref()
             .map(|p| port("echosounder", p))
             .transpose()?;
+        let lli = file.lli.as_ref().map(lli).transpose()?;
         if file.link.is_empty() {
             return Err(Problem::field(
                 "link",
@@ -181,6 +200,7 @@ impl BoatConfig {
                 .iter()
                 .map(|p| ("echosounder.port", p.port.as_str())),
         );
+        serial.extend(lli.iter().map(|l| ("lli.port", l.port.port.as_str())));
         for t in &links {
             if let Transport::Serial(s) = t {
                 serial.push(("link.url", s.path.as_str()));
@@ -199,6 +219,7 @@ impl BoatConfig {
             state_dir,
             gps,
             echosounder,
+            lli,
             links,
         })
     }
@@ -217,6 +238,27 @@ impl Problem {
 
 fn bauds() -> String {
     BAUDS.map(|b| b.to_string()).join(", ")
+}
+
+fn lli(l: &LliSection) -> Result<LliConfig, Problem> {
+    let port = port(
+        "lli",
+        &PortSection {
+            port: l.port.clone(),
+            baud: l.baud,
+        },
+    )?;
+    let bank_capacity_mah = l.bank_capacity_mah.unwrap_or(BANK_CAPACITY_MAH);
+    if !(bank_capacity_mah.is_finite() && bank_capacity_mah > 0.0) {
+        return Err(Problem::field(
+            "lli.bank_capacity_mah",
+            format!("must be a capacity above 0 mAh, got {bank_capacity_mah}"),
+        ));
+    }
+    Ok(LliConfig {
+        port,
+        bank_capacity_mah,
+    })
 }
 
 fn port(section: &str, p: &PortSection) -> Result<PortConfig, Problem> {
@@ -257,6 +299,10 @@ baud = 9600
 [echosounder]
 port = "/dev/ttyUSB1"
 baud = 4800
+
+[lli]
+port = "/dev/ttyAMA0"
+baud = 115200
 
 [[link]]
 url = "udpout://127.0.0.1:14550"
@@ -302,6 +348,9 @@ url = "serial:///dev/ttyUSB0:57600"
             ("/dev/ttyUSB1", "/dev/ttyACM0", "echosounder.port: /dev/ttyACM0 is already gps.port"),
             ("baud = 9600", "baud = 9600\nparity = 1", "unknown field `parity`"),
             ("system_id = 3", "system_id = \"3\"", "invalid type"),
+            ("baud = 115200", "baud = 115200\nbank_capacity_mah = 0", "lli.bank_capacity_mah: must be a capacity above 0 mAh, got 0"),
+            ("baud = 115200", "baud = 100", "lli.baud: must be one of"),
+            ("/dev/ttyAMA0", "/dev/ttyUSB1", "lli.port: /dev/ttyUSB1 is already echosounder.port"),
         ];
         for (from, to, want) in cases {
             let text = GOOD.replacen(from, to, 1);
@@ -319,14 +368,21 @@ url = "serial:///dev/ttyUSB0:57600"
         let bare =
             "[boat]\nsystem_id = 1\nstate_dir = \"/s\"\n[[link]]\nurl = \"tcpin://0.0.0.0:5760\"\n";
         let c = parse(bare).unwrap();
-        assert_eq!((c.gps, c.echosounder), (None, None));
+        assert_eq!((c.gps, c.echosounder, c.lli), (None, None, None));
         assert_eq!(c.state_dir, Path::new("/s"));
     }
 
     #[test]
-    fn an_lli_section_is_refused_plainly() {
-        let text = format!("{GOOD}\n[lli]\nport = \"/dev/ttyS1\"\n");
-        assert_eq!(parse(&text).unwrap_err(), LLI_REFUSAL);
+    fn the_lli_takes_the_seeds_capacity_unless_told() {
+        let c = parse(GOOD).unwrap();
+        let lli = c.lli.unwrap();
+        assert_eq!(
+            (lli.port.port.as_str(), lli.port.baud),
+            ("/dev/ttyAMA0", 115200)
+        );
+        assert_eq!(lli.bank_capacity_mah, BANK_CAPACITY_MAH);
+        let text = GOOD.replace("baud = 115200", "baud = 115200\nbank_capacity_mah = 5000");
+        assert_eq!(parse(&text).unwrap().lli.unwrap().bank_capacity_mah, 5000.0);
     }
 
     #[test]

@@ -16,15 +16,18 @@
 //! [`SerialDevice`]; the autopilot goes on without it (its GPS health
 //! drops after [`GPS_STALE_S`](autopilot::vehicle::boat::GPS_STALE_S) without a fix).
 //!
-//! Without the LLI link (not built yet) there is no IMU, battery monitor or
-//! propeller output: the autopilot's propeller commands are computed and sent
-//! nowhere.
+//! The LLI board (its serial MAVLink link, [`autopilot::drivers::lli`])
+//! brings the IMU and the battery banks, and takes the thruster command of
+//! every control tick. Without it there is no attitude and no thrust; an
+//! LLI lost mid-run is told as a sensor port is, and the board's own
+//! watchdog stops the thrusters.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use autopilot::autopilot::Autopilot;
+use autopilot::drivers::lli::{self, LliReader};
 use autopilot::drivers::nmea::{Counts, Nmea};
 use autopilot::sensors::Measurement;
 use autopilot::vehicle::backend::Severity;
@@ -32,11 +35,13 @@ use autopilot::vehicle::storage::BoatStorage;
 use autopilot::vehicle::{Vehicle, VehicleEvent};
 use fleet_link::device::{DeviceEvent, SerialDevice};
 use fleet_link::dialect::MavMessage;
-use fleet_link::{Addr, DecodeError, Endpoint, EndpointConfig, RejectReporter};
+use fleet_link::{
+    Addr, DecodeError, Endpoint, EndpointConfig, FrameDecoder, RawFrame, RejectReporter,
+};
 use mission::sounding::{Sounding, SoundingWriter};
 use tokio::sync::Notify;
 
-use crate::config::{BoatConfig, PortConfig};
+use crate::config::{BoatConfig, LliConfig, PortConfig};
 
 /// The control period, s (the seed's 20 Hz loop).
 pub const CONTROL_DT: f64 = 0.05;
@@ -56,13 +61,51 @@ enum PortState {
     Lost,
 }
 
+/// A device port's openings and losses, told to the operator.
+struct Watch {
+    /// "GPS", "Echosounder", "LLI": how the operator is told about it.
+    name: &'static str,
+    state: PortState,
+}
+
+impl Watch {
+    fn new(name: &'static str) -> Self {
+        Self {
+            name,
+            state: PortState::Starting,
+        }
+    }
+
+    fn opened(&mut self, path: &str, vehicle: &mut Vehicle<Autopilot>) {
+        let name = self.name;
+        if self.state == PortState::Lost {
+            tracing::info!("{name}: {path} back");
+            vehicle.text(Severity::Info, &format!("{name}: {path} back"));
+        } else {
+            tracing::info!("{name}: {path} open");
+        }
+        self.state = PortState::Open;
+    }
+
+    fn lost(&mut self, path: &str, why: &str, vehicle: &mut Vehicle<Autopilot>) {
+        let name = self.name;
+        let what = if self.state == PortState::Open {
+            "lost"
+        } else {
+            "missing"
+        };
+        tracing::warn!("{name}: {path} {what} ({why}); retrying every second");
+        vehicle.text(Severity::Warning, &format!("{name}: {path} {what}"));
+        self.state = PortState::Lost;
+    }
+}
+
 /// One NMEA sensor on its serial port.
 struct Sensor {
-    /// "GPS", "Echosounder": how the operator is told about it.
     name: &'static str,
     device: SerialDevice,
     nmea: Nmea,
-    state: PortState,
+    watch: Watch,
     /// When bytes last came, and whether the GNSS epoch since was emitted.
     last_bytes: Option<f64>,
     flushed: bool,
@@ -77,7 +120,7 @@ impl Sensor {
             name,
             device: SerialDevice::open(&port.port, port.baud),
             nmea: Nmea::new(),
-            state: PortState::Starting,
+            watch: Watch::new(name),
             last_bytes: None,
             flushed: true,
             logged_bad: 0,
@@ -86,7 +129,6 @@ impl Sensor {
 
     /// Takes one event of its device.
     fn handle(&mut self, now: f64, event: DeviceEvent, vehicle: &mut Vehicle<Autopilot>) {
-        let (name, path) = (self.name, self.device.path().to_owned());
         match event {
             DeviceEvent::Bytes(b) => {
                 self.last_bytes = Some(now);
@@ -94,24 +136,9 @@ impl Sensor {
                 self.nmea.push(now, &b);
                 self.deliver(vehicle);
             }
-            DeviceEvent::Opened => {
-                if self.state == PortState::Lost {
-                    tracing::info!("{name}: {path} back");
-                    vehicle.text(Severity::Info, &format!("{name}: {path} back"));
-                } else {
-                    tracing::info!("{name}: {path} open");
-                }
-                self.state = PortState::Open;
-            }
+            DeviceEvent::Opened => self.watch.opened(self.device.path(), vehicle),
             DeviceEvent::Lost(why) => {
-                let what = if self.state == PortState::Open {
-                    "lost"
-                } else {
-                    "missing"
-                };
-                tracing::warn!("{name}: {path} {what} ({why}); retrying every second");
-                vehicle.text(Severity::Warning, &format!("{name}: {path} {what}"));
-                self.state = PortState::Lost;
+                self.watch.lost(self.device.path(), &why, vehicle);
                 // What the receiver held of its epoch is all there will be.
                 self.flush(vehicle);
             }
@@ -163,15 +190,110 @@ impl Sensor {
     }
 }
 
+/// The LLI board on its serial MAVLink link.
+struct Lli {
+    device: SerialDevice,
+    decoder: FrameDecoder,
+    reader: LliReader,
+    watch: Watch,
+    me: Addr,
+    sequence: u8,
+    /// Frames refused, messages not decoded, and commands dropped, and
+    /// what of them was last logged.
+    bad_frames: u64,
+    dropped: u64,
+    logged: (u64, u64, u64, u64),
+}
+
+impl Lli {
+    fn open(cfg: &LliConfig, me: Addr) -> Self {
+        let p = &cfg.port;
+        tracing::info!("LLI: {} at {} baud", p.port, p.baud);
+        Self {
+            device: SerialDevice::open(&p.port, p.baud),
+            decoder: FrameDecoder::new(),
+            reader: LliReader::new(cfg.bank_capacity_mah),
+            watch: Watch::new("LLI"),
+            me,
+            sequence: 0,
+            bad_frames: 0,
+            dropped: 0,
+            logged: (0, 0, 0, 0),
+        }
+    }
+
+    fn handle(&mut self, now: f64, event: DeviceEvent, vehicle: &mut Vehicle<Autopilot>) {
+        match event {
+            DeviceEvent::Bytes(b) => {
+                self.decoder.push(&b);
+                while let Some(r) = self.decoder.next_frame() {
+                    let msg = match r.map(|f| f.decode()) {
+                        Ok(Ok(msg)) => msg,
+                        Ok(Err(_)) | Err(_) => {
+                            self.bad_frames += 1;
+                            continue;
+                        }
+                    };
+                    if let Some(m) = self.reader.take(now, &msg) {
+                        vehicle.backend_mut().handle_measurement(&m);
+                    }
+                }
+            }
+            DeviceEvent::Opened => self.watch.opened(self.device.path(), vehicle),
+            DeviceEvent::Lost(why) => {
+                self.watch.lost(self.device.path(), &why, vehicle);
+                // A frame cut by the unplugging is not finished by the next port.
+                self.decoder = FrameDecoder::new();
+            }
+        }
+    }
+
+    /// Sends the thruster command of this tick.
+    fn command(&mut self, now: f64, command: &autopilot::sensors::ActuatorCommand) {
+        if self.watch.state != PortState::Open {
+            return;
+        }
+        let ms = (now * 1000.0) as u32;
+        let frame = RawFrame::encode(
+            self.me,
+            self.sequence,
+            &lli::propellers_message(command, ms),
+        );
+        self.sequence = self.sequence.wrapping_add(1);
+        if !self.device.send(frame.bytes().to_vec()) {
+            self.dropped += 1;
+        }
+    }
+
+    /// Logs the refusals if they grew.
+    fn report(&mut self) {
+        let c = self.reader.counts();
+        let now = (self.bad_frames, c.bad_imu, c.bad_battery, self.dropped);
+        if now != self.logged {
+            self.logged = now;
+            tracing::warn!(
+                "LLI: {} bad frames, {} bad IMU samples, {} bad battery readings, \
+                 {} commands dropped so far ({} IMU samples, {} battery messages read)",
+                now.0,
+                now.1,
+                now.2,
+                now.3,
+                c.imu,
+                c.battery
+            );
+        }
+    }
+}
+
 /// What counts as bad input (sentence types not read are not).
 fn bad(c: &Counts) -> u64 {
     c.bad_checksum + c.too_long + c.garbage_bytes + c.partial + c.bad_fields
 }
 
-/// The next event of an optional sensor (never, without one).
-async fn next_event(sensor: &mut Option<Sensor>) -> DeviceEvent {
-    match sensor {
-        Some(s) => s.device.recv().await,
+/// The next event of an optional device (never, without one).
+async fn next_event(device: Option<&mut SerialDevice>) -> DeviceEvent {
+    match device {
+        Some(d) => d.recv().await,
         None => std::future::pending().await,
     }
 }
@@ -219,7 +341,16 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
     if gps.is_none() {
         tracing::warn!(sysid, "no [gps] configured: no position");
     }
-    tracing::warn!(sysid, "no LLI: propeller commands are not sent");
+    let mut board = config
+        .lli
+        .as_ref()
+        .map(|l| Lli::open(l, Addr::new(sysid, 1)));
+    if board.is_none() {
+        tracing::warn!(
+            sysid,
+            "no [lli] configured: no attitude, and thruster commands are not sent"
+        );
+    }
     tracing::info!(sysid, "state in {}", config.state_dir.display());
     // Every sounding the boat sends (its WATER_DEPTH), a new numbered log
     // per start in the state directory, as a simulated boat's.
@@ -253,9 +384,10 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
                 for s in [&mut gps, &mut sounder].into_iter().flatten() {
                     s.tick(now, &mut vehicle);
                 }
-                // The propeller command goes nowhere yet (no LLI); the
-                // autopilot keeps it as its last command.
-                let _command = vehicle.backend_mut().step(now);
+                let command = vehicle.backend_mut().step(now);
+                if let Some(b) = board.as_mut() {
+                    b.command(now, &command);
+                }
                 if now >= next_reject_check {
                     next_reject_check += 1.0;
                     let counts = endpoint.counts();
@@ -269,16 +401,24 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
                     for s in [&mut gps, &mut sounder].into_iter().flatten() {
                         s.report();
                     }
+                    if let Some(b) = board.as_mut() {
+                        b.report();
+                    }
                 }
             }
-            e = next_event(&mut gps) => {
+            e = next_event(gps.as_mut().map(|s| &mut s.device)) => {
                 if let Some(s) = gps.as_mut() {
                     s.handle(clock(), e, &mut vehicle);
                 }
             }
-            e = next_event(&mut sounder) => {
+            e = next_event(sounder.as_mut().map(|s| &mut s.device)) => {
                 if let Some(s) = sounder.as_mut() {
                     s.handle(clock(), e, &mut vehicle);
+                }
+            }
+            e = next_event(board.as_mut().map(|b| &mut b.device)) => {
+                if let Some(b) = board.as_mut() {
+                    b.handle(clock(), e, &mut vehicle);
                 }
             }
             _ = wake.notified() => {}
@@ -406,7 +546,10 @@ impl TextLog {
             }
             so_far
         };
-        if text.starts_with("GPS: ") || text.starts_with("Echosounder: ") {
+        if ["GPS: ", "Echosounder: ", "LLI: "]
+            .iter()
+            .any(|p| text.starts_with(p))
+        {
             return;
         }
         match st.severity {

@@ -8,10 +8,14 @@
 //! adapter unplugged). A missing or failed port is retried every
 //! [`RETRY`]; the task never gives up, and ends only when the
 //! [`SerialDevice`] (the receiver) is dropped.
+//!
+//! [`SerialDevice::send`] writes to the port while it is open (the LLI
+//! board's thruster commands). What is sent while it is not is dropped,
+//! never held for later: a command is worth its moment only.
 
 use std::time::Duration;
 
-use tokio::io::AsyncReadExt;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::sync::mpsc;
 
 /// How long a missing or failed port waits before it is opened again.
@@ -33,8 +37,12 @@ pub enum DeviceEvent {
 pub struct SerialDevice {
     path: String,
     events: mpsc::Receiver<DeviceEvent>,
+    outgoing: mpsc::Sender<Vec<u8>>,
     task: tokio::task::JoinHandle<()>,
 }
+
+/// Writes waiting for the port at most; more are dropped.
+const OUTGOING: usize = 16;
 
 impl SerialDevice {
     /// Starts reading `path` at `baud` (on the current tokio runtime). It
@@ -42,12 +50,21 @@ impl SerialDevice {
     /// retried.
     pub fn open(path: &str, baud: u32) -> Self {
         let (tx, events) = mpsc::channel(256);
-        let task = tokio::spawn(keep_open(path.to_owned(), baud, tx));
+        let (outgoing, out_rx) = mpsc::channel(OUTGOING);
+        let task = tokio::spawn(keep_open(path.to_owned(), baud, tx, out_rx));
         Self {
             path: path.to_owned(),
             events,
+            outgoing,
             task,
         }
+    }
+
+    /// Queues `bytes` to be written; false when they were dropped (the
+    /// port is behind by [`OUTGOING`] writes). While the port is not open
+    /// they are dropped by its task.
+    pub fn send(&self, bytes: Vec<u8>) -> bool {
+        self.outgoing.try_send(bytes).is_ok()
     }
 
     pub fn path(&self) -> &str {
@@ -75,7 +92,12 @@ impl Drop for SerialDevice {
     }
 }
 
-async fn keep_open(path: String, baud: u32, tx: mpsc::Sender<DeviceEvent>) {
+async fn keep_open(
+    path: String,
+    baud: u32,
+    tx: mpsc::Sender<DeviceEvent>,
+    mut outgoing: mpsc::Receiver<Vec<u8>>,
+) {
     use tokio_serial::SerialPortBuilderExt;
     // Whether the last thing told was `Lost` (a missing port is told once,
     // not every second).
@@ -85,23 +107,32 @@ async fn keep_open(path: String, baud: u32, tx: mpsc::Sender<DeviceEvent>) {
         let why = match tokio_serial::new(&path, baud).open_native_async() {
             Ok(mut port) => {
                 lost_told = false;
+                // What was sent while it was closed is stale.
+                while outgoing.try_recv().is_ok() {}
                 if tx.send(DeviceEvent::Opened).await.is_err() {
                     return;
                 }
                 loop {
-                    match port.read(&mut buf).await {
-                        Ok(0) => break "end of file".to_owned(),
-                        Ok(n) => {
-                            if tx
-                                .send(DeviceEvent::Bytes(buf[..n].to_vec()))
-                                .await
-                                .is_err()
-                            {
-                                return;
+                    tokio::select! {
+                        r = port.read(&mut buf) => match r {
+                            Ok(0) => break "end of file".to_owned(),
+                            Ok(n) => {
+                                if tx
+                                    .send(DeviceEvent::Bytes(buf[..n].to_vec()))
+                                    .await
+                                    .is_err()
+                                {
+                                    return;
+                                }
+                            }
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                            Err(e) => break e.to_string(),
+                        },
+                        Some(bytes) = outgoing.recv() => {
+                            if let Err(e) = port.write_all(&bytes).await {
+                                break e.to_string();
                             }
                         }
-                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                        Err(e) => break e.to_string(),
                     }
                 }
             }
@@ -200,5 +231,31 @@ mod tests {
         assert_eq!(dev.try_recv(), None);
         let _pty = pty_at(&link);
         assert_eq!(next(&mut dev).await, DeviceEvent::Opened);
+    }
+
+    #[tokio::test]
+    async fn bytes_sent_reach_the_far_end_and_none_sent_while_missing_arrive_later() {
+        use std::io::Read;
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("lli");
+        let mut dev = SerialDevice::open(link.to_str().unwrap(), 115200);
+        match next(&mut dev).await {
+            DeviceEvent::Lost(_) => {}
+            e => panic!("expected Lost, got {e:?}"),
+        }
+        // Sent while there is no port: dropped, never written later.
+        for _ in 0..3 {
+            dev.send(b"stale".to_vec());
+        }
+        let pty = pty_at(&link);
+        assert_eq!(next(&mut dev).await, DeviceEvent::Opened);
+        assert!(dev.send(b"fresh".to_vec()));
+        let mut board = std::fs::File::from(pty.master);
+        let mut got = [0u8; 5];
+        board.read_exact(&mut got).unwrap();
+        assert_eq!(&got, b"fresh");
+        // Reading goes on beside writing.
+        board.write_all(b"imu").unwrap();
+        assert_eq!(bytes(&mut dev, 3).await, b"imu");
     }
 }
