@@ -16,13 +16,17 @@
 //! - [`survey`]: `sitl survey`, the main job: a survey sailed by a fleet and
 //!   its coordinator in one process, and the bathymetry report.
 //! - [`fleet`], [`run`]: `sitl run`, N boats with their MAVLink vehicles on one
-//!   clock; [`run`] is the only place that paces sim time to the wall clock.
+//!   clock; [`run`] paces sim time to the wall clock (and [`hil`], in
+//!   real time only).
+//! - [`hil`]: `sitl hil`, one boat as a real autopilot's hardware: GPS,
+//!   echosounder and LLI board on pseudo-terminals.
 
 pub mod boat;
 pub mod environment;
 pub mod fleet;
 pub mod flotilla;
 pub mod formation_report;
+pub mod hil;
 pub mod hull;
 pub mod model_cmd;
 pub mod nav_report;

@@ -161,7 +161,7 @@ pub struct Home {
     pub heading_deg: f64,
 }
 
-fn parse_home(s: &str) -> Result<Home, String> {
+pub(crate) fn parse_home(s: &str) -> Result<Home, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 4 {
         return Err(format!("expected LAT,LON,ALT,HDG, got `{s}`"));
