@@ -4,14 +4,16 @@
 //! [`Board`] is sans-IO: bytes in with the sim time ([`Board::receive`]),
 //! the command in force out ([`Board::command`]), frames to send built by
 //! [`Board::frame`]. Frames it cannot use (bad CRC, truncated, unknown or
-//! other messages) are counted and skipped.
+//! other messages) are counted and skipped. The messages are the
+//! autopilot's own ([`autopilot::drivers::lli`]): both sides of the link
+//! share one definition of the wire.
 
 use autopilot::sensors::ActuatorCommand;
 use fleet_link::dialect::MavMessage;
 use fleet_link::{Addr, FrameDecoder, RawFrame};
 
-pub use wire::{battery_messages, imu_message};
-use wire::{propellers, WATCHDOG_S};
+pub use autopilot::drivers::lli::{battery_messages, imu_message};
+use autopilot::drivers::lli::{propellers, WATCHDOG_S};
 
 /// MAV_COMP_ID_PERIPHERAL: the component id the board sends as.
 pub const COMPONENT_ID: u8 = 158;
@@ -101,77 +103,6 @@ impl Board {
         let f = RawFrame::encode(self.from, self.sequence, msg);
         self.sequence = self.sequence.wrapping_add(1);
         f
-    }
-}
-
-/// The message conversions of the LLI link (the board's side).
-mod wire {
-    use autopilot::sensors::{ActuatorCommand, BatterySample, ImuSample};
-    use fleet_link::dialect::{
-        HighresImuUpdatedFlags, MavBatteryFunction, MavBatteryType, MavMessage,
-        BATTERY_STATUS_DATA, FLEET_LLI_PROPELLERS_DATA, HIGHRES_IMU_DATA,
-    };
-
-    /// How long the board holds a command, s.
-    pub const WATCHDOG_S: f64 = 0.5;
-
-    /// HIGHRES_IMU of one sample (FRD body, m/s^2, rad/s, gauss).
-    pub fn imu_message(s: &ImuSample, time_usec: u64) -> MavMessage {
-        use HighresImuUpdatedFlags as F;
-        MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
-            time_usec,
-            xacc: s.accel.x as f32,
-            yacc: s.accel.y as f32,
-            zacc: s.accel.z as f32,
-            xgyro: s.gyro.x as f32,
-            ygyro: s.gyro.y as f32,
-            zgyro: s.gyro.z as f32,
-            xmag: s.mag.x as f32,
-            ymag: s.mag.y as f32,
-            zmag: s.mag.z as f32,
-            fields_updated: F::HIGHRES_IMU_UPDATED_XACC
-                | F::HIGHRES_IMU_UPDATED_YACC
-                | F::HIGHRES_IMU_UPDATED_ZACC
-                | F::HIGHRES_IMU_UPDATED_XGYRO
-                | F::HIGHRES_IMU_UPDATED_YGYRO
-                | F::HIGHRES_IMU_UPDATED_ZGYRO
-                | F::HIGHRES_IMU_UPDATED_XMAG
-                | F::HIGHRES_IMU_UPDATED_YMAG
-                | F::HIGHRES_IMU_UPDATED_ZMAG,
-            ..HIGHRES_IMU_DATA::default()
-        })
-    }
-
-    /// One BATTERY_STATUS per bank, id 0 and 1 (mV per cell, cA, mAh).
-    pub fn battery_messages(b: &BatterySample, _time_usec: u64) -> [MavMessage; 2] {
-        [0u8, 1].map(|id| {
-            let bank = &b.banks[id as usize];
-            let mut voltages = [u16::MAX; 10];
-            for (v, c) in voltages.iter_mut().zip(bank.cells_v) {
-                *v = (c * 1000.0).round().clamp(0.0, 65_534.0) as u16;
-            }
-            let remaining = 100.0 * (1.0 - bank.consumed_mah / bank.capacity_mah);
-            MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
-                id,
-                battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
-                mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-                temperature: i16::MAX,
-                voltages,
-                current_battery: (bank.current_a * 100.0).round().clamp(-32_768.0, 32_767.0) as i16,
-                current_consumed: bank.consumed_mah.round() as i32,
-                energy_consumed: -1,
-                battery_remaining: remaining.round().clamp(0.0, 100.0) as i8,
-                ..BATTERY_STATUS_DATA::default()
-            })
-        })
-    }
-
-    /// The command of a FLEET_LLI_PROPELLERS, sanitized.
-    pub fn propellers(m: &FLEET_LLI_PROPELLERS_DATA) -> ActuatorCommand {
-        ActuatorCommand {
-            pwm: m.pwm.map(f64::from),
-        }
-        .sanitized()
     }
 }
 
