@@ -5,9 +5,10 @@ Each sensor is a pty whose slave name is linked at a path of the test's;
 unplugging closes the master, plugging in again makes a new pty and
 re-points the link (pty names change, as USB adapters' do).
 
-There is no IMU here (the LLI link is not built), so what is checked is
-what the boat reports from the GPS fix itself (GPS_RAW_INT) and the
-sounder (DISTANCE_SENSOR, WATER_DEPTH), not an EKF position.
+There is no LLI board here (no IMU), so what is checked is what the boat
+reports from the GPS fix itself (GPS_RAW_INT) and the sounder
+(DISTANCE_SENSOR, WATER_DEPTH), not an EKF position; the whole boat, LLI
+included, sails against `sitl hil` in test_hil.py.
 
 The binary is `$AUTOPILOT_BIN`, or target/release/autopilot.
 """
@@ -303,12 +304,18 @@ def test_a_bad_field_is_named_and_the_boat_does_not_start(tmp_path):
     assert "gps.baud" in r.stderr and "1234" in r.stderr, r.stderr
 
 
-def test_an_lli_section_is_refused(tmp_path):
+def test_a_bad_lli_section_is_named_and_the_boat_does_not_start(tmp_path):
     cfg = write_config(tmp_path, 14550, tmp_path / "gps", tmp_path / "sounder")
-    cfg.write_text(cfg.read_text() + '\n[lli]\nport = "/dev/ttyS1"\n')
-    r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
-    assert r.returncode != 0
-    assert "lli: not supported yet" in r.stderr, r.stderr
+    base = cfg.read_text()
+    for lli, want in [('port = "/dev/ttyS1"\nbaud = 115200\nbank_capacity_mah = -1',
+                       "lli.bank_capacity_mah: must be a capacity above 0 mAh, got -1"),
+                      ('port = "/dev/ttyS1"', "missing field `baud`"),
+                      (f'port = "{tmp_path / "gps"}"\nbaud = 115200', "is already gps.port")]:
+        cfg.write_text(f"{base}\n[lli]\n{lli}\n")
+        r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True,
+                           timeout=20)
+        assert r.returncode != 0
+        assert want in r.stderr, r.stderr
 
 
 def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):

@@ -9,6 +9,7 @@
 //! [gps]                      # NMEA 0183 GNSS receiver (GGA, RMC, VTG, GSA, GST)
 //! port = "/dev/ttyACM0"
 //! baud = 9600
+//! latency_ms = 100           # solution to first sentence (default 0)
 //!
 //! [echosounder]              # NMEA 0183 sounder (DBT, DPT)
 //! port = "/dev/ttyUSB1"
@@ -74,6 +75,7 @@ struct BoatSection {
 struct PortSection {
     port: String,
     baud: i64,
+    latency_ms: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -83,11 +85,18 @@ struct LinkSection {
 }
 
 /// A serial port of NMEA sentences.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PortConfig {
     pub port: String,
     pub baud: u32,
+    /// From a reading's time of validity to its first byte on the port, s:
+    /// the reading is dated this much before it arrived (a GNSS receiver's
+    /// solution takes its time; see its datasheet).
+    pub latency_s: f64,
 }
+
+/// The longest latency a sensor section may name, ms.
+pub const MAX_LATENCY_MS: f64 = 2000.0;
 
 /// The LLI board's serial port.
 #[derive(Debug, Clone, PartialEq)]
@@ -246,6 +255,7 @@ fn lli(l: &LliSection) -> Result<LliConfig, Problem> {
         &PortSection {
             port: l.port.clone(),
             baud: l.baud,
+            latency_ms: None,
         },
     )?;
     let bank_capacity_mah = l.bank_capacity_mah.unwrap_or(BANK_CAPACITY_MAH);
@@ -277,9 +287,17 @@ fn port(section: &str, p: &PortSection) -> Result<PortConfig, Problem> {
                 format!("must be one of {}, got {}", bauds(), p.baud),
             )
         })?;
+    let latency_ms = p.latency_ms.unwrap_or(0.0);
+    if !(0.0..=MAX_LATENCY_MS).contains(&latency_ms) {
+        return Err(Problem::field(
+            &format!("{section}.latency_ms"),
+            format!("must be 0-{MAX_LATENCY_MS} ms, got {latency_ms}"),
+        ));
+    }
     Ok(PortConfig {
         port: p.port.clone(),
         baud,
+        latency_s: latency_ms / 1000.0,
     })
 }
 
@@ -295,6 +313,7 @@ state_dir = "state"
 [gps]
 port = "/dev/ttyACM0"
 baud = 9600
+latency_ms = 100
 
 [echosounder]
 port = "/dev/ttyUSB1"
@@ -326,7 +345,8 @@ url = "serial:///dev/ttyUSB0:57600"
             c.gps,
             Some(PortConfig {
                 port: "/dev/ttyACM0".into(),
-                baud: 9600
+                baud: 9600,
+                latency_s: 0.1,
             })
         );
         assert_eq!(c.echosounder.as_ref().unwrap().baud, 4800);
@@ -348,6 +368,8 @@ url = "serial:///dev/ttyUSB0:57600"
             ("/dev/ttyUSB1", "/dev/ttyACM0", "echosounder.port: /dev/ttyACM0 is already gps.port"),
             ("baud = 9600", "baud = 9600\nparity = 1", "unknown field `parity`"),
             ("system_id = 3", "system_id = \"3\"", "invalid type"),
+            ("latency_ms = 100", "latency_ms = -5", "gps.latency_ms: must be 0-2000 ms, got -5"),
+            ("baud = 115200", "baud = 115200\nlatency_ms = 5", "unknown field `latency_ms`"),
             ("baud = 115200", "baud = 115200\nbank_capacity_mah = 0", "lli.bank_capacity_mah: must be a capacity above 0 mAh, got 0"),
             ("baud = 115200", "baud = 100", "lli.baud: must be one of"),
             ("/dev/ttyAMA0", "/dev/ttyUSB1", "lli.port: /dev/ttyUSB1 is already echosounder.port"),

@@ -106,6 +106,8 @@ struct Sensor {
     device: SerialDevice,
     nmea: Nmea,
     watch: Watch,
+    /// How much before its first sentence a reading was valid, s.
+    latency_s: f64,
     /// When bytes last came, and whether the GNSS epoch since was emitted.
     last_bytes: Option<f64>,
     flushed: bool,
@@ -121,6 +123,7 @@ impl Sensor {
             device: SerialDevice::open(&port.port, port.baud),
             nmea: Nmea::new(),
             watch: Watch::new(name),
+            latency_s: port.latency_s,
             last_bytes: None,
             flushed: true,
             logged_bad: 0,
@@ -147,7 +150,7 @@ impl Sensor {
 
     fn deliver(&mut self, vehicle: &mut Vehicle<Autopilot>) {
         while let Some(out) = self.nmea.poll() {
-            let m: Measurement = out.measurement();
+            let m = dated(out.measurement(), self.latency_s);
             vehicle.backend_mut().handle_measurement(&m);
         }
     }
@@ -187,6 +190,22 @@ impl Sensor {
                 c.unknown_type
             );
         }
+    }
+}
+
+/// A reading dated at its time of validity: `latency_s` before its first
+/// sentence arrived.
+fn dated(m: Measurement, latency_s: f64) -> Measurement {
+    match m {
+        Measurement::Gps(mut g) => {
+            g.t -= latency_s;
+            Measurement::Gps(g)
+        }
+        Measurement::Depth(mut d) => {
+            d.t -= latency_s;
+            Measurement::Depth(d)
+        }
+        other => other,
     }
 }
 
