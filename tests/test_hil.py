@@ -319,6 +319,7 @@ def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_missio
     unplug_at, unplug_for = 35, 15
     h = hil(extra=["--gps-unplug", f"{unplug_at}+{unplug_for}"])
     c = h.gcs
+    wait_for(c, "HEARTBEAT", timeout=20)  # the boat's udpout: then it hears us
     assert param_read(c, "FS_EKF_ACTION").param_value == 1  # Hold
     timeout_s = param_read(c, "EK_GPS_TIMEOUT").param_value
     start_mission(c)
@@ -342,7 +343,7 @@ def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_missio
     print(f"EKF failsafe {t_fs - t_lost:.1f} s after the GPS was lost (EK_GPS_TIMEOUT {timeout_s:.0f} s)")
     assert t_fs - t_lost >= timeout_s - 0.5
     dr = [(t, m) for t, m in log.of("GLOBAL_POSITION_INT") if t_lost <= t <= t_lost + timeout_s - 1.0]
-    assert len(dr) >= 5 * (timeout_s - 1.0), f"{len(dr)} estimates while dead reckoning"
+    assert len(dr) >= 3 * (timeout_s - 1.0), f"{len(dr)} estimates while dead reckoning"  # 4 Hz
     errs = []
     for t, m in dr:
         at = h.tap.at(t)
