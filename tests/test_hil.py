@@ -192,10 +192,7 @@ class Log:
         pytest.fail(f"no {what} within {timeout} s")
 
     def text(self, words, timeout):
-        def want(m):
-            t = self.texts.feed(m)
-            return t is not None and all(w in t[1] for w in words)
-        return self.until(want, timeout, f"STATUSTEXT with {words}")
+        return wait_text_at(self, words, timeout)
 
     def of(self, kind):
         return [(t, m) for t, m in self.events if m.get_type() == kind]
