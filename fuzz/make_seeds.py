@@ -166,6 +166,33 @@ def main():
           ublox[:40] + bytes(range(0, 256, 7)) + b"\r\n" + ublox[40:]
           + b"$GPGGA,1,2,3*00\r\n" + b"$GPGSV," + b"1" * 150 + b"\r\n" + ublox[:200])
 
+    # UBX: NAV-PVT of a u-blox M8 (3D, RTK fixed, a cold start), NAV-SAT
+    # and ACK-ACK between; a cut frame, a bad checksum and noise.
+    def ubx(cls, mid, body):
+        f = struct.pack("<BBH", cls, mid, len(body)) + body
+        a = b = 0
+        for c in f:
+            a = (a + c) & 0xFF
+            b = (b + a) & 0xFF
+        return b"\xb5\x62" + f + bytes((a, b))
+
+    def nav_pvt(fix_type, flags, lat, lon, sats, valid=0x07):
+        return ubx(1, 7, struct.pack(
+            "<IHBBBBBBIiBBBBiiiiIIiiiiiIIHB5sihH",
+            475_200_000, 2026, 6, 1, 12, 0, 0, valid, 50, 0, fix_type, flags, 0xE0, sats,
+            round(lon * 1e7), round(lat * 1e7), 41_234, 1_234, 1_200, 2_500,
+            1_000, 500, 0, 1_118, 2_656_505, 120, 1_000_000, 127, 0, bytes(5), 0, 0, 0))
+
+    m8 = (nav_pvt(3, 0x01, 57.05, 9.92, 14) + ubx(1, 0x35, bytes(8 + 12 * 2))
+          + nav_pvt(3, 0x83, 57.050001, 9.920001, 17) + ubx(5, 1, b"\x06\x01"))
+    write("ubx", "seed-ublox-m8", m8)
+    write("ubx", "seed-cold-start", nav_pvt(0, 0, 0, 0, 0, valid=0)
+          + nav_pvt(2, 0x01, -33.8578, 151.2057, 5))
+    bad = bytearray(nav_pvt(3, 0x01, 57.05, 9.92, 14))
+    bad[-1] ^= 0x40
+    write("ubx", "seed-cut-and-noise", m8[:40] + bytes(range(0, 256, 7)) + bytes(bad)
+          + b"\xb5\x62\x01\x07\x54\x00" + m8[:30] + b"\xb5\x62\x01\x07\xff\xff" + m8)
+
 
 if __name__ == "__main__":
     main()

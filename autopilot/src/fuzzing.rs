@@ -1,6 +1,6 @@
 //! Entry points of the fuzz targets (`fuzz/`) that live in this crate: a
 //! boat's whole MAVLink vehicle, its parameter service, the parameter
-//! file reader, and the NMEA 0183 readers. The corpus regression tests
+//! file reader, the NMEA 0183 readers and the UBX reader. The corpus regression tests
 //! below run the committed seeds through them on the stable toolchain.
 
 use fleet_link::dialect::MavMessage;
@@ -8,6 +8,7 @@ use fleet_link::fuzzing::frames;
 
 use crate::autopilot::Autopilot;
 use crate::drivers::nmea::{self, Nmea, NmeaOutput};
+use crate::drivers::ubx::{self, Ubx};
 use crate::params::ParamStore;
 use crate::vehicle::boat::{boat_vehicle, param_defs};
 use crate::vehicle::{Vehicle, VehicleEvent};
@@ -120,6 +121,49 @@ pub fn nmea(data: &[u8]) {
     }
 }
 
+/// The UBX reader fed `data` whole and in chunks of 1 to 16 bytes (the
+/// first byte says how many): the same readings and counts either way; no
+/// more frames than sync pairs; a frame never held past its bound; a fix
+/// has a position exactly when its type says so, in range; course in
+/// 0..2pi, speed not negative.
+pub fn ubx(data: &[u8]) {
+    let chunk = data.first().map_or(1, |b| usize::from(b % 16) + 1);
+    let run = |size: usize| {
+        let mut u = Ubx::new();
+        for c in data.chunks(size.max(1)) {
+            u.push(0.0, c);
+            assert!(u.buffered() <= ubx::MAX_FRAME);
+        }
+        let out: Vec<_> = std::iter::from_fn(|| u.poll()).collect();
+        (format!("{out:?}"), out, u.counts())
+    };
+    let (whole, out, counts) = run(data.len());
+    let (chunked, _, chunked_counts) = run(chunk);
+    assert_eq!(whole, chunked);
+    assert_eq!(counts, chunked_counts);
+    let syncs = data.windows(2).filter(|w| w == &ubx::SYNC).count() as u64;
+    let c = counts;
+    // Every frame tried starts at a sync pair of its own.
+    assert!(c.frames + c.bad_checksum + c.too_long + c.unknown_class + c.bad_length <= syncs);
+    assert!(c.nav_pvt + c.bad_fields + c.unknown_message <= c.frames);
+    for r in out {
+        let f = r.fix;
+        assert_eq!(f.fix.has_position(), f.lat_deg.is_finite(), "{f:?}");
+        assert_eq!(f.lat_deg.is_finite(), f.lon_deg.is_finite(), "{f:?}");
+        if f.fix.has_position() {
+            assert!(f.lat_deg.abs() <= 90.0 && f.lon_deg.abs() <= 180.0);
+            assert!(f.alt_m.is_finite());
+        }
+        assert!((0.0..std::f64::consts::TAU).contains(&f.cog), "{f:?}");
+        assert!(f.sog >= 0.0 && f.sog.is_finite(), "{f:?}");
+        assert!(f.t == 0.0);
+        if let Some(u) = r.utc {
+            assert!(u.time_of_day_us < 86_401_000_000);
+            let _ = u.unix_us();
+        }
+    }
+}
+
 fn check_store(s: &ParamStore) {
     for (d, v) in s.iter() {
         assert_eq!(d.check(v).map(f32::to_bits), Ok(v.to_bits()), "{}", d.name);
@@ -166,5 +210,10 @@ mod tests {
     #[test]
     fn the_nmea_corpus_runs_clean() {
         run_corpus("nmea", nmea);
+    }
+
+    #[test]
+    fn the_ubx_corpus_runs_clean() {
+        run_corpus("ubx", ubx);
     }
 }
