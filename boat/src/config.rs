@@ -6,12 +6,14 @@
 //! system_id = 1              # MAVLink system id, 1-254
 //! state_dir = "state"        # parameters and plans (relative: to this file)
 //!
-//! [gps]                      # NMEA 0183 GNSS receiver (GGA, RMC, VTG, GSA, GST)
+//! [gps]                      # GNSS receiver
 //! port = "/dev/ttyACM0"
 //! baud = 9600
-//! latency_ms = 100           # solution to first sentence (default 0)
+//! latency_ms = 100           # solution to first byte (default 0)
+//! protocol = "nmea"          # NMEA 0183 (GGA, RMC, VTG, GSA, GST), the
+//!                            # default, or "ubx": u-blox NAV-PVT
 //!
-//! [echosounder]              # NMEA 0183 sounder (DBT, DPT)
+//! [echosounder]              # NMEA 0183 sounder (DBT, DPT); no `protocol`
 //! port = "/dev/ttyUSB1"
 //! baud = 4800
 //!
@@ -48,7 +50,7 @@ pub const BANK_CAPACITY_MAH: f64 = 10_800.0;
 #[serde(deny_unknown_fields)]
 struct File {
     boat: BoatSection,
-    gps: Option<PortSection>,
+    gps: Option<GpsSection>,
     echosounder: Option<PortSection>,
     #[serde(default)]
     link: Vec<LinkSection>,
@@ -80,6 +82,15 @@ struct PortSection {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+struct GpsSection {
+    port: String,
+    baud: i64,
+    latency_ms: Option<f64>,
+    protocol: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct LinkSection {
     url: String,
 }
@@ -93,6 +104,23 @@ pub struct PortConfig {
     /// the reading is dated this much before it arrived (a GNSS receiver's
     /// solution takes its time; see its datasheet).
     pub latency_s: f64,
+}
+
+/// What the GNSS receiver speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GpsProtocol {
+    /// NMEA 0183 sentences ([`autopilot::drivers::nmea`]).
+    #[default]
+    Nmea,
+    /// u-blox UBX NAV-PVT frames ([`autopilot::drivers::ubx`]).
+    Ubx,
+}
+
+/// The GNSS receiver's port and protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GpsConfig {
+    pub port: PortConfig,
+    pub protocol: GpsProtocol,
 }
 
 /// The longest latency a sensor section may name, ms.
@@ -113,7 +141,7 @@ pub struct BoatConfig {
     /// Absolute, or relative to the working directory (a relative path in
     /// the file is taken relative to the file's directory).
     pub state_dir: PathBuf,
-    pub gps: Option<PortConfig>,
+    pub gps: Option<GpsConfig>,
     pub echosounder: Option<PortConfig>,
     pub lli: Option<LliConfig>,
     pub links: Vec<Transport>,
@@ -175,7 +203,7 @@ impl BoatConfig {
             return Err(Problem::field("boat.state_dir", "must not be empty".into()));
         }
         let state_dir = base.join(&b.state_dir);
-        let gps = file.gps.as_ref().map(|p| port("gps", p)).transpose()?;
+        let gps = file.gps.as_ref().map(gps).transpose()?;
         let echosounder = file
             .echosounder
             .as_ref()
@@ -203,7 +231,7 @@ impl BoatConfig {
             links.push(t);
         }
         let mut serial = Vec::new();
-        serial.extend(gps.iter().map(|p| ("gps.port", p.port.as_str())));
+        serial.extend(gps.iter().map(|g| ("gps.port", g.port.port.as_str())));
         serial.extend(
             echosounder
                 .iter()
@@ -269,6 +297,28 @@ fn lli(l: &LliSection) -> Result<LliConfig, Problem> {
         port,
         bank_capacity_mah,
     })
+}
+
+fn gps(g: &GpsSection) -> Result<GpsConfig, Problem> {
+    let port = port(
+        "gps",
+        &PortSection {
+            port: g.port.clone(),
+            baud: g.baud,
+            latency_ms: g.latency_ms,
+        },
+    )?;
+    let protocol = match g.protocol.as_deref() {
+        None | Some("nmea") => GpsProtocol::Nmea,
+        Some("ubx") => GpsProtocol::Ubx,
+        Some(other) => {
+            return Err(Problem::field(
+                "gps.protocol",
+                format!("must be \"nmea\" or \"ubx\", got {other:?}"),
+            ))
+        }
+    };
+    Ok(GpsConfig { port, protocol })
 }
 
 fn port(section: &str, p: &PortSection) -> Result<PortConfig, Problem> {
@@ -343,10 +393,13 @@ url = "serial:///dev/ttyUSB0:57600"
         assert_eq!(c.state_dir, Path::new("/boat/state"));
         assert_eq!(
             c.gps,
-            Some(PortConfig {
-                port: "/dev/ttyACM0".into(),
-                baud: 9600,
-                latency_s: 0.1,
+            Some(GpsConfig {
+                port: PortConfig {
+                    port: "/dev/ttyACM0".into(),
+                    baud: 9600,
+                    latency_s: 0.1,
+                },
+                protocol: GpsProtocol::Nmea,
             })
         );
         assert_eq!(c.echosounder.as_ref().unwrap().baud, 4800);
@@ -373,12 +426,34 @@ url = "serial:///dev/ttyUSB0:57600"
             ("baud = 115200", "baud = 115200\nbank_capacity_mah = 0", "lli.bank_capacity_mah: must be a capacity above 0 mAh, got 0"),
             ("baud = 115200", "baud = 100", "lli.baud: must be one of"),
             ("/dev/ttyAMA0", "/dev/ttyUSB1", "lli.port: /dev/ttyUSB1 is already echosounder.port"),
+            ("latency_ms = 100", "latency_ms = 100\nprotocol = \"sirf\"", "gps.protocol: must be \"nmea\" or \"ubx\", got \"sirf\""),
+            ("latency_ms = 100", "latency_ms = 100\nprotocol = \"UBX\"", "gps.protocol: must be \"nmea\" or \"ubx\", got \"UBX\""),
+            ("latency_ms = 100", "latency_ms = 100\nprotocol = 2", "invalid type"),
+            ("baud = 4800", "baud = 4800\nprotocol = \"nmea\"", "unknown field `protocol`"),
+            ("baud = 115200", "baud = 115200\nprotocol = \"ubx\"", "unknown field `protocol`"),
         ];
         for (from, to, want) in cases {
             let text = GOOD.replacen(from, to, 1);
             let err = parse(&text).expect_err(to);
             assert!(err.contains(want), "{to}: {err}");
         }
+    }
+
+    #[test]
+    fn the_gps_speaks_nmea_unless_told_ubx() {
+        let protocol = |text: &str| parse(text).unwrap().gps.unwrap().protocol;
+        assert_eq!(protocol(GOOD), GpsProtocol::Nmea);
+        let with = |p: &str| {
+            GOOD.replace(
+                "latency_ms = 100",
+                &format!("latency_ms = 100\nprotocol = {p}"),
+            )
+        };
+        assert_eq!(protocol(&with("\"nmea\"")), GpsProtocol::Nmea);
+        let c = parse(&with("\"ubx\"")).unwrap();
+        let g = c.gps.unwrap();
+        assert_eq!(g.protocol, GpsProtocol::Ubx);
+        assert_eq!((g.port.baud, g.port.latency_s), (9600, 0.1));
     }
 
     #[test]

@@ -8,7 +8,8 @@
 //! comes from the GNSS receiver's own sentences.
 //!
 //! Each wake-up does one of: bytes from the GPS or the echosounder port
-//! (NMEA 0183 through [`Nmea`] into [`Measurement`]s for the autopilot),
+//! (NMEA 0183 through [`Nmea`], or a u-blox GPS's UBX NAV-PVT through
+//! [`Ubx`], into [`Measurement`]s for the autopilot),
 //! frames from the links (to the vehicle), or the control tick (the
 //! autopilot steps, the vehicle's events are saved and its messages sent).
 //! A sensor port that is missing or unplugged is told to the ground
@@ -29,6 +30,7 @@ use anyhow::Context;
 use autopilot::autopilot::Autopilot;
 use autopilot::drivers::lli::{self, LliReader};
 use autopilot::drivers::nmea::{Counts, Nmea};
+use autopilot::drivers::ubx::Ubx;
 use autopilot::sensors::Measurement;
 use autopilot::vehicle::backend::Severity;
 use autopilot::vehicle::storage::BoatStorage;
@@ -41,11 +43,11 @@ use fleet_link::{
 use mission::sounding::{Sounding, SoundingWriter};
 use tokio::sync::Notify;
 
-use crate::config::{BoatConfig, LliConfig, PortConfig};
+use crate::config::{BoatConfig, GpsProtocol, LliConfig, PortConfig};
 
 /// The control period, s (the seed's 20 Hz loop).
 pub const CONTROL_DT: f64 = 0.05;
-/// How often grown counts of bad NMEA are logged, s.
+/// How often grown counts of bad NMEA (or UBX) are logged, s.
 pub const NMEA_REPORT_DT: f64 = 60.0;
 /// A GNSS receiver quiet this long has finished its epoch, s: it is
 /// emitted rather than waiting for the next one to close it.
@@ -100,11 +102,91 @@ impl Watch {
     }
 }
 
-/// One NMEA sensor on its serial port.
+/// What a sensor port's bytes go through: both readers take
+/// `push(now, bytes)` and give readings on `poll()`.
+enum Reader {
+    Nmea(Box<Nmea>),
+    Ubx(Ubx),
+}
+
+impl Reader {
+    fn for_gps(protocol: GpsProtocol) -> Self {
+        match protocol {
+            GpsProtocol::Nmea => Reader::Nmea(Box::new(Nmea::new())),
+            GpsProtocol::Ubx => Reader::Ubx(Ubx::new()),
+        }
+    }
+
+    fn push(&mut self, now: f64, bytes: &[u8]) {
+        match self {
+            Reader::Nmea(n) => n.push(now, bytes),
+            Reader::Ubx(u) => u.push(now, bytes),
+        }
+    }
+
+    fn poll(&mut self) -> Option<Measurement> {
+        match self {
+            Reader::Nmea(n) => n.poll().map(|o| o.measurement()),
+            Reader::Ubx(u) => u.poll().map(|r| Measurement::Gps(r.fix)),
+        }
+    }
+
+    /// Emits the NMEA epoch under way (a UBX frame is a whole epoch).
+    fn flush(&mut self) {
+        if let Reader::Nmea(n) = self {
+            n.flush();
+        }
+    }
+
+    /// The bad input so far, and its account for the log.
+    fn bad(&self) -> (u64, String) {
+        match self {
+            Reader::Nmea(n) => {
+                let c = n.counts();
+                (
+                    bad(&c),
+                    format!(
+                        "bad NMEA so far: {} bad checksums, {} too long, {} garbage bytes, \
+                         {} cut, {} bad fields ({} sentences read, {} of types not read)",
+                        c.bad_checksum,
+                        c.too_long,
+                        c.garbage_bytes,
+                        c.partial,
+                        c.bad_fields,
+                        c.sentences,
+                        c.unknown_type
+                    ),
+                )
+            }
+            Reader::Ubx(u) => {
+                let c = u.counts();
+                (
+                    c.bad(),
+                    format!(
+                        "bad UBX so far: {} bad checksums, {} too long, {} garbage bytes, \
+                         {} unknown classes, {} NAV-PVT of a bad length, {} bad fields \
+                         ({} frames read, {} NAV-PVT, {} of messages not read)",
+                        c.bad_checksum,
+                        c.too_long,
+                        c.garbage_bytes,
+                        c.unknown_class,
+                        c.bad_length,
+                        c.bad_fields,
+                        c.frames,
+                        c.nav_pvt,
+                        c.unknown_message
+                    ),
+                )
+            }
+        }
+    }
+}
+
+/// One sensor on its serial port.
 struct Sensor {
     name: &'static str,
     device: SerialDevice,
-    nmea: Nmea,
+    reader: Reader,
     watch: Watch,
     /// How much before its first sentence a reading was valid, s.
     latency_s: f64,
@@ -116,12 +198,16 @@ struct Sensor {
 }
 
 impl Sensor {
-    fn open(name: &'static str, port: &PortConfig) -> Self {
-        tracing::info!("{name}: {} at {} baud", port.port, port.baud);
+    fn open(name: &'static str, port: &PortConfig, reader: Reader) -> Self {
+        let what = match reader {
+            Reader::Nmea(_) => "NMEA",
+            Reader::Ubx(_) => "UBX",
+        };
+        tracing::info!("{name}: {} at {} baud, {what}", port.port, port.baud);
         Self {
             name,
             device: SerialDevice::open(&port.port, port.baud),
-            nmea: Nmea::new(),
+            reader,
             watch: Watch::new(name),
             latency_s: port.latency_s,
             last_bytes: None,
@@ -136,7 +222,7 @@ impl Sensor {
             DeviceEvent::Bytes(b) => {
                 self.last_bytes = Some(now);
                 self.flushed = false;
-                self.nmea.push(now, &b);
+                self.reader.push(now, &b);
                 self.deliver(vehicle);
             }
             DeviceEvent::Opened => self.watch.opened(self.device.path(), vehicle),
@@ -149,8 +235,8 @@ impl Sensor {
     }
 
     fn deliver(&mut self, vehicle: &mut Vehicle<Autopilot>) {
-        while let Some(out) = self.nmea.poll() {
-            let m = dated(out.measurement(), self.latency_s);
+        while let Some(m) = self.reader.poll() {
+            let m = dated(m, self.latency_s);
             vehicle.backend_mut().handle_measurement(&m);
         }
     }
@@ -158,7 +244,7 @@ impl Sensor {
     fn flush(&mut self, vehicle: &mut Vehicle<Autopilot>) {
         if !self.flushed {
             self.flushed = true;
-            self.nmea.flush();
+            self.reader.flush();
             self.deliver(vehicle);
         }
     }
@@ -172,23 +258,10 @@ impl Sensor {
 
     /// Logs the refusals of its reader if they grew.
     fn report(&mut self) {
-        let c = self.nmea.counts();
-        let bad = bad(&c);
+        let (bad, account) = self.reader.bad();
         if bad > self.logged_bad {
             self.logged_bad = bad;
-            tracing::warn!(
-                "{}: {} bad NMEA so far: {} bad checksums, {} too long, {} garbage bytes, \
-                 {} cut, {} bad fields ({} sentences read, {} of types not read)",
-                self.name,
-                bad,
-                c.bad_checksum,
-                c.too_long,
-                c.garbage_bytes,
-                c.partial,
-                c.bad_fields,
-                c.sentences,
-                c.unknown_type
-            );
+            tracing::warn!("{}: {} {account}", self.name, bad);
         }
     }
 }
@@ -352,11 +425,14 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
     for t in &config.links {
         tracing::info!(sysid, "link {t}");
     }
-    let mut gps = config.gps.as_ref().map(|p| Sensor::open("GPS", p));
+    let mut gps = config
+        .gps
+        .as_ref()
+        .map(|g| Sensor::open("GPS", &g.port, Reader::for_gps(g.protocol)));
     let mut sounder = config
         .echosounder
         .as_ref()
-        .map(|p| Sensor::open("Echosounder", p));
+        .map(|p| Sensor::open("Echosounder", p, Reader::Nmea(Box::new(Nmea::new()))));
     if gps.is_none() {
         tracing::warn!(sysid, "no [gps] configured: no position");
     }
