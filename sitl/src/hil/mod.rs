@@ -1,9 +1,10 @@
 //! `sitl hil`: one simulated boat as the hardware of a real autopilot, on
 //! pseudo-terminals that speak what the boat's devices speak.
 //!
-//! - `DIR/gps`: a u-blox-like GNSS receiver, NMEA 0183 at 5 Hz
-//!   ([`nmea::gps_epoch`]), each epoch written when the fix is delivered
-//!   (after its latency).
+//! - `DIR/gps`: a u-blox-like GNSS receiver at 5 Hz, NMEA 0183
+//!   ([`nmea::gps_epoch`]) or with `--gps-protocol ubx` one UBX NAV-PVT
+//!   per fix ([`ubx::gps_frame`]), each epoch written when the fix is
+//!   delivered (after its latency).
 //! - `DIR/echosounder`: DPT and DBT per ping ([`nmea::depth`]).
 //! - `DIR/lli`: the LLI board, MAVLink 2 ([`lli::Board`]): HIGHRES_IMU and
 //!   BATTERY_STATUS out, FLEET_LLI_PROPELLERS in, which drives the
@@ -21,6 +22,7 @@
 pub mod lli;
 pub mod nmea;
 pub mod pty;
+pub mod ubx;
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
@@ -30,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use autopilot::sensors::Measurement;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use fleet_link::{Addr, RawFrame};
 
 use crate::boat::{SimBoat, SimConfig};
@@ -76,6 +78,17 @@ pub struct HilArgs {
     /// (repeatable).
     #[arg(long = "gps-unplug", value_name = "AT+FOR", value_parser = parse_unplug)]
     pub gps_unplug: Vec<Unplug>,
+    /// What the GPS port speaks: NMEA 0183 sentences, or u-blox UBX
+    /// NAV-PVT frames.
+    #[arg(long, value_enum, default_value_t = GpsProtocol::Nmea)]
+    pub gps_protocol: GpsProtocol,
+}
+
+/// `--gps-protocol`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GpsProtocol {
+    Nmea,
+    Ubx,
 }
 
 /// `--gps-unplug AT+FOR`, s.
@@ -212,7 +225,10 @@ async fn run_async(args: &HilArgs) -> anyhow::Result<i32> {
             let time_usec = (t * 1e6).round() as u64;
             for m in &out {
                 match m {
-                    Measurement::Gps(f) => gps.write(nmea::gps_epoch(f).as_bytes()),
+                    Measurement::Gps(f) => match args.gps_protocol {
+                        GpsProtocol::Nmea => gps.write(nmea::gps_epoch(f).as_bytes()),
+                        GpsProtocol::Ubx => gps.write(&ubx::gps_frame(f)),
+                    },
                     Measurement::Depth(d) => echo.write(
                         nmea::depth(d, sounder.transducer_depth_m, sounder.max_range_m).as_bytes(),
                     ),

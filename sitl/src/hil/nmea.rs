@@ -36,7 +36,7 @@ fn sentence(out: &mut String, payload: &str) {
 
 /// The calendar date of `days` since 1970-01-01 (H. Hinnant's
 /// civil-from-days): (year, month, day).
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
+pub fn civil_from_days(days: i64) -> (i64, u32, u32) {
     let z = days + 719_468;
     let era = z.div_euclid(146_097);
     let doe = z - era * 146_097;
