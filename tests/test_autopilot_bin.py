@@ -1,5 +1,6 @@
 """The `autopilot` binary on pseudo-terminals: a GPS and an echosounder
-speaking NMEA 0183, telemetry on UDP to pymavlink.
+speaking NMEA 0183 (or the GPS u-blox UBX NAV-PVT), telemetry on UDP to
+pymavlink.
 
 Each sensor is a pty whose slave name is linked at a path of the test's;
 unplugging closes the master, plugging in again makes a new pty and
@@ -14,6 +15,7 @@ The binary is `$AUTOPILOT_BIN`, or target/release/autopilot.
 """
 import os
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -59,6 +61,29 @@ def gps_epoch(t: float, lat: float, lon: float) -> bytes:
     gga = nmea(f"GPGGA,{hms},{la},N,{lo},E,1,09,0.9,2.0,M,40.0,M,,")
     rmc = nmea(f"GPRMC,{hms},A,{la},N,{lo},E,1.9,45.0,{date},,,A")
     return gga + rmc
+
+
+def ubx(cls: int, mid: int, body: bytes) -> bytes:
+    """A UBX frame: sync, class, id, length, payload, Fletcher checksum."""
+    f = struct.pack("<BBH", cls, mid, len(body)) + body
+    a = b = 0
+    for c in f:
+        a = (a + c) & 0xFF
+        b = (b + a) & 0xFF
+    return b"\xb5\x62" + f + bytes((a, b))
+
+
+def nav_pvt(t: float, lat: float, lon: float, fix_type=3, flags=0x01, sats=11) -> bytes:
+    """A u-blox M8's NAV-PVT (92 bytes): gnssFixOK in `flags`, carrSoln in
+    its bits 6-7; 1.5 m/s at 45 degrees, 1.2 m horizontal accuracy."""
+    tm = time.gmtime(t)
+    ms = int(t * 1000) % 1000
+    return ubx(0x01, 0x07, struct.pack(
+        "<IHBBBBBBIiBBBBiiiiIIiiiiiIIHB5sihH",
+        int(t * 1000) % (7 * 86_400_000), tm.tm_year, tm.tm_mon, tm.tm_mday, tm.tm_hour,
+        tm.tm_min, tm.tm_sec, 0x07, 50, ms * 1_000_000, fix_type, flags, 0xE0, sats,
+        round(lon * 1e7), round(lat * 1e7), 42_000, 2_000, 1_200, 2_500,
+        1_061, 1_061, 0, 1_500, 4_500_000, 200, 800_000, 130, 0, bytes(5), 4_500_000, 0, 0))
 
 
 def dbt(depth_m: float) -> bytes:
@@ -140,7 +165,8 @@ class Sensors:
         self.sounder.close()
 
 
-def write_config(tmp: Path, udp_port: int, gps: Path, sounder: Path, gps_baud=9600) -> Path:
+def write_config(tmp: Path, udp_port: int, gps: Path, sounder: Path, gps_baud=9600,
+                 gps_protocol=None) -> Path:
     cfg = tmp / "boat.toml"
     cfg.write_text(
         f"""
@@ -151,6 +177,7 @@ state_dir = "state"
 [gps]
 port = "{gps}"
 baud = {gps_baud}
+{f'protocol = "{gps_protocol}"' if gps_protocol else ""}
 
 [echosounder]
 port = "{sounder}"
@@ -349,3 +376,80 @@ def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
         if sounder is not None:
             sounder.close()
         gcs.close()
+
+
+def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
+    """protocol = "ubx": NAV-PVT frames packed here, GPS_RAW_INT at the
+    written position with the written fix type; garbage and a cut frame
+    on the port, then fixes again."""
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gps = Pty(tmp_path / "gps")
+    sounder = Pty(tmp_path / "sounder")
+    cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder", gps_protocol="ubx")
+    log = open(tmp_path / "autopilot.log", "wb")
+    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    state = {"lat": 57.0, "fix_type": 3, "flags": 0x01, "junk": b""}
+    written = []
+    lock = threading.Lock()
+    stop = threading.Event()
+
+    def writer():
+        i = 0
+        while not stop.is_set():
+            with lock:
+                lat = state["lat"] + i * 1e-6
+                written.append((lat, state["fix_type"], state["flags"]))
+                gps.write(state["junk"] + nav_pvt(time.time(), lat, 9.9, state["fix_type"], state["flags"]))
+                state["junk"] = b""
+            i += 1
+            time.sleep(0.2)
+
+    def fix_like(lat_from, want_type):
+        def want(m):
+            if m.get_type() != "GPS_RAW_INT" or m.fix_type != want_type:
+                return False
+            return any(abs(m.lat - round(la * 1e7)) <= 1 and abs(m.lon - 99_000_000) <= 1
+                       for la, _, _ in list(written) if la >= lat_from)
+        return want
+
+    thread = threading.Thread(target=writer, daemon=True)
+    thread.start()
+    try:
+        m = wait_for(gcs, fix_like(57.0, mavutil.mavlink.GPS_FIX_TYPE_3D_FIX), 10,
+                     "GPS_RAW_INT at a written NAV-PVT position with a 3D fix")
+        assert m.satellites_visible == 11
+        assert m.vel == 150 and m.cog == 4500, (m.vel, m.cog)
+        assert (m.eph, m.h_acc, m.v_acc, m.vel_acc, m.alt_ellipsoid) == (130, 1200, 2500, 200, 42000), m
+        # RTK fixed (carrSoln 2, diffSoln) is told as such.
+        with lock:
+            state.update(lat=57.1, flags=0x83)
+        wait_for(gcs, fix_like(57.1, mavutil.mavlink.GPS_FIX_TYPE_RTK_FIXED), 5, "an RTK fixed fix")
+        # Garbage at another baud rate, a frame cut short, then good frames.
+        junk = bytes((i * 37 + 11) % 256 for i in range(4000))
+        cut = nav_pvt(time.time(), 1.0, 1.0)[:50]
+        for k in range(0, len(junk), 500):
+            with lock:
+                state["junk"] = junk[k:k + 500] + cut
+            time.sleep(0.25)
+        assert proc.poll() is None
+        with lock:
+            state.update(lat=59.0, flags=0x01, fix_type=2)
+        wait_for(gcs, fix_like(59.0, mavutil.mavlink.GPS_FIX_TYPE_2D_FIX), 10,
+                 "GPS_RAW_INT from the frames after the garbage")
+        # No fix: no position is made up.
+        with lock:
+            state.update(lat=60.0, fix_type=0, flags=0)
+        m = wait_for(gcs, lambda m: m.get_type() == "GPS_RAW_INT" and m.fix_type <= 1, 5, "a no-fix GPS_RAW_INT")
+        assert abs(m.lat - 600_000_000) > 10_000
+        assert proc.poll() is None
+    finally:
+        stop.set()
+        thread.join()
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+        gps.close()
+        sounder.close()
+        gcs.close()
+        print((tmp_path / "autopilot.log").read_text()[-4000:])
