@@ -233,7 +233,9 @@ mod tests {
         assert_eq!(next(&mut dev).await, DeviceEvent::Opened);
     }
 
-    #[tokio::test]
+    // Two workers: the test reads the far end with a blocking read while
+    // the device's task writes.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn bytes_sent_reach_the_far_end_and_none_sent_while_missing_arrive_later() {
         use std::io::Read;
         let dir = tempfile::tempdir().unwrap();
