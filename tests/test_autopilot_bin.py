@@ -453,3 +453,101 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
         sounder.close()
         gcs.close()
         print((tmp_path / "autopilot.log").read_text()[-4000:])
+
+
+class Board(threading.Thread):
+    """The LLI board on a pty: HIGHRES_IMU at 20 Hz (a level boat at rest)
+    and both banks' BATTERY_STATUS at 2 Hz out, FLEET_LLI_PROPELLERS in."""
+
+    def __init__(self, link: Path, dialect):
+        super().__init__(daemon=True)
+        self.pty = Pty(link)
+        self.mav = dialect.MAVLink(None, srcSystem=SYSID, srcComponent=158)
+        self.dialect = dialect
+        self.imu_on = True
+        self.stop = False
+        self.commands = []  # (monotonic s, pwm)
+        self.start()
+
+    def run(self):
+        d, k = self.dialect, 0
+        while not self.stop:
+            t_us = int(time.monotonic() * 1e6)
+            out = b""
+            if self.imu_on:
+                out += self.mav.highres_imu_encode(
+                    t_us, 0.0, 0.0, -9.82, 0.0, 0.0, 0.0, 0.16, 0.01, 0.47,
+                    float("nan"), float("nan"), float("nan"), float("nan"), 0x1ff, 0).pack(self.mav)
+            if k % 10 == 0:
+                for bank in (0, 1):
+                    cells = [4000 + 10 * bank] * 4 + [65535] * 6
+                    out += self.mav.battery_status_encode(
+                        bank, d.MAV_BATTERY_FUNCTION_ALL, d.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+                        250 + bank, 1200, -1, -1).pack(self.mav)
+            self.pty.write(out)
+            try:
+                got = os.read(self.pty.master, 4096)
+            except OSError:
+                got = b""
+            for m in self.mav.parse_buffer(got) or []:
+                if m.get_type() == "FLEET_LLI_PROPELLERS":
+                    self.commands.append((time.monotonic(), list(m.pwm)))
+            k += 1
+            time.sleep(0.05)
+
+    def close(self):
+        self.stop = True
+        self.join()
+        self.pty.close()
+
+
+def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is_told(tmp_path,
+                                                                                        fleet_dialect):
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    board = Board(tmp_path / "lli", fleet_dialect)
+    cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder")
+    cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n')
+    log = open(tmp_path / "autopilot.log", "wb")
+    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    # (The AHRS bit waits for the EKF, which needs a GPS: none here.)
+    inertial = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    try:
+        # The board's samples make an attitude: level, and its health bits set.
+        wait_for(gcs, lambda m: m.get_type() == "SYS_STATUS"
+                 and m.onboard_control_sensors_health & inertial == inertial, 15,
+                 "SYS_STATUS with gyro and accelerometer healthy")
+        att = wait_for(gcs, lambda m: m.get_type() == "ATTITUDE", 5, "ATTITUDE")
+        assert abs(att.roll) < 0.02 and abs(att.pitch) < 0.02, att
+        # Both banks as the board measured them.
+        b1 = wait_for(gcs, lambda m: m.get_type() == "BATTERY_STATUS" and m.id == 1, 5,
+                      "BATTERY_STATUS of bank 1")
+        assert list(b1.voltages[:4]) == [4010] * 4 and b1.current_battery == 251, b1
+        # A thruster command every control tick, all stop while disarmed.
+        n0 = len(board.commands)
+        time.sleep(2.0)
+        cmds = board.commands[n0:]
+        assert len(cmds) >= 30, f"{len(cmds)} commands in 2 s"
+        assert all(pwm == [0, 0, 0, 0] for _, pwm in cmds), cmds[:3]
+
+        # The IMU falls silent: the inertial health bits drop.
+        board.imu_on = False
+        t0 = time.monotonic()
+        wait_for(gcs, lambda m: m.get_type() == "SYS_STATUS"
+                 and not m.onboard_control_sensors_health & mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO,
+                 5, "SYS_STATUS with the gyro unhealthy")
+        print(f"IMU silent to gyro unhealthy: {time.monotonic() - t0:.2f} s")
+        # The board unplugged: told, and the autopilot goes on.
+        texts = Texts()
+        board.close()
+        sev, text = wait_text(gcs, texts, ["LLI", "lost"], 5)
+        assert sev == mavutil.mavlink.MAV_SEVERITY_WARNING and str(tmp_path / "lli") in text, text
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+        if not board.stop:
+            board.close()
+        gcs.close()
+        print((tmp_path / "autopilot.log").read_text()[-3000:])

@@ -117,6 +117,8 @@ pub struct Autopilot {
     battery: Option<BatterySample>,
     depth: Option<DepthSample>,
     gps: Option<GpsFix>,
+    /// Time of the last IMU sample taken.
+    last_imu: Option<f64>,
     /// Texts the modes asked for on the last step.
     mode_texts: Vec<(Severity, String)>,
 }
@@ -171,6 +173,7 @@ impl Autopilot {
             battery: None,
             depth: None,
             gps: None,
+            last_imu: None,
             mode_texts: Vec::new(),
             params,
         }
@@ -203,7 +206,7 @@ impl Autopilot {
                 self.events.push_back(AutopilotEvent::Sounding);
             }
             Measurement::Gps(g) => self.gps = Some(*g),
-            Measurement::Imu(_) => {}
+            Measurement::Imu(s) => self.last_imu = Some(s.t),
         }
         self.nav.handle(m);
         if self.frame.is_none() {
@@ -827,6 +830,11 @@ impl Autopilot {
 
     pub fn latest_depth(&self) -> Option<DepthSample> {
         self.depth
+    }
+
+    /// Time of the last IMU sample, if one came.
+    pub fn last_imu(&self) -> Option<f64> {
+        self.last_imu
     }
 
     pub fn latest_gps(&self) -> Option<GpsFix> {

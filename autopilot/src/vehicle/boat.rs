@@ -30,6 +30,9 @@ pub const GPS_STALE_S: f64 = 2.0;
 /// An echosounder reading older than this is no reading (the sounder is
 /// lost or silent): no depth is reported and its health bit drops, s.
 pub const DEPTH_STALE_S: f64 = 2.0;
+/// An IMU silent this long is lost (the LLI board unplugged or hung): the
+/// gyro, accelerometer, magnetometer and AHRS health bits drop, s.
+pub const IMU_STALE_S: f64 = 0.5;
 
 /// Every parameter group of a boat: the autopilot's and the vehicle's.
 pub fn param_defs() -> Vec<&'static [ParamDef]> {
@@ -128,17 +131,18 @@ impl VehicleBackend for Autopilot {
         let levels = self.failsafe().battery_levels();
         s.battery_levels = levels;
         let prearm_ok = h.attitude_ok && (!mode.needs_position() || position_ok);
+        let imu_fresh = self.last_imu().is_some_and(|t| now - t <= IMU_STALE_S);
         s.health = Health {
-            gyro: Subsystem::fitted(h.attitude_ok),
-            accel: Subsystem::fitted(h.attitude_ok),
-            mag: Subsystem::fitted(h.heading_ok),
+            gyro: Subsystem::fitted(h.attitude_ok && imu_fresh),
+            accel: Subsystem::fitted(h.attitude_ok && imu_fresh),
+            mag: Subsystem::fitted(h.heading_ok && imu_fresh),
             gps: Subsystem {
                 present: true,
                 enabled: true,
                 healthy: gps_healthy,
             },
             ahrs: Subsystem::fitted(
-                h.attitude_ok && h.initialised && !self.failsafe().ekf_failsafe(),
+                h.attitude_ok && imu_fresh && h.initialised && !self.failsafe().ekf_failsafe(),
             ),
             battery: match &s.battery {
                 Some(b) => Subsystem::fitted(b.banks.iter().zip(levels).all(|(b, l)| {
@@ -630,6 +634,33 @@ mod tests {
             "an old depth is not reported as current"
         );
         assert_eq!(stale.health.depth, Subsystem::fitted(false));
+    }
+
+    #[test]
+    fn an_imu_gone_silent_fails_the_inertial_and_ahrs_health_bits() {
+        let mut r = Run::new();
+        r.run_until(30.0);
+        let ap = r.v.backend();
+        let fresh = VehicleBackend::snapshot(ap, 30.0);
+        for (name, bit) in [
+            ("gyro", fresh.health.gyro),
+            ("accel", fresh.health.accel),
+            ("mag", fresh.health.mag),
+            ("ahrs", fresh.health.ahrs),
+        ] {
+            assert_eq!(bit, Subsystem::fitted(true), "{name} with the IMU fresh");
+        }
+        let last = ap.last_imu().expect("IMU samples came");
+        // The LLI board unplugged: no sample for longer than IMU_STALE_S.
+        let silent = VehicleBackend::snapshot(ap, last + IMU_STALE_S + 0.05);
+        for (name, bit) in [
+            ("gyro", silent.health.gyro),
+            ("accel", silent.health.accel),
+            ("mag", silent.health.mag),
+            ("ahrs", silent.health.ahrs),
+        ] {
+            assert_eq!(bit, Subsystem::fitted(false), "{name} with the IMU silent");
+        }
     }
 
     #[test]
