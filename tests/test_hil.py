@@ -264,8 +264,10 @@ def test_pymavlink_sails_a_mission_through_the_autopilot_binary_as_in_sitl_run(h
     h = hil()
     start_mission(h.gcs)
     # The simulator's clock at the start (it runs in real time from its launch):
-    # the reference starts at the same simulated second, so that both boats
-    # sail through the same stretch of the seeded sensor noise.
+    # the reference starts at the same simulated second. `sitl hil --sysid 1`
+    # is `sitl run`'s boat 1 (the same random streams), so both boats sail
+    # through the same stretch of the same sensor noise; a GPS error of
+    # another stretch alone moves the position figure by 10-25 %.
     hil_start_s = time.monotonic() - h.launched
     log = Log(h.gcs)
     t0 = time.monotonic()
@@ -329,13 +331,7 @@ def test_pymavlink_sails_a_mission_through_the_autopilot_binary_as_in_sitl_run(h
     assert reached[-3:] == [1, 2, 3], reached
     assert math.hypot(end[1] - CORNERS[-1][0], end[2] - CORNERS[-1][1]) < 4.0, end
     assert abs(hil_xt - sitl_xt) <= 0.2 * sitl_xt, (hil_xt, sitl_xt)
-    # The position error on the hardware is 21 % above sitl run's (0.50 m
-    # against 0.42 m here): the estimate trails its own GPS by about 0.15 m
-    # along the motion on the ptys, though GPS and IMU reach it on one
-    # timeline (each dated to 1 ms of its time of validity) and the same
-    # conversions in process change nothing. Open; this bound keeps it from
-    # growing unseen.
-    assert abs(hil_pos - sitl_pos) <= 0.25 * sitl_pos, (hil_pos, sitl_pos)
+    assert abs(hil_pos - sitl_pos) <= 0.2 * sitl_pos, (hil_pos, sitl_pos)
 
 
 def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_mission_resumes(hil):

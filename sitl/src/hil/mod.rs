@@ -62,7 +62,8 @@ pub struct HilArgs {
     /// The boat's start: LAT,LON,ALT,HDG (degrees, metres, degrees from north).
     #[arg(long, default_value = "57.05,9.92,0,0", value_parser = parse_home)]
     pub home: Home,
-    /// Seed of every random stream of the run.
+    /// Seed of every random stream of the run; with `--sysid S`, the
+    /// streams of boat S of `sitl run --seed` (the same sensor noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The system id of the board's frames and of the truth.
@@ -146,7 +147,12 @@ async fn run_async(args: &HilArgs) -> anyhow::Result<i32> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     pty::check_paths(dir, &[GPS, ECHOSOUNDER, LLI])?;
 
-    let mut cfg = SimConfig::aauship(args.home.geo, args.seed);
+    // The boat of system id S is `sitl run`'s boat S (same seed, same
+    // physics step): the same random streams, so that a mission sailed
+    // here and there meets the same sensor noise.
+    let seed = crate::fleet::boat_seed(args.seed, usize::from(args.sysid) - 1);
+    let mut cfg = SimConfig::aauship(args.home.geo, seed);
+    cfg.dt = crate::fleet::SIM_DT;
     cfg.initial.psi = args.home.heading_deg.to_radians();
     let mut boat = SimBoat::new(cfg).context("the simulated boat")?;
     let dt = boat.config().dt;
