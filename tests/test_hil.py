@@ -386,9 +386,10 @@ def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_missio
     sev, text, t_back = wait_text_at(log, ["GPS", "back"], unplug_for + 10, track_mode)
     assert sev == mav2.MAV_SEVERITY_INFO
     print(f"GPS back {t_back - t_lost:.1f} s after it was lost")
+    # (Texts first: a state lasts, a text is said once.)
+    wait_text_at(log, ["EKF failsafe cleared"], 40, track_mode)
     log.until(lambda m: m.get_type() == "SYS_STATUS" and m.onboard_control_sensors_health & gps_bit,
               10, "SYS_STATUS with the GPS healthy again")
-    wait_text_at(log, ["EKF failsafe cleared"], 40, track_mode)
 
     # The operator resumes the mission, as after any Hold.
     ack = command(c, mav2.MAV_CMD_DO_SET_MODE, mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO)
