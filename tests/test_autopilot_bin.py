@@ -166,13 +166,14 @@ class Sensors:
 
 
 def write_config(tmp: Path, udp_port: int, gps: Path, sounder: Path, gps_baud=9600,
-                 gps_protocol=None) -> Path:
+                 gps_protocol=None, vessel=None) -> Path:
     cfg = tmp / "boat.toml"
     cfg.write_text(
         f"""
 [boat]
 system_id = {SYSID}
 state_dir = "state"
+{f'vessel = "{vessel}"' if vessel else ""}
 
 [gps]
 port = "{gps}"
@@ -329,6 +330,45 @@ def test_a_bad_field_is_named_and_the_boat_does_not_start(tmp_path):
     r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
     assert r.returncode != 0
     assert "gps.baud" in r.stderr and "1234" in r.stderr, r.stderr
+
+
+def test_a_printed_vessel_file_starts_the_boat_and_a_broken_one_is_named(tmp_path):
+    printed = subprocess.run([str(autopilot_bin()), "--print-vessel"], capture_output=True,
+                             text=True, timeout=20)
+    assert printed.returncode == 0, printed.stderr
+    assert "valid_surge_mps" in printed.stdout
+    (tmp_path / "vessel.toml").write_text(printed.stdout)
+
+    port = free_port_block(socket.SOCK_DGRAM, 1)
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    sensors = Sensors(tmp_path)
+    cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link, vessel="vessel.toml")
+    log = open(tmp_path / "autopilot.log", "wb")
+    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    try:
+        hb = wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 10, "HEARTBEAT")
+        assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        log.close()
+        sensors.close()
+        gcs.close()
+        print((tmp_path / "autopilot.log").read_text()[-4000:])
+
+    # A negative surge mass: the mass matrix is no longer positive definite.
+    broken = printed.stdout.replace("[13.0,", "[-13.0,", 1)
+    assert broken != printed.stdout
+    (tmp_path / "broken.toml").write_text(broken)
+    cfg = write_config(tmp_path, 14550, tmp_path / "gps", tmp_path / "sounder", vessel="broken.toml")
+    r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
+    assert r.returncode != 0
+    assert "boat.vessel" in r.stderr and "broken.toml" in r.stderr, r.stderr
+    cfg = write_config(tmp_path, 14550, tmp_path / "gps", tmp_path / "sounder", vessel="missing.toml")
+    r = subprocess.run([str(autopilot_bin()), "--config", str(cfg)], capture_output=True, text=True, timeout=20)
+    assert r.returncode != 0
+    assert "boat.vessel" in r.stderr and "missing.toml" in r.stderr, r.stderr
 
 
 def test_a_bad_lli_section_is_named_and_the_boat_does_not_start(tmp_path):

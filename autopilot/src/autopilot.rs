@@ -27,8 +27,10 @@ use crate::formation::{
     VirtualLeaderState,
 };
 use crate::guidance::{self, Guidance, GuidanceConfig, NavState};
+use crate::model::VesselModel;
 use crate::modes::{self, auto::Auto, hold::Hold, manual::Manual};
 use crate::modes::{Demand, EntryContext, ModeBehaviour, ModeContext, ModeSettings};
+use crate::nav::ekf::VesselMatrices;
 use crate::nav::{self, Navigator};
 use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::{ActuatorCommand, BatterySample, DepthSample, GpsFix, Measurement};
@@ -144,8 +146,16 @@ impl Autopilot {
     /// A boat tuned by `params`, which must hold every group of
     /// [`Self::param_defs`] (a store missing one is a programming error and
     /// panics on first read). Starts disarmed in HOLD.
+    /// An autopilot for the seed's AAUSHIP.
     pub fn new(params: ParamStore) -> Self {
-        let plant = Plant::aauship();
+        Self::with_model(params, &VesselModel::aauship())
+    }
+
+    /// An autopilot for the vessel `model`: the controllers' plant and the
+    /// navigator's prediction both come from it. The model should have
+    /// passed [`VesselModel::validate`].
+    pub fn with_model(params: ParamStore, model: &VesselModel) -> Self {
+        let plant = Plant::from_model(model);
         Self {
             settings: ModeSettings::from_params(&params),
             formation: Formation::new(FormationConfig::from_params(
@@ -153,7 +163,7 @@ impl Autopilot {
                 plant.mass_kg / plant.surge_damping,
             )),
             failsafe: Failsafes::new(FailsafeSettings::from_params(&params)),
-            nav: Navigator::new(&params),
+            nav: Navigator::with_model(&params, VesselMatrices::from_model(model)),
             plant,
             guidance: Guidance::new(GuidanceConfig::from_params(&params)),
             control: Controller::new(plant, &params),
@@ -970,5 +980,39 @@ mod tests {
         for name in ["WP_RADIUS", "HDG_P", "LOIT_RADIUS", "EK_POS_VAR"] {
             assert!(p.index_of(name).is_some(), "{name}");
         }
+    }
+
+    #[test]
+    fn the_seed_model_gives_the_seed_autopilot() {
+        let mut a = Autopilot::new(Autopilot::default_params());
+        let mut b = Autopilot::with_model(Autopilot::default_params(), &VesselModel::aauship());
+        assert_eq!(a.control.plant(), b.control.plant());
+        assert_eq!(a.nav().model(), b.nav().model());
+        for ap in [&mut a, &mut b] {
+            ap.arm(0.0, true).unwrap();
+            ap.set_mode(0.0, Mode::Manual).unwrap();
+            ap.manual_input(0.6, -0.3);
+        }
+        assert_eq!(a.step(0.0), b.step(0.0));
+        assert_eq!(a.step(0.05), b.step(0.05));
+        assert_eq!(a.last_tau(), b.last_tau());
+    }
+
+    #[test]
+    fn a_heavier_hull_gives_a_heavier_plant_and_navigator() {
+        let seed = VesselModel::aauship();
+        let mut heavy = seed;
+        heavy.m[0][0] *= 2.0;
+        heavy.m[1][1] *= 2.0;
+        heavy.validate().unwrap();
+        let a = Autopilot::new(Autopilot::default_params());
+        let b = Autopilot::with_model(Autopilot::default_params(), &heavy);
+        let (pa, pb) = (a.control.plant(), b.control.plant());
+        assert_eq!(pb.mass_kg, 2.0 * pa.mass_kg);
+        // The surge time constant m / X_u, which the formation is tuned by, doubles.
+        let tau = |p: &Plant| p.mass_kg / p.surge_damping;
+        assert!((tau(pb) - 2.0 * tau(pa)).abs() < 1e-12);
+        assert_ne!(a.nav().model(), b.nav().model());
+        assert_eq!(b.nav().model(), &VesselMatrices::from_model(&heavy));
     }
 }

@@ -52,6 +52,7 @@ pub enum ThrusterKind {
 
 /// One thruster: where it sits, which way it pushes, and how hard it may.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Thruster {
     pub kind: ThrusterKind,
     /// Point of application `[x, y, z]` in the body frame (FRD), m, from the
@@ -94,6 +95,7 @@ impl Thruster {
 /// A first-order fit `force = slope * pwm + offset` of the bollard pull, with
 /// `pwm` the magnitude of the command (0..255) and `force` in N.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BollardFit {
     /// N per PWM count.
     pub slope: f64,
@@ -116,6 +118,7 @@ impl BollardFit {
 /// Below the dead band (fit below zero) the propeller gives no force. The same
 /// map is used for the bow thrusters (none was measured), before their limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BollardMap {
     /// Positive PWM (forward).
     pub forward: BollardFit,
@@ -162,6 +165,7 @@ impl BollardMap {
 /// The vessel's rigid-body, damping and restoring matrices, thrusters and
 /// bollard map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VesselModel {
     /// Rigid-body mass matrix `M_RB` (eq. 5.21), kg and kg m^2 (kg m in the
     /// coupling terms). Added mass is neglected as in the seed.

@@ -5,6 +5,9 @@
 //! [boat]
 //! system_id = 1              # MAVLink system id, 1-254
 //! state_dir = "state"        # parameters and plans (relative: to this file)
+//! vessel = "vessel.toml"     # the hull, a VesselModel in TOML (relative: to
+//!                            # this file; `autopilot --print-vessel` writes
+//!                            # the seed's to edit); default: the seed's AAUSHIP
 //!
 //! [gps]                      # GNSS receiver
 //! port = "/dev/ttyACM0"
@@ -30,10 +33,14 @@
 //!
 //! `[gps]`, `[echosounder]` and `[lli]` may be left out (a boat without
 //! one: without the LLI there is no attitude and no thrust); at least one
-//! `[[link]]` is needed.
+//! `[[link]]` is needed. The vessel file is read whole with the config and
+//! checked by [`VesselModel::validate`]: a missing file, a TOML error, an
+//! unknown key or a refused value is an error of `boat.vessel` naming the
+//! file (and the model's field).
 
 use std::path::{Path, PathBuf};
 
+use autopilot::model::VesselModel;
 use fleet_link::{url, Transport};
 use serde::Deserialize;
 
@@ -70,6 +77,7 @@ struct LliSection {
 struct BoatSection {
     system_id: i64,
     state_dir: PathBuf,
+    vessel: Option<PathBuf>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -141,6 +149,9 @@ pub struct BoatConfig {
     /// Absolute, or relative to the working directory (a relative path in
     /// the file is taken relative to the file's directory).
     pub state_dir: PathBuf,
+    /// The hull the autopilot's controllers and navigator are built on:
+    /// `[boat] vessel`'s file, or the seed's AAUSHIP.
+    pub vessel: VesselModel,
     pub gps: Option<GpsConfig>,
     pub echosounder: Option<PortConfig>,
     pub lli: Option<LliConfig>,
@@ -203,6 +214,13 @@ impl BoatConfig {
             return Err(Problem::field("boat.state_dir", "must not be empty".into()));
         }
         let state_dir = base.join(&b.state_dir);
+        let vessel = match &b.vessel {
+            None => VesselModel::aauship(),
+            Some(p) if p.as_os_str().is_empty() => {
+                return Err(Problem::field("boat.vessel", "must not be empty".into()))
+            }
+            Some(p) => vessel(&base.join(p))?,
+        };
         let gps = file.gps.as_ref().map(gps).transpose()?;
         let echosounder = file
             .echosounder
@@ -254,6 +272,7 @@ impl BoatConfig {
         Ok(Self {
             system_id,
             state_dir,
+            vessel,
             gps,
             echosounder,
             lli,
@@ -271,6 +290,21 @@ impl Problem {
     fn field(field: &str, message: String) -> Self {
         Problem::Field(field.into(), message)
     }
+}
+
+/// The seed's AAUSHIP as a vessel file: what `autopilot --print-vessel`
+/// writes, for a user to edit.
+pub fn vessel_template() -> String {
+    toml::to_string(&VesselModel::aauship()).expect("a vessel model is TOML")
+}
+
+/// Reads and checks the vessel file at `path` (`[boat] vessel`).
+fn vessel(path: &Path) -> Result<VesselModel, Problem> {
+    let bad = |m: String| Problem::field("boat.vessel", format!("{}: {m}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let model: VesselModel = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    model.validate().map_err(|e| bad(e.to_string()))?;
+    Ok(model)
 }
 
 fn bauds() -> String {
@@ -497,5 +531,83 @@ url = "serial:///dev/ttyUSB0:57600"
             BoatConfig::read(&path).unwrap()
         };
         assert_eq!(c.state_dir, dir.path().join("state"));
+    }
+
+    #[test]
+    fn the_vessel_is_the_seeds_unless_a_file_names_another() {
+        assert_eq!(parse(GOOD).unwrap().vessel, VesselModel::aauship());
+        let dir = tempfile::tempdir().unwrap();
+        let mut heavy = VesselModel::aauship();
+        heavy.m[0][0] = 26.0;
+        heavy.m[1][1] = 26.0;
+        std::fs::write(
+            dir.path().join("hull.toml"),
+            toml::to_string(&heavy).unwrap(),
+        )
+        .unwrap();
+        let text = GOOD.replace(
+            "state_dir = \"state\"",
+            "state_dir = \"state\"\nvessel = \"hull.toml\"",
+        );
+        let path = dir.path().join("boat.toml");
+        std::fs::write(&path, &text).unwrap();
+        let c = BoatConfig::read(&path).unwrap();
+        assert_eq!(c.vessel, heavy);
+        assert_eq!(c.state_dir, dir.path().join("state"));
+    }
+
+    #[test]
+    fn the_template_reads_back_as_the_seed() {
+        let t = vessel_template();
+        let m: VesselModel = toml::from_str(&t).unwrap();
+        assert_eq!(m, VesselModel::aauship());
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("v.toml"), &t).unwrap();
+        assert_eq!(
+            vessel(&dir.path().join("v.toml")).ok(),
+            Some(VesselModel::aauship())
+        );
+    }
+
+    #[test]
+    fn a_bad_vessel_file_is_an_error_of_boat_vessel_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let with = |v: &str| {
+            let path = dir.path().join("boat.toml");
+            let text = GOOD.replace(
+                "state_dir = \"state\"",
+                &format!("state_dir = \"state\"\nvessel = {v}"),
+            );
+            std::fs::write(&path, text).unwrap();
+            BoatConfig::read(&path).unwrap_err().to_string()
+        };
+        let file = dir.path().join("v.toml");
+        let prefix = format!("boat.vessel: {}: ", file.display());
+        // Missing.
+        let err = with("\"v.toml\"");
+        assert!(err.contains(&format!("{prefix}cannot read")), "{err}");
+        // Not TOML, and an unknown key.
+        std::fs::write(&file, "m = [").unwrap();
+        let err = with("\"v.toml\"");
+        assert!(err.contains(&prefix), "{err}");
+        std::fs::write(&file, format!("{}\nmass = 3\n", vessel_template())).unwrap();
+        let err = with("\"v.toml\"");
+        assert!(
+            err.contains(&prefix) && err.contains("unknown field `mass`"),
+            "{err}"
+        );
+        // A value validate() refuses names the model's field.
+        let mut m = VesselModel::aauship();
+        m.d[0][0] = -2.86;
+        std::fs::write(&file, toml::to_string(&m).unwrap()).unwrap();
+        let err = with("\"v.toml\"");
+        assert!(
+            err.contains(&format!(
+                "{prefix}field `d[0][0]`: damping must be positive"
+            )),
+            "{err}"
+        );
+        let err = with("\"\"");
+        assert!(err.contains("boat.vessel: must not be empty"), "{err}");
     }
 }

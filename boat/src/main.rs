@@ -10,12 +10,24 @@ use clap::Parser;
 #[command(name = "autopilot", version)]
 struct Args {
     /// The boat's TOML file (`[boat]`, `[gps]`, `[echosounder]`, `[[link]]`).
-    #[arg(long)]
-    config: PathBuf,
+    #[arg(long, required_unless_present = "print_vessel")]
+    config: Option<PathBuf>,
+    /// Write the seed's vessel model (AAUSHIP) as TOML to stdout and exit:
+    /// a file to edit and name in `[boat] vessel`.
+    #[arg(long, conflicts_with = "config")]
+    print_vessel: bool,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    if args.print_vessel {
+        print!("{}", boat::config::vessel_template());
+        return ExitCode::SUCCESS;
+    }
+    let Some(config_path) = args.config else {
+        eprintln!("autopilot: --config is needed");
+        return ExitCode::from(2);
+    };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let _ = tracing_subscriber::fmt()
@@ -23,7 +35,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
-    let config = match boat::config::BoatConfig::read(&args.config) {
+    let config = match boat::config::BoatConfig::read(&config_path) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("autopilot: {e}");

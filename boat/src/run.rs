@@ -403,7 +403,8 @@ pub async fn run(config: BoatConfig) -> anyhow::Result<()> {
     })?;
     // Parameters and plans of the last run; SYSID_THISMAV is the file's.
     let mut storage = BoatStorage::new(&config.state_dir);
-    let (mut vehicle, signing, problems) = storage.open_boat_signed(Some(sysid), clock());
+    let (mut vehicle, signing, problems) =
+        storage.open_boat_signed_with(&config.vessel, Some(sysid), clock());
     for p in problems {
         tracing::warn!(sysid, "{p}");
     }

@@ -93,10 +93,20 @@ impl VesselMatrices {
         Self { m_inv, d, g }
     }
 
+    /// The matrices of a vessel model.
+    ///
+    /// # Panics
+    /// If the model's mass matrix is singular ([`VesselModel::validate`]
+    /// refuses such a model).
+    ///
+    /// [`VesselModel::validate`]: crate::model::VesselModel::validate
+    pub fn from_model(v: &crate::model::VesselModel) -> Self {
+        Self::new(v.mass_matrix(), v.damping_matrix(), v.restoring_matrix())
+    }
+
     /// The seed's AAUSHIP (SPEC section 2).
     pub fn aauship() -> Self {
-        let v = crate::model::VesselModel::aauship();
-        Self::new(v.mass_matrix(), v.damping_matrix(), v.restoring_matrix())
+        Self::from_model(&crate::model::VesselModel::aauship())
     }
 }
 

@@ -418,9 +418,18 @@ impl Navigator {
     }
 
     pub fn with_config(cfg: NavConfig) -> Self {
+        Self::with_config_and_model(cfg, VesselMatrices::aauship())
+    }
+
+    /// A navigator tuned by the store's [`PARAMS`], predicting with `model`.
+    pub fn with_model(params: &ParamStore, model: VesselMatrices) -> Self {
+        Self::with_config_and_model(NavConfig::from_params(params), model)
+    }
+
+    pub fn with_config_and_model(cfg: NavConfig, model: VesselMatrices) -> Self {
         Self {
             cfg,
-            model: VesselMatrices::aauship(),
+            model,
             ahrs: Ahrs::new(cfg.ahrs),
             ekf: None,
             frame: None,
@@ -434,6 +443,11 @@ impl Navigator {
 
     pub fn config(&self) -> &NavConfig {
         &self.cfg
+    }
+
+    /// The vessel model the filter predicts with.
+    pub fn model(&self) -> &VesselMatrices {
+        &self.model
     }
 
     /// Feeds one measurement; depth and battery samples are not navigation

@@ -12,6 +12,7 @@ use mission::protocol::{MissionEvent, MissionServer, ServerConfig};
 
 use crate::autopilot::{Autopilot, AutopilotEvent, Mode};
 use crate::failsafe::BatteryLevel;
+use crate::model::VesselModel;
 use crate::params::{ParamDef, ParamError, ParamStore};
 use crate::sensors::FixType;
 
@@ -49,9 +50,20 @@ pub fn boat_vehicle(
     plans: Vec<(MissionType, MissionPlan)>,
     now: f64,
 ) -> Vehicle<Autopilot> {
+    boat_vehicle_with(&VesselModel::aauship(), params, plans, now)
+}
+
+/// [`boat_vehicle`] for the hull `model` (which should have passed
+/// [`VesselModel::validate`]) instead of the seed's AAUSHIP.
+pub fn boat_vehicle_with(
+    model: &VesselModel,
+    params: ParamStore,
+    plans: Vec<(MissionType, MissionPlan)>,
+    now: f64,
+) -> Vehicle<Autopilot> {
     let sysid = params.get("SYSID_THISMAV") as u8;
     let identity = Identity::survey_boat(sysid);
-    let mut autopilot = Autopilot::new(params);
+    let mut autopilot = Autopilot::with_model(params, model);
     let mut server =
         MissionServer::new(ServerConfig::new(identity.system_id, identity.component_id));
     for (t, plan) in plans {

@@ -32,10 +32,11 @@ use fleet_link::signing::RESERVE;
 use fleet_link::SecretKey;
 
 use crate::autopilot::Autopilot;
+use crate::model::VesselModel;
 use crate::params::{ParamDef, ParamStore, PersistError, PARAM_FILE};
 
 use super::backend::{Severity, VehicleBackend};
-use super::boat::{boat_vehicle, param_defs};
+use super::boat::{boat_vehicle_with, param_defs};
 use super::{Vehicle, VehicleEvent};
 
 /// Why the state could not be written.
@@ -334,8 +335,18 @@ impl BoatStorage {
         sysid: Option<u8>,
         now: f64,
     ) -> (Vehicle<Autopilot>, Option<StoredSigning>, Vec<String>) {
+        self.open_boat_signed_with(&VesselModel::aauship(), sysid, now)
+    }
+
+    /// [`Self::open_boat_signed`] for the hull `model` instead of the seed's.
+    pub fn open_boat_signed_with(
+        &mut self,
+        model: &VesselModel,
+        sysid: Option<u8>,
+        now: f64,
+    ) -> (Vehicle<Autopilot>, Option<StoredSigning>, Vec<String>) {
         let o = self.open(sysid);
-        let mut v = boat_vehicle(o.params, o.plans, now);
+        let mut v = boat_vehicle_with(model, o.params, o.plans, now);
         for p in &o.problems {
             v.notice(Severity::Warning, p);
         }
