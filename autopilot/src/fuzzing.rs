@@ -98,22 +98,7 @@ pub fn nmea(data: &[u8]) {
     assert!(c.no_checksum <= c.sentences && c.bad_fields <= c.sentences);
     for o in out {
         match o {
-            NmeaOutput::Gps(g) => {
-                let f = g.fix;
-                assert_eq!(f.fix.has_position(), f.lat_deg.is_finite(), "{f:?}");
-                assert_eq!(f.lat_deg.is_finite(), f.lon_deg.is_finite(), "{f:?}");
-                if f.fix.has_position() {
-                    assert!(f.lat_deg.abs() <= 90.0 && f.lon_deg.abs() <= 180.0);
-                    assert!(f.alt_m.is_finite());
-                }
-                assert!((0.0..std::f64::consts::TAU).contains(&f.cog), "{f:?}");
-                assert!(f.sog >= 0.0 && f.sog.is_finite(), "{f:?}");
-                assert!(f.t == 0.0);
-                if let Some(u) = g.utc {
-                    assert!(u.time_of_day_us < 86_401_000_000);
-                    let _ = u.unix_us();
-                }
-            }
+            NmeaOutput::Gps(g) => check_fix(&g.fix, g.utc),
             NmeaOutput::Depth(d) => {
                 assert!(d.sample.depth_m.is_none_or(|m| m >= 0.0 && m.is_finite()));
             }
@@ -147,20 +132,27 @@ pub fn ubx(data: &[u8]) {
     assert!(c.frames + c.bad_checksum + c.too_long + c.unknown_class + c.bad_length <= syncs);
     assert!(c.nav_pvt + c.bad_fields + c.unknown_message <= c.frames);
     for r in out {
-        let f = r.fix;
-        assert_eq!(f.fix.has_position(), f.lat_deg.is_finite(), "{f:?}");
-        assert_eq!(f.lat_deg.is_finite(), f.lon_deg.is_finite(), "{f:?}");
-        if f.fix.has_position() {
-            assert!(f.lat_deg.abs() <= 90.0 && f.lon_deg.abs() <= 180.0);
-            assert!(f.alt_m.is_finite());
-        }
-        assert!((0.0..std::f64::consts::TAU).contains(&f.cog), "{f:?}");
-        assert!(f.sog >= 0.0 && f.sog.is_finite(), "{f:?}");
-        assert!(f.t == 0.0);
-        if let Some(u) = r.utc {
-            assert!(u.time_of_day_us < 86_401_000_000);
-            let _ = u.unix_us();
-        }
+        check_fix(&r.fix, r.utc);
+    }
+}
+
+/// What any receiver's reading must be, whatever the bytes: a position
+/// exactly when the fix type says so, in range; course in 0..2pi, speed
+/// not negative; the host time it was given (0 here); a time of day
+/// within a day.
+fn check_fix(f: &crate::sensors::GpsFix, utc: Option<crate::drivers::nmea::Utc>) {
+    assert_eq!(f.fix.has_position(), f.lat_deg.is_finite(), "{f:?}");
+    assert_eq!(f.lat_deg.is_finite(), f.lon_deg.is_finite(), "{f:?}");
+    if f.fix.has_position() {
+        assert!(f.lat_deg.abs() <= 90.0 && f.lon_deg.abs() <= 180.0);
+        assert!(f.alt_m.is_finite());
+    }
+    assert!((0.0..std::f64::consts::TAU).contains(&f.cog), "{f:?}");
+    assert!(f.sog >= 0.0 && f.sog.is_finite(), "{f:?}");
+    assert!(f.t == 0.0);
+    if let Some(u) = utc {
+        assert!(u.time_of_day_us < 86_401_000_000);
+        let _ = u.unix_us();
     }
 }
 
