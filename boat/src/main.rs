@@ -28,13 +28,7 @@ fn main() -> ExitCode {
         eprintln!("autopilot: --config is needed");
         return ExitCode::from(2);
     };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    fleet_link::logging::init();
     let config = match boat::config::BoatConfig::read(&config_path) {
         Ok(c) => c,
         Err(e) => {

@@ -9,13 +9,7 @@ use gcs_bridge::config::{Args, BridgeConfig};
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    fleet_link::logging::init();
     let config = match BridgeConfig::from_args(&args) {
         Ok(c) => c,
         Err(e) => {

@@ -27,6 +27,7 @@ pub mod device;
 pub mod endpoint;
 pub mod frame;
 pub mod fuzzing;
+pub mod logging;
 pub mod router;
 pub mod signing;
 pub mod stats;

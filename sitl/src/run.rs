@@ -224,14 +224,7 @@ impl RunArgs {
 
 /// Log lines go to stderr; RUST_LOG overrides the default level (info).
 pub(crate) fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    // Colour only on a terminal: a log file or pipe gets plain text.
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
+    fleet_link::logging::init();
 }
 
 /// Runs the fleet until `--duration` or a stop signal; returns the exit code.
