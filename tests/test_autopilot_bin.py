@@ -547,7 +547,8 @@ def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     board = Board(tmp_path / "lli", fleet_dialect)
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder")
-    cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n')
+    cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n'
+                   'bank_capacity_mah = 4800\n')
     log = open(tmp_path / "autopilot.log", "wb")
     proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
     # (The AHRS bit waits for the EKF, which needs a GPS: none here.)
@@ -563,6 +564,8 @@ def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is
         b1 = wait_for(gcs, lambda m: m.get_type() == "BATTERY_STATUS" and m.id == 1, 5,
                       "BATTERY_STATUS of bank 1")
         assert list(b1.voltages[:4]) == [4010] * 4 and b1.current_battery == 251, b1
+        # 1200 mAh drawn of the configured 4800: 75 % left.
+        assert b1.current_consumed == 1200 and b1.battery_remaining == 75, b1
         # A thruster command every control tick, all stop while disarmed.
         n0 = len(board.commands)
         time.sleep(2.0)
