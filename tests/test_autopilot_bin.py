@@ -13,6 +13,7 @@ included, sails against `sitl hil` in test_hil.py.
 
 The binary is `$AUTOPILOT_BIN`, or target/release/autopilot.
 """
+import contextlib
 import os
 import socket
 import struct
@@ -197,16 +198,26 @@ def boat(tmp_path):
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link)
+    try:
+        with running(tmp_path, cfg) as proc:
+            yield proc, gcs, sensors
+    finally:
+        sensors.close()
+        gcs.close()
+
+
+@contextlib.contextmanager
+def running(tmp_path, cfg):
+    """The `autopilot` binary on `cfg`, its log in tmp_path; stopped (and
+    its log's tail printed) at the end."""
     log = open(tmp_path / "autopilot.log", "wb")
     proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
     try:
-        yield proc, gcs, sensors
+        yield proc
     finally:
         proc.terminate()
         proc.wait(timeout=10)
         log.close()
-        sensors.close()
-        gcs.close()
         print((tmp_path / "autopilot.log").read_text()[-4000:])
 
 
@@ -343,19 +354,14 @@ def test_a_printed_vessel_file_starts_the_boat_and_a_broken_one_is_named(tmp_pat
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link, vessel="vessel.toml")
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
     try:
-        hb = wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 10, "HEARTBEAT")
-        assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
-        assert proc.poll() is None
+        with running(tmp_path, cfg) as proc:
+            hb = wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 10, "HEARTBEAT")
+            assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
+            assert proc.poll() is None
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
         sensors.close()
         gcs.close()
-        print((tmp_path / "autopilot.log").read_text()[-4000:])
 
     # A negative surge mass: the mass matrix is no longer positive definite.
     broken = printed.stdout.replace("[13.0,", "[-13.0,", 1)
