@@ -15,10 +15,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-os.environ.setdefault("MAVLINK20", "1")
 
-from conftest import ROOT, start_sitl, wait_heartbeat  # noqa: E402
-from mission_gcs import diff, download, result_name, survey_mission, upload  # noqa: E402
+from conftest import ROOT, start_sitl, wait_heartbeat
+from mission_gcs import diff, download, result_name, survey_mission, upload
 
 
 def waypoints_text(items):

@@ -8,12 +8,9 @@ frames, one signed HEARTBEAT and one MAVLink 1 HEARTBEAT (which our decoder
 accepts, as ArduPilot does). `test_capture_is_current` in tests/test_link.py checks that
 the committed file is what this script writes.
 """
-import os
 import sys
 
-os.environ["MAVLINK20"] = "1"
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
-from pymavlink.dialects.v10 import ardupilotmega as mav1  # noqa: E402
+from support.dialect import mav1, mav2
 
 
 class _Sink:

@@ -7,12 +7,10 @@ Every wait is for a message with a deadline; the trace of what was received
 is kept so that a failure says what the boat actually sent.
 """
 import math
-import os
 import struct
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
 BOAT = 1  # system id of boat 0
 AUTOPILOT = 1  # its component id

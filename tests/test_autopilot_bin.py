@@ -25,10 +25,9 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from support.dialect import mavutil
 
-from conftest import ROOT, free_port_block  # noqa: E402
+from conftest import ROOT, free_port_block
 
 SYSID = 7
 DEPTH_M = 12.3

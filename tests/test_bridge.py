@@ -14,13 +14,11 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2, mavutil
 
-from conftest import ROOT, free_port_block, wait_heartbeat  # noqa: E402
-from mission_gcs import download, survey_mission, upload  # noqa: E402
-from test_mavproxy import mavproxy_bin  # noqa: E402
+from conftest import ROOT, free_port_block, wait_heartbeat
+from mission_gcs import download, survey_mission, upload
+from test_mavproxy import mavproxy_bin
 
 pytestmark = pytest.mark.timeout(240)
 

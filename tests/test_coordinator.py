@@ -18,13 +18,11 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2, mavutil, speak
 
-from aio import first  # noqa: E402
-from conftest import ROOT, free_port_block, start_sitl  # noqa: E402
-from mission_gcs import HOME, download, item, offset, upload  # noqa: E402
+from aio import first
+from conftest import ROOT, free_port_block, start_sitl
+from mission_gcs import HOME, download, item, offset, upload
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -674,7 +672,6 @@ def test_pymavlink_sails_the_whole_four_boat_harbour_plan_in_formation(sitl_run,
     end. At --speedup 20 (an hour of survey in a few minutes)."""
     import json
 
-    from conftest import speak
     from coverage import coverage
 
     speedup = 20
@@ -752,7 +749,6 @@ def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run,
     harbour), too slow for the suite."""
     import json
 
-    from conftest import speak
 
     if shape == 1:
         corners = [offset(*HOME, n, e) for n, e in ((0, -60), (200, -60), (200, 80), (0, 80), (0, -60))]

@@ -9,20 +9,18 @@ or the PARAM_SET has not been sent, either in between. A temporary file
 left behind is removed at start; a file corrupted while the boat was down
 is kept aside under its `.corrupt-N` name and told in a STATUSTEXT.
 """
-import os
 import random
 import struct
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import start_sitl, wait_heartbeat  # noqa: E402
-from mission_gcs import (HOME, MISSION, Trace, _recv, diff, download, item,  # noqa: E402
+from conftest import start_sitl, wait_heartbeat
+from mission_gcs import (HOME, MISSION, Trace, _recv, diff, download, item,
                          send_item)
-from vehicle_helpers import param_read, param_set, wait_for  # noqa: E402
+from vehicle_helpers import param_read, param_set, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -3,17 +3,15 @@ pymavlink as a ground-station script would, with ArduPilot Rover's
 parameters. Times are measured on the boat's own (simulated) clock, from
 the `time_boot_ms` of the ATTITUDE stream (asked for at 20 Hz), so that a
 loaded machine does not move them."""
-import os
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import wait_heartbeat  # noqa: E402
-from mission_gcs import HOME, item, offset, upload  # noqa: E402
-from vehicle_helpers import (BOAT, command, gcs_heartbeat, param_read, param_set,  # noqa: E402
+from conftest import wait_heartbeat
+from mission_gcs import HOME, item, offset, upload
+from vehicle_helpers import (BOAT, command, gcs_heartbeat, param_read, param_set,
                              wait_for, wait_position_ok)
 
 pytestmark = pytest.mark.timeout(300)

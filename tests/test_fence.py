@@ -3,17 +3,15 @@ as a ground-station script would, with ArduPilot Rover's FENCE_* parameters.
 A small fence is uploaded (mission type 1) and enabled; the boat is sent out
 of it in GUIDED, a mission leaving it is refused at upload, and arming
 outside it is refused. Every wait reads messages with a deadline."""
-import os
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import wait_heartbeat  # noqa: E402
-from mission_gcs import FENCE, HOME, MISSION, diff, download, item, offset, result_name, upload  # noqa: E402
-from vehicle_helpers import BOAT, command, param_read, param_set, wait_for, wait_position_ok  # noqa: E402
+from conftest import wait_heartbeat
+from mission_gcs import FENCE, HOME, MISSION, diff, download, item, offset, result_name, upload
+from vehicle_helpers import BOAT, command, param_read, param_set, wait_for, wait_position_ok
 
 pytestmark = pytest.mark.timeout(300)
 

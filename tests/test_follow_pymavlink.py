@@ -5,15 +5,13 @@ to starboard of boat 1's heading, puts it in FOLLOW (DO_SET_MODE 6), and
 drives boat 1 200 m north in GUIDED (DO_REPOSITION). Both boats' simulated
 truth (SIM_STATE) shows boat 2 keeping its place."""
 import math
-import os
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import wait_heartbeat  # noqa: E402
+from conftest import wait_heartbeat
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -3,20 +3,17 @@ with pymavlink against the real `sitl` binary, each answered as ArduPilot
 answers it: numbers outside the dialect's enums, MAVLink 1 requests, two
 clients with the same ids, a flood, a crowd of UDP senders, SET_MODE's
 acknowledgement, and log lines written to a file."""
-import os
 import random
 import socket
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v10 import ardupilotmega as mav1  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav1, mav2
 
-from conftest import wait_heartbeat  # noqa: E402
-from mission_gcs import survey_mission, upload, send_item, item, HOME  # noqa: E402
-from vehicle_helpers import BOAT, AUTOPILOT, gcs_heartbeat, wait_for  # noqa: E402
+from conftest import wait_heartbeat
+from mission_gcs import survey_mission, upload, send_item, item, HOME
+from vehicle_helpers import BOAT, AUTOPILOT, gcs_heartbeat, wait_for
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -21,14 +21,12 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2, mavutil
 
-from conftest import free_port_block, wait_heartbeat  # noqa: E402
-from mission_gcs import HOME, item, offset, upload  # noqa: E402
-from test_autopilot_bin import Texts, autopilot_bin  # noqa: E402
-from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok  # noqa: E402
+from conftest import free_port_block, wait_heartbeat
+from mission_gcs import HOME, item, offset, upload
+from test_autopilot_bin import Texts, autopilot_bin
+from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok
 
 pytestmark = pytest.mark.timeout(600)
 

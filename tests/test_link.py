@@ -4,7 +4,6 @@ What a ground station needs from the bytes: the boat is heard on TCP and on
 UDP, two clients are served at once, garbage does not stop it (and the
 rejections are reported), and its tlog reads in pymavlink's tools.
 """
-import os
 import random
 import socket
 import struct
@@ -15,11 +14,9 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2, mavutil
 
-from conftest import ROOT, wait_heartbeat  # noqa: E402
+from conftest import ROOT, wait_heartbeat
 
 pytestmark = pytest.mark.timeout(120)
 

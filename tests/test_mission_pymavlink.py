@@ -7,7 +7,7 @@ import pytest
 from conftest import wait_heartbeat
 from mission_gcs import (FENCE, HOME, MISSION, RALLY, diff, download, item, offset,
                              result_name, survey_mission, upload)
-from pymavlink.dialects.v20 import ardupilotmega as mav2
+from support.dialect import mav2
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -15,8 +15,7 @@ from browser import check_report_page
 
 from conftest import ROOT
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
+from support.dialect import mav2 as apm
 
 pytestmark = pytest.mark.timeout(240)
 

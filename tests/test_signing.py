@@ -6,7 +6,6 @@ restart. `gcs-bridge` forwards signed frames byte for byte, so the boat
 takes them on its untrusted UDP port; given the key, the bridge itself
 refuses unsigned frames from its untrusted endpoints."""
 import hashlib
-import os
 import socket
 import stat
 import subprocess
@@ -20,8 +19,7 @@ from test_bridge import bridge  # noqa: F401  (the fixture)
 from test_mavproxy import mavproxy_bin
 from vehicle_helpers import AUTOPILOT, BOAT, command, gcs_heartbeat, mav2
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from support.dialect import mavutil
 
 pytestmark = pytest.mark.timeout(240)
 

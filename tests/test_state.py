@@ -4,18 +4,16 @@ against the real `sitl` binary: plans and parameters come back bit for bit
 written is said and an upload into it is refused, an unusable file is kept
 aside and told to a ground station that connects later, every start has a
 tlog of its own, and SYS_STATUS carries the battery."""
-import os
 import random
 import struct
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import start_sitl, wait_heartbeat  # noqa: E402
-from mission_gcs import download, item, survey_mission, upload, HOME  # noqa: E402
-from vehicle_helpers import param_set, param_read, wait_for  # noqa: E402
+from conftest import start_sitl, wait_heartbeat
+from mission_gcs import download, item, survey_mission, upload, HOME
+from vehicle_helpers import param_set, param_read, wait_for
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -1,16 +1,14 @@
 """The boat's MAVLink vehicle services seen by pymavlink: identity, the
 telemetry a ground station needs, parameters (list, set, refusal,
 persistence across a restart), arming, modes and command answers."""
-import os
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
-from conftest import wait_heartbeat  # noqa: E402
-from vehicle_helpers import (  # noqa: E402
+from conftest import wait_heartbeat
+from vehicle_helpers import (
     BOAT_MODES, ROVER_MODES, command, gcs_heartbeat, param_read, param_set, wait_for,
     wait_position_ok,
 )

@@ -1,12 +1,10 @@
 """Small pymavlink helpers for the vehicle tests: commands with their ACK,
 parameter reads and sets, waiting for a condition in the stream."""
-import os
 import time
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
+from support.dialect import mav2
 
 BOAT = 1  # system id of boat 0
 AUTOPILOT = 1  # its component id
