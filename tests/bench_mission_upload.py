@@ -6,7 +6,6 @@ heartbeat wait included). Prints a table; not a test.
     SITL_BIN=... MISSION_BIN=... python tests/bench_mission_upload.py [--repeat N]
 """
 import argparse
-import os
 import statistics
 import subprocess
 import sys
@@ -16,8 +15,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import ROOT, start_sitl, wait_heartbeat
+from conftest import start_sitl, wait_heartbeat
 from mission_gcs import diff, download, result_name, survey_mission, upload
+from support.binaries import mission_bin
 
 
 def waypoints_text(items):
@@ -36,7 +36,6 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--speedup", default="1", help="sitl run --speedup (the boat answers once a step)")
     args = ap.parse_args()
-    mission_bin = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         s = start_sitl(tmp, speedup=args.speedup)
@@ -62,7 +61,7 @@ def main():
                 times = []
                 for _ in range(args.repeat):
                     t0 = time.perf_counter()
-                    subprocess.run([str(mission_bin), "upload", "--to", addr, str(wp)], check=True,
+                    subprocess.run([str(mission_bin()), "upload", "--to", addr, str(wp)], check=True,
                                    capture_output=True)
                     times.append(time.perf_counter() - t0)
                 assert len(download(c)) == n

@@ -7,7 +7,6 @@ process at the end of the test (SIGTERM, so that tlogs are flushed).
 
 The binary is `$SITL_BIN`, or target/release/sitl of this repository.
 """
-import os
 import signal
 import socket
 import subprocess
@@ -17,16 +16,10 @@ from pathlib import Path
 
 import pytest
 
+from support.binaries import sitl_bin
 from support.dialect import load_fleet_dialect, mavutil
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def sitl_bin() -> Path:
-    path = Path(os.environ.get("SITL_BIN", ROOT / "target" / "release" / "sitl"))
-    if not path.exists():
-        pytest.fail(f"sitl binary not found at {path}: build it (cargo build --release -p sitl) or set SITL_BIN")
-    return path
 
 
 def _free(kind: int, port: int) -> bool:

@@ -25,19 +25,13 @@ from pathlib import Path
 
 import pytest
 
+from support.binaries import autopilot_bin
 from support.dialect import mavutil
 
-from conftest import ROOT, free_port_block
+from conftest import free_port_block
 
 SYSID = 7
 DEPTH_M = 12.3
-
-
-def autopilot_bin() -> Path:
-    path = Path(os.environ.get("AUTOPILOT_BIN", ROOT / "target" / "release" / "autopilot"))
-    if not path.exists():
-        pytest.fail(f"autopilot binary not found at {path}: build it (cargo build --release -p boat) or set AUTOPILOT_BIN")
-    return path
 
 
 def nmea(body: str) -> bytes:

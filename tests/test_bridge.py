@@ -10,24 +10,16 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
+from support.binaries import bridge_bin, mavproxy_bin
 from support.dialect import mav2, mavutil
 
-from conftest import ROOT, free_port_block, wait_heartbeat
+from conftest import free_port_block
 from mission_gcs import download, survey_mission, upload
-from test_mavproxy import mavproxy_bin
 
 pytestmark = pytest.mark.timeout(240)
-
-
-def bridge_bin() -> Path:
-    path = Path(os.environ.get("BRIDGE_BIN", ROOT / "target" / "release" / "gcs-bridge"))
-    if not path.exists():
-        pytest.fail(f"gcs-bridge not found at {path}: cargo build --release -p gcs-bridge")
-    return path
 
 
 def udp_port() -> int:

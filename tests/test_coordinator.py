@@ -9,15 +9,14 @@ being FORM_SPACING apart across the leader's course (FORM_SHAPE 3, the
 defaults).
 """
 import math
-import os
 import signal
 import socket
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 
+from support.binaries import bridge_bin, mission_bin
 from support.dialect import mav2, mavutil, speak
 
 from aio import first
@@ -33,13 +32,6 @@ SPACING = 8.0  # FORM_SPACING's default
 SAFETY_R = 3.0  # the boats' FORM_R_MIN default
 FOLLOW, HOLD, AUTO = 6, 4, 10
 EARTH_R = 6_371_000.0
-
-
-def bridge_bin() -> Path:
-    path = Path(os.environ.get("BRIDGE_BIN", ROOT / "target" / "release" / "gcs-bridge"))
-    if not path.exists():
-        pytest.fail(f"gcs-bridge not found at {path}: cargo build --release -p gcs-bridge")
-    return path
 
 
 class Coordinator:
@@ -556,8 +548,7 @@ def survey_plan(tmp_path, area, ships):
     from pymavlink import mavwp
 
     out = tmp_path / f"survey-{ships}.waypoints"
-    mission = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    subprocess.run([str(mission), "survey", "--area", str(area), "--spacing", str(SPACING),
+    subprocess.run([str(mission_bin()), "survey", "--area", str(area), "--spacing", str(SPACING),
                     "--ships", str(ships), "--out", str(out)], check=True, capture_output=True)
     wp = mavwp.MAVWPLoader()
     wp.load(str(out))

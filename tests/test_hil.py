@@ -12,7 +12,6 @@ the vessel's true track, not the autopilot's own belief.
 Both run on the host's clock (real time): these tests sail for minutes.
 """
 import math
-import os
 import socket
 import subprocess
 import threading
@@ -21,11 +20,12 @@ from pathlib import Path
 
 import pytest
 
+from support.binaries import autopilot_bin, sitl_bin
 from support.dialect import mav2, mavutil
 
 from conftest import free_port_block, wait_heartbeat
 from mission_gcs import HOME, item, offset, upload
-from test_autopilot_bin import Texts, autopilot_bin
+from test_autopilot_bin import Texts
 from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok
 
 pytestmark = pytest.mark.timeout(600)
@@ -100,7 +100,7 @@ class Hil:
         self.sim_log = tmp / "sitl-hil.log"
         self.launched = time.monotonic()
         self.sim = subprocess.Popen(
-            [os.environ.get("SITL_BIN", "target/release/sitl"), "hil", "--ptys", str(ptys),
+            [str(sitl_bin()), "hil", "--ptys", str(ptys),
              "--sysid", str(BOAT), "--truth", f"127.0.0.1:{truth_port}", *extra],
             stdout=open(self.sim_log, "w"), stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 20

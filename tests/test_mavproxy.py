@@ -1,26 +1,16 @@
 """The boat under MAVProxy, run non-interactively as a script would: it sees
 the boat, downloads every parameter (MAVLink FTP is refused at once, so it
 falls back to PARAM_REQUEST_LIST without waiting) and switches its mode."""
-import os
-import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from conftest import wait_heartbeat
+from support.binaries import mavproxy_bin
 
 pytestmark = pytest.mark.timeout(180)
-
-
-def mavproxy_bin() -> str:
-    here = Path(sys.executable).parent / "mavproxy.py"
-    found = str(here) if here.exists() else shutil.which("mavproxy.py")
-    if not found:
-        pytest.fail("mavproxy.py not found: pip install --no-deps MAVProxy (see tests/run-all.sh)")
-    return found
 
 
 def test_mavproxy_sees_the_boat_reads_parameters_and_switches_mode(sitl_run, tmp_path):

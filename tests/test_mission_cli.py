@@ -4,27 +4,18 @@ download --from ...`, the same plan (mission items, planned home, the
 survey area's fence); the boat holds it as pymavlink sees it."""
 import json
 import math
-import os
 import socket
 import subprocess
-from pathlib import Path
 
 import pytest
 
 from conftest import ROOT, free_port_block, wait_heartbeat
 from mission_gcs import FENCE, MISSION, download
+from support.binaries import mission_bin
 
 pytestmark = pytest.mark.timeout(180)
 
 AREA = ROOT / "mission" / "tests" / "data" / "harbour.geojson"
-
-
-def mission_bin() -> Path:
-    path = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    if not path.exists():
-        pytest.fail(f"mission binary not found at {path}: build it (cargo build --release -p mission) "
-                    "or set MISSION_BIN")
-    return path
 
 
 def run_mission(*args, timeout=120):

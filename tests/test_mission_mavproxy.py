@@ -1,7 +1,6 @@
 """MAVProxy, run non-interactively as a script would, loads a `QGC WPL 110`
 `.waypoints` file onto the boat with `wp load`; a pymavlink download then
 finds exactly the file's items on the boat."""
-import shutil
 import subprocess
 import sys
 import threading
@@ -11,17 +10,10 @@ from pathlib import Path
 import pytest
 
 from conftest import wait_heartbeat
+from support.binaries import mavproxy_bin
 from mission_gcs import HOME, diff, download, item, offset
 
 pytestmark = pytest.mark.timeout(180)
-
-
-def mavproxy_bin() -> str:
-    here = Path(sys.executable).parent / "mavproxy.py"
-    found = str(here) if here.exists() else shutil.which("mavproxy.py")
-    if not found:
-        pytest.fail("mavproxy.py not found: pip install --no-deps MAVProxy (see tests/run-all.sh)")
-    return found
 
 
 def waypoints_file(path: Path, n: int):

@@ -4,7 +4,6 @@ inputs, and the report's index.html opened in a real headless Chromium
 (Playwright driving Debian's /usr/bin/chromium; no browser download)."""
 import json
 import math
-import os
 import struct
 import subprocess
 from pathlib import Path
@@ -15,6 +14,7 @@ from browser import check_report_page
 
 from conftest import ROOT
 
+from support.binaries import mission_bin
 from support.dialect import mav2 as apm
 
 pytestmark = pytest.mark.timeout(240)
@@ -27,14 +27,6 @@ LAT0, LON0 = 57.0545, 9.9578
 M_LAT = 111_320.0
 M_LON = 111_320.0 * math.cos(math.radians(LAT0))
 DRAFT = 0.1
-
-
-def mission_bin() -> Path:
-    path = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    if not path.exists():
-        pytest.fail(f"mission binary not found at {path}: build it "
-                    "(cargo build --release -p mission) or set MISSION_BIN")
-    return path
 
 
 def run_report(*args):

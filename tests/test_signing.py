@@ -16,9 +16,9 @@ import pytest
 
 from conftest import free_port_block, wait_heartbeat
 from test_bridge import bridge  # noqa: F401  (the fixture)
-from test_mavproxy import mavproxy_bin
 from vehicle_helpers import AUTOPILOT, BOAT, command, gcs_heartbeat, mav2
 
+from support.binaries import mavproxy_bin
 from support.dialect import mavutil
 
 pytestmark = pytest.mark.timeout(240)

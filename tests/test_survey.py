@@ -17,16 +17,13 @@ from pathlib import Path
 import pytest
 
 from browser import check_report_page
-from conftest import ROOT, free_port_block, sitl_bin
+from conftest import ROOT, free_port_block
+from support.binaries import mission_bin, sitl_bin
 
 SAFETY_R = 3.0  # the coordinator's FORM_R_MIN default
 # Every socket on a free port, nothing sent to a ground station: for the
 # runs beside the default one.
 QUIET = ["--no-gcs", "--no-tcp", "--udp-bind-base-port", "0"]
-
-
-def mission_bin() -> Path:
-    return Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
 
 
 def survey(cwd: Path, *args, timeout=600):
