@@ -15,9 +15,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import start_sitl, wait_heartbeat
+from conftest import wait_heartbeat
 from mission_gcs import diff, download, result_name, survey_mission, upload
 from support.binaries import mission_bin
+from support.sitl import start_sitl
 
 
 def waypoints_text(items):

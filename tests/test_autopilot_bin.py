@@ -27,8 +27,7 @@ import pytest
 
 from support.binaries import autopilot_bin
 from support.dialect import mavutil
-
-from conftest import free_port_block
+from support.procs import Process, free_port_block
 
 SYSID = 7
 DEPTH_M = 12.3
@@ -203,15 +202,12 @@ def boat(tmp_path):
 def running(tmp_path, cfg):
     """The `autopilot` binary on `cfg`, its log in tmp_path; stopped (and
     its log's tail printed) at the end."""
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
     try:
-        yield proc
+        yield ap.proc
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
-        print((tmp_path / "autopilot.log").read_text()[-4000:])
+        ap.stop()
+        print(ap.log()[-4000:])
 
 
 def wait_for(gcs, want, timeout, what):
@@ -390,8 +386,8 @@ def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
     gps = Pty(tmp_path / "gps")
     sounder_link = tmp_path / "sounder"
     cfg = write_config(tmp_path, port, tmp_path / "gps", sounder_link)
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     sounder = None
     try:
         texts = Texts()
@@ -409,8 +405,7 @@ def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
         else:
             pytest.fail("no DISTANCE_SENSOR at the depth written after the sounder appeared")
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        ap.stop()
         gps.close()
         if sounder is not None:
             sounder.close()
@@ -426,8 +421,8 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
     gps = Pty(tmp_path / "gps")
     sounder = Pty(tmp_path / "sounder")
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder", gps_protocol="ubx")
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     state = {"lat": 57.0, "fix_type": 3, "flags": 0x01, "junk": b""}
     written = []
     lock = threading.Lock()
@@ -485,13 +480,11 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
     finally:
         stop.set()
         thread.join()
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
+        ap.stop()
         gps.close()
         sounder.close()
         gcs.close()
-        print((tmp_path / "autopilot.log").read_text()[-4000:])
+        print(ap.log()[-4000:])
 
 
 class Board(threading.Thread):
@@ -548,8 +541,8 @@ def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder")
     cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n'
                    'bank_capacity_mah = 4800\n')
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     # (The AHRS bit waits for the EKF, which needs a GPS: none here.)
     inertial = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
     try:
@@ -586,10 +579,8 @@ def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is
         assert sev == mavutil.mavlink.MAV_SEVERITY_WARNING and str(tmp_path / "lli") in text, text
         assert proc.poll() is None
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
+        ap.stop()
         if not board.stop:
             board.close()
         gcs.close()
-        print((tmp_path / "autopilot.log").read_text()[-3000:])
+        print(ap.log()[-3000:])

@@ -5,18 +5,13 @@ decode, and bad input on every endpoint."""
 import asyncio
 import os
 import random
-import signal
 import socket
-import subprocess
-import sys
 import time
 
 import pytest
 
-from support.binaries import bridge_bin, mavproxy_bin
 from support.dialect import mav2, mavutil
-
-from conftest import free_port_block
+from support.procs import free_port_block, mavproxy
 from mission_gcs import download, survey_mission, upload
 
 pytestmark = pytest.mark.timeout(240)
@@ -28,53 +23,6 @@ def udp_port() -> int:
 
 def tcp_port() -> int:
     return free_port_block(socket.SOCK_STREAM, 1)
-
-
-class Bridge:
-    def __init__(self, tmp_path, endpoints, extra=()):
-        self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
-        log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(
-            [str(bridge_bin()), "--stats-every", "1", *extra, *endpoints],
-            stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
-        log.close()
-        deadline = time.monotonic() + 10
-        while "routing between" not in self.log():
-            assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
-            assert time.monotonic() < deadline, f"gcs-bridge did not start:\n{self.log()}"
-            time.sleep(0.05)
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
-
-
-@pytest.fixture
-def bridge(tmp_path):
-    started = []
-
-    def start(*endpoints, extra=()):
-        b = Bridge(tmp_path, endpoints, extra)
-        started.append(b)
-        return b
-
-    yield start
-    for b in started:
-        code = b.stop()
-        assert code == 0, f"gcs-bridge exited with {code}:\n{b.log()}"
-        assert "panicked" not in b.log()
 
 
 def gcs(port):
@@ -218,13 +166,7 @@ def test_mavproxy_through_the_bridge(sitl_run, bridge, tmp_path):
     tport = tcp_port()
     s, b, uport = fleet_behind_bridge(sitl_run, bridge, ships=2,
                                       extra_eps=[f"tcpin://127.0.0.1:{tport}"])
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
-    proc = subprocess.Popen(
-        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{tport}",
-         "--non-interactive", "--state-basedir", str(logdir), "--target-system", "2"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path)
+    proc, logdir = mavproxy(tmp_path, tport, "--target-system", "2")
     try:
         # With several vehicles MAVProxy names the file by system and component.
         parm = logdir / "mav_2_1.parm"

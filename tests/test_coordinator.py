@@ -17,10 +17,12 @@ import time
 import pytest
 
 from support.binaries import bridge_bin, mission_bin
+from support import ROOT
 from support.dialect import mav2, mavutil, speak
+from support.procs import Process, free_port_block
+from support.sitl import start_sitl
 
 from aio import first
-from conftest import ROOT, free_port_block, start_sitl
 from mission_gcs import HOME, download, item, offset, upload
 
 pytestmark = pytest.mark.timeout(300)
@@ -34,23 +36,16 @@ FOLLOW, HOLD, AUTO = 6, 4, 10
 EARTH_R = 6_371_000.0
 
 
-class Coordinator:
+class Coordinator(Process):
     """A `gcs-bridge --coordinator 250` routing to every boat's TCP port and
     serving a ground station on a TCP port of its own."""
 
     def __init__(self, tmp_path, boat_ports, extra=()):
         self.port = free_port_block(socket.SOCK_STREAM, 1)
-        self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
         endpoints = [f"tcpout://127.0.0.1:{p}" for p in boat_ports]
-        log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(
-            [str(bridge_bin()), "--coordinator", str(COORD), "--stats-every", "0",
-             *endpoints, f"tcpin://127.0.0.1:{self.port}", *extra],
-            stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
-        log.close()
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
+        super().__init__([bridge_bin(), "--coordinator", str(COORD), "--stats-every", "0",
+                          *endpoints, f"tcpin://127.0.0.1:{self.port}", *extra],
+                         tmp_path / f"bridge-{time.monotonic_ns()}.log", cwd=tmp_path)
 
     def connect(self):
         deadline = time.monotonic() + 10
@@ -62,16 +57,6 @@ class Coordinator:
                 assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
                 assert time.monotonic() < deadline, "gcs-bridge did not listen"
                 time.sleep(0.1)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
 
 
 MAVSDK_PORT = free_port_block(socket.SOCK_DGRAM, 1)

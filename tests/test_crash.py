@@ -16,8 +16,9 @@ import time
 import pytest
 
 from support.dialect import mav2
+from support.sitl import start_sitl
 
-from conftest import start_sitl, wait_heartbeat
+from conftest import wait_heartbeat
 from mission_gcs import (HOME, MISSION, Trace, _recv, diff, download, item,
                          send_item)
 from vehicle_helpers import param_read, param_set, wait_for

@@ -13,7 +13,6 @@ Both run on the host's clock (real time): these tests sail for minutes.
 """
 import math
 import socket
-import subprocess
 import threading
 import time
 from pathlib import Path
@@ -22,8 +21,9 @@ import pytest
 
 from support.binaries import autopilot_bin, sitl_bin
 from support.dialect import mav2, mavutil
+from support.procs import Process, free_port_block
 
-from conftest import free_port_block, wait_heartbeat
+from conftest import wait_heartbeat
 from mission_gcs import HOME, item, offset, upload
 from test_autopilot_bin import Texts
 from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok
@@ -97,15 +97,12 @@ class Hil:
         self.tap = Tap(truth_port)
         self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
         ptys = tmp / "ptys"
-        self.sim_log = tmp / "sitl-hil.log"
         self.launched = time.monotonic()
-        self.sim = subprocess.Popen(
-            [str(sitl_bin()), "hil", "--ptys", str(ptys),
-             "--sysid", str(BOAT), "--truth", f"127.0.0.1:{truth_port}", *extra],
-            stdout=open(self.sim_log, "w"), stderr=subprocess.STDOUT)
+        self.sim = Process([sitl_bin(), "hil", "--ptys", ptys, "--sysid", BOAT,
+                            "--truth", f"127.0.0.1:{truth_port}", *extra], tmp / "sitl-hil.log")
         deadline = time.monotonic() + 20
         while not all((ptys / p).exists() for p in ("gps", "echosounder", "lli")):
-            assert self.sim.poll() is None, self.sim_log.read_text()
+            assert self.sim.alive(), self.sim.log()
             assert time.monotonic() < deadline, "sitl hil made no ptys in 20 s"
             time.sleep(0.05)
         self.gps_path = ptys / "gps"
@@ -132,22 +129,18 @@ baud = 115200
 url = "udpout://127.0.0.1:{gcs_port}"
 """)
         self.closed = False
-        self.ap_log = tmp / "autopilot.log"
-        self.ap = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)],
-                                   stdout=open(self.ap_log, "w"), stderr=subprocess.STDOUT)
+        self.ap = Process([autopilot_bin(), "--config", cfg], tmp / "autopilot.log")
 
     def close(self):
         if self.closed:
             return
         self.closed = True
         for p in (self.ap, self.sim):
-            if p.poll() is None:
-                p.terminate()
-                p.wait(timeout=15)
+            p.stop(timeout=15)
         self.gcs.close()
         self.tap.close()
-        for log in (self.ap_log, self.sim_log):
-            print(f"--- {log.name}\n{log.read_text()[-3000:]}")
+        for p in (self.ap, self.sim):
+            print(f"--- {p.log_path.name}\n{p.log()[-3000:]}")
 
 
 @pytest.fixture
@@ -287,7 +280,7 @@ def test_pymavlink_sails_a_mission_through_the_autopilot_binary_as_in_sitl_run(h
     hil_pos = rms(pos_err)
     reached = [m.seq for _, m in log.of("MISSION_ITEM_REACHED")]
     end = h.tap.between(t1 - 1.0, t1)[-1]
-    assert h.ap.poll() is None and h.sim.poll() is None
+    assert h.ap.alive() and h.sim.alive()
     h.close()
 
     # The reference: the same boat, mission and seed in `sitl run`, the
@@ -397,7 +390,7 @@ def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_missio
     assert math.hypot(end[1] - CORNERS[-1][0], end[2] - CORNERS[-1][1]) < 4.0, end
     reached = [m.seq for _, m in log.of("MISSION_ITEM_REACHED")]
     assert reached[-3:] == [1, 2, 3], reached
-    assert h.ap.poll() is None and h.sim.poll() is None
+    assert h.ap.alive() and h.sim.alive()
 
 
 def wait_text_at(log, words, timeout, each=lambda m: m):

@@ -14,9 +14,11 @@ from pathlib import Path
 
 import pytest
 
+from support import ROOT
 from support.dialect import mav2, mavutil
+from support.sitl import start_sitl
 
-from conftest import ROOT, wait_heartbeat
+from conftest import wait_heartbeat
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -177,8 +179,6 @@ def read_tlog_raw(path: Path):
 
 
 def test_tlog_of_a_run_reads_in_pymavlink_with_the_right_counts(tmp_path):
-    from conftest import start_sitl
-
     s = start_sitl(tmp_path, speedup="max", extra=["--duration", "20", "--no-gcs", "--no-tcp"],
                    wait=False)
     assert s.proc.wait(timeout=60) == 0, s.log()

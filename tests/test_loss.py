@@ -14,10 +14,9 @@ import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 
-from conftest import free_port_block
 from lossy_proxy import Impair, LossyProxy
 from mission_gcs import HOME, offset
-from test_mission_cli import run_mission
+from support.procs import free_port_block, run_mission
 
 pytestmark = pytest.mark.timeout(300)
 

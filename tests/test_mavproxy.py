@@ -1,14 +1,12 @@
 """The boat under MAVProxy, run non-interactively as a script would: it sees
 the boat, downloads every parameter (MAVLink FTP is refused at once, so it
 falls back to PARAM_REQUEST_LIST without waiting) and switches its mode."""
-import subprocess
-import sys
 import time
 
 import pytest
 
 from conftest import wait_heartbeat
-from support.binaries import mavproxy_bin
+from support.procs import mavproxy
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -17,15 +15,8 @@ def test_mavproxy_sees_the_boat_reads_parameters_and_switches_mode(sitl_run, tmp
     s = sitl_run()
     watch = s.udp_listen()
     wait_heartbeat(watch)
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
     # `mode` needs the vehicle type from a heartbeat first: repeat it until it takes.
-    proc = subprocess.Popen(
-        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
-         "--non-interactive", "--state-basedir", str(logdir), "--cmd", "repeat add 2 mode MANUAL"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path,
-    )
+    proc, logdir = mavproxy(tmp_path, s.tcp_port(0), "--cmd", "repeat add 2 mode MANUAL")
     try:
         deadline = time.monotonic() + 60
         manual = False

@@ -9,20 +9,15 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT, free_port_block, wait_heartbeat
+from conftest import wait_heartbeat
 from mission_gcs import FENCE, MISSION, download
+from support import ROOT
 from support.binaries import mission_bin
+from support.procs import free_port_block, run_mission
 
 pytestmark = pytest.mark.timeout(180)
 
 AREA = ROOT / "mission" / "tests" / "data" / "harbour.geojson"
-
-
-def run_mission(*args, timeout=120):
-    p = subprocess.run([str(mission_bin()), *map(str, args)], capture_output=True, text=True,
-                       timeout=timeout)
-    assert p.returncode == 0, f"mission {' '.join(map(str, args))}: exit {p.returncode}\n{p.stderr}"
-    return p
 
 
 def same_number(a, b, tol):

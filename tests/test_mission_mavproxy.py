@@ -2,7 +2,6 @@
 `.waypoints` file onto the boat with `wp load`; a pymavlink download then
 finds exactly the file's items on the boat."""
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -10,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from conftest import wait_heartbeat
-from support.binaries import mavproxy_bin
+from support.procs import mavproxy
 from mission_gcs import HOME, diff, download, item, offset
 
 pytestmark = pytest.mark.timeout(180)
@@ -68,14 +67,8 @@ def test_mavproxy_wp_load_of_a_waypoints_file(sitl_run, tmp_path):
     s = sitl_run()
     wpfile = tmp_path / "lawn.waypoints"
     sent = waypoints_file(wpfile, 20)
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
-    proc = subprocess.Popen(
-        [sys.executable, "-u", mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
-         "--non-interactive", "--state-basedir", str(logdir), "--cmd", f"repeat add 4 wp load {wpfile}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path,
-    )
+    proc, _ = mavproxy(tmp_path, s.tcp_port(0), "--cmd", f"repeat add 4 wp load {wpfile}",
+                       unbuffered=True)
     # MAVProxy lists the boat's (empty) mission when it first hears it, which
     # empties a plan loaded before that: `wp load` is repeated until it takes.
     out = Output(proc)

@@ -11,9 +11,7 @@ from pathlib import Path
 import pytest
 
 from browser import check_report_page
-
-from conftest import ROOT
-
+from support import ROOT
 from support.binaries import mission_bin
 from support.dialect import mav2 as apm
 

@@ -8,18 +8,15 @@ refuses unsigned frames from its untrusted endpoints."""
 import hashlib
 import socket
 import stat
-import subprocess
-import sys
 import time
 
 import pytest
 
-from conftest import free_port_block, wait_heartbeat
-from test_bridge import bridge  # noqa: F401  (the fixture)
+from conftest import wait_heartbeat
 from vehicle_helpers import AUTOPILOT, BOAT, command, gcs_heartbeat, mav2
 
-from support.binaries import mavproxy_bin
 from support.dialect import mavutil
+from support.procs import free_port_block, mavproxy
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -172,15 +169,8 @@ def test_mavproxy_signing_module_sets_the_key(sitl_run, tmp_path):
     s = sitl_run()
     watch = s.udp_listen()
     wait_heartbeat(watch)
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
-    proc = subprocess.Popen(
-        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
-         "--non-interactive", "--state-basedir", str(logdir),
-         "--cmd", f"signing setup {PASSPHRASE.replace(' ', '_')}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path,
-    )
+    proc, _ = mavproxy(tmp_path, s.tcp_port(0), "--cmd",
+                       f"signing setup {PASSPHRASE.replace(' ', '_')}")
     key = hashlib.sha256(PASSPHRASE.replace(" ", "_").encode()).digest()
     try:
         texts_until(watch, lambda t: t.startswith("Signing on"), timeout=60, what="'Signing on'")

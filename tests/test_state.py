@@ -10,8 +10,9 @@ import struct
 import pytest
 
 from support.dialect import mav2
+from support.sitl import start_sitl
 
-from conftest import start_sitl, wait_heartbeat
+from conftest import wait_heartbeat
 from mission_gcs import download, item, survey_mission, upload, HOME
 from vehicle_helpers import param_set, param_read, wait_for
 

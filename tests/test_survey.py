@@ -17,8 +17,9 @@ from pathlib import Path
 import pytest
 
 from browser import check_report_page
-from conftest import ROOT, free_port_block
+from support import ROOT
 from support.binaries import mission_bin, sitl_bin
+from support.procs import free_port_block
 
 SAFETY_R = 3.0  # the coordinator's FORM_R_MIN default
 # Every socket on a free port, nothing sent to a ground station: for the
