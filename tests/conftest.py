@@ -5,23 +5,11 @@ started when the test ends (SIGTERM, so that tlogs are flushed); `bridge`
 does the same for `gcs-bridge` (support.bridge) and checks each exited
 cleanly; `fleet_dialect` is the fleet dialect as a pymavlink module.
 """
-import time
-
 import pytest
 
 from support.bridge import Bridge
 from support.dialect import load_fleet_dialect
 from support.sitl import start_sitl
-
-
-def wait_heartbeat(conn, timeout: float = 30.0, sysid: int = 1):
-    """The next HEARTBEAT from `sysid`, or a test failure."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=deadline - time.monotonic())
-        if m is not None and m.get_srcSystem() == sysid:
-            return m
-    pytest.fail(f"no HEARTBEAT from system {sysid} within {timeout} s")
 
 
 @pytest.fixture

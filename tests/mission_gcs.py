@@ -11,14 +11,7 @@ import struct
 import time
 
 from support.dialect import mav2
-
-BOAT = 1  # system id of boat 0
-AUTOPILOT = 1  # its component id
-
-
-def gcs_heartbeat(conn):
-    conn.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0, mav2.MAV_STATE_ACTIVE)
-
+from support.gcs import AUTOPILOT, BOAT, gcs_heartbeat
 
 MISSION, FENCE, RALLY = 0, 1, 2
 HOME = (57.0500, 9.9200)  # the boat's start (sitl default), degrees

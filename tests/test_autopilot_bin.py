@@ -27,6 +27,7 @@ import pytest
 
 from support.binaries import autopilot_bin
 from support.dialect import mavutil
+from support.gcs import Texts
 from support.procs import Process, free_port_block
 
 SYSID = 7
@@ -220,25 +221,6 @@ def wait_for(gcs, want, timeout, what):
         if want(m):
             return m
     pytest.fail(f"no {what} within {timeout} s")
-
-
-class Texts:
-    """STATUSTEXT chunks put together by their id."""
-
-    def __init__(self):
-        self.parts = {}
-
-    def feed(self, m):
-        if m.get_type() != "STATUSTEXT":
-            return None
-        text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-        text = text.rstrip("\x00")
-        if getattr(m, "id", 0) == 0:
-            return (m.severity, text)
-        self.parts.setdefault(m.id, []).append(text)
-        if len(text) < 50:
-            return (m.severity, "".join(self.parts.pop(m.id)))
-        return None
 
 
 def wait_text(gcs, texts, words, timeout):

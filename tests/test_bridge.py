@@ -11,6 +11,7 @@ import time
 import pytest
 
 from support.dialect import mav2, mavutil
+from support.gcs import connect
 from support.procs import free_port_block, mavproxy
 from mission_gcs import download, survey_mission, upload
 
@@ -27,8 +28,7 @@ def tcp_port() -> int:
 
 def gcs(port):
     """A pymavlink ground station talking to the bridge's udpin port."""
-    return mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                      source_component=190)
+    return connect(f"udpout:127.0.0.1:{port}")
 
 
 def heartbeats_by_system(conn, want, timeout=30.0, also=None):

@@ -19,6 +19,7 @@ import pytest
 from support.binaries import bridge_bin, mission_bin
 from support import ROOT
 from support.dialect import mav2, mavutil, speak
+from support.gcs import connect, gcs_heartbeat
 from support.procs import Process, free_port_block
 from support.sitl import start_sitl
 
@@ -51,8 +52,7 @@ class Coordinator(Process):
         deadline = time.monotonic() + 10
         while True:
             try:
-                return mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255,
-                                                  source_component=190)
+                return connect(f"tcp:127.0.0.1:{self.port}")
             except OSError:
                 assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
                 assert time.monotonic() < deadline, "gcs-bridge did not listen"
@@ -95,8 +95,7 @@ class Station:
     def poll(self, timeout=0.1):
         now = time.monotonic()
         if now >= self.next_hb:
-            self.c.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                      mav2.MAV_STATE_ACTIVE)
+            gcs_heartbeat(self.c)
             self.next_hb = now + 1.0
         m = self.c.recv_match(blocking=True, timeout=timeout)
         if m is None:
@@ -348,8 +347,7 @@ def test_a_qgc_style_session_on_one_udp_port_sees_five_vehicles_with_complete_pa
     every index 0..count-1 has arrived (re-asking for missing ones by
     index, as QGC does)."""
     s, coord, _ = fleet
-    st = Station(mavutil.mavlink_connection(f"udpout:127.0.0.1:{QGC_PORT}", source_system=255,
-                                            source_component=190))
+    st = Station(connect(f"udpout:127.0.0.1:{QGC_PORT}"))
     vehicles = {}
     st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
             and m.type not in (mav2.MAV_TYPE_GCS, mav2.MAV_TYPE_ONBOARD_CONTROLLER)

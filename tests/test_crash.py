@@ -18,10 +18,10 @@ import pytest
 from support.dialect import mav2
 from support.sitl import start_sitl
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from mission_gcs import (HOME, MISSION, Trace, _recv, diff, download, item,
                          send_item)
-from vehicle_helpers import param_read, param_set, wait_for
+from support.gcs import param_read, param_set, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 

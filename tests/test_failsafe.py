@@ -9,9 +9,9 @@ import pytest
 
 from support.dialect import mav2
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from mission_gcs import HOME, item, offset, upload
-from vehicle_helpers import (BOAT, command, gcs_heartbeat, param_read, param_set,
+from support.gcs import (BOAT, command, gcs_heartbeat, param_read, param_set,
                              wait_for, wait_position_ok)
 
 pytestmark = pytest.mark.timeout(300)

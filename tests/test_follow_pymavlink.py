@@ -11,51 +11,12 @@ import pytest
 
 from support.dialect import mav2
 
-from conftest import wait_heartbeat
+from support.gcs import command, gcs_heartbeat, param_set, wait_for, wait_heartbeat, wait_position_ok
 
 pytestmark = pytest.mark.timeout(300)
 
 OFS_X, OFS_Y = -6.0, 5.0  # behind, to starboard of boat 1's heading
 EARTH_R = 6_371_000.0
-
-
-def gcs_heartbeat(c):
-    c.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0, mav2.MAV_STATE_ACTIVE)
-
-
-def wait_from(c, sysid, mtype, cond=lambda m: True, timeout=30.0):
-    deadline = time.monotonic() + timeout
-    next_hb = 0.0
-    while time.monotonic() < deadline:
-        if time.monotonic() >= next_hb:
-            gcs_heartbeat(c)
-            next_hb = time.monotonic() + 1.0
-        m = c.recv_match(type=mtype, blocking=True, timeout=0.2)
-        if m is not None and m.get_srcSystem() == sysid and cond(m):
-            return m
-    pytest.fail(f"no {mtype} from system {sysid} within {timeout} s")
-
-
-def command(c, sysid, cmd, *params, int_frame=None):
-    p = list(params) + [0.0] * (7 - len(params))
-    if int_frame is None:
-        c.mav.command_long_send(sysid, 1, cmd, 0, *p)
-    else:
-        c.mav.command_int_send(sysid, 1, int_frame, cmd, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
-    return wait_from(c, sysid, "COMMAND_ACK", lambda a: a.command == cmd, timeout=10.0)
-
-
-def param_set(c, sysid, name, value):
-    c.mav.param_set_send(sysid, 1, name.encode(), value, mav2.MAV_PARAM_TYPE_REAL32)
-    return wait_from(c, sysid, "PARAM_VALUE", lambda m: m.param_id == name, timeout=10.0)
-
-
-def position_ok(c, sysid):
-    gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
-    wait_from(c, sysid, "SYS_STATUS",
-              lambda m: m.onboard_control_sensors_present & m.onboard_control_sensors_enabled
-              & m.onboard_control_sensors_health & gps, timeout=90.0)
-    wait_from(c, sysid, "HOME_POSITION", timeout=30.0)
 
 
 def ne(lat0, lon0, lat, lon):
@@ -69,27 +30,31 @@ def test_boat_2_follows_boat_1_in_guided_with_plain_follow_parameters(sitl_run):
     c1, c2 = s.tcp(0), s.tcp(1)
     wait_heartbeat(c1, sysid=1)
     wait_heartbeat(c2, sysid=2)
-    position_ok(c1, 1)
-    position_ok(c2, 2)
+    wait_position_ok(c1, timeout=90.0, sysid=1)
+    wait_position_ok(c2, timeout=90.0, sysid=2)
 
     # FOLLOW is refused until FOLL_ENABLE is set, as in ArduPilot.
-    assert command(c2, 2, mav2.MAV_CMD_DO_SET_MODE, 1, 6).result == mav2.MAV_RESULT_FAILED
+    assert command(c2, mav2.MAV_CMD_DO_SET_MODE, 1, 6, timeout=10.0, sysid=2).result \
+        == mav2.MAV_RESULT_FAILED
     for name, value in (("FOLL_ENABLE", 1), ("FOLL_SYSID", 1), ("FOLL_OFS_X", OFS_X),
                         ("FOLL_OFS_Y", OFS_Y), ("FOLL_OFS_TYPE", 1)):
-        assert param_set(c2, 2, name, value).param_value == pytest.approx(value), name
+        assert param_set(c2, name, value, timeout=10.0, sysid=2).param_value \
+            == pytest.approx(value), name
     for c, sysid in ((c1, 1), (c2, 2)):
-        assert command(c, sysid, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav2.MAV_RESULT_ACCEPTED
-    assert command(c2, 2, mav2.MAV_CMD_DO_SET_MODE, 1, 6).result == mav2.MAV_RESULT_ACCEPTED
-    wait_from(c2, 2, "HEARTBEAT", lambda h: h.custom_mode == 6)
+        assert command(c, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=10.0, sysid=sysid).result \
+            == mav2.MAV_RESULT_ACCEPTED
+    assert command(c2, mav2.MAV_CMD_DO_SET_MODE, 1, 6, timeout=10.0, sysid=2).result \
+        == mav2.MAV_RESULT_ACCEPTED
+    wait_for(c2, "HEARTBEAT", lambda h: h.custom_mode == 6, timeout=30.0, sysid=2)
 
-    p = wait_from(c1, 1, "GLOBAL_POSITION_INT")
+    p = wait_for(c1, "GLOBAL_POSITION_INT", timeout=30.0, sysid=1)
     lat0, lon0 = p.lat * 1e-7, p.lon * 1e-7
     target_lat = lat0 + math.degrees(200.0 / EARTH_R)
-    ack = command(c1, 1, mav2.MAV_CMD_DO_REPOSITION, -1, mav2.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0,
+    ack = command(c1, mav2.MAV_CMD_DO_REPOSITION, -1, mav2.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0,
                   float("nan"), int(target_lat * 1e7), int(lon0 * 1e7), 0,
-                  int_frame=mav2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+                  int_frame=mav2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, timeout=10.0, sysid=1)
     assert ack.result == mav2.MAV_RESULT_ACCEPTED
-    wait_from(c1, 1, "HEARTBEAT", lambda h: h.custom_mode == 15)
+    wait_for(c1, "HEARTBEAT", lambda h: h.custom_mode == 15, timeout=30.0, sysid=1)
 
     # Both boats' truth, until boat 1 is 180 m on.
     truth = {1: None, 2: None}

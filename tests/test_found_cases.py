@@ -11,9 +11,9 @@ import pytest
 
 from support.dialect import mav1, mav2
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from mission_gcs import survey_mission, upload, send_item, item, HOME
-from vehicle_helpers import BOAT, AUTOPILOT, gcs_heartbeat, wait_for
+from support.gcs import BOAT, AUTOPILOT, gcs_heartbeat, wait_for
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -23,10 +23,9 @@ from support.binaries import autopilot_bin, sitl_bin
 from support.dialect import mav2, mavutil
 from support.procs import Process, free_port_block
 
-from conftest import wait_heartbeat
 from mission_gcs import HOME, item, offset, upload
-from test_autopilot_bin import Texts
-from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok
+from support.gcs import (BOAT, Texts, command, gcs_heartbeat, param_read, wait_for, wait_heartbeat,
+                         wait_position_ok)
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -173,8 +172,7 @@ class Log:
 
     def recv(self, timeout=0.2):
         if time.monotonic() >= self.next_hb:
-            self.conn.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         mav2.MAV_STATE_ACTIVE)
+            gcs_heartbeat(self.conn)
             self.next_hb = time.monotonic() + 1.0
         m = self.conn.recv_match(blocking=True, timeout=timeout)
         if m is None or m.get_srcSystem() != BOAT:

@@ -18,7 +18,7 @@ from support import ROOT
 from support.dialect import mav2, mavutil
 from support.sitl import start_sitl
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 
 pytestmark = pytest.mark.timeout(120)
 

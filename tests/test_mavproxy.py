@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from support.procs import mavproxy
 
 pytestmark = pytest.mark.timeout(180)

@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from mission_gcs import FENCE, MISSION, download
 from support import ROOT
 from support.binaries import mission_bin

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from support.procs import mavproxy
 from mission_gcs import HOME, diff, download, item, offset
 

@@ -12,10 +12,8 @@ import time
 
 import pytest
 
-from conftest import wait_heartbeat
-from vehicle_helpers import AUTOPILOT, BOAT, command, gcs_heartbeat, mav2
-
-from support.dialect import mavutil
+from support.dialect import mav2
+from support.gcs import AUTOPILOT, BOAT, command, connect, gcs_heartbeat, wait_heartbeat
 from support.procs import free_port_block, mavproxy
 
 pytestmark = pytest.mark.timeout(240)
@@ -76,8 +74,7 @@ def set_key_over_tcp(s):
 
 def udp_client(s, key=None):
     """A pymavlink client of the boat's own (untrusted) UDP socket."""
-    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{s.udp_bind_port(0)}",
-                                   source_system=255, source_component=190)
+    u = connect(f"udpout:127.0.0.1:{s.udp_bind_port(0)}")
     if key is not None:
         u.setup_signing(key, sign_outgoing=True, link_id=2)
     gcs_heartbeat(u)
@@ -197,8 +194,7 @@ def test_the_bridge_forwards_signed_frames_byte_for_byte(sitl_run, bridge):
     # The bridge reaches the boat on its untrusted UDP socket: only a signed
     # frame forwarded unchanged is taken there.
     bridge(f"udpin://127.0.0.1:{port}", f"udpout://127.0.0.1:{s.udp_bind_port(0)}")
-    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                   source_component=190)
+    u = connect(f"udpout:127.0.0.1:{port}")
     u.setup_signing(KEY, sign_outgoing=True, link_id=4)
     # The bridge routes to the boat once it has heard it, and the boat
     # sends to the bridge once it has heard a (signed) frame from it.
@@ -223,8 +219,7 @@ def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoin
     # frames from the UDP side away from it.
     b = bridge(f"udpin://127.0.0.1:{port}", boat,
                extra=["--signing-key-file", str(key_file), "--trusted", boat])
-    plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                       source_component=190)
+    plain = connect(f"udpout:127.0.0.1:{port}")
     gcs_heartbeat(plain)
     wait_heartbeat(plain)
     plain.write(set_mode_frame(plain, MANUAL))
@@ -234,8 +229,7 @@ def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoin
         plain.recv_match(blocking=True, timeout=0.5)
     assert mode_of(plain) == HOLD
     plain.close()
-    u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                   source_component=190)
+    u = connect(f"udpout:127.0.0.1:{port}")
     u.setup_signing(KEY, sign_outgoing=True, link_id=5)
     ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
     assert ack.result == mav2.MAV_RESULT_ACCEPTED
@@ -256,8 +250,7 @@ def test_the_coordinator_signs_its_own_frames_with_the_bridges_key(bridge, tmp_p
         if keyed:
             extra += ["--signing-key-file", str(key_file)]
         b = bridge(f"udpin://127.0.0.1:{port}", extra=extra)
-        u = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                       source_component=190)
+        u = connect(f"udpout:127.0.0.1:{port}")
         if keyed:
             u.setup_signing(KEY, sign_outgoing=True, link_id=3)
         gcs_heartbeat(u)

@@ -12,9 +12,9 @@ import pytest
 from support.dialect import mav2
 from support.sitl import start_sitl
 
-from conftest import wait_heartbeat
+from support.gcs import wait_heartbeat
 from mission_gcs import download, item, survey_mission, upload, HOME
-from vehicle_helpers import param_set, param_read, wait_for
+from support.gcs import param_set, param_read, wait_for
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -7,8 +7,8 @@ import pytest
 
 from support.dialect import mav2
 
-from conftest import wait_heartbeat
-from vehicle_helpers import (
+from support.gcs import wait_heartbeat
+from support.gcs import (
     BOAT_MODES, ROVER_MODES, command, gcs_heartbeat, param_read, param_set, wait_for,
     wait_position_ok,
 )

@@ -11,6 +11,7 @@ import pytest
 
 from support.binaries import sitl_bin
 from support.dialect import mavutil
+from support.gcs import connect
 from support.procs import Process, free_port_block
 
 
@@ -40,15 +41,11 @@ class Sitl(Process):
 
     def tcp(self, i: int = 0, **kw):
         """A pymavlink connection to boat i's TCP server (source 255/190)."""
-        return mavutil.mavlink_connection(
-            f"tcp:127.0.0.1:{self.tcp_port(i)}", source_system=255, source_component=190, **kw
-        )
+        return connect(f"tcp:127.0.0.1:{self.tcp_port(i)}", **kw)
 
     def udp_listen(self, i: int = 0, **kw):
         """A pymavlink connection on the UDP port boat i sends to."""
-        return mavutil.mavlink_connection(
-            f"udpin:127.0.0.1:{self.udp_out_port(i)}", source_system=255, source_component=190, **kw
-        )
+        return connect(f"udpin:127.0.0.1:{self.udp_out_port(i)}", **kw)
 
     def tlog(self, sysid: int = 1) -> Path:
         """The newest tlog of boat `sysid` (one file per start)."""
