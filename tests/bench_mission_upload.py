@@ -15,9 +15,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from support.gcs import wait_heartbeat
-from mission_gcs import diff, download, result_name, survey_mission, upload
 from support.binaries import mission_bin
+from support.gcs import wait_heartbeat
+from support.mission import diff, download, result_name, survey_mission, upload
 from support.sitl import start_sitl
 
 

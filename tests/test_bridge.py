@@ -12,8 +12,8 @@ import pytest
 
 from support.dialect import mav2, mavutil
 from support.gcs import connect
+from support.mission import download, survey_mission, upload
 from support.procs import free_port_block, mavproxy
-from mission_gcs import download, survey_mission, upload
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -136,7 +136,7 @@ async def mavsdk_through(port):
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-    from test_vehicle_mavsdk import first
+    from support.aio import first
 
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     await drone.add_any_connection(f"udpin://127.0.0.1:{port}")

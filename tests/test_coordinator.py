@@ -16,15 +16,14 @@ import time
 
 import pytest
 
-from support.binaries import bridge_bin, mission_bin
 from support import ROOT
+from support.aio import first, run
+from support.binaries import bridge_bin, mission_bin
 from support.dialect import mav2, mavutil, speak
 from support.gcs import connect, gcs_heartbeat
+from support.mission import HOME, download, item, offset, upload
 from support.procs import Process, free_port_block
 from support.sitl import start_sitl
-
-from aio import first
-from mission_gcs import HOME, download, item, offset, upload
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -268,26 +267,10 @@ def test_the_coordinator_killed_every_boat_is_in_hold_within_its_timeout_plus_5_
 
 
 def test_mavsdk_uploads_starts_pauses_continues_and_finishes_through_the_coordinator(fleet):
-    import asyncio
-    import gc
-    import traceback
-
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-
     s, coord, c = fleet
     st = Station(c)
     ready(st)  # the boats have positions: the coordinator has one too
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        asyncio.run(mavsdk_scenario(drone))
-        error = None
-    except BaseException:  # noqa: B902 - re-raised below, after the cleanup
-        error = traceback.format_exc()
-    gc.collect()
-    del drone
-    gc.collect()
-    if error:
-        pytest.fail(f"{error}\ncoordinator said {st.texts[-10:]}", pytrace=False)
+    run(mavsdk_scenario, said=lambda: f"\ncoordinator said {st.texts[-10:]}")
 
 
 async def mavsdk_scenario(drone):

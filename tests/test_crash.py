@@ -16,12 +16,9 @@ import time
 import pytest
 
 from support.dialect import mav2
+from support.gcs import param_read, param_set, wait_for, wait_heartbeat
+from support.mission import HOME, MISSION, Trace, _recv, diff, download, item, send_item
 from support.sitl import start_sitl
-
-from support.gcs import wait_heartbeat
-from mission_gcs import (HOME, MISSION, Trace, _recv, diff, download, item,
-                         send_item)
-from support.gcs import param_read, param_set, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -8,11 +8,9 @@ import time
 import pytest
 
 from support.dialect import mav2
-
-from support.gcs import wait_heartbeat
-from mission_gcs import HOME, item, offset, upload
-from support.gcs import (BOAT, command, gcs_heartbeat, param_read, param_set,
-                             wait_for, wait_position_ok)
+from support.gcs import (BOAT, command, gcs_heartbeat, param_read, param_set, wait_for,
+                         wait_heartbeat, wait_position_ok)
+from support.mission import HOME, item, offset, upload
 
 pytestmark = pytest.mark.timeout(300)
 

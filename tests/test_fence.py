@@ -8,10 +8,9 @@ import time
 import pytest
 
 from support.dialect import mav2
-
-from support.gcs import wait_heartbeat
-from mission_gcs import FENCE, HOME, MISSION, diff, download, item, offset, result_name, upload
-from support.gcs import BOAT, command, param_read, param_set, wait_for, wait_position_ok
+from support.gcs import (BOAT, command, param_read, param_set, wait_for, wait_heartbeat,
+                         wait_position_ok)
+from support.mission import FENCE, HOME, MISSION, diff, download, item, offset, result_name, upload
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -10,8 +10,8 @@ import time
 import pytest
 
 from support.dialect import mav2
-
-from support.gcs import command, gcs_heartbeat, param_set, wait_for, wait_heartbeat, wait_position_ok
+from support.gcs import (command, gcs_heartbeat, param_set, wait_for, wait_heartbeat,
+                         wait_position_ok)
 
 pytestmark = pytest.mark.timeout(300)
 

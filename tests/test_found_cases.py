@@ -3,17 +3,14 @@ with pymavlink against the real `sitl` binary, each answered as ArduPilot
 answers it: numbers outside the dialect's enums, MAVLink 1 requests, two
 clients with the same ids, a flood, a crowd of UDP senders, SET_MODE's
 acknowledgement, and log lines written to a file."""
-import random
 import socket
 import time
 
 import pytest
 
 from support.dialect import mav1, mav2
-
-from support.gcs import wait_heartbeat
-from mission_gcs import survey_mission, upload, send_item, item, HOME
-from support.gcs import BOAT, AUTOPILOT, gcs_heartbeat, wait_for
+from support.gcs import AUTOPILOT, BOAT, gcs_heartbeat, wait_for, wait_heartbeat
+from support.mission import send_item, survey_mission, upload
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -21,11 +21,10 @@ import pytest
 
 from support.binaries import autopilot_bin, sitl_bin
 from support.dialect import mav2, mavutil
-from support.procs import Process, free_port_block
-
-from mission_gcs import HOME, item, offset, upload
 from support.gcs import (BOAT, Texts, command, gcs_heartbeat, param_read, wait_for, wait_heartbeat,
                          wait_position_ok)
+from support.mission import HOME, item, offset, upload
+from support.procs import Process, free_port_block
 
 pytestmark = pytest.mark.timeout(600)
 

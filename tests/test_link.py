@@ -16,9 +16,8 @@ import pytest
 
 from support import ROOT
 from support.dialect import mav2, mavutil
-from support.sitl import start_sitl
-
 from support.gcs import wait_heartbeat
+from support.sitl import start_sitl
 
 pytestmark = pytest.mark.timeout(120)
 

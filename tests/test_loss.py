@@ -3,19 +3,17 @@ UDP proxy of `lossy_proxy.py` (latency with jitter, loss, duplication and
 reordering, each direction), with MAVSDK's Mission plugin and with our own
 `mission upload` / `mission download`."""
 import asyncio
-import gc
 import random
 import socket
 import struct
 import time
-import traceback
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 
 from lossy_proxy import Impair, LossyProxy
-from mission_gcs import HOME, offset
+from support.aio import run
+from support.mission import HOME, offset
 from support.procs import free_port_block, run_mission
 
 pytestmark = pytest.mark.timeout(300)
@@ -76,23 +74,6 @@ def test_the_proxy_does_what_it_says():
     tx.close()
 
 
-def mavsdk_run(scenario, *args):
-    """Runs an async scenario on a fresh Mavsdk; the failure is raised
-    after every MAVSDK object is gone (see test_mission_mavsdk.py)."""
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        result = asyncio.run(scenario(drone, *args))
-        error = None
-    except BaseException:  # noqa: B902 - re-raised below, after the cleanup
-        error = traceback.format_exc()
-    gc.collect()
-    del drone
-    gc.collect()
-    if error:
-        pytest.fail(error, pytrace=False)
-    return result
-
-
 async def upload_and_download(drone, port, n):
     await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
     system = await drone.first_autopilot(timeout_s=30)
@@ -136,7 +117,7 @@ def test_mavsdk_uploads_and_downloads_a_mission_through_a_lossy_link(sitl_run, l
     s = sitl_run()
     p, port = proxied(s, loss, seed=30)
     with p:
-        t_up, t_down = mavsdk_run(upload_and_download, port, 20)
+        t_up, t_down = run(upload_and_download, port, 20)
     st = p.stats
     print(f"\nMAVSDK at {loss:.0%} loss each way: 20 items up in {t_up:.1f} s, down in "
           f"{t_down:.1f} s; {st}")

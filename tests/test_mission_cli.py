@@ -9,10 +9,10 @@ import subprocess
 
 import pytest
 
-from support.gcs import wait_heartbeat
-from mission_gcs import FENCE, MISSION, download
 from support import ROOT
 from support.binaries import mission_bin
+from support.gcs import wait_heartbeat
+from support.mission import FENCE, MISSION, download
 from support.procs import free_port_block, run_mission
 
 pytestmark = pytest.mark.timeout(180)

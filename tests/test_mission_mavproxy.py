@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from support.gcs import wait_heartbeat
+from support.mission import HOME, diff, download, item, offset
 from support.procs import mavproxy
-from mission_gcs import HOME, diff, download, item, offset
 
 pytestmark = pytest.mark.timeout(180)
 

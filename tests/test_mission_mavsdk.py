@@ -4,19 +4,16 @@ waypoint at seq 0 marked current), downloads them back identical, arms,
 starts the mission and follows its progress to the last item, at a speedup
 so that the sail takes seconds of wall time."""
 import asyncio
-import gc
 import math
-import traceback
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from aio import first
-from mission_gcs import offset
+from support.aio import first, run
+from support.mission import offset
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -34,23 +31,6 @@ def metres(a, b):
     dn = math.radians(b[0] - a[0]) * 6378137.0
     de = math.radians(b[1] - a[1]) * 6378137.0 * math.cos(math.radians(a[0]))
     return math.hypot(dn, de)
-
-
-def run(port, expect_finished):
-    """Runs the scenario; a failure is re-raised only once every MAVSDK
-    object is gone, the System before the Mavsdk instance (MAVSDK aborts the
-    process when a System outlives it, as a traceback's frames would make it)."""
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        asyncio.run(scenario(drone, port, expect_finished))
-        error = None
-    except BaseException:  # noqa: B902 - re-raised below, after the cleanup
-        error = traceback.format_exc()
-    gc.collect()
-    del drone
-    gc.collect()
-    if error:
-        pytest.fail(error, pytrace=False)
 
 
 async def scenario(drone, port, expect_finished):
@@ -119,7 +99,7 @@ async def scenario(drone, port, expect_finished):
 
 def test_mavsdk_uploads_downloads_and_sails_a_mission(sitl_run):
     s = sitl_run(speedup=SPEEDUP)
-    run(s.udp_out_port(0), expect_finished=False)
+    run(scenario, s.udp_out_port(0), False)
 
 
 # MAVSDK 4.1 calls a mission finished only when MISSION_CURRENT says
@@ -128,4 +108,4 @@ def test_mavsdk_uploads_downloads_and_sails_a_mission(sitl_run):
 # progress 3/3 and is_mission_finished, state ACTIVE never does).
 def test_mavsdk_sees_the_mission_finished(sitl_run):
     s = sitl_run(speedup=SPEEDUP)
-    run(s.udp_out_port(0), expect_finished=True)
+    run(scenario, s.udp_out_port(0), True)

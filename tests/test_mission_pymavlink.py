@@ -4,10 +4,10 @@ ArduPilot-style script that knows only the plain MISSION_REQUEST and the
 float MISSION_ITEM, and fence and rally plans beside the mission."""
 import pytest
 
-from support.gcs import wait_heartbeat
-from mission_gcs import (FENCE, HOME, MISSION, RALLY, diff, download, item, offset,
-                             result_name, survey_mission, upload)
 from support.dialect import mav2
+from support.gcs import wait_heartbeat
+from support.mission import (FENCE, HOME, MISSION, RALLY, diff, download, item, offset, result_name,
+                             survey_mission, upload)
 
 pytestmark = pytest.mark.timeout(180)
 

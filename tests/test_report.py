@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from browser import check_report_page
 from support import ROOT
 from support.binaries import mission_bin
+from support.browser import check_report_page
 from support.dialect import mav2 as apm
 
 pytestmark = pytest.mark.timeout(240)

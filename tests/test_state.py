@@ -10,11 +10,9 @@ import struct
 import pytest
 
 from support.dialect import mav2
+from support.gcs import param_read, param_set, wait_for, wait_heartbeat
+from support.mission import HOME, download, item, survey_mission, upload
 from support.sitl import start_sitl
-
-from support.gcs import wait_heartbeat
-from mission_gcs import download, item, survey_mission, upload, HOME
-from support.gcs import param_set, param_read, wait_for
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from browser import check_report_page
 from support import ROOT
 from support.binaries import mission_bin, sitl_bin
+from support.browser import check_report_page
 from support.procs import free_port_block
 
 SAFETY_R = 3.0  # the coordinator's FORM_R_MIN default

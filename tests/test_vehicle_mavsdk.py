@@ -4,10 +4,11 @@ import asyncio
 
 import pytest
 
-from aio import first
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+from support.aio import first
 
 pytestmark = pytest.mark.timeout(180)
 

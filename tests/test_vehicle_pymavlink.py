@@ -6,12 +6,8 @@ import time
 import pytest
 
 from support.dialect import mav2
-
-from support.gcs import wait_heartbeat
-from support.gcs import (
-    BOAT_MODES, ROVER_MODES, command, gcs_heartbeat, param_read, param_set, wait_for,
-    wait_position_ok,
-)
+from support.gcs import (BOAT_MODES, ROVER_MODES, command, gcs_heartbeat, param_read, param_set,
+                         wait_for, wait_heartbeat, wait_position_ok)
 
 pytestmark = pytest.mark.timeout(180)
 
