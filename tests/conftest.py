@@ -7,9 +7,12 @@ cleanly; `fleet_dialect` is the fleet dialect as a pymavlink module.
 """
 import pytest
 
-from support.bridge import Bridge
-from support.dialect import load_fleet_dialect
-from support.sitl import start_sitl
+# Before support is first imported: its asserts explained as a test's are.
+pytest.register_assert_rewrite("support")
+
+from support.bridge import Bridge  # noqa: E402
+from support.dialect import load_fleet_dialect  # noqa: E402
+from support.sitl import start_sitl  # noqa: E402
 
 
 @pytest.fixture
