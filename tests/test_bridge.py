@@ -136,12 +136,10 @@ async def mavsdk_through(port):
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-    from support.aio import first
+    from support.aio import autopilot, first
 
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await drone.first_autopilot(timeout_s=30)
-    assert system is not None, "MAVSDK found no autopilot through the bridge"
+    system = await autopilot(drone, port, " through the bridge")
     tel = TelemetryAsync(system)
     action = ActionAsync(system)
     await first(tel.subscribe_health(), lambda h: h.is_global_position_ok and h.is_home_position_ok,

@@ -12,7 +12,7 @@ import pytest
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 
 from lossy_proxy import Impair, LossyProxy
-from support.aio import run
+from support.aio import autopilot, run
 from support.mission import HOME, offset
 from support.procs import free_port_block, run_mission
 
@@ -75,9 +75,7 @@ def test_the_proxy_does_what_it_says():
 
 
 async def upload_and_download(drone, port, n):
-    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await drone.first_autopilot(timeout_s=30)
-    assert system is not None, "MAVSDK found no autopilot"
+    system = await autopilot(drone, port)
     mission = MissionAsync(system)
     points = [offset(*HOME, 20 + 10 * (i // 5), 10 * (i % 5)) for i in range(n)]
     plan = MissionPlan([MissionItem(latitude_deg=a, longitude_deg=b, relative_altitude_m=0.0,

@@ -12,7 +12,7 @@ from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPla
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from support.aio import first, run
+from support.aio import autopilot, first, run
 from support.mission import offset
 
 pytestmark = pytest.mark.timeout(240)
@@ -34,9 +34,7 @@ def metres(a, b):
 
 
 async def scenario(drone, port, expect_finished):
-    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await drone.first_autopilot(timeout_s=30)
-    assert system is not None, "MAVSDK found no autopilot"
+    system = await autopilot(drone, port)
     tel, action = TelemetryAsync(system), ActionAsync(system)
     mission, raw = MissionAsync(system), MissionRawAsync(system)
 

@@ -8,16 +8,14 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
-from support.aio import first
+from support.aio import autopilot, first
 
 pytestmark = pytest.mark.timeout(180)
 
 
 async def scenario(port):
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await drone.first_autopilot(timeout_s=30)
-    assert system is not None, "MAVSDK found no autopilot"
+    system = await autopilot(drone, port)
     tel = TelemetryAsync(system)
     action = ActionAsync(system)
 

@@ -15,6 +15,15 @@ async def first(gen, cond=lambda x: True, timeout=60.0):
     return await asyncio.wait_for(take(), timeout)
 
 
+async def autopilot(drone, port, where=""):
+    """The first autopilot `drone` hears on UDP `port` within 30 s; none
+    fails the test (`where` says where it was looked for)."""
+    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
+    system = await drone.first_autopilot(timeout_s=30)
+    assert system is not None, f"MAVSDK found no autopilot{where}"
+    return system
+
+
 def run(scenario, *args, said=lambda: ""):
     """Runs `scenario(drone, *args)` on a fresh Mavsdk ground station and
     returns what it returns. A failure is re-raised only once every MAVSDK
