@@ -27,7 +27,7 @@ import pytest
 
 from support.binaries import autopilot_bin
 from support.dialect import mavutil
-from support.gcs import Texts
+from support.gcs import Texts, connect
 from support.procs import Process, free_port_block
 
 SYSID = 7
@@ -188,7 +188,7 @@ url = "udpout://127.0.0.1:{udp_port}"
 @pytest.fixture
 def boat(tmp_path):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link)
     try:
@@ -322,7 +322,7 @@ def test_a_printed_vessel_file_starts_the_boat_and_a_broken_one_is_named(tmp_pat
     (tmp_path / "vessel.toml").write_text(printed.stdout)
 
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link, vessel="vessel.toml")
     try:
@@ -364,7 +364,7 @@ def test_a_bad_lli_section_is_named_and_the_boat_does_not_start(tmp_path):
 
 def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     gps = Pty(tmp_path / "gps")
     sounder_link = tmp_path / "sounder"
     cfg = write_config(tmp_path, port, tmp_path / "gps", sounder_link)
@@ -399,7 +399,7 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
     written position with the written fix type; garbage and a cut frame
     on the port, then fixes again."""
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     gps = Pty(tmp_path / "gps")
     sounder = Pty(tmp_path / "sounder")
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder", gps_protocol="ubx")
@@ -518,7 +518,7 @@ class Board(threading.Thread):
 def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is_told(tmp_path,
                                                                                         fleet_dialect):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     board = Board(tmp_path / "lli", fleet_dialect)
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder")
     cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n'
