@@ -25,20 +25,13 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-
-from conftest import ROOT, free_port_block  # noqa: E402
+from support.binaries import autopilot_bin
+from support.dialect import mavutil
+from support.gcs import Texts, connect
+from support.procs import Process, free_port_block
 
 SYSID = 7
 DEPTH_M = 12.3
-
-
-def autopilot_bin() -> Path:
-    path = Path(os.environ.get("AUTOPILOT_BIN", ROOT / "target" / "release" / "autopilot"))
-    if not path.exists():
-        pytest.fail(f"autopilot binary not found at {path}: build it (cargo build --release -p boat) or set AUTOPILOT_BIN")
-    return path
 
 
 def nmea(body: str) -> bytes:
@@ -195,7 +188,7 @@ url = "udpout://127.0.0.1:{udp_port}"
 @pytest.fixture
 def boat(tmp_path):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link)
     try:
@@ -210,15 +203,12 @@ def boat(tmp_path):
 def running(tmp_path, cfg):
     """The `autopilot` binary on `cfg`, its log in tmp_path; stopped (and
     its log's tail printed) at the end."""
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
     try:
-        yield proc
+        yield ap.proc
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
-        print((tmp_path / "autopilot.log").read_text()[-4000:])
+        ap.stop()
+        print(ap.log()[-4000:])
 
 
 def wait_for(gcs, want, timeout, what):
@@ -231,25 +221,6 @@ def wait_for(gcs, want, timeout, what):
         if want(m):
             return m
     pytest.fail(f"no {what} within {timeout} s")
-
-
-class Texts:
-    """STATUSTEXT chunks put together by their id."""
-
-    def __init__(self):
-        self.parts = {}
-
-    def feed(self, m):
-        if m.get_type() != "STATUSTEXT":
-            return None
-        text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-        text = text.rstrip("\x00")
-        if getattr(m, "id", 0) == 0:
-            return (m.severity, text)
-        self.parts.setdefault(m.id, []).append(text)
-        if len(text) < 50:
-            return (m.severity, "".join(self.parts.pop(m.id)))
-        return None
 
 
 def wait_text(gcs, texts, words, timeout):
@@ -351,7 +322,7 @@ def test_a_printed_vessel_file_starts_the_boat_and_a_broken_one_is_named(tmp_pat
     (tmp_path / "vessel.toml").write_text(printed.stdout)
 
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     sensors = Sensors(tmp_path)
     cfg = write_config(tmp_path, port, sensors.gps_link, sensors.sounder_link, vessel="vessel.toml")
     try:
@@ -393,12 +364,12 @@ def test_a_bad_lli_section_is_named_and_the_boat_does_not_start(tmp_path):
 
 def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     gps = Pty(tmp_path / "gps")
     sounder_link = tmp_path / "sounder"
     cfg = write_config(tmp_path, port, tmp_path / "gps", sounder_link)
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     sounder = None
     try:
         texts = Texts()
@@ -416,8 +387,7 @@ def test_a_sounder_missing_at_start_is_told_and_taken_when_it_appears(tmp_path):
         else:
             pytest.fail("no DISTANCE_SENSOR at the depth written after the sounder appeared")
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        ap.stop()
         gps.close()
         if sounder is not None:
             sounder.close()
@@ -429,12 +399,12 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
     written position with the written fix type; garbage and a cut frame
     on the port, then fixes again."""
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     gps = Pty(tmp_path / "gps")
     sounder = Pty(tmp_path / "sounder")
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder", gps_protocol="ubx")
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     state = {"lat": 57.0, "fix_type": 3, "flags": 0x01, "junk": b""}
     written = []
     lock = threading.Lock()
@@ -492,13 +462,11 @@ def test_a_ublox_speaking_ubx_nav_pvt_is_read_and_survives_garbage(tmp_path):
     finally:
         stop.set()
         thread.join()
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
+        ap.stop()
         gps.close()
         sounder.close()
         gcs.close()
-        print((tmp_path / "autopilot.log").read_text()[-4000:])
+        print(ap.log()[-4000:])
 
 
 class Board(threading.Thread):
@@ -550,13 +518,13 @@ class Board(threading.Thread):
 def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is_told(tmp_path,
                                                                                         fleet_dialect):
     port = free_port_block(socket.SOCK_DGRAM, 1)
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255)
+    gcs = connect(f"udpin:127.0.0.1:{port}")
     board = Board(tmp_path / "lli", fleet_dialect)
     cfg = write_config(tmp_path, port, tmp_path / "gps", tmp_path / "sounder")
     cfg.write_text(cfg.read_text() + f'\n[lli]\nport = "{tmp_path / "lli"}"\nbaud = 115200\n'
                    'bank_capacity_mah = 4800\n')
-    log = open(tmp_path / "autopilot.log", "wb")
-    proc = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)], stdout=log, stderr=log)
+    ap = Process([autopilot_bin(), "--config", cfg], tmp_path / "autopilot.log")
+    proc = ap.proc
     # (The AHRS bit waits for the EKF, which needs a GPS: none here.)
     inertial = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
     try:
@@ -593,10 +561,8 @@ def test_the_lli_board_gives_attitude_and_battery_takes_commands_and_its_loss_is
         assert sev == mavutil.mavlink.MAV_SEVERITY_WARNING and str(tmp_path / "lli") in text, text
         assert proc.poll() is None
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-        log.close()
+        ap.stop()
         if not board.stop:
             board.close()
         gcs.close()
-        print((tmp_path / "autopilot.log").read_text()[-3000:])
+        print(ap.log()[-3000:])

@@ -5,31 +5,17 @@ decode, and bad input on every endpoint."""
 import asyncio
 import os
 import random
-import signal
 import socket
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
-
-from conftest import ROOT, free_port_block, wait_heartbeat  # noqa: E402
-from mission_gcs import download, survey_mission, upload  # noqa: E402
-from test_mavproxy import mavproxy_bin  # noqa: E402
+from support.dialect import mav2, mavutil
+from support.gcs import connect
+from support.mission import download, survey_mission, upload
+from support.procs import free_port_block, mavproxy
 
 pytestmark = pytest.mark.timeout(240)
-
-
-def bridge_bin() -> Path:
-    path = Path(os.environ.get("BRIDGE_BIN", ROOT / "target" / "release" / "gcs-bridge"))
-    if not path.exists():
-        pytest.fail(f"gcs-bridge not found at {path}: cargo build --release -p gcs-bridge")
-    return path
 
 
 def udp_port() -> int:
@@ -40,57 +26,9 @@ def tcp_port() -> int:
     return free_port_block(socket.SOCK_STREAM, 1)
 
 
-class Bridge:
-    def __init__(self, tmp_path, endpoints, extra=()):
-        self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
-        log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(
-            [str(bridge_bin()), "--stats-every", "1", *extra, *endpoints],
-            stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
-        log.close()
-        deadline = time.monotonic() + 10
-        while "routing between" not in self.log():
-            assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
-            assert time.monotonic() < deadline, f"gcs-bridge did not start:\n{self.log()}"
-            time.sleep(0.05)
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
-
-
-@pytest.fixture
-def bridge(tmp_path):
-    started = []
-
-    def start(*endpoints, extra=()):
-        b = Bridge(tmp_path, endpoints, extra)
-        started.append(b)
-        return b
-
-    yield start
-    for b in started:
-        code = b.stop()
-        assert code == 0, f"gcs-bridge exited with {code}:\n{b.log()}"
-        assert "panicked" not in b.log()
-
-
 def gcs(port):
     """A pymavlink ground station talking to the bridge's udpin port."""
-    return mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
-                                      source_component=190)
+    return connect(f"udpout:127.0.0.1:{port}")
 
 
 def heartbeats_by_system(conn, want, timeout=30.0, also=None):
@@ -198,12 +136,10 @@ async def mavsdk_through(port):
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-    from test_vehicle_mavsdk import first
+    from support.aio import autopilot, first
 
     drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = await drone.first_autopilot(timeout_s=30)
-    assert system is not None, "MAVSDK found no autopilot through the bridge"
+    system = await autopilot(drone, port, " through the bridge")
     tel = TelemetryAsync(system)
     action = ActionAsync(system)
     await first(tel.subscribe_health(), lambda h: h.is_global_position_ok and h.is_home_position_ok,
@@ -228,13 +164,7 @@ def test_mavproxy_through_the_bridge(sitl_run, bridge, tmp_path):
     tport = tcp_port()
     s, b, uport = fleet_behind_bridge(sitl_run, bridge, ships=2,
                                       extra_eps=[f"tcpin://127.0.0.1:{tport}"])
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
-    proc = subprocess.Popen(
-        [sys.executable, mavproxy_bin(), "--master", f"tcp:127.0.0.1:{tport}",
-         "--non-interactive", "--state-basedir", str(logdir), "--target-system", "2"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path)
+    proc, logdir = mavproxy(tmp_path, tport, "--target-system", "2")
     try:
         # With several vehicles MAVProxy names the file by system and component.
         parm = logdir / "mav_2_1.parm"

@@ -9,22 +9,21 @@ being FORM_SPACING apart across the leader's course (FORM_SHAPE 3, the
 defaults).
 """
 import math
-import os
 import signal
 import socket
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
-
-from aio import first  # noqa: E402
-from conftest import ROOT, free_port_block, start_sitl  # noqa: E402
-from mission_gcs import HOME, download, item, offset, upload  # noqa: E402
+from support import ROOT
+from support.aio import first, run
+from support.binaries import bridge_bin, mission_bin
+from support.dialect import mav2, mavutil, speak
+from support.gcs import connect, gcs_heartbeat
+from support.mission import HOME, download, item, offset, upload
+from support.procs import Process, free_port_block
+from support.sitl import start_sitl
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -37,51 +36,26 @@ FOLLOW, HOLD, AUTO = 6, 4, 10
 EARTH_R = 6_371_000.0
 
 
-def bridge_bin() -> Path:
-    path = Path(os.environ.get("BRIDGE_BIN", ROOT / "target" / "release" / "gcs-bridge"))
-    if not path.exists():
-        pytest.fail(f"gcs-bridge not found at {path}: cargo build --release -p gcs-bridge")
-    return path
-
-
-class Coordinator:
+class Coordinator(Process):
     """A `gcs-bridge --coordinator 250` routing to every boat's TCP port and
     serving a ground station on a TCP port of its own."""
 
     def __init__(self, tmp_path, boat_ports, extra=()):
         self.port = free_port_block(socket.SOCK_STREAM, 1)
-        self.log_path = tmp_path / f"bridge-{time.monotonic_ns()}.log"
         endpoints = [f"tcpout://127.0.0.1:{p}" for p in boat_ports]
-        log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(
-            [str(bridge_bin()), "--coordinator", str(COORD), "--stats-every", "0",
-             *endpoints, f"tcpin://127.0.0.1:{self.port}", *extra],
-            stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
-        log.close()
-
-    def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
+        super().__init__([bridge_bin(), "--coordinator", str(COORD), "--stats-every", "0",
+                          *endpoints, f"tcpin://127.0.0.1:{self.port}", *extra],
+                         tmp_path / f"bridge-{time.monotonic_ns()}.log", cwd=tmp_path)
 
     def connect(self):
         deadline = time.monotonic() + 10
         while True:
             try:
-                return mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255,
-                                                  source_component=190)
+                return connect(f"tcp:127.0.0.1:{self.port}")
             except OSError:
                 assert self.proc.poll() is None, f"gcs-bridge exited:\n{self.log()}"
                 assert time.monotonic() < deadline, "gcs-bridge did not listen"
                 time.sleep(0.1)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
 
 
 MAVSDK_PORT = free_port_block(socket.SOCK_DGRAM, 1)
@@ -120,8 +94,7 @@ class Station:
     def poll(self, timeout=0.1):
         now = time.monotonic()
         if now >= self.next_hb:
-            self.c.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                      mav2.MAV_STATE_ACTIVE)
+            gcs_heartbeat(self.c)
             self.next_hb = now + 1.0
         m = self.c.recv_match(blocking=True, timeout=timeout)
         if m is None:
@@ -294,26 +267,10 @@ def test_the_coordinator_killed_every_boat_is_in_hold_within_its_timeout_plus_5_
 
 
 def test_mavsdk_uploads_starts_pauses_continues_and_finishes_through_the_coordinator(fleet):
-    import asyncio
-    import gc
-    import traceback
-
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-
     s, coord, c = fleet
     st = Station(c)
     ready(st)  # the boats have positions: the coordinator has one too
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        asyncio.run(mavsdk_scenario(drone))
-        error = None
-    except BaseException:  # noqa: B902 - re-raised below, after the cleanup
-        error = traceback.format_exc()
-    gc.collect()
-    del drone
-    gc.collect()
-    if error:
-        pytest.fail(f"{error}\ncoordinator said {st.texts[-10:]}", pytrace=False)
+    run(mavsdk_scenario, said=lambda: f"\ncoordinator said {st.texts[-10:]}")
 
 
 async def mavsdk_scenario(drone):
@@ -373,8 +330,7 @@ def test_a_qgc_style_session_on_one_udp_port_sees_five_vehicles_with_complete_pa
     every index 0..count-1 has arrived (re-asking for missing ones by
     index, as QGC does)."""
     s, coord, _ = fleet
-    st = Station(mavutil.mavlink_connection(f"udpout:127.0.0.1:{QGC_PORT}", source_system=255,
-                                            source_component=190))
+    st = Station(connect(f"udpout:127.0.0.1:{QGC_PORT}"))
     vehicles = {}
     st.wait(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
             and m.type not in (mav2.MAV_TYPE_GCS, mav2.MAV_TYPE_ONBOARD_CONTROLLER)
@@ -558,8 +514,7 @@ def survey_plan(tmp_path, area, ships):
     from pymavlink import mavwp
 
     out = tmp_path / f"survey-{ships}.waypoints"
-    mission = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    subprocess.run([str(mission), "survey", "--area", str(area), "--spacing", str(SPACING),
+    subprocess.run([str(mission_bin()), "survey", "--area", str(area), "--spacing", str(SPACING),
                     "--ships", str(ships), "--out", str(out)], check=True, capture_output=True)
     wp = mavwp.MAVWPLoader()
     wp.load(str(out))
@@ -674,7 +629,6 @@ def test_pymavlink_sails_the_whole_four_boat_harbour_plan_in_formation(sitl_run,
     end. At --speedup 20 (an hour of survey in a few minutes)."""
     import json
 
-    from conftest import speak
     from coverage import coverage
 
     speedup = 20
@@ -752,7 +706,6 @@ def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run,
     harbour), too slow for the suite."""
     import json
 
-    from conftest import speak
 
     if shape == 1:
         corners = [offset(*HOME, n, e) for n, e in ((0, -60), (200, -60), (200, 80), (0, 80), (0, -60))]

@@ -12,23 +12,19 @@ the vessel's true track, not the autopilot's own belief.
 Both run on the host's clock (real time): these tests sail for minutes.
 """
 import math
-import os
 import socket
-import subprocess
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
-
-from conftest import free_port_block, wait_heartbeat  # noqa: E402
-from mission_gcs import HOME, item, offset, upload  # noqa: E402
-from test_autopilot_bin import Texts, autopilot_bin  # noqa: E402
-from vehicle_helpers import BOAT, command, param_read, wait_for, wait_position_ok  # noqa: E402
+from support.binaries import autopilot_bin, sitl_bin
+from support.dialect import mav2, mavutil
+from support.gcs import (BOAT, Texts, command, gcs_heartbeat, param_read, wait_for, wait_heartbeat,
+                         wait_position_ok)
+from support.mission import HOME, item, offset, upload
+from support.procs import Process, free_port_block
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -99,15 +95,12 @@ class Hil:
         self.tap = Tap(truth_port)
         self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255)
         ptys = tmp / "ptys"
-        self.sim_log = tmp / "sitl-hil.log"
         self.launched = time.monotonic()
-        self.sim = subprocess.Popen(
-            [os.environ.get("SITL_BIN", "target/release/sitl"), "hil", "--ptys", str(ptys),
-             "--sysid", str(BOAT), "--truth", f"127.0.0.1:{truth_port}", *extra],
-            stdout=open(self.sim_log, "w"), stderr=subprocess.STDOUT)
+        self.sim = Process([sitl_bin(), "hil", "--ptys", ptys, "--sysid", BOAT,
+                            "--truth", f"127.0.0.1:{truth_port}", *extra], tmp / "sitl-hil.log")
         deadline = time.monotonic() + 20
         while not all((ptys / p).exists() for p in ("gps", "echosounder", "lli")):
-            assert self.sim.poll() is None, self.sim_log.read_text()
+            assert self.sim.alive(), self.sim.log()
             assert time.monotonic() < deadline, "sitl hil made no ptys in 20 s"
             time.sleep(0.05)
         self.gps_path = ptys / "gps"
@@ -134,22 +127,18 @@ baud = 115200
 url = "udpout://127.0.0.1:{gcs_port}"
 """)
         self.closed = False
-        self.ap_log = tmp / "autopilot.log"
-        self.ap = subprocess.Popen([str(autopilot_bin()), "--config", str(cfg)],
-                                   stdout=open(self.ap_log, "w"), stderr=subprocess.STDOUT)
+        self.ap = Process([autopilot_bin(), "--config", cfg], tmp / "autopilot.log")
 
     def close(self):
         if self.closed:
             return
         self.closed = True
         for p in (self.ap, self.sim):
-            if p.poll() is None:
-                p.terminate()
-                p.wait(timeout=15)
+            p.stop(timeout=15)
         self.gcs.close()
         self.tap.close()
-        for log in (self.ap_log, self.sim_log):
-            print(f"--- {log.name}\n{log.read_text()[-3000:]}")
+        for p in (self.ap, self.sim):
+            print(f"--- {p.log_path.name}\n{p.log()[-3000:]}")
 
 
 @pytest.fixture
@@ -182,8 +171,7 @@ class Log:
 
     def recv(self, timeout=0.2):
         if time.monotonic() >= self.next_hb:
-            self.conn.mav.heartbeat_send(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         mav2.MAV_STATE_ACTIVE)
+            gcs_heartbeat(self.conn)
             self.next_hb = time.monotonic() + 1.0
         m = self.conn.recv_match(blocking=True, timeout=timeout)
         if m is None or m.get_srcSystem() != BOAT:
@@ -289,7 +277,7 @@ def test_pymavlink_sails_a_mission_through_the_autopilot_binary_as_in_sitl_run(h
     hil_pos = rms(pos_err)
     reached = [m.seq for _, m in log.of("MISSION_ITEM_REACHED")]
     end = h.tap.between(t1 - 1.0, t1)[-1]
-    assert h.ap.poll() is None and h.sim.poll() is None
+    assert h.ap.alive() and h.sim.alive()
     h.close()
 
     # The reference: the same boat, mission and seed in `sitl run`, the
@@ -399,7 +387,7 @@ def test_the_gps_unplugged_mid_mission_is_dead_reckoned_then_held_and_the_missio
     assert math.hypot(end[1] - CORNERS[-1][0], end[2] - CORNERS[-1][1]) < 4.0, end
     reached = [m.seq for _, m in log.of("MISSION_ITEM_REACHED")]
     assert reached[-3:] == [1, 2, 3], reached
-    assert h.ap.poll() is None and h.sim.poll() is None
+    assert h.ap.alive() and h.sim.alive()
 
 
 def wait_text_at(log, words, timeout, each=lambda m: m):

@@ -4,7 +4,6 @@ What a ground station needs from the bytes: the boat is heard on TCP and on
 UDP, two clients are served at once, garbage does not stop it (and the
 rejections are reported), and its tlog reads in pymavlink's tools.
 """
-import os
 import random
 import socket
 import struct
@@ -15,11 +14,10 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mav2  # noqa: E402
-
-from conftest import ROOT, wait_heartbeat  # noqa: E402
+from support import ROOT
+from support.dialect import mav2, mavutil
+from support.gcs import wait_heartbeat
+from support.sitl import start_sitl
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -180,8 +178,6 @@ def read_tlog_raw(path: Path):
 
 
 def test_tlog_of_a_run_reads_in_pymavlink_with_the_right_counts(tmp_path):
-    from conftest import start_sitl
-
     s = start_sitl(tmp_path, speedup="max", extra=["--duration", "20", "--no-gcs", "--no-tcp"],
                    wait=False)
     assert s.proc.wait(timeout=60) == 0, s.log()

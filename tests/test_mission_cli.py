@@ -4,34 +4,20 @@ download --from ...`, the same plan (mission items, planned home, the
 survey area's fence); the boat holds it as pymavlink sees it."""
 import json
 import math
-import os
 import socket
 import subprocess
-from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, free_port_block, wait_heartbeat
-from mission_gcs import FENCE, MISSION, download
+from support import ROOT
+from support.binaries import mission_bin
+from support.gcs import wait_heartbeat
+from support.mission import FENCE, MISSION, download
+from support.procs import free_port_block, run_mission
 
 pytestmark = pytest.mark.timeout(180)
 
 AREA = ROOT / "mission" / "tests" / "data" / "harbour.geojson"
-
-
-def mission_bin() -> Path:
-    path = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    if not path.exists():
-        pytest.fail(f"mission binary not found at {path}: build it (cargo build --release -p mission) "
-                    "or set MISSION_BIN")
-    return path
-
-
-def run_mission(*args, timeout=120):
-    p = subprocess.run([str(mission_bin()), *map(str, args)], capture_output=True, text=True,
-                       timeout=timeout)
-    assert p.returncode == 0, f"mission {' '.join(map(str, args))}: exit {p.returncode}\n{p.stderr}"
-    return p
 
 
 def same_number(a, b, tol):

@@ -1,27 +1,18 @@
 """MAVProxy, run non-interactively as a script would, loads a `QGC WPL 110`
 `.waypoints` file onto the boat with `wp load`; a pymavlink download then
 finds exactly the file's items on the boat."""
-import shutil
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from conftest import wait_heartbeat
-from mission_gcs import HOME, diff, download, item, offset
+from support.gcs import wait_heartbeat
+from support.mission import HOME, diff, download, item, offset
+from support.procs import mavproxy
 
 pytestmark = pytest.mark.timeout(180)
-
-
-def mavproxy_bin() -> str:
-    here = Path(sys.executable).parent / "mavproxy.py"
-    found = str(here) if here.exists() else shutil.which("mavproxy.py")
-    if not found:
-        pytest.fail("mavproxy.py not found: pip install --no-deps MAVProxy (see tests/run-all.sh)")
-    return found
 
 
 def waypoints_file(path: Path, n: int):
@@ -76,14 +67,8 @@ def test_mavproxy_wp_load_of_a_waypoints_file(sitl_run, tmp_path):
     s = sitl_run()
     wpfile = tmp_path / "lawn.waypoints"
     sent = waypoints_file(wpfile, 20)
-    logdir = tmp_path / "mavproxy"
-    logdir.mkdir()
-    proc = subprocess.Popen(
-        [sys.executable, "-u", mavproxy_bin(), "--master", f"tcp:127.0.0.1:{s.tcp_port(0)}",
-         "--non-interactive", "--state-basedir", str(logdir), "--cmd", f"repeat add 4 wp load {wpfile}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-        cwd=tmp_path,
-    )
+    proc, _ = mavproxy(tmp_path, s.tcp_port(0), "--cmd", f"repeat add 4 wp load {wpfile}",
+                       unbuffered=True)
     # MAVProxy lists the boat's (empty) mission when it first hears it, which
     # empties a plan loaded before that: `wp load` is repeated until it takes.
     out = Output(proc)

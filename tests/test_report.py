@@ -4,19 +4,16 @@ inputs, and the report's index.html opened in a real headless Chromium
 (Playwright driving Debian's /usr/bin/chromium; no browser download)."""
 import json
 import math
-import os
 import struct
 import subprocess
 from pathlib import Path
 
 import pytest
 
-from browser import check_report_page
-
-from conftest import ROOT
-
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import ardupilotmega as apm  # noqa: E402
+from support import ROOT
+from support.binaries import mission_bin
+from support.browser import check_report_page
+from support.dialect import mav2 as apm
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -28,14 +25,6 @@ LAT0, LON0 = 57.0545, 9.9578
 M_LAT = 111_320.0
 M_LON = 111_320.0 * math.cos(math.radians(LAT0))
 DRAFT = 0.1
-
-
-def mission_bin() -> Path:
-    path = Path(os.environ.get("MISSION_BIN", ROOT / "target" / "release" / "mission"))
-    if not path.exists():
-        pytest.fail(f"mission binary not found at {path}: build it "
-                    "(cargo build --release -p mission) or set MISSION_BIN")
-    return path
 
 
 def run_report(*args):
