@@ -33,19 +33,23 @@
 //! [`Endpoint::flush_sends`], when a batch is full, or before the endpoint
 //! waits.
 
+mod config;
+mod serial;
+mod state;
+mod stream;
+mod tcp;
+mod udp;
+
 use std::collections::HashMap;
-use std::fmt;
-use std::io;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter, Interest};
-use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::{mpsc, Notify};
-use tokio::task::{JoinHandle, JoinSet};
+use tokio::task::JoinHandle;
+
+pub use config::{EndpointConfig, LinkError, PeerAddr, SerialConfig, Transport};
 
 use crate::dialect::{MavMessage, MavlinkVersion};
 use crate::frame::{FrameDecoder, RawFrame, UnknownIds};
@@ -54,138 +58,9 @@ use crate::stats::{LinkCounts, LinkStats};
 use crate::tlog::{TlogWriter, Written};
 use crate::udp_batch;
 use crate::{Addr, AnyMessage, LinkId};
-
-/// Where a link's peer is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum PeerAddr {
-    Udp(SocketAddr),
-    Tcp(SocketAddr),
-    /// Index of the transport in [`EndpointConfig::transports`].
-    Serial(usize),
-}
-
-impl fmt::Display for PeerAddr {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PeerAddr::Udp(a) => write!(f, "udp {a}"),
-            PeerAddr::Tcp(a) => write!(f, "tcp {a}"),
-            PeerAddr::Serial(i) => write!(f, "serial #{i}"),
-        }
-    }
-}
-
-/// A serial port (a telemetry radio).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SerialConfig {
-    pub path: String,
-    pub baud: u32,
-}
-
-/// One transport of an endpoint.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Transport {
-    /// A UDP socket bound at `bind` (port 0: any free port). It sends to
-    /// every address of `destinations` whether or not it ever answers, and
-    /// takes every other sender as a link of its own while it speaks
-    /// (answers go to its source address). `udpin://` is a socket with no
-    /// destinations; `udpout://` one on an ephemeral port with one.
-    Udp {
-        bind: SocketAddr,
-        destinations: Vec<SocketAddr>,
-    },
-    /// A TCP server; every client is a link.
-    TcpIn { listen: SocketAddr },
-    /// A TCP client; it reconnects every second while the server is away.
-    TcpOut { connect: SocketAddr },
-    /// A serial port, reopened every second while it is missing.
-    Serial(SerialConfig),
-}
-
-impl fmt::Display for Transport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Transport::Udp { bind, destinations } if destinations.is_empty() => {
-                write!(f, "udpin://{bind}")
-            }
-            Transport::Udp { destinations, .. } => {
-                let d: Vec<String> = destinations.iter().map(|d| d.to_string()).collect();
-                write!(f, "udpout://{}", d.join(","))
-            }
-            Transport::TcpIn { listen } => write!(f, "tcpin://{listen}"),
-            Transport::TcpOut { connect } => write!(f, "tcpout://{connect}"),
-            Transport::Serial(s) => write!(f, "serial://{}:{}", s.path, s.baud),
-        }
-    }
-}
-
-/// What an endpoint opens.
-#[derive(Debug, Clone)]
-pub struct EndpointConfig {
-    /// Our system and component id, written into every frame we build.
-    pub me: Addr,
-    pub transports: Vec<Transport>,
-    /// Where to write every frame in and out (a new file); `None`: no log.
-    pub tlog: Option<PathBuf>,
-    /// The log stops (with a warning) at this many bytes.
-    pub tlog_max_bytes: u64,
-    /// A UDP peer that stays silent this long is forgotten.
-    pub udp_peer_timeout: Duration,
-    /// Learned UDP peers kept per socket (configured destinations aside).
-    pub max_udp_peers: usize,
-    /// Frames queued per TCP/serial link before further frames are dropped
-    /// for it (a slow client must not stall the vehicle).
-    pub stream_queue: usize,
-    /// A partial frame on a stream is given up after this much silence.
-    pub stream_idle: Duration,
-    /// Keep frames of message ids the dialect lacks (a router) or count
-    /// them as rejected (a vehicle).
-    pub unknown_ids: UnknownIds,
-    /// Notified whenever something arrives, so that a host serving many
-    /// endpoints can wait for all of them at once.
-    pub wake: Option<Arc<Notify>>,
-    /// Signing from the start (a stored key); `None`: off until
-    /// [`Endpoint::set_signing`].
-    pub signing: Option<Signing>,
-    /// Indices into `transports` of the trusted ones: while signing is on,
-    /// their links still take unsigned frames (ArduPilot's first serial
-    /// port; `sitl run`'s TCP ports). Every other link takes only frames
-    /// signed with the key.
-    pub trusted: Vec<usize>,
-}
-
-impl EndpointConfig {
-    /// No transports yet: push them onto `transports`.
-    pub fn new(me: Addr) -> Self {
-        Self {
-            me,
-            transports: Vec::new(),
-            tlog: None,
-            tlog_max_bytes: 512 << 20,
-            udp_peer_timeout: Duration::from_secs(10),
-            max_udp_peers: 32,
-            stream_queue: 512,
-            stream_idle: Duration::from_millis(100),
-            unknown_ids: UnknownIds::Reject,
-            wake: None,
-            signing: None,
-            trusted: Vec::new(),
-        }
-    }
-}
-
-/// A failure to open an endpoint. Failures after opening are counted and
-/// logged, never fatal.
-#[derive(Debug, thiserror::Error)]
-pub enum LinkError {
-    #[error("cannot bind UDP {addr}: {source}")]
-    UdpBind { addr: SocketAddr, source: io::Error },
-    #[error("cannot listen on TCP {addr}: {source}")]
-    TcpListen { addr: SocketAddr, source: io::Error },
-    #[error("cannot create tlog {path}: {source}")]
-    Tlog { path: PathBuf, source: io::Error },
-    #[error("endpoint must be opened inside a tokio runtime")]
-    NoRuntime,
-}
+use state::{Heard, UdpPeers};
+use stream::Queues;
+use udp::{flush_outbox, UdpTransport};
 
 /// A frame received on a link.
 #[derive(Debug, Clone)]
@@ -259,194 +134,10 @@ enum Source {
 /// SETUP_SIGNING's message id.
 const SETUP_SIGNING_ID: u32 = 256;
 
-/// How long a learned UDP peer must have been silent before a newcomer may
-/// take its place in a full table.
-const UDP_EVICT_SILENCE: Duration = Duration::from_secs(2);
-
-#[derive(Debug)]
-struct UdpPeer {
-    id: LinkId,
-    addr: SocketAddr,
-    configured: bool,
-    last_heard: Option<Instant>,
-    seq: u8,
-    v1: bool,
-}
-
-/// The UDP peers of one socket: configured destinations (kept forever) and
-/// reply addresses learned from received frames (kept while they speak, at
-/// most `max_learned`). Time is passed in, so expiry is tested without
-/// waiting.
-#[derive(Debug)]
-struct UdpPeers {
-    peers: Vec<UdpPeer>,
-    timeout: Duration,
-    max_learned: usize,
-}
-
-/// What became of a sender heard by a UDP socket.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Heard {
-    Known(LinkId),
-    New(LinkId),
-    /// The table is full of peers that speak: this sender is not a link.
-    Refused,
-}
-
-impl UdpPeers {
-    fn new(timeout: Duration, max_learned: usize) -> Self {
-        Self {
-            peers: Vec::new(),
-            timeout,
-            max_learned,
-        }
-    }
-
-    fn add_configured(&mut self, id: LinkId, addr: SocketAddr) {
-        self.peers.push(UdpPeer {
-            id,
-            addr,
-            configured: true,
-            last_heard: None,
-            seq: 0,
-            v1: false,
-        });
-    }
-
-    /// Records a valid frame from `addr`; `new_id` names a peer not seen before.
-    fn heard(
-        &mut self,
-        addr: SocketAddr,
-        now: Instant,
-        v1: bool,
-        new_id: impl FnOnce() -> LinkId,
-    ) -> Heard {
-        if let Some(p) = self.peers.iter_mut().find(|p| p.addr == addr) {
-            p.last_heard = Some(now);
-            p.v1 = v1;
-            return Heard::Known(p.id);
-        }
-        self.expire(now);
-        let learned = self.peers.iter().filter(|p| !p.configured).count();
-        if learned >= self.max_learned {
-            let quietest = self
-                .peers
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| !p.configured)
-                .min_by_key(|(_, p)| p.last_heard)
-                .filter(|(_, p)| {
-                    p.last_heard
-                        .is_some_and(|t| now.saturating_duration_since(t) >= UDP_EVICT_SILENCE)
-                })
-                .map(|(i, _)| i);
-            match quietest {
-                Some(i) => {
-                    self.peers.swap_remove(i);
-                }
-                None => return Heard::Refused,
-            }
-        }
-        let id = new_id();
-        self.peers.push(UdpPeer {
-            id,
-            addr,
-            configured: false,
-            last_heard: Some(now),
-            seq: 0,
-            v1,
-        });
-        Heard::New(id)
-    }
-
-    fn is_fresh(&self, p: &UdpPeer, now: Instant) -> bool {
-        p.last_heard
-            .is_some_and(|t| now.saturating_duration_since(t) < self.timeout)
-    }
-
-    /// True when some peer has spoken within the timeout.
-    fn any_fresh(&self, now: Instant) -> bool {
-        self.peers.iter().any(|p| self.is_fresh(p, now))
-    }
-
-    /// Forgets learned peers silent for longer than the timeout.
-    fn expire(&mut self, now: Instant) {
-        let timeout = self.timeout;
-        self.peers.retain(|p| {
-            p.configured
-                || p.last_heard
-                    .is_some_and(|t| now.saturating_duration_since(t) < timeout)
-        });
-    }
-}
-
-/// A UDP transport: the socket's sending handle, its peers, and the
-/// datagrams waiting to go out in one batch.
-struct UdpTransport {
-    index: usize,
-    socket: std::net::UdpSocket,
-    peers: UdpPeers,
-    outbox: Vec<(SocketAddr, RawFrame)>,
-}
-
-/// Sends what waits in a UDP transport's outbox, a batch per system call,
-/// counting each datagram as the single sends would.
-fn flush_outbox(
-    socket: &std::net::UdpSocket,
-    outbox: &mut Vec<(SocketAddr, RawFrame)>,
-    stats: &LinkStats,
-) {
-    if outbox.is_empty() {
-        return;
-    }
-    let (mut frames, mut bytes) = (0, 0);
-    udp_batch::send(socket, outbox, |_, result| match result {
-        Ok(n) => {
-            frames += 1;
-            bytes += n;
-        }
-        Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
-        Err(_) => stats.send_error(),
-    });
-    stats.frames_out(frames, bytes);
-    outbox.clear();
-}
-
-/// The two queues of a stream link: HEARTBEATs ahead of everything else.
-#[derive(Debug, Clone)]
-struct Queues {
-    bulk: mpsc::Sender<RawFrame>,
-    priority: mpsc::Sender<RawFrame>,
-}
-
-/// Room for HEARTBEATs queued ahead of a stream link's other frames.
-const PRIORITY_QUEUE: usize = 16;
-
-/// Kernel receive buffer asked for each UDP socket (a cap, not an
-/// allocation: the kernel charges only the datagrams waiting). A router
-/// forwarding 200 000 small datagrams a second fills 1 MiB in a few
-/// milliseconds of being scheduled out; 4 MiB (Linux doubles it, as far as
-/// `net.core.rmem_max` allows) rides out a busy machine's longer gaps.
-const UDP_RECV_BUFFER: usize = 4 << 20;
-
-/// Datagrams read per system call.
-const UDP_RECV_BATCH: usize = 32;
-
 /// Events waiting for the endpoint's owner: a stream frame each, a UDP read
-/// (up to [`UDP_RECV_BATCH`] datagrams' frames) each. Behind a full queue
+/// (up to [`udp::UDP_RECV_BATCH`] datagrams' frames) each. Behind a full queue
 /// the receive tasks wait and the kernel's buffers fill.
 const EVENT_QUEUE: usize = 256;
-
-/// Kernel send buffer of a TCP link (Linux doubles it). The default grows
-/// to megabytes, behind which a slow client would see our HEARTBEATs only
-/// after minutes; with a small one the backlog waits in our own queue,
-/// where HEARTBEATs overtake and the rest is dropped when it is full.
-const TCP_SEND_BUFFER: usize = 32 * 1024;
-
-fn tune_tcp(stream: &TcpStream) {
-    let _ = stream.set_nodelay(true);
-    let _ = socket2::SockRef::from(stream).set_send_buffer_size(TCP_SEND_BUFFER);
-}
 
 #[derive(Debug)]
 struct StreamLink {
@@ -557,58 +248,27 @@ impl Endpoint {
             stats.push(cx.stats.clone());
             match transport {
                 Transport::Udp { bind, destinations } => {
-                    let addr = *bind;
-                    // Sending goes through a non-blocking std handle of the
-                    // same socket: tokio's `try_send_to` answers WouldBlock
-                    // until its reactor has seen the socket writable once,
-                    // which would drop the first frames.
-                    let bound = std::net::UdpSocket::bind(addr)
-                        .and_then(|s| s.set_nonblocking(true).map(|()| s))
-                        .map_err(|source| LinkError::UdpBind { addr, source })?;
-                    // Room for a burst (a router under load, a fleet's
-                    // telemetry arriving at once); the system may cap it.
-                    let _ = socket2::SockRef::from(&bound).set_recv_buffer_size(UDP_RECV_BUFFER);
-                    let sending = bound
-                        .try_clone()
-                        .map_err(|source| LinkError::UdpBind { addr, source })?;
-                    // Batched reads go through a handle of their own too;
-                    // the reactor watches the socket's readiness.
-                    let reading = bound
-                        .try_clone()
-                        .map_err(|source| LinkError::UdpBind { addr, source })?;
-                    let socket = UdpSocket::from_std(bound)
-                        .map_err(|source| LinkError::UdpBind { addr, source })?;
-                    if let Ok(a) = socket.local_addr() {
-                        local_udp.push(a);
-                    }
+                    let (socket, local, task) = udp::open(*bind, cx)?;
+                    local_udp.extend(local);
                     let mut peers = UdpPeers::new(config.udp_peer_timeout, config.max_udp_peers);
                     for &dest in destinations {
                         peers.add_configured(next_link.fetch_add(1, Ordering::Relaxed), dest);
                     }
                     udp.push(UdpTransport {
                         index,
-                        socket: sending,
+                        socket,
                         peers,
                         outbox: Vec::with_capacity(udp_batch::MAX_BATCH),
                     });
-                    tasks.push(tokio::spawn(udp_receive(socket, reading, cx)));
+                    tasks.push(task);
                 }
                 Transport::TcpIn { listen } => {
-                    let addr = *listen;
-                    let listener = TcpListener::bind(addr)
-                        .await
-                        .map_err(|source| LinkError::TcpListen { addr, source })?;
-                    if let Ok(a) = listener.local_addr() {
-                        local_tcp.push(a);
-                    }
-                    tasks.push(tokio::spawn(tcp_accept(listener, cx)));
+                    let (local, task) = tcp::listen(*listen, cx).await?;
+                    local_tcp.extend(local);
+                    tasks.push(task);
                 }
-                Transport::TcpOut { connect } => {
-                    tasks.push(tokio::spawn(tcp_keep_connected(*connect, cx)));
-                }
-                Transport::Serial(port) => {
-                    tasks.push(tokio::spawn(serial_keep_open(port.clone(), cx)));
-                }
+                Transport::TcpOut { connect } => tasks.push(tcp::connect(*connect, cx)),
+                Transport::Serial(port) => tasks.push(serial::open(port.clone(), cx)),
             }
         }
 
@@ -724,13 +384,10 @@ impl Endpoint {
     /// connected streams.
     pub fn links(&self) -> Vec<(LinkId, PeerAddr)> {
         let now = Instant::now();
-        let udp = self.udp.iter().flat_map(|u| {
-            u.peers
-                .peers
-                .iter()
-                .filter(move |p| p.configured || u.peers.is_fresh(p, now))
-                .map(|p| (p.id, PeerAddr::Udp(p.addr)))
-        });
+        let udp = self
+            .udp
+            .iter()
+            .flat_map(|u| u.peers.live(now).map(|p| (p.id, PeerAddr::Udp(p.addr))));
         udp.chain(self.streams.iter().map(|s| (s.id, s.addr)))
             .collect()
     }
@@ -966,12 +623,10 @@ impl Endpoint {
     fn is_live(&self, link: LinkId) -> bool {
         let now = Instant::now();
         self.streams.iter().any(|s| s.id == link)
-            || self.udp.iter().any(|u| {
-                u.peers
-                    .peers
-                    .iter()
-                    .any(|p| p.id == link && (p.configured || u.peers.is_fresh(p, now)))
-            })
+            || self
+                .udp
+                .iter()
+                .any(|u| u.peers.live(now).any(|p| p.id == link))
     }
 
     /// Sends a frame this program built under another address of its own
@@ -1136,291 +791,6 @@ fn for_peer(frame: &RawFrame, v1: bool) -> Option<RawFrame> {
         frame.to_v1()
     } else {
         Some(frame.clone())
-    }
-}
-
-/// Moves decoder output to the endpoint; false once the endpoint is gone.
-async fn drain(decoder: &mut FrameDecoder, from: Source, at: Instant, cx: &TaskContext) -> bool {
-    let skipped_before = decoder.skipped_bytes();
-    while let Some(result) = decoder.next_frame() {
-        match result {
-            Ok(frame) => {
-                cx.stats.frame_in(frame.version() == MavlinkVersion::V1);
-                if !cx.send(Event::Frame { from, frame, at }).await {
-                    return false;
-                }
-            }
-            Err(rejected) => {
-                cx.stats.rejected(rejected.reason);
-                tracing::debug!(?rejected, ?from, "link: frame rejected");
-            }
-        }
-    }
-    cx.stats.noise(decoder.skipped_bytes() - skipped_before);
-    true
-}
-
-/// One datagram is one unit: a frame never spans two datagrams. A wake-up
-/// reads what the kernel holds, a batch of datagrams per system call (a
-/// router under load then pays one reactor round and a few calls per
-/// burst, not a call per datagram). `reading` is a handle of the same
-/// socket as `socket`, whose readiness the reactor tracks.
-async fn udp_receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskContext) {
-    let mut batch = udp_batch::RecvBatch::new(UDP_RECV_BATCH);
-    let mut decoder = cx.decoder();
-    loop {
-        let read = match socket.readable().await {
-            Ok(()) => socket.try_io(Interest::READABLE, || udp_batch::recv(&reading, &mut batch)),
-            Err(e) => Err(e),
-        };
-        match read {
-            Ok(_) => {
-                let at = Instant::now();
-                let mut frames = Vec::with_capacity(batch.len());
-                let (mut bytes_in, mut v1_in) = (0, 0);
-                let skipped_before = decoder.skipped_bytes();
-                for (bytes, addr) in batch.iter() {
-                    bytes_in += bytes.len();
-                    let Some(addr) = addr else { continue };
-                    decoder.push(bytes);
-                    decoder.finish();
-                    while let Some(result) = decoder.next_frame() {
-                        match result {
-                            Ok(frame) => {
-                                v1_in += u64::from(frame.version() == MavlinkVersion::V1);
-                                frames.push((addr, frame));
-                            }
-                            Err(rejected) => {
-                                cx.stats.rejected(rejected.reason);
-                                tracing::debug!(?rejected, %addr, "link: frame rejected");
-                            }
-                        }
-                    }
-                }
-                cx.stats.bytes_in(bytes_in);
-                cx.stats.frames_in(frames.len() as u64, v1_in);
-                cx.stats.noise(decoder.skipped_bytes() - skipped_before);
-                if !frames.is_empty() {
-                    let event = Event::UdpFrames {
-                        transport: cx.transport,
-                        at,
-                        frames,
-                    };
-                    if !cx.send(event).await {
-                        return;
-                    }
-                }
-            }
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
-            // ICMP "port unreachable" from a destination nobody listens
-            // on comes back as an error on some systems: not ours to
-            // stop for.
-            Err(e) => {
-                tracing::trace!("link: UDP receive error: {e}");
-                if !matches!(
-                    e.kind(),
-                    io::ErrorKind::ConnectionRefused | io::ErrorKind::ConnectionReset
-                ) {
-                    tokio::time::sleep(Duration::from_millis(10)).await;
-                }
-            }
-        }
-    }
-}
-
-/// Announces a new stream link; its queues' receiving ends come back.
-async fn open_stream(
-    cx: &TaskContext,
-    addr: PeerAddr,
-) -> Option<(LinkId, mpsc::Receiver<RawFrame>, mpsc::Receiver<RawFrame>)> {
-    let id = cx.next_link.fetch_add(1, Ordering::Relaxed);
-    let (bulk, bulk_rx) = mpsc::channel(cx.queue.max(1));
-    let (priority, priority_rx) = mpsc::channel(PRIORITY_QUEUE);
-    let opened = Event::StreamOpened {
-        id,
-        transport: cx.transport,
-        addr,
-        queues: Queues { bulk, priority },
-    };
-    cx.send(opened).await.then_some((id, bulk_rx, priority_rx))
-}
-
-async fn tcp_accept(listener: TcpListener, cx: TaskContext) {
-    // Client tasks live in this set, so aborting this task ends them all.
-    let mut clients = JoinSet::new();
-    loop {
-        tokio::select! {
-            accepted = listener.accept() => match accepted {
-                Ok((stream, addr)) => {
-                    tune_tcp(&stream);
-                    let Some((id, bulk, priority)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
-                        return;
-                    };
-                    let (rd, wr) = stream.into_split();
-                    clients.spawn(serve_stream(rd, wr, bulk, priority, id, cx.clone()));
-                }
-                Err(e) => {
-                    // Out of file descriptors, mostly: wait and go on.
-                    tracing::warn!("link: TCP accept failed: {e}");
-                    tokio::time::sleep(Duration::from_millis(100)).await;
-                }
-            },
-            Some(_) = clients.join_next(), if !clients.is_empty() => {}
-        }
-    }
-}
-
-/// Connects to a TCP server and keeps reconnecting, every second, while it
-/// is away.
-async fn tcp_keep_connected(addr: SocketAddr, cx: TaskContext) {
-    let mut warned = false;
-    loop {
-        match TcpStream::connect(addr).await {
-            Ok(stream) => {
-                warned = false;
-                tune_tcp(&stream);
-                let Some((id, bulk, priority)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
-                    return;
-                };
-                let (rd, wr) = stream.into_split();
-                serve_stream(rd, wr, bulk, priority, id, cx.clone()).await;
-                if cx.events.is_closed() {
-                    return;
-                }
-            }
-            Err(e) => {
-                if !warned {
-                    tracing::warn!(%addr, "link: cannot connect: {e}; retrying every second");
-                    warned = true;
-                }
-            }
-        }
-        tokio::time::sleep(Duration::from_secs(1)).await;
-    }
-}
-
-/// Reads and writes one stream link until either side ends, then reports
-/// it closed.
-async fn serve_stream<R, W>(
-    rd: R,
-    wr: W,
-    bulk: mpsc::Receiver<RawFrame>,
-    priority: mpsc::Receiver<RawFrame>,
-    id: LinkId,
-    cx: TaskContext,
-) where
-    R: AsyncRead + Unpin,
-    W: AsyncWrite + Unpin,
-{
-    tokio::select! {
-        _ = stream_reader(rd, id, &cx) => {}
-        _ = stream_writer(wr, bulk, priority) => {}
-    }
-    let _ = cx.send(Event::StreamClosed { id }).await;
-}
-
-async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskContext) {
-    let mut buf = vec![0u8; 4096];
-    let mut decoder = cx.decoder();
-    let from = Source::Stream(id);
-    loop {
-        let read = if decoder.pending_len() > 0 {
-            match tokio::time::timeout(cx.idle, rd.read(&mut buf)).await {
-                Ok(r) => r,
-                Err(_) => {
-                    // Silence with a partial frame pending: give it up.
-                    decoder.finish();
-                    if !drain(&mut decoder, from, Instant::now(), cx).await {
-                        return;
-                    }
-                    continue;
-                }
-            }
-        } else {
-            rd.read(&mut buf).await
-        };
-        match read {
-            Ok(0) | Err(_) => {
-                decoder.finish();
-                drain(&mut decoder, from, Instant::now(), cx).await;
-                return;
-            }
-            Ok(n) => {
-                cx.stats.bytes_in(n);
-                decoder.push(&buf[..n]);
-                if !drain(&mut decoder, from, Instant::now(), cx).await {
-                    return;
-                }
-            }
-        }
-    }
-}
-
-/// Writes queued frames, HEARTBEATs first, batching whatever is queued into
-/// one flush.
-async fn stream_writer<W: AsyncWrite + Unpin>(
-    wr: W,
-    mut bulk: mpsc::Receiver<RawFrame>,
-    mut priority: mpsc::Receiver<RawFrame>,
-) {
-    let mut out = BufWriter::new(wr);
-    loop {
-        let frame = tokio::select! {
-            biased;
-            f = priority.recv() => f,
-            f = bulk.recv() => f,
-        };
-        let Some(frame) = frame else { return };
-        if out.write_all(frame.bytes()).await.is_err() {
-            return;
-        }
-        loop {
-            let next = match priority.try_recv() {
-                Ok(f) => f,
-                Err(_) => match bulk.try_recv() {
-                    Ok(f) => f,
-                    Err(_) => break,
-                },
-            };
-            if out.write_all(next.bytes()).await.is_err() {
-                return;
-            }
-        }
-        if out.flush().await.is_err() {
-            return;
-        }
-    }
-}
-
-/// Keeps a serial port open: a radio that is unplugged is retried every
-/// second, and its frames resume when it is back.
-async fn serial_keep_open(port: SerialConfig, cx: TaskContext) {
-    use tokio_serial::SerialPortBuilderExt;
-    let mut warned = false;
-    loop {
-        match tokio_serial::new(&port.path, port.baud).open_native_async() {
-            Ok(stream) => {
-                warned = false;
-                let Some((id, bulk, priority)) =
-                    open_stream(&cx, PeerAddr::Serial(cx.transport)).await
-                else {
-                    return;
-                };
-                let (rd, wr) = tokio::io::split(stream);
-                serve_stream(rd, wr, bulk, priority, id, cx.clone()).await;
-                if cx.events.is_closed() {
-                    return;
-                }
-                tracing::warn!(path = %port.path, "link: serial port closed; reopening");
-            }
-            Err(e) => {
-                if !warned {
-                    tracing::warn!(path = %port.path, "link: cannot open serial port: {e}; retrying");
-                    warned = true;
-                }
-            }
-        }
-        tokio::time::sleep(Duration::from_secs(1)).await;
     }
 }
 

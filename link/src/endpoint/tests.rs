@@ -7,7 +7,8 @@ use crate::dialect::{
 use crate::frame::Reject;
 use crate::tlog::read_tlog;
 use std::net::{Ipv4Addr, SocketAddrV4};
-use tokio::net::TcpStream;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::time::timeout;
 
 const BOAT: Addr = Addr::new(7, 1);
@@ -178,58 +179,6 @@ async fn udp_peer_is_answered_at_its_reply_address_with_its_own_sequence() {
     );
     assert_eq!(udp_frame(&client).await.0.msg, time_msg(6));
     assert_eq!(ep.counts().frames_in, 1);
-}
-
-#[test]
-fn learned_udp_peers_expire_configured_ones_stay() {
-    let t0 = Instant::now();
-    let mut peers = UdpPeers::new(Duration::from_secs(10), 8);
-    peers.add_configured(1, local(14550));
-    assert_eq!(peers.heard(local(40000), t0, false, || 2), Heard::New(2));
-    assert_eq!(peers.heard(local(40000), t0, false, || 99), Heard::Known(2));
-    assert!(peers.any_fresh(t0 + Duration::from_secs(9)));
-    peers.expire(t0 + Duration::from_secs(9));
-    assert_eq!(peers.peers.len(), 2);
-    assert!(!peers.any_fresh(t0 + Duration::from_secs(11)));
-    peers.expire(t0 + Duration::from_secs(11));
-    let left: Vec<_> = peers.peers.iter().map(|p| p.addr).collect();
-    assert_eq!(left, vec![local(14550)]);
-    // Hearing a configured destination makes it a client while it speaks.
-    peers.heard(local(14550), t0 + Duration::from_secs(12), false, || 3);
-    assert!(peers.any_fresh(t0 + Duration::from_secs(13)));
-}
-
-#[test]
-fn a_full_peer_table_refuses_newcomers_while_its_peers_speak() {
-    let t0 = Instant::now();
-    let mut peers = UdpPeers::new(Duration::from_secs(10), 2);
-    let mut next = 10;
-    let mut id = || {
-        next += 1;
-        next
-    };
-    assert!(matches!(
-        peers.heard(local(1), t0, false, &mut id),
-        Heard::New(_)
-    ));
-    assert!(matches!(
-        peers.heard(local(2), t0, false, &mut id),
-        Heard::New(_)
-    ));
-    assert_eq!(peers.heard(local(3), t0, false, &mut id), Heard::Refused);
-    // One keeps speaking, the other falls silent: after two seconds a
-    // newcomer takes the silent one's place, never the speaking one's.
-    let t1 = t0 + Duration::from_millis(2500);
-    peers.heard(local(1), t1, false, &mut id);
-    assert!(matches!(
-        peers.heard(local(3), t1, false, &mut id),
-        Heard::New(_)
-    ));
-    let addrs: Vec<u16> = peers.peers.iter().map(|p| p.addr.port()).collect();
-    assert!(
-        addrs.contains(&1) && addrs.contains(&3) && !addrs.contains(&2),
-        "{addrs:?}"
-    );
 }
 
 #[tokio::test]
