@@ -58,8 +58,7 @@ use crate::stats::{LinkCounts, LinkStats};
 use crate::tlog::{TlogWriter, Written};
 use crate::udp_batch;
 use crate::{Addr, AnyMessage, LinkId};
-use state::{Heard, UdpPeers};
-use stream::Queues;
+use state::{lock, Heard, SharedQueue, UdpPeers};
 use udp::{flush_outbox, UdpTransport};
 
 /// A frame received on a link.
@@ -116,7 +115,7 @@ enum Event {
         id: LinkId,
         transport: usize,
         addr: PeerAddr,
-        queues: Queues,
+        queue: SharedQueue,
     },
     StreamClosed {
         id: LinkId,
@@ -144,7 +143,7 @@ struct StreamLink {
     id: LinkId,
     transport: usize,
     addr: PeerAddr,
-    queues: Queues,
+    queue: SharedQueue,
     seq: u8,
     v1: bool,
 }
@@ -469,14 +468,14 @@ impl Endpoint {
                 id,
                 transport,
                 addr,
-                queues,
+                queue,
             } => {
                 tracing::info!(me = ?self.me, %addr, "link: peer connected");
                 self.streams.push(StreamLink {
                     id,
                     transport,
                     addr,
-                    queues,
+                    queue,
                     seq: 0,
                     v1: false,
                 });
@@ -731,13 +730,9 @@ impl Endpoint {
                 flush_outbox(&u.socket, &mut u.outbox, stats);
             }
         }
-        let stats = &self.stats;
-        self.streams.retain_mut(|s| {
-            if !to(s.id) {
-                return true;
-            }
+        for s in self.streams.iter_mut().filter(|s| to(s.id)) {
             let Some(mut out) = for_peer(frame, s.v1) else {
-                return true;
+                continue;
             };
             if resequence {
                 out.set_sequence(s.seq);
@@ -747,23 +742,12 @@ impl Endpoint {
                 sg.sign(&mut out, stream_link_id(s.id, heartbeat), sign_now);
             }
             let len = out.bytes().len();
-            let queue = if heartbeat {
-                &s.queues.priority
+            if lock(&s.queue).push(out, heartbeat) {
+                self.stats[s.transport].frame_out(len);
             } else {
-                &s.queues.bulk
-            };
-            match queue.try_send(out) {
-                Ok(()) => {
-                    stats[s.transport].frame_out(len);
-                    true
-                }
-                Err(mpsc::error::TrySendError::Full(_)) => {
-                    stats[s.transport].send_dropped();
-                    true
-                }
-                Err(mpsc::error::TrySendError::Closed(_)) => false,
+                self.stats[s.transport].send_dropped();
             }
-        });
+        }
         // A forwarded frame was logged when it arrived; our own frames are
         // logged once, with a sequence of their own.
         if resequence && self.tlog.is_some() {

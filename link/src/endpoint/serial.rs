@@ -20,13 +20,12 @@ async fn keep_open(port: SerialConfig, cx: TaskContext) {
         match tokio_serial::new(&port.path, port.baud).open_native_async() {
             Ok(stream) => {
                 warned = false;
-                let Some((id, bulk, priority)) =
-                    open_stream(&cx, PeerAddr::Serial(cx.transport)).await
+                let Some((id, queue)) = open_stream(&cx, PeerAddr::Serial(cx.transport)).await
                 else {
                     return;
                 };
                 let (rd, wr) = tokio::io::split(stream);
-                serve_stream(rd, wr, bulk, priority, id, cx.clone()).await;
+                serve_stream(rd, wr, queue, id, cx.clone()).await;
                 if cx.events.is_closed() {
                     return;
                 }

@@ -1,42 +1,35 @@
 //! A stream link's reading and writing, for TCP connections and serial
 //! ports alike.
 
+use std::future::poll_fn;
 use std::sync::atomic::Ordering;
+use std::task::Poll;
 use std::time::Instant;
 
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufWriter};
-use tokio::sync::mpsc;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 
+use super::state::{lock, SharedQueue, StreamQueue};
 use super::{Event, PeerAddr, Source, TaskContext};
 use crate::dialect::MavlinkVersion;
-use crate::frame::{FrameDecoder, RawFrame};
+use crate::frame::{FrameDecoder, MAX_FRAME_LEN};
 use crate::LinkId;
 
-/// The two queues of a stream link: HEARTBEATs ahead of everything else.
-#[derive(Debug, Clone)]
-pub(super) struct Queues {
-    pub(super) bulk: mpsc::Sender<RawFrame>,
-    pub(super) priority: mpsc::Sender<RawFrame>,
-}
+/// Bytes a stream link's writer takes from its queue for one write at
+/// most (a frame more): a HEARTBEAT queued meanwhile waits behind no more
+/// than this, as behind a buffered writer's buffer.
+const WRITE_BATCH: usize = 8 * 1024;
 
-/// Room for HEARTBEATs queued ahead of a stream link's other frames.
-const PRIORITY_QUEUE: usize = 16;
-
-/// Announces a new stream link; its queues' receiving ends come back.
-pub(super) async fn open_stream(
-    cx: &TaskContext,
-    addr: PeerAddr,
-) -> Option<(LinkId, mpsc::Receiver<RawFrame>, mpsc::Receiver<RawFrame>)> {
+/// Announces a new stream link; its id and queue come back.
+pub(super) async fn open_stream(cx: &TaskContext, addr: PeerAddr) -> Option<(LinkId, SharedQueue)> {
     let id = cx.next_link.fetch_add(1, Ordering::Relaxed);
-    let (bulk, bulk_rx) = mpsc::channel(cx.queue.max(1));
-    let (priority, priority_rx) = mpsc::channel(PRIORITY_QUEUE);
+    let queue = StreamQueue::shared(cx.queue);
     let opened = Event::StreamOpened {
         id,
         transport: cx.transport,
         addr,
-        queues: Queues { bulk, priority },
+        queue: queue.clone(),
     };
-    cx.send(opened).await.then_some((id, bulk_rx, priority_rx))
+    cx.send(opened).await.then_some((id, queue))
 }
 
 /// Moves decoder output to the endpoint; false once the endpoint is gone.
@@ -65,8 +58,7 @@ async fn drain(decoder: &mut FrameDecoder, from: Source, at: Instant, cx: &TaskC
 pub(super) async fn serve_stream<R, W>(
     rd: R,
     wr: W,
-    bulk: mpsc::Receiver<RawFrame>,
-    priority: mpsc::Receiver<RawFrame>,
+    queue: SharedQueue,
     id: LinkId,
     cx: TaskContext,
 ) where
@@ -75,7 +67,7 @@ pub(super) async fn serve_stream<R, W>(
 {
     tokio::select! {
         _ = stream_reader(rd, id, &cx) => {}
-        _ = stream_writer(wr, bulk, priority) => {}
+        _ = stream_writer(wr, &queue) => {}
     }
     let _ = cx.send(Event::StreamClosed { id }).await;
 }
@@ -117,37 +109,26 @@ async fn stream_reader<R: AsyncRead + Unpin>(mut rd: R, id: LinkId, cx: &TaskCon
     }
 }
 
-/// Writes queued frames, HEARTBEATs first, batching whatever is queued into
-/// one flush.
-async fn stream_writer<W: AsyncWrite + Unpin>(
-    wr: W,
-    mut bulk: mpsc::Receiver<RawFrame>,
-    mut priority: mpsc::Receiver<RawFrame>,
-) {
-    let mut out = BufWriter::new(wr);
+/// Writes queued frames, HEARTBEATs first, whatever is queued (up to
+/// [`WRITE_BATCH`] bytes) in one write.
+async fn stream_writer<W: AsyncWrite + Unpin>(mut wr: W, queue: &SharedQueue) {
+    let mut batch = Vec::with_capacity(WRITE_BATCH + MAX_FRAME_LEN);
     loop {
-        let frame = tokio::select! {
-            biased;
-            f = priority.recv() => f,
-            f = bulk.recv() => f,
-        };
-        let Some(frame) = frame else { return };
-        if out.write_all(frame.bytes()).await.is_err() {
-            return;
-        }
-        loop {
-            let next = match priority.try_recv() {
-                Ok(f) => f,
-                Err(_) => match bulk.try_recv() {
-                    Ok(f) => f,
-                    Err(_) => break,
-                },
+        batch.clear();
+        poll_fn(|cx| {
+            let mut q = lock(queue);
+            let Poll::Ready(first) = q.poll_pop(cx) else {
+                return Poll::Pending;
             };
-            if out.write_all(next.bytes()).await.is_err() {
-                return;
+            batch.extend_from_slice(first.bytes());
+            while batch.len() < WRITE_BATCH {
+                let Some(f) = q.pop() else { break };
+                batch.extend_from_slice(f.bytes());
             }
-        }
-        if out.flush().await.is_err() {
+            Poll::Ready(())
+        })
+        .await;
+        if wr.write_all(&batch).await.is_err() || wr.flush().await.is_err() {
             return;
         }
     }

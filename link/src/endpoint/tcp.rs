@@ -41,11 +41,11 @@ async fn accept(listener: TcpListener, cx: TaskContext) {
             accepted = listener.accept() => match accepted {
                 Ok((stream, addr)) => {
                     tune(&stream);
-                    let Some((id, bulk, priority)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
+                    let Some((id, queue)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
                         return;
                     };
                     let (rd, wr) = stream.into_split();
-                    clients.spawn(serve_stream(rd, wr, bulk, priority, id, cx.clone()));
+                    clients.spawn(serve_stream(rd, wr, queue, id, cx.clone()));
                 }
                 Err(e) => {
                     // Out of file descriptors, mostly: wait and go on.
@@ -71,11 +71,11 @@ async fn keep_connected(addr: SocketAddr, cx: TaskContext) {
             Ok(stream) => {
                 warned = false;
                 tune(&stream);
-                let Some((id, bulk, priority)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
+                let Some((id, queue)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
                     return;
                 };
                 let (rd, wr) = stream.into_split();
-                serve_stream(rd, wr, bulk, priority, id, cx.clone()).await;
+                serve_stream(rd, wr, queue, id, cx.clone()).await;
                 if cx.events.is_closed() {
                     return;
                 }
