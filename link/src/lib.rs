@@ -8,7 +8,7 @@
 //!   cannot hold is still readable field by field.
 //! - [`endpoint`]: one endpoint, many links: UDP (listening, replying to each
 //!   sender; sending to fixed destinations), TCP server and client, serial
-//!   ports; tokio tasks per socket.
+//!   ports; a sans-IO state driven by tokio tasks per socket.
 //! - [`router`]: the sans-IO routing table of the MAVLink routing rules.
 //! - [`signing`]: MAVLink 2 signing, sans-IO (key, timestamps, streams);
 //!   endpoints check and sign with it.

@@ -1,102 +1,13 @@
 //! Counters of a link: frames and bytes in and out, and every rejected
-//! candidate by reason.
-//!
-//! The receive tasks and the sender share one [`LinkStats`] (relaxed atomics:
-//! the counts are statistics, not synchronisation); readers take a plain
-//! [`LinkCounts`] snapshot.
+//! candidate by reason ([`LinkCounts`], kept by the endpoint's state), and
+//! when to tell the operator ([`RejectReporter`]).
 
 use std::fmt;
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use std::ops::Add;
 
 use crate::frame::Reject;
 
-/// Shared counters of one endpoint.
-#[derive(Debug, Default)]
-pub struct LinkStats {
-    frames_in: AtomicU64,
-    frames_in_v1: AtomicU64,
-    frames_out: AtomicU64,
-    bytes_in: AtomicU64,
-    bytes_out: AtomicU64,
-    noise_bytes: AtomicU64,
-    rejected: [AtomicU64; Reject::ALL.len()],
-    send_errors: AtomicU64,
-    send_dropped: AtomicU64,
-    peers_refused: AtomicU64,
-}
-
-impl LinkStats {
-    /// A frame received whole (`v1`: a MAVLink 1 frame).
-    pub fn frame_in(&self, v1: bool) {
-        self.frames_in.fetch_add(1, Ordering::Relaxed);
-        if v1 {
-            self.frames_in_v1.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-    /// `n` frames received whole, `v1` of them MAVLink 1.
-    pub fn frames_in(&self, n: u64, v1: u64) {
-        if n > 0 {
-            self.frames_in.fetch_add(n, Ordering::Relaxed);
-        }
-        if v1 > 0 {
-            self.frames_in_v1.fetch_add(v1, Ordering::Relaxed);
-        }
-    }
-    pub fn bytes_in(&self, n: usize) {
-        self.bytes_in.fetch_add(n as u64, Ordering::Relaxed);
-    }
-    pub fn frame_out(&self, bytes: usize) {
-        self.frames_out.fetch_add(1, Ordering::Relaxed);
-        self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
-    }
-    /// `n` frames sent, `bytes` in all.
-    pub fn frames_out(&self, n: u64, bytes: usize) {
-        if n > 0 {
-            self.frames_out.fetch_add(n, Ordering::Relaxed);
-            self.bytes_out.fetch_add(bytes as u64, Ordering::Relaxed);
-        }
-    }
-    pub fn noise(&self, bytes: u64) {
-        self.noise_bytes.fetch_add(bytes, Ordering::Relaxed);
-    }
-    pub fn rejected(&self, reason: Reject) {
-        self.rejected[reason.index()].fetch_add(1, Ordering::Relaxed);
-    }
-    /// A send that the operating system refused (peer gone, no route).
-    pub fn send_error(&self) {
-        self.send_errors.fetch_add(1, Ordering::Relaxed);
-    }
-    /// A frame not sent because a peer's queue was full (slow client).
-    pub fn send_dropped(&self) {
-        self.send_dropped.fetch_add(1, Ordering::Relaxed);
-    }
-
-    /// A UDP sender refused because the peer table is full; true for the
-    /// first refusal (log it once).
-    pub fn peer_refused(&self) -> bool {
-        self.peers_refused.fetch_add(1, Ordering::Relaxed) == 0
-    }
-
-    pub fn snapshot(&self) -> LinkCounts {
-        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        LinkCounts {
-            frames_in: get(&self.frames_in),
-            frames_in_v1: get(&self.frames_in_v1),
-            frames_out: get(&self.frames_out),
-            bytes_in: get(&self.bytes_in),
-            bytes_out: get(&self.bytes_out),
-            noise_bytes: get(&self.noise_bytes),
-            rejected: std::array::from_fn(|i| get(&self.rejected[i])),
-            send_errors: get(&self.send_errors),
-            send_dropped: get(&self.send_dropped),
-            peers_refused: get(&self.peers_refused),
-        }
-    }
-}
-
-/// A snapshot of [`LinkStats`].
+/// The counters of a transport.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounts {
     pub frames_in: u64,
@@ -217,13 +128,16 @@ impl RejectReporter {
 mod tests {
     use super::*;
 
+    fn reject(c: &mut LinkCounts, reason: Reject) {
+        c.rejected[reason.index()] += 1;
+    }
+
     #[test]
     fn counts_by_reason_and_summary() {
-        let s = LinkStats::default();
-        s.rejected(Reject::BadCrc);
-        s.rejected(Reject::BadCrc);
-        s.rejected(Reject::Truncated);
-        let c = s.snapshot();
+        let mut c = LinkCounts::default();
+        reject(&mut c, Reject::BadCrc);
+        reject(&mut c, Reject::BadCrc);
+        reject(&mut c, Reject::Truncated);
         assert_eq!(c.rejected(Reject::BadCrc), 2);
         assert_eq!(c.rejected_total(), 3);
         assert_eq!(c.rejected_summary(), "crc 2 cut 1");
@@ -234,33 +148,30 @@ mod tests {
 
     #[test]
     fn reporter_speaks_on_news_at_most_once_per_interval() {
-        let s = LinkStats::default();
+        let mut c = LinkCounts::default();
         let mut r = RejectReporter::new(5.0);
-        assert_eq!(r.poll(0.0, &s.snapshot()), None, "nothing rejected yet");
-        s.rejected(Reject::BadCrc);
+        assert_eq!(r.poll(0.0, &c), None, "nothing rejected yet");
+        reject(&mut c, Reject::BadCrc);
+        assert_eq!(r.poll(1.0, &c).as_deref(), Some("Link rejected 1: crc 1"));
+        reject(&mut c, Reject::UnknownMessage);
+        assert_eq!(r.poll(3.0, &c), None, "too soon");
         assert_eq!(
-            r.poll(1.0, &s.snapshot()).as_deref(),
-            Some("Link rejected 1: crc 1")
-        );
-        s.rejected(Reject::UnknownMessage);
-        assert_eq!(r.poll(3.0, &s.snapshot()), None, "too soon");
-        assert_eq!(
-            r.poll(6.0, &s.snapshot()).as_deref(),
+            r.poll(6.0, &c).as_deref(),
             Some("Link rejected 2: crc 1 id 1")
         );
-        assert_eq!(r.poll(20.0, &s.snapshot()), None, "no news");
+        assert_eq!(r.poll(20.0, &c), None, "no news");
     }
 
     #[test]
     fn report_fits_a_statustext() {
-        let s = LinkStats::default();
+        let mut c = LinkCounts::default();
         for r in Reject::ALL {
             for _ in 0..3 {
-                s.rejected(r);
+                reject(&mut c, r);
             }
         }
-        s.rejected[0].store(123_456_789, Ordering::Relaxed);
-        let text = RejectReporter::new(1.0).poll(0.0, &s.snapshot()).unwrap();
+        c.rejected[0] = 123_456_789;
+        let text = RejectReporter::new(1.0).poll(0.0, &c).unwrap();
         assert!(text.len() <= 50, "{text}");
         let total = 123_456_789 + 3 * (Reject::ALL.len() - 1);
         assert!(

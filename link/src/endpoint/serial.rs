@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use tokio::task::JoinHandle;
 
-use super::stream::{open_stream, serve_stream};
+use super::stream;
 use super::{PeerAddr, SerialConfig, TaskContext};
 
 /// Keeps a serial port open: a radio that is unplugged is retried every
@@ -18,15 +18,10 @@ async fn keep_open(port: SerialConfig, cx: TaskContext) {
     let mut warned = false;
     loop {
         match tokio_serial::new(&port.path, port.baud).open_native_async() {
-            Ok(stream) => {
+            Ok(port_stream) => {
                 warned = false;
-                let Some((id, queue)) = open_stream(&cx, PeerAddr::Serial(cx.transport)).await
-                else {
-                    return;
-                };
-                let (rd, wr) = tokio::io::split(stream);
-                serve_stream(rd, wr, queue, id, cx.clone()).await;
-                if cx.events.is_closed() {
+                let (rd, wr) = tokio::io::split(port_stream);
+                if !stream::serve(rd, wr, PeerAddr::Serial(cx.transport), &cx).await {
                     return;
                 }
                 tracing::warn!(path = %port.path, "link: serial port closed; reopening");

@@ -7,7 +7,7 @@ use std::time::Duration;
 use tokio::net::{TcpListener, TcpStream};
 use tokio::task::{JoinHandle, JoinSet};
 
-use super::stream::{open_stream, serve_stream};
+use super::stream;
 use super::{LinkError, PeerAddr, TaskContext};
 
 /// Kernel send buffer of a TCP link (Linux doubles it). The default grows
@@ -39,13 +39,13 @@ async fn accept(listener: TcpListener, cx: TaskContext) {
     loop {
         tokio::select! {
             accepted = listener.accept() => match accepted {
-                Ok((stream, addr)) => {
-                    tune(&stream);
-                    let Some((id, queue)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
-                        return;
-                    };
-                    let (rd, wr) = stream.into_split();
-                    clients.spawn(serve_stream(rd, wr, queue, id, cx.clone()));
+                Ok((conn, addr)) => {
+                    tune(&conn);
+                    let cx = cx.clone();
+                    clients.spawn(async move {
+                        let (rd, wr) = conn.into_split();
+                        stream::serve(rd, wr, PeerAddr::Tcp(addr), &cx).await
+                    });
                 }
                 Err(e) => {
                     // Out of file descriptors, mostly: wait and go on.
@@ -53,7 +53,11 @@ async fn accept(listener: TcpListener, cx: TaskContext) {
                     tokio::time::sleep(Duration::from_millis(100)).await;
                 }
             },
-            Some(_) = clients.join_next(), if !clients.is_empty() => {}
+            Some(served) = clients.join_next(), if !clients.is_empty() => {
+                if matches!(served, Ok(false)) {
+                    return; // the endpoint is gone
+                }
+            }
         }
     }
 }
@@ -68,15 +72,11 @@ async fn keep_connected(addr: SocketAddr, cx: TaskContext) {
     let mut warned = false;
     loop {
         match TcpStream::connect(addr).await {
-            Ok(stream) => {
+            Ok(conn) => {
                 warned = false;
-                tune(&stream);
-                let Some((id, queue)) = open_stream(&cx, PeerAddr::Tcp(addr)).await else {
-                    return;
-                };
-                let (rd, wr) = stream.into_split();
-                serve_stream(rd, wr, queue, id, cx.clone()).await;
-                if cx.events.is_closed() {
+                tune(&conn);
+                let (rd, wr) = conn.into_split();
+                if !stream::serve(rd, wr, PeerAddr::Tcp(addr), &cx).await {
                     return;
                 }
             }

@@ -1,12 +1,14 @@
 //! Endpoint tests over loopback sockets and a pseudo-terminal.
 
 use super::*;
+use crate::dialect::MavlinkVersion;
 use crate::dialect::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, SYSTEM_TIME_DATA,
 };
-use crate::frame::Reject;
+use crate::frame::{FrameDecoder, Reject, UnknownIds};
 use crate::tlog::read_tlog;
 use std::net::{Ipv4Addr, SocketAddrV4};
+use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::time::timeout;

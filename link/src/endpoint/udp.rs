@@ -1,19 +1,17 @@
-//! The UDP driver: a socket's receive task, and its sends a batch per
-//! system call.
+//! The UDP driver: a socket's receive task, reading a batch of datagrams
+//! per system call and handing them to the endpoint as they came.
 
 use std::io;
 use std::net::SocketAddr;
+use std::ops::Range;
 use std::time::{Duration, Instant};
 
 use tokio::io::Interest;
 use tokio::net::UdpSocket;
 use tokio::task::JoinHandle;
 
-use super::{Event, LinkError, TaskContext, UdpPeers};
-use crate::dialect::MavlinkVersion;
-use crate::frame::RawFrame;
-use crate::stats::LinkStats;
-use crate::udp_batch;
+use super::{Event, LinkError, TaskContext};
+use crate::udp_batch::{self, RecvBatch};
 
 /// Kernel receive buffer asked for each UDP socket (a cap, not an
 /// allocation: the kernel charges only the datagrams waiting). A router
@@ -25,13 +23,40 @@ const UDP_RECV_BUFFER: usize = 4 << 20;
 /// Datagrams read per system call.
 pub(super) const UDP_RECV_BATCH: usize = 32;
 
-/// A UDP transport: the socket's sending handle, its peers, and the
-/// datagrams waiting to go out in one batch.
-pub(super) struct UdpTransport {
-    pub(super) index: usize,
-    pub(super) socket: std::net::UdpSocket,
-    pub(super) peers: UdpPeers,
-    pub(super) outbox: Vec<(SocketAddr, RawFrame)>,
+/// The datagrams of one read, with their senders, in arrival order: their
+/// bytes end to end in one buffer.
+pub(super) struct Datagrams {
+    bytes: Vec<u8>,
+    datagrams: std::vec::IntoIter<(SocketAddr, Range<usize>)>,
+}
+
+impl Datagrams {
+    /// A copy of what `batch` holds (a sender of an address family other
+    /// than IPv4 and IPv6, which an IP socket never hears, is left out).
+    fn copy(batch: &RecvBatch) -> Self {
+        let mut bytes = Vec::with_capacity(batch.iter().map(|(b, _)| b.len()).sum());
+        let mut datagrams = Vec::with_capacity(batch.len());
+        for (b, addr) in batch.iter() {
+            let Some(addr) = addr else { continue };
+            let start = bytes.len();
+            bytes.extend_from_slice(b);
+            datagrams.push((addr, start..bytes.len()));
+        }
+        Self {
+            bytes,
+            datagrams: datagrams.into_iter(),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.datagrams.len() == 0
+    }
+
+    /// The next datagram and its sender.
+    pub(super) fn next(&mut self) -> Option<(SocketAddr, &[u8])> {
+        let (addr, range) = self.datagrams.next()?;
+        Some((addr, &self.bytes[range]))
+    }
 }
 
 /// Binds a socket at `addr` and starts its receive task; the sending
@@ -64,37 +89,12 @@ pub(super) fn open(
     Ok((sending, local, task))
 }
 
-/// Sends what waits in a UDP transport's outbox, a batch per system call,
-/// counting each datagram as the single sends would.
-pub(super) fn flush_outbox(
-    socket: &std::net::UdpSocket,
-    outbox: &mut Vec<(SocketAddr, RawFrame)>,
-    stats: &LinkStats,
-) {
-    if outbox.is_empty() {
-        return;
-    }
-    let (mut frames, mut bytes) = (0, 0);
-    udp_batch::send(socket, outbox, |_, result| match result {
-        Ok(n) => {
-            frames += 1;
-            bytes += n;
-        }
-        Err(e) if e.kind() == io::ErrorKind::WouldBlock => stats.send_dropped(),
-        Err(_) => stats.send_error(),
-    });
-    stats.frames_out(frames, bytes);
-    outbox.clear();
-}
-
-/// One datagram is one unit: a frame never spans two datagrams. A wake-up
-/// reads what the kernel holds, a batch of datagrams per system call (a
-/// router under load then pays one reactor round and a few calls per
-/// burst, not a call per datagram). `reading` is a handle of the same
+/// A wake-up reads what the kernel holds, a batch of datagrams per system
+/// call (a router under load then pays one reactor round and a few calls
+/// per burst, not a call per datagram). `reading` is a handle of the same
 /// socket as `socket`, whose readiness the reactor tracks.
 async fn receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskContext) {
-    let mut batch = udp_batch::RecvBatch::new(UDP_RECV_BATCH);
-    let mut decoder = cx.decoder();
+    let mut batch = RecvBatch::new(UDP_RECV_BATCH);
     loop {
         let read = match socket.readable().await {
             Ok(()) => socket.try_io(Interest::READABLE, || udp_batch::recv(&reading, &mut batch)),
@@ -103,39 +103,17 @@ async fn receive(socket: UdpSocket, reading: std::net::UdpSocket, cx: TaskContex
         match read {
             Ok(_) => {
                 let at = Instant::now();
-                let mut frames = Vec::with_capacity(batch.len());
-                let (mut bytes_in, mut v1_in) = (0, 0);
-                let skipped_before = decoder.skipped_bytes();
-                for (bytes, addr) in batch.iter() {
-                    bytes_in += bytes.len();
-                    let Some(addr) = addr else { continue };
-                    decoder.push(bytes);
-                    decoder.finish();
-                    while let Some(result) = decoder.next_frame() {
-                        match result {
-                            Ok(frame) => {
-                                v1_in += u64::from(frame.version() == MavlinkVersion::V1);
-                                frames.push((addr, frame));
-                            }
-                            Err(rejected) => {
-                                cx.stats.rejected(rejected.reason);
-                                tracing::debug!(?rejected, %addr, "link: frame rejected");
-                            }
-                        }
-                    }
+                let datagrams = Datagrams::copy(&batch);
+                if datagrams.is_empty() {
+                    continue;
                 }
-                cx.stats.bytes_in(bytes_in);
-                cx.stats.frames_in(frames.len() as u64, v1_in);
-                cx.stats.noise(decoder.skipped_bytes() - skipped_before);
-                if !frames.is_empty() {
-                    let event = Event::UdpFrames {
-                        transport: cx.transport,
-                        at,
-                        frames,
-                    };
-                    if !cx.send(event).await {
-                        return;
-                    }
+                let event = Event::Datagrams {
+                    transport: cx.transport,
+                    at,
+                    datagrams,
+                };
+                if !cx.send(event).await {
+                    return;
                 }
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
