@@ -68,10 +68,7 @@ struct StreamLink {
     id: LinkId,
     transport: usize,
     addr: PeerAddr,
-    /// The sequence number of the next frame we build for it.
-    seq: u8,
-    /// Its last frame was MAVLink 1.
-    v1: bool,
+    framing: Framing,
     decoder: FrameDecoder,
     /// When bytes last came.
     last_read: Option<Instant>,
@@ -256,8 +253,7 @@ impl State {
             id,
             transport,
             addr,
-            seq: 0,
-            v1: false,
+            framing: Framing::default(),
             decoder: FrameDecoder::with_unknown_ids(self.unknown_ids),
             last_read: None,
             queue: queue.clone(),
@@ -331,7 +327,7 @@ impl State {
                 let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else {
                     return;
                 };
-                s.v1 = v1;
+                s.framing.v1 = v1;
                 (id, s.transport, s.addr)
             }
         };
@@ -476,30 +472,18 @@ impl State {
         for u in &mut self.udp {
             u.peers.expire(now);
             for p in u.peers.peers.iter_mut().filter(|p| to(p.id)) {
-                let Some(mut out) = for_peer(frame, p.v1) else {
-                    continue;
-                };
-                if own {
-                    out.set_sequence(p.seq);
-                    p.seq = p.seq.wrapping_add(1);
+                let sign = signing.as_deref_mut().map(|s| (s, p.id as u8, utc));
+                if let Some(out) = p.framing.frame(frame, own, sign) {
+                    u.outbox.push((p.addr, out));
                 }
-                if let Some(s) = signing.as_deref_mut() {
-                    s.sign(&mut out, p.id as u8, utc);
-                }
-                u.outbox.push((p.addr, out));
             }
         }
         for s in self.streams.iter_mut().filter(|s| to(s.id)) {
-            let Some(mut out) = for_peer(frame, s.v1) else {
+            let link_id = stream_link_id(s.id, heartbeat);
+            let sign = signing.as_deref_mut().map(|sg| (sg, link_id, utc));
+            let Some(out) = s.framing.frame(frame, own, sign) else {
                 continue;
             };
-            if own {
-                out.set_sequence(s.seq);
-                s.seq = s.seq.wrapping_add(1);
-            }
-            if let Some(sg) = signing.as_deref_mut() {
-                sg.sign(&mut out, stream_link_id(s.id, heartbeat), utc);
-            }
             let len = out.bytes().len() as u64;
             let c = &mut self.counts[s.transport];
             if lock(&s.queue).push(out, heartbeat) {
@@ -537,12 +521,43 @@ fn stream_link_id(link: LinkId, heartbeat: bool) -> u8 {
     ((link as u8) << 1) | u8::from(heartbeat)
 }
 
-/// The frame as a peer gets it: MAVLink 1 for a MAVLink 1 peer (nothing
-/// when MAVLink 1 cannot carry it).
-fn for_peer(frame: &RawFrame, v1: bool) -> Option<RawFrame> {
-    if v1 {
-        frame.to_v1()
-    } else {
-        Some(frame.clone())
+/// What is a link's own in what we send it: the MAVLink version its peer
+/// speaks (that of its last frame: a MAVLink 1 peer is answered in
+/// MAVLink 1, as ArduPilot does) and the sequence number of our next
+/// frame.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Framing {
+    pub(crate) v1: bool,
+    seq: u8,
+}
+
+impl Framing {
+    pub(crate) fn new(v1: bool) -> Self {
+        Self { v1, seq: 0 }
+    }
+
+    /// `frame` as the link gets it: in its version (nothing when MAVLink 1
+    /// cannot carry it) and, when it is our `own`, with the link's next
+    /// sequence number and signed as `sign` says (our signing, the link id
+    /// to sign as, the time).
+    fn frame(
+        &mut self,
+        frame: &RawFrame,
+        own: bool,
+        sign: Option<(&mut Signing, u8, u64)>,
+    ) -> Option<RawFrame> {
+        let mut out = if self.v1 {
+            frame.to_v1()?
+        } else {
+            frame.clone()
+        };
+        if own {
+            out.set_sequence(self.seq);
+            self.seq = self.seq.wrapping_add(1);
+        }
+        if let Some((signing, link_id, utc)) = sign {
+            signing.sign(&mut out, link_id, utc);
+        }
+        Some(out)
     }
 }

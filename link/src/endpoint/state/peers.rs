@@ -3,6 +3,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
+use super::Framing;
 use crate::LinkId;
 
 /// How long a learned UDP peer must have been silent before a newcomer may
@@ -15,10 +16,7 @@ pub(crate) struct UdpPeer {
     pub(crate) addr: SocketAddr,
     pub(crate) configured: bool,
     last_heard: Option<Instant>,
-    /// The sequence number of the next frame we build for it.
-    pub(crate) seq: u8,
-    /// Its last frame was MAVLink 1.
-    pub(crate) v1: bool,
+    pub(crate) framing: Framing,
 }
 
 /// The UDP peers of one socket: configured destinations (kept forever) and
@@ -56,8 +54,7 @@ impl UdpPeers {
             addr,
             configured: true,
             last_heard: None,
-            seq: 0,
-            v1: false,
+            framing: Framing::default(),
         });
     }
 
@@ -71,7 +68,7 @@ impl UdpPeers {
     ) -> Heard {
         if let Some(p) = self.peers.iter_mut().find(|p| p.addr == addr) {
             p.last_heard = Some(now);
-            p.v1 = v1;
+            p.framing.v1 = v1;
             return Heard::Known(p.id);
         }
         self.expire(now);
@@ -101,8 +98,7 @@ impl UdpPeers {
             addr,
             configured: false,
             last_heard: Some(now),
-            seq: 0,
-            v1,
+            framing: Framing::new(v1),
         });
         Heard::New(id)
     }
