@@ -561,3 +561,6 @@ impl Framing {
         Some(out)
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -13,17 +13,17 @@ use tokio::io::{AsyncRead, AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::time::timeout;
 
-const BOAT: Addr = Addr::new(7, 1);
-const GCS: Addr = Addr::new(255, 190);
+pub(super) const BOAT: Addr = Addr::new(7, 1);
+pub(super) const GCS: Addr = Addr::new(255, 190);
 /// Upper bound for anything to happen on loopback; tests never wait it out
 /// unless they fail.
 const PATIENCE: Duration = Duration::from_secs(5);
 
-fn local(port: u16) -> SocketAddr {
+pub(super) fn local(port: u16) -> SocketAddr {
     SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, port))
 }
 
-fn heartbeat() -> MavMessage {
+pub(super) fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,
         mavtype: MavType::MAV_TYPE_GCS,
@@ -34,7 +34,7 @@ fn heartbeat() -> MavMessage {
     })
 }
 
-fn time_msg(ms: u32) -> MavMessage {
+pub(super) fn time_msg(ms: u32) -> MavMessage {
     MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
         time_unix_usec: 0,
         time_boot_ms: ms,

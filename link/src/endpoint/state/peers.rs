@@ -135,11 +135,7 @@ impl UdpPeers {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::net::{Ipv4Addr, SocketAddrV4};
-
-    fn local(port: u16) -> SocketAddr {
-        SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, port))
-    }
+    use crate::endpoint::tests::local;
 
     #[test]
     fn learned_udp_peers_expire_configured_ones_stay() {
