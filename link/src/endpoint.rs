@@ -23,15 +23,15 @@
 //!
 //! Its shape is quinn's: what the endpoint knows and decides (peers and
 //! their ageing, queues, sequence numbers and versions, signing, routes,
-//! counters) is a sans-IO state ([`state`]) with the time as an argument,
-//! and tokio tasks, a file per transport ([`udp`], [`tcp`], [`serial`];
-//! [`stream`] for TCP and serial alike), only move bytes between the
+//! counters) is a sans-IO state (`state.rs`) with the time as an argument,
+//! and tokio tasks, a file per transport (`udp.rs`, `tcp.rs`, `serial.rs`;
+//! `stream.rs` for TCP and serial alike), only move bytes between the
 //! sockets and it. The [`Endpoint`] holds the state and drives it: the
-//! owner calls `send` and `try_recv` from its own loop, and the endpoint
-//! hands the state what the tasks read, reads the clocks, sends what the
-//! state has for UDP and writes the tlog. A stream link's writer empties
-//! that link's queue in the state on its own.
-//! Dropping the endpoint stops its tasks and closes its sockets.
+//! owner calls `send` and `try_recv` from its own loop, without locks, and
+//! the endpoint hands the state what the tasks read, reads the clocks,
+//! sends what the state has for UDP and writes the tlog. A stream link's
+//! writer empties that link's queue in the state on its own. Dropping the
+//! endpoint stops its tasks and closes its sockets.
 //!
 //! UDP moves in batches ([`crate::udp_batch`]): a receive task reads what
 //! its socket holds, many datagrams per system call, and passes them to
