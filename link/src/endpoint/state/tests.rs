@@ -507,3 +507,28 @@ fn a_lossy_link_delivers_what_survives_in_order_and_counts_the_rest() {
     );
     assert_eq!(boat.counts()[0].frames_out, u64::from(n));
 }
+
+/// The state's code (its tests aside) names no clock, socket, file or
+/// runtime: time and bytes come in as arguments.
+#[test]
+fn the_state_reads_no_clock_and_opens_no_socket() {
+    let files = [
+        ("state.rs", include_str!("../state.rs")),
+        ("state/peers.rs", include_str!("peers.rs")),
+        ("state/queue.rs", include_str!("queue.rs")),
+    ];
+    for (name, text) in files {
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for word in [
+            "Instant::now",
+            "SystemTime",
+            "wall_clock",
+            "tokio",
+            "std::net::UdpSocket",
+            "TcpStream",
+            "std::fs",
+        ] {
+            assert!(!code.contains(word), "{name} names {word}");
+        }
+    }
+}
