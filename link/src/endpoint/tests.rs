@@ -1,26 +1,29 @@
 //! Endpoint tests over loopback sockets and a pseudo-terminal.
 
 use super::*;
+use crate::dialect::MavlinkVersion;
 use crate::dialect::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, SYSTEM_TIME_DATA,
 };
-use crate::frame::Reject;
+use crate::frame::{FrameDecoder, Reject, UnknownIds};
 use crate::tlog::read_tlog;
 use std::net::{Ipv4Addr, SocketAddrV4};
-use tokio::net::TcpStream;
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::time::timeout;
 
-const BOAT: Addr = Addr::new(7, 1);
-const GCS: Addr = Addr::new(255, 190);
+pub(super) const BOAT: Addr = Addr::new(7, 1);
+pub(super) const GCS: Addr = Addr::new(255, 190);
 /// Upper bound for anything to happen on loopback; tests never wait it out
 /// unless they fail.
 const PATIENCE: Duration = Duration::from_secs(5);
 
-fn local(port: u16) -> SocketAddr {
+pub(super) fn local(port: u16) -> SocketAddr {
     SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, port))
 }
 
-fn heartbeat() -> MavMessage {
+pub(super) fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,
         mavtype: MavType::MAV_TYPE_GCS,
@@ -31,7 +34,7 @@ fn heartbeat() -> MavMessage {
     })
 }
 
-fn time_msg(ms: u32) -> MavMessage {
+pub(super) fn time_msg(ms: u32) -> MavMessage {
     MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
         time_unix_usec: 0,
         time_boot_ms: ms,
@@ -178,58 +181,6 @@ async fn udp_peer_is_answered_at_its_reply_address_with_its_own_sequence() {
     );
     assert_eq!(udp_frame(&client).await.0.msg, time_msg(6));
     assert_eq!(ep.counts().frames_in, 1);
-}
-
-#[test]
-fn learned_udp_peers_expire_configured_ones_stay() {
-    let t0 = Instant::now();
-    let mut peers = UdpPeers::new(Duration::from_secs(10), 8);
-    peers.add_configured(1, local(14550));
-    assert_eq!(peers.heard(local(40000), t0, false, || 2), Heard::New(2));
-    assert_eq!(peers.heard(local(40000), t0, false, || 99), Heard::Known(2));
-    assert!(peers.any_fresh(t0 + Duration::from_secs(9)));
-    peers.expire(t0 + Duration::from_secs(9));
-    assert_eq!(peers.peers.len(), 2);
-    assert!(!peers.any_fresh(t0 + Duration::from_secs(11)));
-    peers.expire(t0 + Duration::from_secs(11));
-    let left: Vec<_> = peers.peers.iter().map(|p| p.addr).collect();
-    assert_eq!(left, vec![local(14550)]);
-    // Hearing a configured destination makes it a client while it speaks.
-    peers.heard(local(14550), t0 + Duration::from_secs(12), false, || 3);
-    assert!(peers.any_fresh(t0 + Duration::from_secs(13)));
-}
-
-#[test]
-fn a_full_peer_table_refuses_newcomers_while_its_peers_speak() {
-    let t0 = Instant::now();
-    let mut peers = UdpPeers::new(Duration::from_secs(10), 2);
-    let mut next = 10;
-    let mut id = || {
-        next += 1;
-        next
-    };
-    assert!(matches!(
-        peers.heard(local(1), t0, false, &mut id),
-        Heard::New(_)
-    ));
-    assert!(matches!(
-        peers.heard(local(2), t0, false, &mut id),
-        Heard::New(_)
-    ));
-    assert_eq!(peers.heard(local(3), t0, false, &mut id), Heard::Refused);
-    // One keeps speaking, the other falls silent: after two seconds a
-    // newcomer takes the silent one's place, never the speaking one's.
-    let t1 = t0 + Duration::from_millis(2500);
-    peers.heard(local(1), t1, false, &mut id);
-    assert!(matches!(
-        peers.heard(local(3), t1, false, &mut id),
-        Heard::New(_)
-    ));
-    let addrs: Vec<u16> = peers.peers.iter().map(|p| p.addr.port()).collect();
-    assert!(
-        addrs.contains(&1) && addrs.contains(&3) && !addrs.contains(&2),
-        "{addrs:?}"
-    );
 }
 
 #[tokio::test]
