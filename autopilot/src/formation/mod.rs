@@ -6,6 +6,7 @@
 //!
 //! - [`geometry`]: offsets (NED or turning with the leader), slots, a
 //!   leader's motion carried forward by its age.
+//! - [`fillet`]: the virtual leader's path, legs joined by tangent arcs.
 //! - [`field`]: the seed's potential field (eq. 7.1-7.14) with the
 //!   clustering of algorithm 1.
 //! - [`law`]: echelon, duckling and potential field as one velocity law.
@@ -18,6 +19,7 @@
 //! The FOLLOW mode ([`crate::modes::follow`]) drives a boat with it.
 
 pub mod field;
+pub mod fillet;
 pub mod geometry;
 pub mod law;
 pub mod messages;

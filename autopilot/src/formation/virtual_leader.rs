@@ -1,22 +1,22 @@
-//! The virtual leader of the seed's algorithm 2: a point that moves along
-//! the mission's waypoints by LOS and switches to the next waypoint only
-//! when the formation is in place ("formation is ok"), otherwise it stops
-//! at the waypoint and waits. Sans-IO like everything else: the coordinator
-//! (or a test) feeds it the boats' [`FormationStatus`] with the time, steps
-//! it, and broadcasts the [`VirtualLeaderState`] it returns.
+//! The virtual leader of the seed's algorithm 2: a point that sails the
+//! mission's path for the formation, which keeps its slots around it. Sans-IO
+//! like everything else: the coordinator (or a test) feeds it the boats'
+//! [`FormationStatus`] with the time, steps it, and broadcasts the
+//! [`VirtualLeaderState`] it returns.
 //!
-//! The point moves like a boat would, so that the slots around it move
-//! smoothly: its course turns towards the LOS course at a limited rate
-//! (never tighter than `min_radius_m`), its speed changes at a limited
-//! acceleration, and it slows down
-//! - before and through a turn, so that the outermost slot needs no more
-//!   than the boats' top speed ([`super::speed::leader_speed_limit`]);
-//! - while a boat lags far behind its slot, or says it is at its speed limit;
-//! - to stop at the next waypoint while the formation is not in place;
-//!
-//! and its turn rate is limited so that, whatever the path asks, the
-//! outermost slot never needs more than the boats' top speed and the
-//! innermost keeps steerage way.
+//! It sails a [`FilletPath`]: the waypoints joined by tangent arcs, so that
+//! its course and turn rate are those of a path the boats can follow, and
+//! every boat's slot, carried with it, traces the same path translated
+//! (slots fixed in the plane) or a parallel one (slots turning with it). It
+//! waits for the formation only at the start (algorithm 2's "formation is
+//! ok") and after an operator's stop, never at a waypoint: a waypoint is
+//! passed in the middle of its fillet. Its speed changes at a limited
+//! acceleration, and it slows
+//! - for arcs tighter than the boats turn at cruise speed (`min_radius_m`),
+//!   and, with slots that turn with it, so that the outermost slot needs no
+//!   more than the boats' top speed ([`super::speed::leader_speed_limit`]);
+//! - while a boat lags behind its slot, or says it is at its speed limit;
+//! - to stop at the end of the path.
 //!
 //! A boat whose status has not been heard for `status_timeout_s` is left
 //! out of "in place" (a boat in blackout must not stop the survey).
@@ -27,9 +27,9 @@ use mission::geo::{LocalFrame, Ned};
 use nalgebra::Vector2;
 
 use crate::control::angle;
-use crate::guidance::los;
 
-use super::geometry::{LeaderMotion, Offset};
+use super::fillet::{ArcAhead, FilletPath};
+use super::geometry::{LeaderMotion, Offset, OffsetFrame};
 use super::messages::{status_flags, FormationStatus, LeaderPhase, VirtualLeaderState};
 use super::speed;
 
@@ -41,26 +41,15 @@ pub struct VlConfig {
     pub cruise_m_s: f64,
     /// Largest change of speed, m/s^2.
     pub accel_m_s2: f64,
-    /// LOS lookahead on its path, m.
-    pub lookahead_m: f64,
-    /// Tightest turn, m.
+    /// The tightest turn the boats sail at cruise speed, m: on tighter arcs
+    /// the leader slows to keep the turn rate of this one.
     pub min_radius_m: f64,
-    /// Gain from course error to turn rate, 1/s.
-    pub course_gain: f64,
-    /// The turn rate follows the gain's demand with this lag, s (with the
-    /// LOS lookahead `Delta`, stable for a lag under `Delta / v`).
-    pub turn_lag_s: f64,
-    /// Largest change of turn rate, rad/s^2: a slot `d` m out changes
-    /// speed by at most `d` times this per second.
-    pub turn_accel_rad_s2: f64,
+    /// Fillets at waypoints are no larger than this, m.
+    pub max_fillet_radius_m: f64,
     /// The most any boat can give, m/s.
     pub boat_speed_max_m_s: f64,
-    /// Below this a boat steers poorly (the seed's sec. 2.1.3), m/s: the
-    /// leader turns no tighter than keeps the inner slot above it (or
-    /// above half its own speed, when slower).
+    /// Below this a boat steers poorly (the seed's sec. 2.1.3), m/s.
     pub boat_speed_min_m_s: f64,
-    /// Waypoint acceptance radius, m.
-    pub acceptance_m: f64,
     /// In place: every boat heard within `status_timeout_s` is within this
     /// of its slot, m.
     pub ok_error_m: f64,
@@ -77,20 +66,17 @@ pub struct VlConfig {
 
 impl VlConfig {
     /// A leader at `cruise` m/s for `slots`, with the limits of the seed's
-    /// boat (top speed 1.7 m/s, a little under its 1.84 m/s at full thrust).
+    /// boat (top speed 1.7 m/s, a little under its 1.84 m/s at full thrust;
+    /// a 5 m turn at 1.5 m/s).
     pub fn new(formation_id: u8, cruise_m_s: f64, slots: Vec<Offset>) -> Self {
         Self {
             formation_id,
             cruise_m_s,
             accel_m_s2: 0.05,
-            lookahead_m: 12.0,
-            min_radius_m: 8.0,
-            course_gain: 0.3,
-            turn_lag_s: 1.0,
-            turn_accel_rad_s2: 0.006,
+            min_radius_m: 5.0,
+            max_fillet_radius_m: 15.0,
             boat_speed_max_m_s: 1.7,
             boat_speed_min_m_s: 0.5,
-            acceptance_m: 2.0,
             ok_error_m: 3.0,
             status_timeout_s: 3.0,
             slow_error_m: 2.0,
@@ -99,10 +85,24 @@ impl VlConfig {
             slots,
         }
     }
+
+    /// How far outside a turn the outermost slot that turns with the leader
+    /// lies, m (slots fixed in the plane trace the leader's own radius).
+    fn outermost_turning(&self, starboard: bool) -> f64 {
+        let turning = self
+            .slots
+            .iter()
+            .filter(|o| o.frame == OffsetFrame::Heading)
+            .map(|o| o.lateral());
+        speed::outermost(turning, starboard)
+    }
 }
 
-/// Turns are slowed for as if they were this much tighter than planned.
-const TURN_HEADROOM: f64 = 0.8;
+/// Arcs are sailed at the turn rate of one this much wider than the
+/// tightest, so that the boats have room to correct.
+const TURN_HEADROOM: f64 = 0.95;
+/// The end of the path is reached within this, m.
+const END_M: f64 = 0.02;
 
 /// The virtual leader.
 #[derive(Debug, Clone)]
@@ -110,15 +110,13 @@ pub struct VirtualLeader {
     pub cfg: VlConfig,
     frame: LocalFrame,
     wps: Vec<Vector2<f64>>,
-    /// The waypoint it is heading for (`wps[seg - 1] -> wps[seg]`).
-    seg: usize,
-    pos: Vector2<f64>,
-    course: f64,
+    path: FilletPath,
+    /// Arc length sailed, m.
+    s: f64,
     speed: f64,
-    turn_rate: f64,
     phase: LeaderPhase,
-    /// Holding at the start or at a reached waypoint until the formation is
-    /// in place.
+    /// Holding at the start, or after a stop, until the formation is in
+    /// place.
     hold: bool,
     /// It has left its first waypoint.
     started: bool,
@@ -154,16 +152,14 @@ impl VirtualLeader {
         if wps.len() < 2 {
             return Err(VlError::TooFewWaypoints);
         }
-        let d = wps[1] - wps[0];
+        let path = FilletPath::new(&wps, cfg.max_fillet_radius_m.max(1e-3));
         Ok(Self {
             cfg,
             frame,
-            pos: wps[0],
-            course: d.y.atan2(d.x),
             wps,
-            seg: 1,
+            path,
+            s: 0.0,
             speed: 0.0,
-            turn_rate: 0.0,
             phase: LeaderPhase::Waiting,
             hold: true,
             started: false,
@@ -182,22 +178,35 @@ impl VirtualLeader {
         &self.wps
     }
 
+    /// The path it sails.
+    pub fn path(&self) -> &FilletPath {
+        &self.path
+    }
+
+    /// Arc length sailed along its path, m.
+    pub fn sailed_m(&self) -> f64 {
+        self.s
+    }
+
     pub fn phase(&self) -> LeaderPhase {
         self.phase
     }
 
+    /// The waypoint it is heading for (1 until the first corner is passed;
+    /// the last once done).
     pub fn segment(&self) -> usize {
-        self.seg
+        self.path.passed_count(self.s).min(self.wps.len() - 1)
     }
 
     /// Where it is and how it moves now, in its frame.
     pub fn motion(&self) -> LeaderMotion {
+        let p = self.path.at(self.s);
         LeaderMotion {
             t: self.last_t.unwrap_or(self.start_t),
-            pos: self.pos,
-            vel: self.speed * Vector2::new(self.course.cos(), self.course.sin()),
-            course: self.course,
-            turn_rate: self.turn_rate,
+            pos: p.pos,
+            vel: self.speed * Vector2::new(p.course.cos(), p.course.sin()),
+            course: p.course,
+            turn_rate: self.speed * p.curvature,
             accel: Vector2::zeros(),
         }
     }
@@ -207,7 +216,6 @@ impl VirtualLeader {
     /// waits there until the formation is in place again (algorithm 2).
     pub fn stop_here(&mut self) {
         self.speed = 0.0;
-        self.turn_rate = 0.0;
         if self.phase != LeaderPhase::Done {
             self.hold = true;
             self.phase = LeaderPhase::Waiting;
@@ -249,72 +257,43 @@ impl VirtualLeader {
         any
     }
 
-    /// The radius the leader will turn on at waypoint `k`, m (infinite
-    /// for a straight continuation).
-    fn radius_at(&self, k: usize) -> (f64, bool) {
-        if k == 0 || k + 1 >= self.wps.len() {
-            return (f64::INFINITY, true);
+    /// The fastest it may sail an arc: the turn rate of the boats' tightest
+    /// turn at cruise (with headroom), and the outermost turning slot within
+    /// the boats' top speed.
+    fn arc_speed(&self, a: &ArcAhead) -> f64 {
+        let c = &self.cfg;
+        let rate = TURN_HEADROOM * c.cruise_m_s / c.min_radius_m.max(1e-3);
+        let mut v = (rate * a.radius).min(c.cruise_m_s);
+        let out = c.outermost_turning(a.starboard);
+        if out > 0.0 {
+            v = v.min(speed::leader_speed_limit(
+                a.radius,
+                out,
+                c.boat_speed_max_m_s,
+            ));
         }
-        let a = self.wps[k] - self.wps[k - 1];
-        let b = self.wps[k + 1] - self.wps[k];
-        let turn = angle::diff(b.y.atan2(b.x), a.y.atan2(a.x));
-        if turn.abs() < 1e-6 {
-            return (f64::INFINITY, true);
-        }
-        let chord = a.norm().min(b.norm()).min(2.0 * self.cfg.lookahead_m);
-        ((chord / turn.abs()).max(self.cfg.min_radius_m), turn > 0.0)
+        v
     }
 
-    /// The leader speed that keeps every slot within the boats' limit on
-    /// the turn at waypoint `k`.
-    fn turn_speed(&self, k: usize) -> f64 {
-        let (r, starboard) = self.radius_at(k);
-        if !r.is_finite() {
-            return self.cfg.cruise_m_s;
-        }
-        let out = speed::outermost(self.cfg.slots.iter().map(|o| o.lateral()), starboard);
-        // Planned for a turn a fifth tighter than the path's, so that the
-        // turn-rate limit leaves room to correct.
-        speed::leader_speed_limit(TURN_HEADROOM * r, out, self.cfg.boat_speed_max_m_s)
-            .min(self.cfg.cruise_m_s)
-    }
-
-    /// The fastest it may go now: turns ahead (and the one it is in), the
-    /// end of the path, and a waypoint it must stop at.
-    fn allowed_speed(&self, now: f64) -> f64 {
+    /// The fastest it may go from arc length `s` on: the arcs ahead (and
+    /// the one it is on), the end of the path, and the boats' lag.
+    fn allowed_speed(&self, now: f64, s: f64) -> f64 {
         if self.hold {
             return 0.0;
         }
-        let a = self.cfg.accel_m_s2;
-        let mut v = self.cfg.cruise_m_s;
-        // Distance along the path to each waypoint ahead.
-        let mut dist = (self.wps[self.seg] - self.pos).norm();
-        let preview = self.cfg.cruise_m_s * self.cfg.cruise_m_s / (2.0 * a) + 20.0;
-        // The turn just passed still holds while the leader is on it.
-        if self.seg >= 2 {
-            let back = (self.pos - self.wps[self.seg - 1]).norm();
-            if back < self.cfg.lookahead_m {
-                v = v.min(self.turn_speed(self.seg - 1));
-            }
+        let c = &self.cfg;
+        let a = c.accel_m_s2;
+        let preview = c.cruise_m_s * c.cruise_m_s / (2.0 * a) + 20.0;
+        let mut v = c.cruise_m_s;
+        for arc in self.path.arcs_ahead(s, preview) {
+            let va = self.arc_speed(&arc);
+            let ahead = (arc.s0 - s).max(0.0);
+            v = v.min((va * va + 2.0 * a * ahead).sqrt());
         }
-        let ok = self.formation_ok(now);
-        for k in self.seg..self.wps.len() {
-            let vk = if k + 1 == self.wps.len() || (!ok && k == self.seg) {
-                0.0
-            } else {
-                self.turn_speed(k)
-            };
-            v = v.min((vk * vk + 2.0 * a * dist).sqrt());
-            if dist > preview {
-                break;
-            }
-            if k + 1 < self.wps.len() {
-                dist += (self.wps[k + 1] - self.wps[k]).norm();
-            }
-        }
+        let left = (self.path.length() - s).max(0.0);
+        v = v.min((2.0 * a * left).sqrt());
         // Slow for a boat that lags or is at its limit.
         let worst = self.fresh(now).map(|s| s.error_m()).fold(0.0, f64::max);
-        let c = &self.cfg;
         let lag = if worst <= c.slow_error_m {
             1.0
         } else {
@@ -337,110 +316,50 @@ impl VirtualLeader {
         } else {
             (self.limited_scale + 0.05 * dt).min(1.0)
         };
-
-        if self.phase != LeaderPhase::Done {
-            self.switch_waypoints(now);
-        }
-        let target = match self.phase {
-            LeaderPhase::Done => 0.0,
-            _ => self.allowed_speed(now),
-        };
-        let a = self.cfg.accel_m_s2 * dt;
-        self.speed = (self.speed + (target - self.speed).clamp(-a, a)).max(0.0);
-        if self.phase != LeaderPhase::Done {
-            self.phase = if self.speed > 1e-3 || target > 1e-3 {
-                LeaderPhase::Moving
-            } else {
-                LeaderPhase::Waiting
-            };
-        }
-        // LOS on the segment, the course turning at a limited rate.
-        let (from, to) = (self.wps[self.seg - 1], self.wps[self.seg]);
-        let pe = los::path_errors(from, to, self.pos);
-        let los_course = pe.psi_p + (-pe.xtrack_m / self.cfg.lookahead_m).atan();
-        let wanted = self.cfg.course_gain * angle::diff(los_course, self.course);
-        let max_rate = self.max_turn_rate(wanted > 0.0);
-        let target_rate = if self.phase == LeaderPhase::Moving {
-            wanted.clamp(-max_rate, max_rate)
-        } else {
-            0.0
-        };
-        let da = self.cfg.turn_accel_rad_s2 * dt;
-        let lagged = (target_rate - self.turn_rate) * (dt / (self.cfg.turn_lag_s + dt));
-        self.turn_rate += lagged.clamp(-da, da);
-        // Never beyond what the speed allows now (it may have dropped).
-        let bound = self.max_turn_rate(self.turn_rate > 0.0);
-        self.turn_rate = self.turn_rate.clamp(-bound, bound);
-        self.course = angle::wrap_pi(self.course + self.turn_rate * dt);
-        self.pos += self.speed * Vector2::new(self.course.cos(), self.course.sin()) * dt;
-        self.state(now)
-    }
-
-    /// The fastest it may turn to starboard (or port) at its speed now,
-    /// rad/s: no tighter than `min_radius_m`, the outermost slot within the
-    /// top speed, the innermost above the steering minimum.
-    fn max_turn_rate(&self, starboard: bool) -> f64 {
-        let v = self.speed;
-        let c = &self.cfg;
-        let lateral = || c.slots.iter().map(|o| o.lateral());
-        let mut w = v / c.min_radius_m.max(1e-3);
-        let out = speed::outermost(lateral(), starboard);
-        if out > 0.0 {
-            w = w.min(((c.boat_speed_max_m_s - v) / out).max(0.0));
-        }
-        let inner = speed::outermost(lateral(), !starboard);
-        if inner > 0.0 {
-            let floor = c.boat_speed_min_m_s.min(0.5 * v);
-            w = w.min(((v - floor) / inner).max(0.0));
-        }
-        w
-    }
-
-    fn switch_waypoints(&mut self, now: f64) {
-        let ok = self.formation_ok(now);
-        if self.hold {
-            if !ok {
-                return;
-            }
+        if self.hold && self.phase != LeaderPhase::Done && self.formation_ok(now) {
             self.hold = false;
             self.started = true;
         }
-        let (from, to) = (self.wps[self.seg - 1], self.wps[self.seg]);
-        let pe = los::path_errors(from, to, self.pos);
-        let near = (to - self.pos).norm() <= self.cfg.acceptance_m;
-        let passed = pe.along_m >= pe.length_m;
-        if !(near || passed) {
-            return;
+        let a = self.cfg.accel_m_s2 * dt;
+        // Planned from where this step may take it, so that it is within
+        // every limit at the end of the step, not only at its start.
+        let reach = (self.s + (self.speed + a) * dt).min(self.path.length());
+        let target = match self.phase {
+            LeaderPhase::Done => 0.0,
+            _ => self.allowed_speed(now, reach),
+        };
+        self.speed = (self.speed + (target - self.speed).clamp(-a, a)).max(0.0);
+        self.s = (self.s + self.speed * dt).min(self.path.length());
+        if self.phase != LeaderPhase::Done {
+            if self.started && self.path.length() - self.s <= END_M {
+                self.s = self.path.length();
+                self.speed = 0.0;
+                self.phase = LeaderPhase::Done;
+            } else if self.speed > 1e-3 || target > 1e-3 {
+                self.phase = LeaderPhase::Moving;
+            } else {
+                self.phase = LeaderPhase::Waiting;
+            }
         }
-        if self.seg + 1 == self.wps.len() {
-            self.phase = LeaderPhase::Done;
-            return;
-        }
-        if ok {
-            self.seg += 1;
-        } else {
-            self.hold = true;
-        }
+        self.state(now)
     }
 
     /// The state as broadcast.
     pub fn state(&self, now: f64) -> VirtualLeaderState {
+        let v = self.motion();
         let g = self.frame.to_geo(Ned {
-            north: self.pos.x,
-            east: self.pos.y,
+            north: v.pos.x,
+            east: v.pos.y,
             down: 0.0,
         });
         let (lat_e7, lon_e7) = g.to_e7();
-        let v = self.motion();
-        let need = if self.turn_rate.abs() > 1e-6 {
-            let r = self.speed / self.turn_rate.abs();
-            let out = speed::outermost(
-                self.cfg.slots.iter().map(|o| o.lateral()),
-                self.turn_rate > 0.0,
-            );
-            speed::slot_speed(self.speed, r, out)
+        let speed = self.speed;
+        let need = if v.turn_rate.abs() > 1e-6 {
+            let r = speed / v.turn_rate.abs();
+            let out = self.cfg.outermost_turning(v.turn_rate > 0.0);
+            speed::slot_speed(speed, r, out)
         } else {
-            self.speed
+            speed
         };
         VirtualLeaderState {
             time_ms: ((now - self.start_t).max(0.0) * 1000.0) as u32,
@@ -449,10 +368,10 @@ impl VirtualLeader {
             lon_e7,
             vn: v.vel.x as f32,
             ve: v.vel.y as f32,
-            course: angle::wrap_2pi(self.course) as f32,
-            turn_rate: self.turn_rate as f32,
+            course: angle::wrap_2pi(v.course) as f32,
+            turn_rate: v.turn_rate as f32,
             speed_limit: need as f32,
-            segment: self.seg.min(u16::MAX as usize) as u16,
+            segment: self.segment().min(u16::MAX as usize) as u16,
             phase: self.phase,
         }
     }
@@ -513,28 +432,40 @@ mod tests {
         assert!(quiet.formation_ok(10.0));
     }
 
+    /// The distance from `p` to the polyline `wps`.
+    fn off_polyline(wps: &[Vector2<f64>], p: Vector2<f64>) -> f64 {
+        wps.windows(2)
+            .map(|w| {
+                let d = w[1] - w[0];
+                let u = ((p - w[0]).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                (w[0] + d * u - p).norm()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     #[test]
-    fn it_sails_a_corner_smoothly_and_slows_for_the_outer_slot() {
+    fn it_sails_a_chopped_arc_on_the_arc_and_slows_for_the_outer_slot() {
         // North 100 m, a quarter circle of 25 m radius to starboard (in
         // chords of 5 deg, as a planner's arc arrives), then east 100 m:
-        // the port slot (12 m) is outside.
+        // the port slot (12 m, turning with the leader) is outside.
         let mut wps = vec![Vector2::zeros()];
         for k in 0..=18 {
             let a = (k as f64 * 5.0).to_radians();
             wps.push(Vector2::new(100.0 + 25.0 * a.sin(), 25.0 - 25.0 * a.cos()));
         }
         wps.push(Vector2::new(125.0, 125.0));
-        let mut vl = leader(wps);
-        let (mut t, mut min_turn_speed, mut max_rate) = (0.0, f64::INFINITY, 0.0f64);
+        let mut vl = leader(wps.clone());
+        vl.cfg.max_fillet_radius_m = 30.0;
+        vl.path = FilletPath::new(&wps, 30.0);
+        let (mut t, mut min_turn_speed, mut off) = (0.0, f64::INFINITY, 0.0f64);
         let (mut max_slot, mut min_inner) = (0.0f64, f64::INFINITY);
         let mut wobble = 0.0f64;
-        let mut last = vl.state(0.0);
         while vl.phase() != LeaderPhase::Done && t < 400.0 {
             t += 0.05;
             vl.handle_status(t, 2, &status(0.3));
             let s = vl.step(t);
             let m = vl.motion();
-            max_rate = max_rate.max((s.turn_rate - last.turn_rate).abs() as f64 / 0.05);
+            off = off.max(off_polyline(&wps, m.pos));
             // On the last 60 m of the eastward leg: straight, no wobble.
             if m.pos.y > 65.0 && m.pos.y < 125.0 {
                 wobble = wobble.max(s.turn_rate.abs() as f64);
@@ -547,27 +478,71 @@ mod tests {
                 let (_, vi) = m.slot(&Offset::heading(0.0, 12.0));
                 min_inner = min_inner.min(vi.dot(&m.vel) / m.speed().max(1e-9));
             }
-            last = s;
         }
         let end = vl.motion().pos;
         assert_eq!(vl.phase(), LeaderPhase::Done, "at {end} after {t} s");
-        assert!((end - Vector2::new(125.0, 125.0)).norm() < 3.0, "{end}");
+        assert!((end - Vector2::new(125.0, 125.0)).norm() < 1e-6, "{end}");
+        // On the path the waypoints draw: the chords' sagitta is 0.024 m.
+        assert!(off < 0.05, "{off}");
         // The outer slot never needs more than the boats' top speed.
         assert!(max_slot <= 1.7 + 1e-6, "{max_slot}");
         assert!(min_inner > 0.0, "{min_inner}");
-        assert!(wobble < 1e-3, "turn rate on the straight leg {wobble}");
+        assert!(wobble < 1e-9, "turn rate on the straight leg {wobble}");
         assert!(min_turn_speed < 1.5);
-        // Turn rate changes smoothly.
-        assert!(max_rate <= 0.006 + 1e-6, "{max_rate}");
     }
 
     #[test]
-    fn it_stops_at_a_waypoint_while_a_boat_is_out_of_place() {
-        let mut vl = leader(vec![
+    fn slots_fixed_in_the_plane_turn_on_the_boats_radius_without_slowing_much() {
+        // Two lines 8 m apart joined by a U-turn of 5 m... well, 4 m: the
+        // boats' tightest turn at cruise is 5 m, so the leader slows to the
+        // turn rate of 5 m (with headroom) there.
+        let r = 4.0;
+        let mut wps = vec![Vector2::new(-60.0, 0.0)];
+        for k in 0..=36 {
+            let a = (k as f64 * 5.0).to_radians();
+            wps.push(Vector2::new(r * a.sin(), r - r * a.cos()));
+        }
+        wps.push(Vector2::new(-60.0, 2.0 * r));
+        let slots = vec![Offset::ned(0.0, -12.0), Offset::ned(0.0, 12.0)];
+        let mut vl = VirtualLeader::new(
+            VlConfig::new(1, 1.5, slots),
+            LocalFrame::new(HOME),
+            wps.clone(),
+            0.0,
+        )
+        .unwrap();
+        let (mut t, mut min_v, mut max_rate) = (0.0, f64::INFINITY, 0.0f64);
+        let mut cruising = false;
+        while vl.phase() != LeaderPhase::Done && t < 400.0 {
+            t += 0.05;
+            vl.handle_status(t, 2, &status(0.3));
+            let s = vl.step(t);
+            let m = vl.motion();
+            cruising |= m.speed() > 1.49;
+            if cruising && m.pos.x > -30.0 {
+                min_v = min_v.min(m.speed());
+                max_rate = max_rate.max(s.turn_rate.abs() as f64);
+                // Fixed slots need the leader's own speed, no more.
+                assert!((s.speed_limit as f64 - m.speed()).abs() < 1e-5);
+            }
+        }
+        assert_eq!(vl.phase(), LeaderPhase::Done);
+        assert!(cruising);
+        // The turn rate of a 5 m turn at 1.5 m/s, less the headroom...
+        let rate = 0.95 * 1.5 / 5.0;
+        assert!(max_rate <= rate + 1e-6, "{max_rate}");
+        // ...at the speed that gives it on this (filleted) 4 m arc.
+        assert!(min_v > 0.95 * rate * 3.9 && min_v < 1.2, "{min_v}");
+    }
+
+    #[test]
+    fn it_never_waits_at_a_waypoint_but_slows_for_a_boat_behind_and_stops_for_one_far_behind() {
+        let wps = vec![
             Vector2::zeros(),
             Vector2::new(50.0, 0.0),
             Vector2::new(100.0, 0.0),
-        ]);
+        ];
+        let mut vl = leader(wps);
         let mut t = 0.0;
         // In place until it is moving, then one boat drops 4 m behind.
         while vl.motion().speed() < 1.0 {
@@ -575,13 +550,25 @@ mod tests {
             vl.handle_status(t, 2, &status(0.2));
             vl.step(t);
         }
-        for _ in 0..3000 {
+        for _ in 0..600 {
             t += 0.1;
             vl.handle_status(t, 2, &status(4.0));
             vl.step(t);
         }
+        // 4 m is a third of the way from slowing (2 m) to stopping (8 m).
+        let v = vl.motion().speed();
+        assert!((v - 1.0).abs() < 0.02, "{v}");
+        assert_eq!(vl.phase(), LeaderPhase::Moving);
+        assert_eq!(vl.segment(), 2, "past the middle waypoint without a wait");
+        // A boat 9 m behind stops it where it is.
+        for _ in 0..600 {
+            t += 0.1;
+            vl.handle_status(t, 2, &status(9.0));
+            vl.step(t);
+        }
+        assert_eq!(vl.motion().speed(), 0.0);
         assert_eq!(vl.phase(), LeaderPhase::Waiting);
-        assert_eq!(vl.segment(), 1);
-        assert!((vl.motion().pos - Vector2::new(50.0, 0.0)).norm() < 2.5);
+        let x = vl.motion().pos.x;
+        assert!(x > 50.0 && x < 100.0, "{x}");
     }
 }
