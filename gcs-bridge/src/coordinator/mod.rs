@@ -16,9 +16,12 @@
 //!   of FORM_FLEET, or every boat heard; each gets a slot of FORM_SHAPE at
 //!   FORM_SPACING (FLEET_FORMATION_SLOT, 1 Hz), is armed and put in FOLLOW
 //!   (commands repeated every [`COMMAND_RETRY_S`] until its HEARTBEAT shows
-//!   it); the virtual leader starts at the fleet's centre, waits there and
-//!   at every waypoint until every boat is in place, slows in turns for the
-//!   outer boat, and is broadcast at [`LEADER_HZ`] (FLEET_VIRTUAL_LEADER).
+//!   it); the virtual leader starts at the fleet's centre, waits there
+//!   until every boat is in place, then sails the plan's legs joined by
+//!   tangent arcs without stopping (slowing on arcs tighter than
+//!   FORM_TURN_R, and for a boat that lags), and is broadcast at
+//!   [`LEADER_HZ`] (FLEET_VIRTUAL_LEADER). Slots are fixed in the plane
+//!   across the plan's first leg, or turn with the leader (FORM_OFS_TYPE).
 //!   MISSION_CURRENT, MISSION_ITEM_REACHED and "Reached waypoint #N" follow
 //!   the leader; at the end "Mission complete" and the fleet goes to HOLD.
 //!   A boat seen in HOLD after that is released: no command goes to it
@@ -58,7 +61,7 @@ use mission::protocol::{first_item_is_home, MissionServer, ServerConfig};
 use nalgebra::Vector2;
 
 use clock::FleetClock;
-use slots::Shape;
+use slots::{Shape, SlotFrame};
 
 /// The coordinator's parameters (beside the telemetry rates SR0_*).
 pub const PARAMS: &[ParamDef] = &[
@@ -98,6 +101,21 @@ pub const PARAMS: &[ParamDef] = &[
         1.0,
         0.0,
         "A slot lost: 0 left empty (its swath is reported missing), 1 the others close the gap",
+    ),
+    ParamDef::int(
+        "FORM_OFS_TYPE",
+        0.0,
+        1.0,
+        0.0,
+        "Slots: 0 fixed north/east across the plan's first leg (each boat sails the leader's path translated), 1 turning with the leader (applies at the next AUTO)",
+    ),
+    ParamDef::real(
+        "FORM_TURN_R",
+        "m",
+        1.0,
+        100.0,
+        5.0,
+        "The boats' tightest turn at cruise speed: the leader slows on tighter arcs, and rounds corners with arcs of up to 3 times this (applies at the next AUTO)",
     ),
     ParamDef::real(
         "WP_SPEED",
@@ -186,6 +204,8 @@ pub struct Fleet {
     /// Boats seen in HOLD after the end of the plan: left to the operator.
     released: BTreeSet<u8>,
     assignments: Vec<SlotAssignment>,
+    /// The bearing fixed slots lie across (the plan's first leg), rad.
+    slot_bearing: f64,
     formation_id: u8,
     /// The boats must be disarmed (the operator disarmed the coordinator).
     disarm_fleet: bool,
@@ -198,6 +218,15 @@ pub struct Fleet {
     next_round_t: f64,
     events: VecDeque<BackendEvent>,
     home: Option<Geo>,
+}
+
+/// The bearing of the first leg of `points` (the first two more than a
+/// millimetre apart), rad from north.
+fn first_bearing(mut points: impl Iterator<Item = Vector2<f64>>) -> Option<f64> {
+    let a = points.next()?;
+    let b = points.find(|p| (p - a).norm() > 1e-3)?;
+    let d = b - a;
+    Some(d.y.atan2(d.x))
 }
 
 impl Fleet {
@@ -217,6 +246,7 @@ impl Fleet {
             lost: BTreeSet::new(),
             released: BTreeSet::new(),
             assignments: Vec::new(),
+            slot_bearing: 0.0,
             formation_id: 0,
             disarm_fleet: false,
             guided: false,
@@ -377,14 +407,17 @@ impl Fleet {
         self.lost.clear();
         self.released.clear();
         self.formation_id = self.formation_id.wrapping_add(1).max(1);
+        // Fixed slots lie across the plan's first leg (a survey's first
+        // run line), not the way from the fleet to its start.
+        let first = wps.iter().map(|(_, g, _)| local(*g));
+        self.slot_bearing = first_bearing(first).unwrap_or(0.0);
         self.replan_slots();
         let spd = speeds
             .get(1)
             .copied()
             .flatten()
             .unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
-        let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
-        cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
+        let cfg = self.leader_config(spd);
         let points = path.iter().map(|(_, p)| *p).collect();
         let leader = VirtualLeader::new(cfg, frame, points, now)
             .map_err(|e| Refusal::failed(format!("AUTO: {e}")))?;
@@ -423,11 +456,29 @@ impl Fleet {
         };
         let shape = Shape::from_param(self.params.get("FORM_SHAPE"));
         let spacing = f64::from(self.params.get("FORM_SPACING"));
-        self.assignments = slots::assign(shape, spacing, self.formation_id, self.system_id, &order);
+        let frame = SlotFrame::from_param(self.params.get("FORM_OFS_TYPE"), self.slot_bearing);
+        self.assignments = slots::assign(
+            shape,
+            spacing,
+            frame,
+            self.formation_id,
+            self.system_id,
+            &order,
+        );
         if let Some(l) = self.leader.as_mut() {
             l.cfg.formation_id = self.formation_id;
             l.cfg.slots = slots::offsets(&self.assignments);
         }
+    }
+
+    /// The virtual leader's configuration for the slots now, at `spd` m/s.
+    fn leader_config(&self, spd: f64) -> VlConfig {
+        let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
+        cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
+        let turn = f64::from(self.params.get("FORM_TURN_R"));
+        cfg.min_radius_m = turn;
+        cfg.max_fillet_radius_m = 3.0 * turn;
+        cfg
     }
 
     fn running(&self) -> bool {
@@ -786,6 +837,13 @@ impl VehicleBackend for Fleet {
             }
             self.formation_id = self.formation_id.wrapping_add(1).max(1);
             self.lost.clear();
+            // Fixed slots across the way to the target.
+            if let Some(c) = self.centre(&self.roster) {
+                let f = LocalFrame::new(c);
+                let t = f.to_ned(target);
+                let line = [Vector2::zeros(), Vector2::new(t.north, t.east)];
+                self.slot_bearing = first_bearing(line.into_iter()).unwrap_or(0.0);
+            }
             self.replan_slots();
         }
         let from = match &self.leader {
@@ -802,8 +860,7 @@ impl VehicleBackend for Fleet {
         let frame = LocalFrame::new(from);
         let t = frame.to_ned(target);
         let spd = speed.unwrap_or_else(|| f64::from(self.params.get("WP_SPEED")));
-        let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
-        cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
+        let cfg = self.leader_config(spd);
         let path = vec![Vector2::zeros(), Vector2::new(t.north, t.east)];
         let leader = VirtualLeader::new(cfg, frame, path, now)
             .map_err(|_| Refusal::failed("GUIDED: the target is where the fleet is"))?;
