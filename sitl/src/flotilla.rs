@@ -94,6 +94,8 @@ pub struct BoatSpec {
     /// Parameters set before start, over the defaults.
     pub params: Vec<(&'static str, f32)>,
     pub failures: Vec<Failure>,
+    /// The water's current where it sails, m/s north and east.
+    pub current_ned: [f64; 2],
 }
 
 impl BoatSpec {
@@ -104,6 +106,7 @@ impl BoatSpec {
             heading,
             params: Vec::new(),
             failures: Vec::new(),
+            current_ned: [0.0; 2],
         }
     }
 }
@@ -304,6 +307,8 @@ impl Flotilla {
                 psi: spec.heading,
                 ..Default::default()
             };
+            sc.environment.current.north_mps = spec.current_ned[0];
+            sc.environment.current.east_mps = spec.current_ned[1];
             let sim = SimBoat::new(sc).map_err(|e: SimError| format!("boat {sysid}: {e}"))?;
             let mut params = ParamStore::new(param_defs());
             params

@@ -13,6 +13,8 @@
 //! - [`flotilla`]: N closed-loop boats with their MAVLink vehicles and a
 //!   coordinator, joined by a simulated lossy network, on virtual time.
 //! - [`formation_report`]: `sitl formation-report`, the formation scenarios.
+//! - [`turn_report`]: `sitl turn-report`, seeded runs of the formation's
+//!   band-to-band turn against the basin's walls.
 //! - [`survey`]: `sitl survey`, the main job: a survey sailed by a fleet and
 //!   its coordinator in one process, and the bathymetry report.
 //! - [`fleet`], [`run`]: `sitl run`, N boats with their MAVLink vehicles on one
@@ -36,4 +38,5 @@ pub mod sensors;
 pub mod sim_params;
 pub mod survey;
 pub mod track_report;
+pub mod turn_report;
 pub mod vessel;

@@ -28,6 +28,8 @@ enum Command {
     TrackReport(sitl::track_report::TrackReportArgs),
     /// Formation scenarios (potential field, echelon, duckling, failures, FOLLOW, seeded batch) and their figures.
     FormationReport(sitl::formation_report::FormationReportArgs),
+    /// Seeded runs of the formation's band-to-band turn against the basin's walls: excursion and separation on truth.
+    TurnReport(sitl::turn_report::TurnReportArgs),
     /// One boat as a real autopilot's hardware: its GPS, echosounder and LLI board on pseudo-terminals, in real time.
     Hil(sitl::hil::HilArgs),
 }
@@ -41,6 +43,7 @@ fn main() {
         Command::NavReport(args) => sitl::nav_report::run(&args),
         Command::TrackReport(args) => sitl::track_report::run(&args),
         Command::FormationReport(args) => sitl::formation_report::run(&args),
+        Command::TurnReport(args) => sitl::turn_report::run(&args),
         Command::Hil(args) => sitl::hil::run(&args),
     };
     match result {

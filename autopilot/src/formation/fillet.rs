@@ -117,7 +117,12 @@ impl FilletPath {
             let dir = legs[k] / len[k];
             let from = wps[k] + dir * tangent[k];
             let line = len[k] - tangent[k] - tangent[k + 1];
-            push(&mut pieces, &mut s, line.max(0.0), Shape::Line { from, dir });
+            push(
+                &mut pieces,
+                &mut s,
+                line.max(0.0),
+                Shape::Line { from, dir },
+            );
             let k1 = k + 1;
             if k1 == n - 1 {
                 passed[k1] = s;
@@ -298,7 +303,10 @@ mod tests {
     #[test]
     fn short_legs_shrink_the_fillet_and_a_port_turn_goes_the_other_way() {
         // A zigzag of 4 m legs: each leg lends 2 m to each corner.
-        let p = FilletPath::new(&[v(0.0, 0.0), v(4.0, 0.0), v(4.0, -4.0), v(8.0, -4.0)], 50.0);
+        let p = FilletPath::new(
+            &[v(0.0, 0.0), v(4.0, 0.0), v(4.0, -4.0), v(8.0, -4.0)],
+            50.0,
+        );
         let arcs: Vec<ArcAhead> = p.arcs_ahead(0.0, 100.0).collect();
         assert_eq!(arcs.len(), 2);
         assert!(!arcs[0].starboard && arcs[1].starboard);

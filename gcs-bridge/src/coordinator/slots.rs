@@ -148,7 +148,14 @@ mod tests {
         assert_eq!(d[0].leader_system, 250);
         assert_eq!((d[2].strategy, d[2].leader_system), (Strategy::Duckling, 2));
         // An empty slot keeps the others where they were.
-        let gap = assign(Shape::LineAbreast, 8.0, h, 1, 250, &[Some(1), None, Some(3)]);
+        let gap = assign(
+            Shape::LineAbreast,
+            8.0,
+            h,
+            1,
+            250,
+            &[Some(1), None, Some(3)],
+        );
         assert_eq!(gap.len(), 2);
         assert_eq!((gap[1].slot, gap[1].offset_y), (2, 8.0));
     }
