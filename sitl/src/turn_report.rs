@@ -10,7 +10,7 @@
 //! lies the survey's margin beyond the turn's farthest point, its side
 //! walls the margin beyond the outermost lines' swaths. Drawn per seed: the
 //! number of boats, the side, a current of up to 0.25 m/s from any
-//! direction, message loss of up to 10 %, the boats' start a little off
+//! direction, message loss of up to 10 %, the boats' start a few metres off
 //! their slots; the sensors' noise comes from the seed too.
 //!
 //! Figures per run: how far any boat's true position went beyond a wall,
@@ -28,18 +28,22 @@ use crate::formation_report::{arm_and_follow, formation_params, CRUISE_M_S, FORM
 
 /// The survey's line spacing: an 8 m swath less 15 % overlap, m.
 pub const SPACING_M: f64 = 6.8;
-/// The boats' turn radius at cruise speed (the planner's and FORM_TURN_R), m.
+/// The boats' turn radius (the planner's), m.
 pub const TURN_RADIUS_M: f64 = 5.0;
 /// The margin the planner keeps from a wall, m.
 pub const MARGIN_M: f64 = 1.5;
 /// The run line before the turn, m (the boats settle on it).
 const LINE_IN_M: f64 = 140.0;
+/// Shape errors count on the line in from this far along it, m.
+const LINE_SETTLE_M: f64 = 40.0;
 /// The line after it, m.
 const LINE_OUT_M: f64 = 50.0;
 /// Simulated time a run may take, s.
 pub const RUN_S: f64 = 400.0;
 /// The one limit a run is held to: no boat beyond a wall by more, m.
 pub const OUTSIDE_LIMIT_M: f64 = 1.0;
+/// A boat is back in its slot after a turn within this, m.
+pub const SETTLED_M: f64 = 1.0;
 
 /// The leader's path: north from the origin, the band-to-band turn to
 /// starboard (or port) onto the line `n * spacing` across, and back south.
@@ -87,6 +91,13 @@ pub struct TurnRun {
     pub min_separation_m: f64,
     pub r_min_m: f64,
     pub finished: bool,
+    /// Shape error on truth (a boat's distance from its slot) on the
+    /// straights: the line in from 40 m along it to the turn, the
+    /// line out once settled, RMS over boats and samples, m.
+    pub straight_rms_m: f64,
+    /// How far the leader sailed after its last arc until every boat was
+    /// within [`SETTLED_M`] of its slot, m (`None`: never on the line out).
+    pub settle_m: Option<f64>,
 }
 
 impl TurnRun {
@@ -115,8 +126,22 @@ fn walls(lateral: &[f64], band: f64, starboard: bool, radius: f64) -> [f64; 3] {
     ]
 }
 
-/// One seeded run.
+/// What a batch may change from the defaults.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TurnSetup {
+    /// Set on every boat over the formation defaults.
+    pub params: Vec<(String, f32)>,
+    /// The leader's fastest turn (the coordinator's FORM_TURN_RATE), deg/s.
+    pub turn_rate_deg_s: Option<f64>,
+}
+
+/// One seeded run with the defaults.
 pub fn turn_run(seed: u64) -> Result<TurnRun, String> {
+    turn_run_with(seed, &TurnSetup::default())
+}
+
+/// One seeded run of `setup`.
+pub fn turn_run_with(seed: u64, setup: &TurnSetup) -> Result<TurnRun, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7E57_7022);
     let n = rng.gen_range(2..=6usize);
     let starboard = rng.gen_bool(0.5);
@@ -141,12 +166,17 @@ pub fn turn_run(seed: u64) -> Result<TurnRun, String> {
         .iter()
         .map(|y| {
             let mut b = BoatSpec::at(
-                -40.0 + rng.gen_range(-2.0..2.0),
+                rng.gen_range(-3.0..1.0),
                 y + rng.gen_range(-1.0..1.0),
                 rng.gen_range(-0.2..0.2),
             );
             b.params = formation_params();
             b.current_ned = current;
+            for (name, v) in &setup.params {
+                let name: &'static str = leak_name(name);
+                b.params.retain(|(n, _)| *n != name);
+                b.params.push((name, *v));
+            }
             b
         })
         .collect();
@@ -161,8 +191,9 @@ pub fn turn_run(seed: u64) -> Result<TurnRun, String> {
         boats: specs,
     })?;
     let mut cfg = VlConfig::new(FORMATION_ID, CRUISE_M_S, slots::offsets(&assignments));
-    cfg.min_radius_m = TURN_RADIUS_M;
-    cfg.max_fillet_radius_m = 3.0 * TURN_RADIUS_M;
+    if let Some(rate) = setup.turn_rate_deg_s {
+        cfg.turn_rate_max_rad_s = rate.to_radians();
+    }
     let path = turn_path(n, SPACING_M, TURN_RADIUS_M, starboard);
     let vl =
         VirtualLeader::new(cfg, LocalFrame::new(home), path, 0.0).map_err(|e| e.to_string())?;
@@ -176,16 +207,45 @@ pub fn turn_run(seed: u64) -> Result<TurnRun, String> {
     let mut outside = (0.0f64, 0u8, 0.0f64);
     let mut min_sep = f.min_separation().0;
     let mut k = 0u64;
+    let offsets = slots::offsets(&assignments_of(&f));
+    // The arc length where the last arc ends.
+    let last_arc_end = f
+        .coordinator
+        .as_ref()
+        .and_then(|c| c.leader.path().arcs_ahead(0.0, f64::INFINITY).last())
+        .map_or(f64::INFINITY, |a| a.s1);
+    let (mut sq, mut count) = (0.0, 0usize);
+    let mut settle: Option<f64> = None;
     let finished = f.run_until(RUN_S, |f| {
         k += 1;
-        // At 20 Hz: every boat against the walls, every pair's distance.
-        if k % 5 == 0 {
+        // At 20 Hz: every boat against the walls, every pair's distance,
+        // every boat's distance from its slot.
+        if k.is_multiple_of(5) {
             min_sep = min_sep.min(f.min_separation().0);
             for b in &f.boats {
                 let p = b.true_pos();
                 let d = (p.x - north).max(west - p.y).max(p.y - east);
                 if d > outside.0 {
                     outside = (d, b.system_id(), f.t());
+                }
+            }
+            if let Some(c) = f.coordinator.as_ref() {
+                let m = c.leader.motion();
+                let s = c.leader.sailed_m();
+                let errors: Vec<f64> = f
+                    .boats
+                    .iter()
+                    .zip(&offsets)
+                    .map(|(b, o)| (m.slot(o).0 - b.true_pos()).norm())
+                    .collect();
+                let worst = errors.iter().copied().fold(0.0, f64::max);
+                let line_in = s >= LINE_SETTLE_M && m.turn_rate == 0.0 && s < last_arc_end;
+                if s > last_arc_end && settle.is_none() && worst <= SETTLED_M {
+                    settle = Some(s - last_arc_end);
+                }
+                if line_in || settle.is_some() {
+                    sq += errors.iter().map(|e| e * e).sum::<f64>();
+                    count += errors.len();
                 }
             }
         }
@@ -204,18 +264,44 @@ pub fn turn_run(seed: u64) -> Result<TurnRun, String> {
         min_separation_m: min_sep,
         r_min_m: r_min,
         finished,
+        straight_rms_m: (sq / count.max(1) as f64).sqrt(),
+        settle_m: settle,
     })
 }
 
+fn assignments_of(f: &Flotilla) -> Vec<autopilot::formation::SlotAssignment> {
+    f.coordinator
+        .as_ref()
+        .map(|c| c.assignments.clone())
+        .unwrap_or_default()
+}
+
+/// A parameter name as the flotilla's boat specs hold it (names live for
+/// the whole run of a report; the few given are leaked once each).
+fn leak_name(name: &str) -> &'static str {
+    use std::collections::BTreeMap;
+    use std::sync::Mutex;
+    static NAMES: Mutex<BTreeMap<String, &'static str>> = Mutex::new(BTreeMap::new());
+    let mut names = NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    names
+        .entry(name.to_string())
+        .or_insert_with(|| Box::leak(name.to_string().into_boxed_str()))
+}
+
 /// `runs` runs from `first_seed` on, over `threads`.
-pub fn turn_batch(first_seed: u64, runs: usize, threads: usize) -> Result<Vec<TurnRun>, String> {
+pub fn turn_batch(
+    first_seed: u64,
+    runs: usize,
+    threads: usize,
+    setup: &TurnSetup,
+) -> Result<Vec<TurnRun>, String> {
     let threads = threads.clamp(1, 64);
     let seeds: Vec<u64> = (0..runs as u64).map(|k| first_seed + k).collect();
     let chunks: Vec<&[u64]> = seeds.chunks(runs.div_ceil(threads).max(1)).collect();
     let results: Vec<Result<Vec<TurnRun>, String>> = std::thread::scope(|s| {
         let hs: Vec<_> = chunks
             .iter()
-            .map(|c| s.spawn(move || c.iter().map(|&k| turn_run(k)).collect()))
+            .map(|c| s.spawn(move || c.iter().map(|&k| turn_run_with(k, setup)).collect()))
             .collect();
         hs.into_iter()
             .map(|h| {
@@ -261,6 +347,18 @@ pub fn format(runs: &[TurnRun], wall_s: f64) -> String {
         q(0.95),
         q(0.5),
         runs.iter().filter(|r| r.outside_m > 0.0).count()
+    );
+    let mut rms: Vec<f64> = runs.iter().map(|r| r.straight_rms_m).collect();
+    rms.sort_by(f64::total_cmp);
+    let settle = runs
+        .iter()
+        .map(|r| r.settle_m.unwrap_or(f64::INFINITY))
+        .fold(0.0, f64::max);
+    let _ = writeln!(
+        s,
+        "  shape error on straights, RMS per run, m: median {:.2}  max {:.2}; settled within {SETTLED_M} m after the turn in at most {settle:.1} m",
+        rms[rms.len() / 2],
+        rms[rms.len() - 1]
     );
     let _ = writeln!(
         s,
@@ -308,6 +406,38 @@ pub struct TurnReportArgs {
     pub runs: usize,
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// A boat parameter over the formation defaults, NAME=VALUE (repeatable).
+    #[arg(long = "param", value_parser = parse_param)]
+    pub params: Vec<(String, f32)>,
+    /// The leader's fastest turn, deg/s (the coordinator's FORM_TURN_RATE;
+    /// default its default).
+    #[arg(long, value_parser = parse_rate)]
+    pub turn_rate: Option<f64>,
+}
+
+fn parse_rate(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|e| format!("{s:?}: not a number ({e})"))?;
+    if !(1.0..=60.0).contains(&v) {
+        return Err(format!("{v} deg/s: the turn rate must be 1 to 60 deg/s"));
+    }
+    Ok(v)
+}
+
+fn parse_param(s: &str) -> Result<(String, f32), String> {
+    let (name, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: expected NAME=VALUE"))?;
+    let v: f32 = v
+        .trim()
+        .parse()
+        .map_err(|e| format!("{s:?}: the value is not a number ({e})"))?;
+    let name = name.trim().to_ascii_uppercase();
+    if name.is_empty() || name.len() > 16 {
+        return Err(format!("{s:?}: a parameter name has 1 to 16 characters"));
+    }
+    Ok((name, v))
 }
 
 /// Runs the batch and prints it; exit code 0 when every run met the
@@ -318,7 +448,12 @@ pub fn run(args: &TurnReportArgs) -> anyhow::Result<i32> {
     }
     // The one wall-clock reading: how long the batch takes, for the report.
     let t0 = std::time::Instant::now();
-    let runs = turn_batch(args.first_seed, args.runs, args.threads).map_err(anyhow::Error::msg)?;
+    let setup = TurnSetup {
+        params: args.params.clone(),
+        turn_rate_deg_s: args.turn_rate,
+    };
+    let runs =
+        turn_batch(args.first_seed, args.runs, args.threads, &setup).map_err(anyhow::Error::msg)?;
     print!("{}", format(&runs, t0.elapsed().as_secs_f64()));
     Ok(if runs.iter().any(TurnRun::violated) {
         1

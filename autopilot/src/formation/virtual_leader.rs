@@ -12,7 +12,7 @@
 //! ok") and after an operator's stop, never at a waypoint: a waypoint is
 //! passed in the middle of its fillet. Its speed changes at a limited
 //! acceleration, and it slows
-//! - for arcs tighter than the boats turn at cruise speed (`min_radius_m`),
+//! - on arcs, to turn no faster than the boats steer (`turn_rate_max_rad_s`),
 //!   and, with slots that turn with it, so that the outermost slot needs no
 //!   more than the boats' top speed ([`super::speed::leader_speed_limit`]);
 //! - while a boat lags behind its slot, or says it is at its speed limit;
@@ -41,9 +41,11 @@ pub struct VlConfig {
     pub cruise_m_s: f64,
     /// Largest change of speed, m/s^2.
     pub accel_m_s2: f64,
-    /// The tightest turn the boats sail at cruise speed, m: on tighter arcs
-    /// the leader slows to keep the turn rate of this one.
-    pub min_radius_m: f64,
+    /// The fastest the leader turns, rad/s: on an arc of radius `r` it
+    /// sails at most `r` times this, so that every boat, whose slot turns
+    /// at the leader's rate, steers it with room to correct (the boats'
+    /// own yaw-rate limit, ATC_STR_RAT_MAX, is 15 deg/s).
+    pub turn_rate_max_rad_s: f64,
     /// Fillets at waypoints are no larger than this, m.
     pub max_fillet_radius_m: f64,
     /// The most any boat can give, m/s.
@@ -67,13 +69,13 @@ pub struct VlConfig {
 impl VlConfig {
     /// A leader at `cruise` m/s for `slots`, with the limits of the seed's
     /// boat (top speed 1.7 m/s, a little under its 1.84 m/s at full thrust;
-    /// a 5 m turn at 1.5 m/s).
+    /// turns at 12 deg/s, four fifths of its steering's limit).
     pub fn new(formation_id: u8, cruise_m_s: f64, slots: Vec<Offset>) -> Self {
         Self {
             formation_id,
             cruise_m_s,
             accel_m_s2: 0.05,
-            min_radius_m: 5.0,
+            turn_rate_max_rad_s: 12f64.to_radians(),
             max_fillet_radius_m: 15.0,
             boat_speed_max_m_s: 1.7,
             boat_speed_min_m_s: 0.5,
@@ -98,9 +100,6 @@ impl VlConfig {
     }
 }
 
-/// Arcs are sailed at the turn rate of one this much wider than the
-/// tightest, so that the boats have room to correct.
-const TURN_HEADROOM: f64 = 0.95;
 /// The end of the path is reached within this, m.
 const END_M: f64 = 0.02;
 
@@ -257,13 +256,11 @@ impl VirtualLeader {
         any
     }
 
-    /// The fastest it may sail an arc: the turn rate of the boats' tightest
-    /// turn at cruise (with headroom), and the outermost turning slot within
-    /// the boats' top speed.
+    /// The fastest it may sail an arc: within its turn rate, and the
+    /// outermost turning slot within the boats' top speed.
     fn arc_speed(&self, a: &ArcAhead) -> f64 {
         let c = &self.cfg;
-        let rate = TURN_HEADROOM * c.cruise_m_s / c.min_radius_m.max(1e-3);
-        let mut v = (rate * a.radius).min(c.cruise_m_s);
+        let mut v = (c.turn_rate_max_rad_s * a.radius).min(c.cruise_m_s);
         let out = c.outermost_turning(a.starboard);
         if out > 0.0 {
             v = v.min(speed::leader_speed_limit(
@@ -492,10 +489,9 @@ mod tests {
     }
 
     #[test]
-    fn slots_fixed_in_the_plane_turn_on_the_boats_radius_without_slowing_much() {
-        // Two lines 8 m apart joined by a U-turn of 5 m... well, 4 m: the
-        // boats' tightest turn at cruise is 5 m, so the leader slows to the
-        // turn rate of 5 m (with headroom) there.
+    fn slots_fixed_in_the_plane_turn_at_the_leaders_rate_on_its_radius() {
+        // Two lines 8 m apart joined by a U-turn of 4 m: at 12 deg/s the
+        // leader sails it at 0.84 m/s.
         let r = 4.0;
         let mut wps = vec![Vector2::new(-60.0, 0.0)];
         for k in 0..=36 {
@@ -528,11 +524,11 @@ mod tests {
         }
         assert_eq!(vl.phase(), LeaderPhase::Done);
         assert!(cruising);
-        // The turn rate of a 5 m turn at 1.5 m/s, less the headroom...
-        let rate = 0.95 * 1.5 / 5.0;
+        // Never faster than 12 deg/s...
+        let rate = 12f64.to_radians();
         assert!(max_rate <= rate + 1e-6, "{max_rate}");
         // ...at the speed that gives it on this (filleted) 4 m arc.
-        assert!(min_v > 0.95 * rate * 3.9 && min_v < 1.2, "{min_v}");
+        assert!(min_v > rate * 3.9 && min_v < rate * 4.0 + 1e-6, "{min_v}");
     }
 
     #[test]

@@ -18,8 +18,8 @@
 //!   (commands repeated every [`COMMAND_RETRY_S`] until its HEARTBEAT shows
 //!   it); the virtual leader starts at the fleet's centre, waits there
 //!   until every boat is in place, then sails the plan's legs joined by
-//!   tangent arcs without stopping (slowing on arcs tighter than
-//!   FORM_TURN_R, and for a boat that lags), and is broadcast at
+//!   tangent arcs without stopping (turning no faster than FORM_TURN_RATE,
+//!   slowing for a boat that lags), and is broadcast at
 //!   [`LEADER_HZ`] (FLEET_VIRTUAL_LEADER). Slots are fixed in the plane
 //!   across the plan's first leg, or turn with the leader (FORM_OFS_TYPE).
 //!   MISSION_CURRENT, MISSION_ITEM_REACHED and "Reached waypoint #N" follow
@@ -110,12 +110,12 @@ pub const PARAMS: &[ParamDef] = &[
         "Slots: 0 fixed north/east across the plan's first leg (each boat sails the leader's path translated), 1 turning with the leader (applies at the next AUTO)",
     ),
     ParamDef::real(
-        "FORM_TURN_R",
-        "m",
+        "FORM_TURN_RATE",
+        "deg/s",
         1.0,
-        100.0,
-        5.0,
-        "The boats' tightest turn at cruise speed: the leader slows on tighter arcs, and rounds corners with arcs of up to 3 times this (applies at the next AUTO)",
+        60.0,
+        12.0,
+        "The leader's fastest turn: on an arc it sails no faster than this turn rate allows (keep it under the boats' ATC_STR_RAT_MAX); applies at once",
     ),
     ParamDef::real(
         "WP_SPEED",
@@ -475,9 +475,7 @@ impl Fleet {
     fn leader_config(&self, spd: f64) -> VlConfig {
         let mut cfg = VlConfig::new(self.formation_id, spd, slots::offsets(&self.assignments));
         cfg.status_timeout_s = f64::from(self.params.get("FORM_BOAT_TOUT"));
-        let turn = f64::from(self.params.get("FORM_TURN_R"));
-        cfg.min_radius_m = turn;
-        cfg.max_fillet_radius_m = 3.0 * turn;
+        cfg.turn_rate_max_rad_s = f64::from(self.params.get("FORM_TURN_RATE")).to_radians();
         cfg
     }
 
@@ -887,6 +885,11 @@ impl VehicleBackend for Fleet {
             "FORM_BOAT_TOUT" => {
                 if let Some(l) = self.leader.as_mut() {
                     l.cfg.status_timeout_s = f64::from(v);
+                }
+            }
+            "FORM_TURN_RATE" => {
+                if let Some(l) = self.leader.as_mut() {
+                    l.cfg.turn_rate_max_rad_s = f64::from(v).to_radians();
                 }
             }
             _ => {}
