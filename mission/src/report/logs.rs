@@ -11,7 +11,10 @@
 //! `error_x`, `error_y`); BATTERY_STATUS the energy (`energy_consumed` in
 //! hJ, else `current_consumed` times the pack voltage; the last value per
 //! battery, summed over batteries). FLEET_FORMATION_SLOT's `safety_radius`
-//! is the fleet's. The closest approach of two boats pairs their
+//! is the fleet's. FENCE_STATUS's highest `breach_count` is the boat's
+//! fence breaches (none heard: not known, as when no fence was enabled;
+//! how far a boat was outside the area is not read from its own
+//! estimate). The closest approach of two boats pairs their
 //! GLOBAL_POSITION_INTs by `time_boot_ms` (the nearest within 0.25 s; the
 //! boats of a fleet share one clock). Without GLOBAL_POSITION_INT a boat's
 //! track is its soundings' positions.
@@ -67,6 +70,8 @@ struct Telemetry {
     /// Per battery id: the last energy, Wh.
     energy: BTreeMap<u8, f64>,
     auto: bool,
+    /// The highest FENCE_STATUS `breach_count` heard.
+    fence_breaches: Option<u16>,
 }
 
 /// Reads every log; see the module docs.
@@ -172,6 +177,9 @@ pub fn load_logs(paths: &[PathBuf]) -> Result<Logs, LogError> {
                         t.formation.push(e);
                     }
                 }
+                MavMessage::FENCE_STATUS(f) => {
+                    t.fence_breaches = Some(t.fence_breaches.unwrap_or(0).max(f.breach_count));
+                }
                 MavMessage::BATTERY_STATUS(b) => {
                     let wh = if b.energy_consumed >= 0 {
                         Some(f64::from(b.energy_consumed) * 100.0 / 3600.0)
@@ -247,7 +255,15 @@ pub fn load_logs(paths: &[PathBuf]) -> Result<Logs, LogError> {
             cross_track_max_m: xm,
             formation_rms_m: rms_max(&form).0,
             formation_p95_m: (!form.is_empty()).then(|| super::grid::percentile(&form, 0.95)),
+            // The logs hold the boats' own estimates, not the truth the
+            // distance outside the area is measured on.
+            outside_max_m: None,
+            outside_share: None,
+            fence_breaches: t.fence_breaches.map(u32::from),
         });
+        if let Some(n) = t.fence_breaches {
+            *fleet.fence_breaches.get_or_insert(0) += u32::from(n);
+        }
         tracks.insert(id, pos);
     }
     fleet.cross_track_rms_m = rms_max(&xt_all).0;

@@ -6,6 +6,7 @@
 //! - [`grid`]: the lattice, the plane fit per cell, coverage and gaps, errors.
 //! - [`render`]: the files: ESRI ASCII grid, XYZ CSV, SVG pictures, index.html.
 //! - [`logs`]: sounding CSVs and `.tlog`s read into soundings and figures.
+//! - [`outside`]: how far a track leaves the area's water.
 //!
 //! The report directory holds `index.html`, `metrics.json` ([`Summary`]),
 //! `depth.asc` (ESRI ASCII grid in the local frame's metres: x east, y
@@ -20,6 +21,7 @@
 
 pub mod grid;
 pub mod logs;
+pub mod outside;
 pub mod render;
 
 use std::collections::BTreeMap;
@@ -75,6 +77,13 @@ pub struct BoatFigures {
     pub cross_track_max_m: Option<f64>,
     pub formation_rms_m: Option<f64>,
     pub formation_p95_m: Option<f64>,
+    /// The farthest the boat was outside the area's water (outside its
+    /// outer ring or inside a hole), m; 0 when never outside.
+    pub outside_max_m: Option<f64>,
+    /// The share of its position samples outside the water, 0..1.
+    pub outside_share: Option<f64>,
+    /// Fence breaches the boat reported (FENCE_STATUS).
+    pub fence_breaches: Option<u32>,
 }
 
 /// Fleet-level figures; None where not known.
@@ -87,6 +96,12 @@ pub struct FleetFigures {
     pub cross_track_rms_m: Option<f64>,
     pub safety_radius_m: Option<f64>,
     pub completed: Option<bool>,
+    /// The farthest any boat was outside the area's water, m.
+    pub outside_max_m: Option<f64>,
+    /// The share of all boats' position samples outside the water, 0..1.
+    pub outside_share: Option<f64>,
+    /// Fence breaches of all boats.
+    pub fence_breaches: Option<u32>,
 }
 
 /// One boat's line of the report.
@@ -102,6 +117,9 @@ pub struct BoatSummary {
     pub cross_track_max_m: Option<f64>,
     pub formation_rms_m: Option<f64>,
     pub formation_p95_m: Option<f64>,
+    pub outside_max_m: Option<f64>,
+    pub outside_share: Option<f64>,
+    pub fence_breaches: Option<u32>,
 }
 
 /// The headline numbers of a report: what metrics.json holds.
@@ -125,6 +143,14 @@ pub struct Summary {
     pub cross_track_rms_m: Option<f64>,
     pub safety_radius_m: Option<f64>,
     pub completed: Option<bool>,
+    /// The farthest any boat was outside the area's water (outside its
+    /// outer ring or inside a hole), m, measured on the boats' true
+    /// positions (the simulator's); 0 when never outside.
+    pub outside_max_m: Option<f64>,
+    /// The share of the boats' position samples outside the water, 0..1.
+    pub outside_share: Option<f64>,
+    /// Geofence breaches the boats reported (FENCE_STATUS), all together.
+    pub fence_breaches: Option<u32>,
     pub soundings: usize,
     pub soundings_healthy: usize,
     pub cell_m: f64,
@@ -239,6 +265,9 @@ pub fn compute(input: &ReportInput) -> Result<Computed, ReportError> {
         cross_track_rms_m: finite(f.cross_track_rms_m),
         safety_radius_m: finite(f.safety_radius_m),
         completed: f.completed,
+        outside_max_m: finite(f.outside_max_m),
+        outside_share: finite(f.outside_share),
+        fence_breaches: f.fence_breaches,
         soundings: input.soundings.len(),
         soundings_healthy: input.soundings.iter().filter(|s| s.healthy).count(),
         cell_m: g.lattice.cell,
@@ -287,6 +316,9 @@ fn boat_summaries(input: &ReportInput) -> Vec<BoatSummary> {
         cross_track_max_m: None,
         formation_rms_m: None,
         formation_p95_m: None,
+        outside_max_m: None,
+        outside_share: None,
+        fence_breaches: None,
     };
     for s in &input.soundings {
         let b = by.entry(s.system_id).or_insert_with(|| blank(s.system_id));
@@ -302,6 +334,9 @@ fn boat_summaries(input: &ReportInput) -> Vec<BoatSummary> {
         b.cross_track_max_m = finite(f.cross_track_max_m);
         b.formation_rms_m = finite(f.formation_rms_m);
         b.formation_p95_m = finite(f.formation_p95_m);
+        b.outside_max_m = finite(f.outside_max_m);
+        b.outside_share = finite(f.outside_share);
+        b.fence_breaches = f.fence_breaches;
     }
     by.into_values().collect()
 }

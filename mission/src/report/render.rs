@@ -511,6 +511,11 @@ fn opt(v: Option<f64>, decimals: usize, unit: &str) -> String {
     }
 }
 
+/// A share 0..1 as a percentage.
+fn percent(v: Option<f64>) -> String {
+    opt(v.map(|x| 100.0 * x), 2, " %")
+}
+
 fn headline_rows(s: &Summary) -> Vec<(&'static str, String)> {
     let yes_no = |b: Option<bool>| match b {
         Some(true) => "yes".to_string(),
@@ -563,6 +568,15 @@ fn headline_rows(s: &Summary) -> Vec<(&'static str, String)> {
         ),
         ("safety radius", opt(s.safety_radius_m, 2, " m")),
         ("cross-track RMS", opt(s.cross_track_rms_m, 2, " m")),
+        (
+            "farthest outside the area (truth)",
+            opt(s.outside_max_m, 2, " m"),
+        ),
+        ("time outside the area (truth)", percent(s.outside_share)),
+        (
+            "fence breaches",
+            s.fence_breaches.map_or("—".to_string(), |n| n.to_string()),
+        ),
         ("survey time (boats' clock)", opt(s.sim_time_s, 1, " s")),
         ("wall time", opt(s.wall_time_s, 1, " s")),
         ("completed", yes_no(s.completed)),
@@ -613,12 +627,14 @@ fn html(input: &ReportInput, c: &Computed, names: &[String]) -> String {
     h.push_str(
         "<h2>Boats</h2>\n<table>\n<tr><th>system id</th><th>soundings</th><th>healthy</th>\
                 <th>track points</th><th>distance</th><th>energy</th><th>cross-track RMS</th>\
-                <th>cross-track max</th><th>formation RMS</th><th>formation p95</th></tr>\n",
+                <th>cross-track max</th><th>formation RMS</th><th>formation p95</th>\
+                <th>farthest outside</th><th>time outside</th><th>fence breaches</th></tr>\n",
     );
     for b in &s.per_boat {
         let _ = writeln!(
             h,
             "<tr><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
+             <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
              <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
              <td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>\
              <td class=\"n\">{}</td></tr>",
@@ -632,6 +648,9 @@ fn html(input: &ReportInput, c: &Computed, names: &[String]) -> String {
             opt(b.cross_track_max_m, 2, " m"),
             opt(b.formation_rms_m, 2, " m"),
             opt(b.formation_p95_m, 2, " m"),
+            opt(b.outside_max_m, 2, " m"),
+            percent(b.outside_share),
+            b.fence_breaches.map_or("—".to_string(), |n| n.to_string()),
         );
     }
     h.push_str("</table>\n<h2>Pictures</h2>\n");

@@ -175,6 +175,9 @@ fn a_report_has_its_files_and_the_same_inputs_write_the_same_bytes() {
         "origin_lon",
         "gap_cells",
         "gap_area_m2",
+        "outside_max_m",
+        "outside_share",
+        "fence_breaches",
         "per_boat",
     ] {
         assert!(m.get(k).is_some(), "metrics.json lacks {k}");
@@ -185,6 +188,59 @@ fn a_report_has_its_files_and_the_same_inputs_write_the_same_bytes() {
         let len = fs::metadata(a.join(svg)).unwrap().len();
         assert!(len < 2_000_000, "{svg}: {len} bytes");
     }
+}
+
+#[test]
+fn the_figures_of_the_fence_and_the_area_are_in_metrics_and_on_the_page() {
+    let d = tmp();
+    let mut inp = input(soundings(20.0, 2, 0.1), Some(area(20.0)));
+    let boat = |id, max, share, breaches| BoatFigures {
+        system_id: id,
+        outside_max_m: Some(max),
+        outside_share: Some(share),
+        fence_breaches: Some(breaches),
+        ..BoatFigures::default()
+    };
+    inp.boats = vec![boat(1, 0.0, 0.0, 0), boat(2, 3.25, 0.0125, 2)];
+    inp.fleet.outside_max_m = Some(3.25);
+    inp.fleet.outside_share = Some(0.007);
+    inp.fleet.fence_breaches = Some(2);
+    let out = d.path().join("r");
+    let s = write_report(&inp, &out).unwrap();
+    assert_eq!(s.outside_max_m, Some(3.25));
+    assert_eq!(s.fence_breaches, Some(2));
+    let m: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["outside_max_m"], 3.25);
+    assert_eq!(m["outside_share"], 0.007);
+    assert_eq!(m["fence_breaches"], 2);
+    let b2 = &m["per_boat"][1];
+    assert_eq!(
+        (
+            b2["outside_max_m"].as_f64(),
+            b2["outside_share"].as_f64(),
+            b2["fence_breaches"].as_u64()
+        ),
+        (Some(3.25), Some(0.0125), Some(2))
+    );
+    assert_eq!(m["per_boat"][0]["outside_max_m"], 0.0);
+    let page = fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(page.contains("<tr><th>farthest outside the area (truth)</th><td>3.25 m</td></tr>"));
+    assert!(page.contains("<tr><th>time outside the area (truth)</th><td>0.70 %</td></tr>"));
+    assert!(page.contains("<tr><th>fence breaches</th><td>2</td></tr>"));
+    assert!(page.contains("<th>farthest outside</th><th>time outside</th><th>fence breaches</th>"));
+    assert!(page.contains(
+        "<td class=\"n\">3.25 m</td><td class=\"n\">1.25 %</td><td class=\"n\">2</td></tr>"
+    ));
+    // Not known (a report from logs): null, and a dash on the page.
+    let plain = d.path().join("p");
+    write_report(&input(soundings(20.0, 1, 0.1), None), &plain).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(plain.join("metrics.json")).unwrap()).unwrap();
+    assert!(m["outside_max_m"].is_null() && m["outside_share"].is_null());
+    assert!(m["fence_breaches"].is_null());
+    let page = fs::read_to_string(plain.join("index.html")).unwrap();
+    assert!(page.contains("<tr><th>fence breaches</th><td>—</td></tr>"));
 }
 
 #[test]
@@ -284,6 +340,15 @@ fn write_tlog(path: &Path, s: &[Sounding]) {
             ..dialect::BATTERY_STATUS_DATA::DEFAULT
         });
         w.write(t, &frame_of(sys, 1, bat)).unwrap();
+        // Boat 2 has a fence and breaches it three times; boat 1 has none
+        // enabled (no FENCE_STATUS, as ArduPilot).
+        if sys == 2 {
+            let fence = MavMessage::FENCE_STATUS(dialect::FENCE_STATUS_DATA {
+                breach_count: (x.time_boot_ms / 2000).min(3) as u16,
+                ..dialect::FENCE_STATUS_DATA::DEFAULT
+            });
+            w.write(t, &frame_of(sys, 1, fence)).unwrap();
+        }
         // A ground station's heartbeat is no boat's.
         let gcs = MavMessage::HEARTBEAT(dialect::HEARTBEAT_DATA::DEFAULT);
         w.write(t, &frame_of(255, 190, gcs)).unwrap();
@@ -343,6 +408,14 @@ fn a_tlog_gives_the_soundings_of_its_csv_and_the_boats_figures() {
         .max()
         .unwrap();
     assert!((b.energy_wh.unwrap() - f64::from(last_ms / 10) / 36.0).abs() < 1e-9);
+    // The fence: boat 2's highest breach count; boat 1 told none. How far
+    // outside is not measured on the boats' own positions.
+    assert_eq!(b.fence_breaches, None);
+    assert_eq!(boats[1].fence_breaches, Some(3));
+    assert_eq!(fleet.fence_breaches, Some(3));
+    assert!(boats
+        .iter()
+        .all(|b| b.outside_max_m.is_none() && b.outside_share.is_none()));
     // Boats 8 m apart at the same time_boot_ms on neighbouring lines.
     let sep = fleet.min_separation_m.unwrap();
     assert!(sep > 7.9 && sep < 40.0, "{sep}");
