@@ -1,7 +1,10 @@
 //! What the survey measures as it sails, from the simulator's truth: each
 //! boat's track, distance and energy, its error from the slot it keeps
 //! (in formation) or the line it sails (on its own), the closest two boats
-//! came, and a live coverage count for the progress line.
+//! came, how far each boat was outside the area's water (outside its
+//! outer ring or inside a hole, on the boat's true position at every
+//! sample while it is armed), and a live coverage count for the progress
+//! line.
 //!
 //! Errors are counted on straights only, as the formation report does:
 //! from [`SETTLE_S`] after the leader last turned (faster than
@@ -13,6 +16,7 @@ use autopilot::vehicle::backend::VehicleBackend;
 use autopilot::vehicle::modes;
 use mission::geo::{Geo, LocalFrame};
 use mission::item::{cmd, MissionPlan};
+use mission::report::outside::Outside;
 use mission::sounding::Sounding;
 use mission::survey::area::{to_local, Area, P2};
 use nalgebra::Vector2;
@@ -47,6 +51,9 @@ pub struct BoatTruth {
     /// True cross-track error, m (formation: across the leader's course;
     /// own passes: from the leg).
     pub cross_track: Vec<f64>,
+    /// Its true position against the area's water, sampled every
+    /// [`SAMPLE_DT`] while armed.
+    pub outside: Outside,
     last: Option<Vector2<f64>>,
     next_track_t: f64,
 }
@@ -111,6 +118,20 @@ impl Figures {
             leader_changed_t: 0.0,
             own,
         }
+    }
+
+    /// The local frame the figures are measured in.
+    pub fn frame(&self) -> &LocalFrame {
+        &self.frame
+    }
+
+    /// All boats' samples against the area together.
+    pub fn fleet_outside(&self) -> Outside {
+        let mut all = Outside::default();
+        for b in &self.boats {
+            all.merge(&b.outside);
+        }
+        all
     }
 
     pub fn coverage_percent(&self) -> f64 {
@@ -185,6 +206,10 @@ impl Figures {
                 bt.track.push((t, truth.geo));
             }
             let ap = b.autopilot();
+            if ap.armed() {
+                bt.outside
+                    .add(self.coverage.area(), t, to_local(&self.frame, truth.geo));
+            }
             let mode = ap.mode().number();
             if mode == modes::FOLLOW && on_straight {
                 let (Some(status), Some(est)) = (

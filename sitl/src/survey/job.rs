@@ -4,14 +4,16 @@
 //!
 //! 1. Wait until every boat has a position and the coordinator has heard
 //!    them all.
-//! 2. Arm the coordinator and put it in AUTO (COMMAND_LONG, repeated every
+//! 2. Give every boat the area as its geofence (mission type 1, then
+//!    FENCE_TYPE 4 and FENCE_ENABLE 1 by PARAM_SET: [`super::fence`]).
+//! 3. Arm the coordinator and put it in AUTO (COMMAND_LONG, repeated every
 //!    [`RETRY_S`] until its state shows it): it forms the fleet, arms the
 //!    boats, puts them in FOLLOW and sails the formation's plan.
-//! 3. At "Mission complete" the coordinator puts every boat in HOLD and
+//! 4. At "Mission complete" the coordinator puts every boat in HOLD and
 //!    releases it. Each boat with passes of its own (perimeter passes,
 //!    pieces of run line the formation could not reach) gets them as its
 //!    plan, uploaded with the mission protocol, and is put in AUTO.
-//! 4. When every boat has finished, the coordinator is disarmed, which
+//! 5. When every boat has finished, the coordinator is disarmed, which
 //!    disarms the fleet.
 
 use std::collections::BTreeMap;
@@ -20,10 +22,11 @@ use autopilot::vehicle::modes;
 use fleet_link::dialect::{MavCmd, MavMessage, COMMAND_LONG_DATA};
 use fleet_link::Addr;
 use mission::item::{MissionPlan, MissionType};
-use mission::protocol::client::{ClientEvent, MissionClient};
+use mission::protocol::client::{ClientEvent, MissionClient, TransferError};
 use mission::protocol::Timing;
 
 use super::coordinated::{Coordinated, GCS};
+use super::fence::{Breaches, FenceSetup};
 
 /// A command not yet in effect is sent again after this long (sim time), s.
 pub const RETRY_S: f64 = 2.0;
@@ -36,6 +39,8 @@ const SETTLE_S: f64 = 5.0;
 pub enum Phase {
     /// Waiting for every boat's position.
     Starting,
+    /// Giving every boat the area as its fence.
+    Fencing,
     /// Arming the coordinator and starting its plan.
     Engaging,
     /// The fleet sails the formation's plan.
@@ -57,6 +62,9 @@ struct OwnPasses {
     uploaded: bool,
     started: bool,
     finished: bool,
+    /// Left AUTO before its end (a failsafe: a fence breach's RTL), with
+    /// the reason; the survey ends without it.
+    stopped: Option<String>,
     next_command_t: f64,
 }
 
@@ -72,17 +80,22 @@ pub struct Job {
     next_command_t: f64,
     /// Give up at this sim time.
     deadline_s: f64,
+    fence: FenceSetup,
+    /// The fence breaches the boats reported.
+    pub breaches: Breaches,
     /// Texts the fleet told the ground station (severity NOTICE or worse
     /// are logged by the boats; these are for the report).
     pub texts: Vec<(f64, u8, String)>,
 }
 
 impl Job {
-    /// `own`: per boat, in fleet order, its own plan (if any).
+    /// `own`: per boat, in fleet order, its own plan (if any); `fence`:
+    /// every boat's fence plan (the area's).
     pub fn new(
         boats: &[u8],
         formation: bool,
         own: Vec<Option<MissionPlan>>,
+        fence: MissionPlan,
         deadline_s: f64,
     ) -> Self {
         let own = boats
@@ -98,6 +111,7 @@ impl Job {
                         uploaded: false,
                         started: false,
                         finished: false,
+                        stopped: None,
                         next_command_t: 0.0,
                     },
                 ))
@@ -110,6 +124,8 @@ impl Job {
             position_since: None,
             next_command_t: 0.0,
             deadline_s,
+            fence: FenceSetup::new(boats, fence),
+            breaches: Breaches::default(),
             texts: Vec::new(),
         }
     }
@@ -163,14 +179,22 @@ impl Job {
                     (false, _) => self.position_since = None,
                     (true, None) => self.position_since = Some(t),
                     (true, Some(since)) if t - since >= SETTLE_S => {
-                        self.phase = if self.formation {
-                            Phase::Engaging
-                        } else {
-                            Phase::OwnPasses
-                        };
-                        self.next_command_t = t;
+                        self.phase = Phase::Fencing;
                     }
                     _ => {}
+                }
+            }
+            Phase::Fencing => {
+                if let Err(why) = self.fence.step(c, t) {
+                    self.phase = Phase::Failed(why);
+                } else if self.fence.done() {
+                    tracing::info!(t, "survey: every boat has the area as its fence, enabled");
+                    self.phase = if self.formation {
+                        Phase::Engaging
+                    } else {
+                        Phase::OwnPasses
+                    };
+                    self.next_command_t = t;
                 }
             }
             Phase::Engaging => {
@@ -194,7 +218,7 @@ impl Job {
             }
             Phase::OwnPasses => {
                 self.own_passes(c, t);
-                if self.own.values().all(|o| o.finished) {
+                if self.own.values().all(|o| o.finished || o.stopped.is_some()) {
                     self.phase = Phase::Finishing;
                     self.next_command_t = t;
                 }
@@ -208,7 +232,16 @@ impl Job {
                     .map(|b| b.system_id())
                     .collect();
                 if armed.is_empty() && !c.coordinator().is_armed() {
-                    self.phase = Phase::Done;
+                    let stopped: Vec<&str> = self
+                        .own
+                        .values()
+                        .filter_map(|o| o.stopped.as_deref())
+                        .collect();
+                    self.phase = if stopped.is_empty() {
+                        Phase::Done
+                    } else {
+                        Phase::Failed(stopped.join("; "))
+                    };
                 } else if t >= self.next_command_t {
                     self.next_command_t = t + RETRY_S;
                     // The coordinator disarms its fleet; a boat that sailed
@@ -235,7 +268,7 @@ impl Job {
             let ap = boat.autopilot();
             let (mode, armed, finished) = (ap.mode().number(), ap.armed(), ap.mission_finished());
             let o = self.own.get_mut(&id).expect("listed");
-            if o.finished {
+            if o.finished || o.stopped.is_some() {
                 continue;
             }
             o.client.handle_timeout(t);
@@ -245,6 +278,19 @@ impl Job {
                     ClientEvent::Uploaded { .. } => {
                         o.uploaded = true;
                         o.next_command_t = t;
+                    }
+                    ClientEvent::Failed {
+                        error: TransferError::Rejected(r),
+                        ..
+                    } => {
+                        let why = self
+                            .texts
+                            .iter()
+                            .rev()
+                            .find(|(_, from, x)| *from == id && x.starts_with("Mission refused"))
+                            .map_or(format!("{r:?}"), |(_, _, x)| x.clone());
+                        self.phase = Phase::Failed(format!("boat {id}: own plan refused: {why}"));
+                        return;
                     }
                     ClientEvent::Failed { error, .. } => {
                         tracing::warn!(boat = id, "own plan upload failed: {error}; again");
@@ -278,6 +324,18 @@ impl Job {
             if o.started && finished {
                 o.finished = true;
                 tracing::info!(t, boat = id, "survey: own passes sailed");
+            } else if o.started && !(mode == modes::AUTO && armed) {
+                let why = format!(
+                    "boat {id} left its own passes unfinished at {t:.0} s of fleet time ({}{})",
+                    if armed { "in " } else { "disarmed" },
+                    if armed {
+                        modes::name(mode).unwrap_or("another mode")
+                    } else {
+                        ""
+                    }
+                );
+                tracing::warn!("survey: {why}; the others sail on");
+                o.stopped = Some(why);
             }
             for m in out {
                 c.send_from_gcs(id, &m);
@@ -287,6 +345,12 @@ impl Job {
 
     fn read_inbox(&mut self, inbox: &[(Addr, MavMessage)], t: f64) {
         for (from, msg) in inbox {
+            self.breaches.heard(t, *from, msg);
+            if self.phase == Phase::Fencing {
+                if let Err(why) = self.fence.handle(t, *from, msg) {
+                    self.phase = Phase::Failed(why);
+                }
+            }
             if let MavMessage::STATUSTEXT(s) = msg {
                 let text = s.text.to_str().unwrap_or("").to_string();
                 if (s.severity as u8) <= 5 {

@@ -6,7 +6,9 @@
 //!
 //! - [`coordinated`]: the fleet and `gcs-bridge`'s coordinator on one
 //!   clock, with an in-process ground station.
-//! - [`job`]: that ground station's steps (arm, AUTO, own passes, disarm).
+//! - [`job`]: that ground station's steps (the fence, arm, AUTO, own
+//!   passes, disarm).
+//! - [`fence`]: the area as every boat's geofence, and its breaches.
 //! - [`figures`]: what is measured from the truth as it sails.
 //! - [`progress`]: the progress bar on a terminal, plain lines otherwise.
 //!
@@ -17,6 +19,7 @@
 //! depth grid again.
 
 pub mod coordinated;
+pub mod fence;
 pub mod figures;
 pub mod job;
 pub mod progress;
@@ -203,9 +206,13 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         }
     }
     .with_context(|| format!("{name}: no polygon to survey in this file"))?;
+    // The area is every boat's fence, and a boat refuses a plan that comes
+    // within FENCE_MARGIN of its fence: the plan keeps that much from the
+    // shore and from holes.
     let params = mission::survey::planner::Params {
         spacing_m: spacing,
         ships: args.ships,
+        margin_m: fence::plan_margin_m(),
         ..Default::default()
     };
     let survey = mission::survey::survey(&area, &params).map_err(|e| {
@@ -342,6 +349,7 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
         &boats,
         planned.formation.is_some(),
         planned.own.clone(),
+        mission::format::fence_from_area(&planned.area),
         deadline,
     );
     let coverage = LiveCoverage::new(planned.survey.area.clone(), args.swath);

@@ -57,6 +57,7 @@ impl Progress {
         let wall = self.started.elapsed().as_secs_f64();
         let what = match phase {
             Phase::Starting => "starting",
+            Phase::Fencing => "setting fences",
             Phase::Engaging => "forming",
             Phase::Formation => "in formation",
             Phase::OwnPasses => "own passes",

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use mission::geo::{Geo, LocalFrame};
 use mission::report::{BoatFigures, FleetFigures, ReportInput, Summary, MARKER};
-use mission::survey::area::GeoArea;
+use mission::survey::area::{to_geo, GeoArea};
 
 use super::figures::Figures;
 use super::job::{Job, Phase};
@@ -83,8 +83,12 @@ pub fn write(
             cross_track_max_m: quantile(&b.cross_track, 1.0),
             formation_rms_m: rms(&b.formation),
             formation_p95_m: quantile(&b.formation, 0.95),
+            outside_max_m: b.outside.share().map(|_| b.outside.max_m),
+            outside_share: b.outside.share(),
+            fence_breaches: Some(job.breaches.count(b.system_id)),
         })
         .collect();
+    let outside = figures.fleet_outside();
     let all = |f: fn(&super::figures::BoatTruth) -> &Vec<f64>| -> Vec<f64> {
         figures
             .boats
@@ -106,7 +110,25 @@ pub fn write(
         cross_track_rms_m: rms(&cross),
         safety_radius_m: Some(SAFETY_RADIUS_M),
         completed: Some(completed),
+        outside_max_m: outside.share().map(|_| outside.max_m),
+        outside_share: outside.share(),
+        fence_breaches: Some(job.breaches.total()),
     };
+    for b in &figures.boats {
+        if let Some((t, p)) = b.outside.farthest {
+            let g = to_geo(figures.frame(), p);
+            tracing::warn!(
+                "boat {} left the area's water: {:.2} m outside at its farthest, at {t:.1} s of fleet time, \
+                 at {:.7}, {:.7}; {:.2} % of its samples outside, {} fence breaches",
+                b.system_id,
+                b.outside.max_m,
+                g.lat_deg,
+                g.lon_deg,
+                100.0 * b.outside.share().unwrap_or(0.0),
+                job.breaches.count(b.system_id)
+            );
+        }
+    }
     let (t, a, b) = figures.min_separation_at;
     tracing::info!(
         "closest boats: {a} and {b}, {:.2} m apart at {t:.1} s of fleet time",
@@ -175,6 +197,25 @@ fn headline(
         m(s.min_separation_m),
         s.soundings,
     );
+    out += &format!(
+        "sitl survey: outside the area's water (truth) {} m at the farthest, {} of the samples; {} fence breaches\n",
+        m(s.outside_max_m),
+        s.outside_share
+            .map_or("-".to_string(), |v| format!("{:.2} %", 100.0 * v)),
+        s.fence_breaches.map_or("-".to_string(), |n| n.to_string()),
+    );
+    for b in &s.per_boat {
+        out += &format!(
+            "  boat {}: outside {} m at the farthest, {} of its samples, {} fence breaches; cross-track RMS {} m, formation RMS {} m\n",
+            b.system_id,
+            m(b.outside_max_m),
+            b.outside_share
+                .map_or("-".to_string(), |v| format!("{:.2} %", 100.0 * v)),
+            b.fence_breaches.map_or("-".to_string(), |n| n.to_string()),
+            m(b.cross_track_rms_m),
+            m(b.formation_rms_m),
+        );
+    }
     for (t, id, text) in job
         .texts
         .iter()
