@@ -101,6 +101,13 @@ def write_tlog(path: Path, soundings):
             pos = apm.MAVLink_global_position_int_message(
                 s[1], s[2], s[3], 0, 0, 0, 0, 0, 0)
             f.write(struct.pack(">Q", t) + pos.pack(mav))
+            # Boat 2 has a fence, breached twice by its last report; boat 1
+            # has none enabled and sends no FENCE_STATUS.
+            if sysid == 2:
+                fence = apm.MAVLink_fence_status_message(
+                    breach_status=0, breach_count=min(2, s[1] // 20000), breach_type=0,
+                    breach_time=0)
+                f.write(struct.pack(">Q", t) + fence.pack(mav))
 
 
 @pytest.fixture(scope="module")
@@ -157,6 +164,15 @@ def test_a_report_from_sounding_csvs(csv_report):
     assert asc[0] == f"ncols {m['grid_cols']}" and asc[1] == f"nrows {m['grid_rows']}"
     assert asc[5] == "NODATA_value -9999"
     assert len(asc) == 6 + m["grid_rows"]
+    # Sounding logs carry no truth and no fence: the keys are there, null,
+    # and the page says "not known".
+    for k in ["outside_max_m", "outside_share", "fence_breaches"]:
+        assert k in m and m[k] is None, k
+        assert all(k in b and b[k] is None for b in m["per_boat"]), k
+    page = (out / "index.html").read_text()
+    for row in ["farthest outside the area (truth)", "time outside the area (truth)",
+                "fence breaches"]:
+        assert f"<tr><th>{row}</th><td>—</td></tr>" in page, row
 
 
 def test_a_missing_line_is_a_gap(tmp_path):
@@ -187,6 +203,12 @@ def test_a_tlog_gives_the_grid_of_the_same_soundings_as_csv(csv_report, tmp_path
     assert m["wall_time_s"] > 0
     # Boats on neighbouring lines 8 m apart at the same time_boot_ms.
     assert m["min_separation_m"] == pytest.approx(8.0, abs=0.5)
+    # The fence breaches are the boats' own FENCE_STATUS counts; how far
+    # outside the area is not read from a boat's own position.
+    assert m["fence_breaches"] == 2
+    assert [b["fence_breaches"] for b in m["per_boat"]] == [None, 2]
+    assert m["outside_max_m"] is None and m["outside_share"] is None
+    assert "<tr><th>fence breaches</th><td>2</td></tr>" in (out / "index.html").read_text()
     # The CSV and the tlog of the same boats together: each sounding once.
     both = tmp_path / "both"
     logs = sorted(csv_report[0].glob("soundings-sys*.csv"))

@@ -40,15 +40,64 @@ def metrics(report: Path):
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
-    """`sitl survey` with no arguments, as the README runs it."""
+    """`sitl survey` with no arguments, as the README runs it. Sailed to its
+    end or not, it writes its report (the figures tests below read it)."""
     cwd = tmp_path_factory.mktemp("survey")
     p, wall = survey(cwd)
-    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.returncode in (0, 1), p.stderr[-3000:]
+    assert (cwd / "survey-report" / "metrics.json").is_file(), p.stderr[-3000:]
     return cwd, p, wall, metrics(cwd / "survey-report")
+
+
+def check_outside_and_fence(p, m, boats):
+    """The figures of the boats' true track against the area, and the
+    fence breaches they reported, in metrics.json, on the page and in the
+    summary, consistent with each other."""
+    assert "every boat has the area as its fence, enabled" in p.stderr
+    per = m["per_boat"]
+    assert len(per) == boats
+    for b in per:
+        assert 0.0 <= b["outside_max_m"] < 100.0, b
+        assert 0.0 <= b["outside_share"] <= 1.0, b
+        assert (b["outside_max_m"] > 0) == (b["outside_share"] > 0), b
+        assert isinstance(b["fence_breaches"], int) and b["fence_breaches"] >= 0, b
+        logged = len(re.findall(rf"boat {b['system_id']} breached its fence at", p.stderr))
+        assert (logged > 0) == (b["fence_breaches"] > 0) and logged <= b["fence_breaches"], b
+        farthest = f"boat {b['system_id']} left the area's water: {b['outside_max_m']:.2f} m outside"
+        assert (farthest in p.stderr) == (b["outside_max_m"] > 0), b
+    assert m["outside_max_m"] == max(b["outside_max_m"] for b in per)
+    assert 0.0 <= m["outside_share"] <= max(b["outside_share"] for b in per)
+    assert m["fence_breaches"] == sum(b["fence_breaches"] for b in per)
+    summary = (f"outside the area's water (truth) {m['outside_max_m']:.3f} m at the farthest, "
+               f"{100 * m['outside_share']:.2f} % of the samples; {m['fence_breaches']} fence breaches")
+    assert summary in p.stderr, p.stderr[-3000:]
+    return per
+
+
+def page_rows(report: Path):
+    """The Figures table of a report's page: {heading: value}."""
+    page = (report / "index.html").read_text()
+    return dict(re.findall(r"<tr><th>([^<]+)</th><td>([^<]*)</td></tr>", page))
+
+
+def test_the_default_survey_measures_how_far_the_boats_left_the_water_and_the_fence_breaches(
+        default_run):
+    cwd, p, _, m = default_run
+    per = check_outside_and_fence(p, m, 4)
+    print("outside the area (truth), per boat: " + ", ".join(
+        f"boat {b['system_id']} {b['outside_max_m']:.2f} m, {100 * b['outside_share']:.2f} %, "
+        f"{b['fence_breaches']} breaches" for b in per))
+    rows = page_rows(cwd / "survey-report")
+    assert rows["farthest outside the area (truth)"] == f"{m['outside_max_m']:.2f} m"
+    assert rows["time outside the area (truth)"] == f"{100 * m['outside_share']:.2f} %"
+    assert rows["fence breaches"] == str(m["fence_breaches"])
+    page = (cwd / "survey-report" / "index.html").read_text()
+    assert "<th>farthest outside</th><th>time outside</th><th>fence breaches</th>" in page
 
 
 def test_the_default_survey_covers_the_harbour_within_its_figures(default_run):
     cwd, p, wall, m = default_run
+    assert p.returncode == 0, p.stderr[-3000:]
     print(f"sitl survey: {m['sim_time_s']:.0f} s of fleet time in {wall:.1f} s of wall time; "
           f"coverage {m['coverage_percent']:.2f} %, depth error RMS {m['depth_rms_error_m']:.3f} m "
           f"(p95 {m['depth_p95_error_m']:.3f}, max {m['depth_max_error_m']:.3f}), formation RMS "
@@ -97,6 +146,12 @@ def test_mission_report_on_the_boats_tlogs_gives_the_same_grid(default_run):
         assert again["soundings"] == m["soundings"]
         # Real boats' logs carry no truth.
         assert again["depth_rms_error_m"] is None
+        assert again["outside_max_m"] is None and again["outside_share"] is None
+        if kind == "tlogs":
+            # The boats' own FENCE_STATUS counts, as the survey heard them.
+            assert again["fence_breaches"] == m["fence_breaches"]
+            assert [b["fence_breaches"] for b in again["per_boat"]] == \
+                [b["fence_breaches"] for b in m["per_boat"]]
 
 
 def test_the_report_page_opens_in_a_headless_browser(default_run):
@@ -108,8 +163,11 @@ def test_the_report_page_opens_in_a_headless_browser(default_run):
 def test_one_boat_against_four_on_the_same_harbour(default_run, tmp_path):
     _, _, _, four = default_run
     p, wall = survey(tmp_path, "--ships", "1", *QUIET)
-    assert p.returncode == 0, p.stderr[-3000:]
     one = metrics(tmp_path / "survey-report")
+    b = check_outside_and_fence(p, one, 1)[0]
+    print(f"1 boat: outside the area (truth) {b['outside_max_m']:.2f} m, "
+          f"{100 * b['outside_share']:.2f} % of its samples, {b['fence_breaches']} fence breaches")
+    assert p.returncode == 0, p.stderr[-3000:]
     ratio = one["sim_time_s"] / four["sim_time_s"]
     print(f"1 boat: {one['sim_time_s']:.0f} s, coverage {one['coverage_percent']:.2f} %; "
           f"4 boats: {four['sim_time_s']:.0f} s, coverage {four['coverage_percent']:.2f} %; "
