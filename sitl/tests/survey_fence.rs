@@ -161,3 +161,45 @@ async fn every_boat_gets_the_area_as_its_fence_and_a_boat_on_the_pier_is_a_breac
     );
     assert_eq!(job.breaches.total(), job.breaches.count(2));
 }
+
+/// The check the job plans by is the boat's own: a plan within
+/// FENCE_MARGIN (2 m) of the area's edge, or across a pier, is refused,
+/// one 3 m clear passes.
+#[test]
+fn a_plan_closer_to_the_edge_than_fence_margin_is_one_a_boat_refuses() {
+    use mission::item::MissionItem;
+    use sitl::survey::fence::{fence_margin_m, plan_refused};
+    let frame = LocalFrame::new(HOME);
+    let area = GeoArea {
+        polygons: vec![GeoPolygon {
+            exterior: square(&frame, (0.0, 0.0), 100.0),
+            holes: vec![square(&frame, (0.0, 50.0), 10.0)],
+        }],
+    };
+    let fence = mission::format::fence_from_area(&area);
+    let at = |n: f64, e: f64| {
+        frame.to_geo(Ned {
+            north: n,
+            east: e,
+            down: 0.0,
+        })
+    };
+    let plan = |pts: &[(f64, f64)]| {
+        MissionPlan::new(
+            pts.iter()
+                .enumerate()
+                .map(|(i, &(n, e))| MissionItem::waypoint(i as u16, at(n, e)))
+                .collect(),
+        )
+    };
+    assert_eq!(fence_margin_m(), 2.0);
+    // Item 0 is home (not checked); then a line 3 m from the west wall.
+    let clear = plan(&[(0.0, 0.0), (-90.0, -97.0), (90.0, -97.0)]);
+    assert_eq!(plan_refused(&fence, &clear), None);
+    let close = plan(&[(0.0, 0.0), (-90.0, -98.5), (90.0, -98.5)]);
+    let why = plan_refused(&fence, &close).expect("1.5 m from the wall");
+    assert!(why.contains("within fence margin"), "{why}");
+    let across = plan(&[(0.0, 0.0), (0.0, 20.0), (0.0, 80.0)]);
+    let why = plan_refused(&fence, &across).expect("across the pier");
+    assert!(why.contains("crosses fence"), "{why}");
+}

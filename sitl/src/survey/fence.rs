@@ -11,7 +11,8 @@
 //! A boat that refuses the fence or a value stops the survey with its
 //! reason. FENCE_ACTION is the boat's own (default 1: RTL, else HOLD).
 //! A boat refuses a mission that comes within FENCE_MARGIN of its fence,
-//! so the survey is planned [`plan_margin_m`] from the shore and holes.
+//! so the survey is planned at the least of [`PLAN_MARGINS_M`] from the
+//! shore and holes at which no boat's plan does ([`plan_refused`]).
 //!
 //! [`Breaches`]: what the boats' FENCE_STATUS tells the ground station: a
 //! breach is `breach_count` going up (or `breach_status` going to 1); each
@@ -33,13 +34,37 @@ use super::job::RETRY_S;
 /// The parameters set on every boat after its fence plan, in order.
 pub const FENCE_PARAMS: &[(&str, f32)] = &[("FENCE_TYPE", 4.0), ("FENCE_ENABLE", 1.0)];
 
-/// The distance the survey's plan keeps from the area's edges, m: the
-/// boats' FENCE_MARGIN (its default: the job does not change it).
-pub fn plan_margin_m() -> f64 {
+/// The boats' FENCE_MARGIN, m (its default: the job does not change it).
+pub fn fence_margin_m() -> f64 {
     autopilot::failsafe::fence::PARAMS
         .iter()
         .find(|d| d.name == "FENCE_MARGIN")
         .map_or(0.0, |d| f64::from(d.default))
+}
+
+/// The margins from the shore and holes the survey is planned at, in the
+/// order tried: the first at which every boat accepts its plan is taken.
+pub const PLAN_MARGINS_M: &[f64] = &[0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0];
+
+/// Where `mission` leaves the fence `fence_plan` or comes within the boats'
+/// FENCE_MARGIN of it: the check a boat makes at upload
+/// ([`autopilot::failsafe::Fence::mission_leaves`], in the frame a boat
+/// takes, at the fence's first vertex). `None`: the boat accepts it.
+pub fn plan_refused(fence_plan: &MissionPlan, mission: &MissionPlan) -> Option<String> {
+    use autopilot::failsafe::fence::{Fence, FenceSettings, TYPE_POLYGON};
+    let first = fence_plan.items.iter().find_map(|i| i.global_position())?;
+    let frame = mission::geo::LocalFrame::new(first);
+    let settings = FenceSettings {
+        enabled: true,
+        types: TYPE_POLYGON,
+        action: autopilot::failsafe::FsAction::Rtl,
+        radius_m: 300.0,
+        margin_m: fence_margin_m(),
+    };
+    let fence = Fence::build(fence_plan, &frame, None, &settings);
+    fence
+        .mission_leaves(mission, &frame, settings.margin_m)
+        .map(|l| l.to_string())
 }
 
 /// One boat's fence, being set.

@@ -157,6 +157,8 @@ struct Planned {
     /// itself in AUTO).
     formation: Option<mission::item::MissionPlan>,
     own: Vec<Option<mission::item::MissionPlan>>,
+    /// Every boat's fence: the area.
+    fence: mission::item::MissionPlan,
     home: Geo,
     heading_rad: f64,
     planned_s: f64,
@@ -207,22 +209,61 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
     }
     .with_context(|| format!("{name}: no polygon to survey in this file"))?;
     // The area is every boat's fence, and a boat refuses a plan that comes
-    // within FENCE_MARGIN of its fence: the plan keeps that much from the
-    // shore and from holes.
-    let params = mission::survey::planner::Params {
-        spacing_m: spacing,
-        ships: args.ships,
-        margin_m: fence::plan_margin_m(),
-        ..Default::default()
-    };
-    let survey = mission::survey::survey(&area, &params).map_err(|e| {
-        anyhow::anyhow!(
-            "{name}: the fleet of {} cannot survey this area: {e}",
-            args.ships
-        )
-    })?;
+    // within FENCE_MARGIN of its fence: the plan keeps the least margin
+    // from the shore and from holes at which every boat's plan passes.
+    let fence_plan = mission::format::fence_from_area(&area);
     let tol = mission::survey::DEFAULT_CHORD_TOLERANCE_M;
-    let file = survey.plan_file(None, tol);
+    let mut refused = String::new();
+    let mut chosen = None;
+    for &margin_m in fence::PLAN_MARGINS_M {
+        let params = mission::survey::planner::Params {
+            spacing_m: spacing,
+            ships: args.ships,
+            margin_m,
+            ..Default::default()
+        };
+        let survey = mission::survey::survey(&area, &params).map_err(|e| {
+            let closer = if refused.is_empty() {
+                String::new()
+            } else {
+                format!(" {margin_m} m from its edges (closer, a boat's plan comes within FENCE_MARGIN of its fence: {refused})")
+            };
+            anyhow::anyhow!(
+                "{name}: the fleet of {} cannot survey this area{closer}: {e}",
+                args.ships
+            )
+        })?;
+        let file = survey.plan_file(None, tol);
+        let (formation, own) = if args.ships > 1 {
+            (Some(file.mission.clone()), survey.own_plans(None, tol))
+        } else {
+            (None, vec![Some(file.mission.clone())])
+        };
+        let why: Vec<String> = own
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| {
+                let r = fence::plan_refused(&fence_plan, p.as_ref()?)?;
+                Some(format!("boat {}: {r}", i + 1))
+            })
+            .collect();
+        if why.is_empty() {
+            if margin_m > 0.0 {
+                tracing::info!(
+                    "survey: planned {margin_m} m from the area's edges (closer, a boat's plan comes within FENCE_MARGIN of its fence: {refused})"
+                );
+            }
+            chosen = Some((survey, file, formation, own));
+            break;
+        }
+        refused = why.join("; ");
+    }
+    let Some((survey, file, formation, own)) = chosen else {
+        anyhow::bail!(
+            "{name}: no plan keeps FENCE_MARGIN ({} m) from the area's edges, the boats' fence: {refused}",
+            fence::fence_margin_m()
+        );
+    };
     let waypoints: Vec<Geo> = file
         .mission
         .items
@@ -235,11 +276,6 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         waypoints.len() >= 2,
         "{name}: the plan has fewer than two waypoints: nothing to sail"
     );
-    let (formation, own) = if args.ships > 1 {
-        (Some(file.mission.clone()), survey.own_plans(None, tol))
-    } else {
-        (None, vec![Some(file.mission.clone())])
-    };
     // The fleet starts abreast around the survey's first waypoint, heading
     // along the first line.
     let first = LocalFrame::new(waypoints[0]);
@@ -265,6 +301,7 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         formation,
         survey,
         own,
+        fence: fence_plan,
         home,
         heading_rad,
         planned_s,
@@ -349,7 +386,7 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
         &boats,
         planned.formation.is_some(),
         planned.own.clone(),
-        mission::format::fence_from_area(&planned.area),
+        planned.fence.clone(),
         deadline,
     );
     let coverage = LiveCoverage::new(planned.survey.area.clone(), args.swath);
