@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use crate::format::{self, Format};
 use crate::geo::Geo;
-use crate::survey::{self, footprint, Angle, NarrowTurns, Params, Speeds, TurnMode};
+use crate::survey::{self, footprint, Angle, NarrowTurns, Params, Speeds, Strategy, TurnMode};
 
 /// Where turns go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -63,24 +63,25 @@ pub struct SurveyArgs {
     pub no_perimeter: bool,
     #[arg(long, value_enum, default_value_t = NarrowArg::Skip)]
     pub narrow: NarrowArg,
-    /// Boats: abreast in formation, or with --split each on its own part.
+    /// Boats in the fleet.
     #[arg(long, default_value_t = 1)]
     pub ships: usize,
-    /// Split the area into one plan per boat instead of a formation.
+    /// How the boats share the work: auto (the fastest estimated),
+    /// formation (all in formation, then each its share of the perimeter
+    /// passes and leftovers), split (each boat its own part), mix (K in
+    /// formation, the others on the perimeter from the start; mix tries
+    /// every K) or mix:K.
+    #[arg(long, default_value = "auto")]
+    pub strategy: String,
+    /// The same as --strategy split.
     #[arg(long)]
     pub split: bool,
     /// Distance kept from the shore and from holes, m.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = survey::planner::DEFAULT_MARGIN_M)]
     pub margin: f64,
     /// Survey speed, m/s.
     #[arg(long, default_value_t = Speeds::default().cruise)]
     pub speed: f64,
-    /// Minimum speed of any boat in a turn, m/s.
-    #[arg(long, default_value_t = Speeds::default().min)]
-    pub min_speed: f64,
-    /// Top speed of the boats, m/s.
-    #[arg(long, default_value_t = Speeds::default().max)]
-    pub max_speed: f64,
     /// Home position "LAT,LON" (default: the survey's start).
     #[arg(long)]
     pub home: Option<String>,
@@ -164,13 +165,59 @@ pub fn params(a: &SurveyArgs) -> Result<Params, Box<dyn Error>> {
             NarrowArg::Bulb => NarrowTurns::Bulb,
         },
         margin_m: a.margin,
-        ships: if a.split { 1 } else { a.ships },
+        ships: a.ships,
         speeds: Speeds {
             cruise: a.speed,
-            min: a.min_speed,
-            max: a.max_speed,
+            min: a.speed.min(Speeds::default().min),
+            max: a.speed.max(Speeds::default().max),
         },
+        strategy: strategy(a)?,
     })
+}
+
+/// The strategy from `--strategy` and `--split`.
+fn strategy(a: &SurveyArgs) -> Result<Strategy, Box<dyn Error>> {
+    let s = Strategy::parse(&a.strategy).map_err(|e| format!("--strategy: {e}"))?;
+    if a.split {
+        if !matches!(s, Strategy::Auto | Strategy::Split) {
+            return Err(format!(
+                "--split is --strategy split; it cannot go with --strategy {}",
+                a.strategy
+            )
+            .into());
+        }
+        return Ok(Strategy::Split);
+    }
+    Ok(s)
+}
+
+/// The choice and every estimate, as a table.
+fn print_estimates(s: &survey::Survey) {
+    let p = &s.plan;
+    crate::say!(
+        "strategy {} chosen of {} estimated: {:.1} min, bearing {:.0} deg, {} perimeter levels, {} in formation of {} boats",
+        p.strategy,
+        s.estimates.len(),
+        p.survey_time_s() / 60.0,
+        p.bearing_deg,
+        p.perimeter_levels,
+        p.in_formation,
+        p.boats.len()
+    );
+    crate::say!(
+        "{:<12} {:>8} {:>7} {:>10} {:>10}",
+        "strategy", "bearing", "levels", "time min", "left out m"
+    );
+    for e in &s.estimates {
+        crate::say!(
+            "{:<12} {:>8.0} {:>7} {:>10.1} {:>10.0}",
+            e.strategy.to_string(),
+            e.bearing_deg,
+            e.levels,
+            e.time_s / 60.0,
+            e.left_out_m
+        );
+    }
 }
 
 /// `OUT-boatN.EXT`.
@@ -208,9 +255,10 @@ fn summary(label: &str, s: &survey::Survey) {
     let total: f64 = p.boats.iter().map(|b| b.length()).sum();
     let c = s.coverage((p.spacing_m / 10.0).clamp(0.25, 5.0));
     crate::say!(
-        "{label}bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, {} perimeter levels, \
+        "{label}{}: bearing {:.0} deg, spacing {:.2} m, {} cells, {} run lines, {} perimeter levels, \
          path {:.0} m ({:.0} m sounding), survey time {:.1} min at {:.2} m/s, \
          leader turn radius {:.1} m at {:.2} m/s, coverage {:.2} %",
+        p.strategy,
         p.bearing_deg,
         p.spacing_m,
         p.cells,
@@ -250,36 +298,23 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
         .area
         .ok_or_else(|| format!("{}: no polygon in this file", a.area.display()))?;
     let tol = survey::DEFAULT_CHORD_TOLERANCE_M;
-    if a.split {
-        let plans = survey::split(&area, &params, a.ships)?;
-        let mut layers = format::layers::Layers {
-            area: Some(area.clone()),
-            ..Default::default()
-        };
-        for (i, s) in plans.iter().enumerate() {
+    let s = survey::survey(&area, &params)?;
+    print_estimates(&s);
+    if s.plan.in_formation == 0 {
+        // A partition: one plan per boat.
+        for i in 0..s.plan.boats.len() {
+            let b = s.boat(i);
             let out = boat_path(&a.out, i);
-            write_survey(s, &out, home)?;
-            summary(&format!("boat {}: ", i + 1), s);
+            write_survey(&b, &out, home)?;
+            summary(&format!("boat {}: ", i + 1), &b);
             crate::say!("wrote {}", out.display());
-            let l = s.layers(tol);
-            layers.lines.extend(l.lines);
-            layers.turns.extend(l.turns);
-            layers.paths.extend(
-                l.paths
-                    .into_iter()
-                    .map(|(_, p)| (format!("boat {}", i + 1), p)),
-            );
-            if i == 0 {
-                layers.start = l.start;
-            }
         }
         if let Some(p) = &a.picture {
-            format::write_text(p, &format::svg::layers_to_string(&layers)?)?;
+            format::write_text(p, &format::svg::layers_to_string(&s.layers(tol))?)?;
             crate::say!("wrote {}", p.display());
         }
         return Ok(());
     }
-    let s = survey::survey(&area, &params)?;
     write_survey(&s, &a.out, home)?;
     summary("", &s);
     if a.compare_qgc {
@@ -294,7 +329,7 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
              writing each boat's whole plan as OUT-boatN"
         );
     }
-    if (a.boat_plans || alone) && s.plan.offsets_m.len() > 1 {
+    if (a.boat_plans || alone) && s.plan.boats.len() > 1 {
         for (i, f) in s.boat_plan_files(home, tol).iter().enumerate() {
             let out = boat_path(&a.out, i);
             match Format::from_path(&out)? {

@@ -8,8 +8,9 @@ use super::area::{point_in_ring, point_segment_distance, Area, P2};
 use super::dubins;
 use super::path::{Piece, Pose};
 
-/// The check, for a set of lateral offsets (one per boat; `[0.0]` for a
-/// single boat), sampled every `step` metres.
+/// The check, for a set of translations along y (one per boat of a
+/// formation of translated copies; `[0.0]` for a single boat), sampled
+/// every `step` metres.
 #[derive(Debug, Clone)]
 pub struct Clearance<'a> {
     pub area: &'a Area,
@@ -17,6 +18,7 @@ pub struct Clearance<'a> {
     /// Inside turns: the whole path stays in the water. Outside turns:
     /// only holes are kept out of.
     pub inside: bool,
+    /// Each boat's copy of a piece is the piece moved by `[0, offset]`.
     pub offsets: Vec<f64>,
     pub step: f64,
 }
@@ -69,7 +71,7 @@ impl<'a> Clearance<'a> {
         let mut pts = Vec::new();
         for d in &self.offsets {
             for p in pieces {
-                let q = p.offset(*d);
+                let q = p.translated([0.0, *d]);
                 if let Piece::Line { a, b } = q {
                     if !self.point_ok(a, slack)
                         || !self

@@ -2,9 +2,10 @@
 //! along the shore and around every hole; these passes sail that strip so
 //! it is sounded too.
 //!
-//! Level `i` follows the boundary at `margin + (i + 1/2) spacing` (the
-//! area's inward offset from [`super::offset::inset`]), so `levels` passes
-//! sound a strip `levels * spacing` wide. A boat cannot follow a sharp
+//! Level `i` follows the boundary at `max(margin + s/8, s/2) + i s` (s the
+//! spacing; the area's inward offset from [`super::offset::inset`]), so
+//! the first pass's swath reaches the wall and `levels` passes sound the
+//! strip out to the lawnmower's edge. A boat cannot follow a sharp
 //! corner, so each ring becomes a path of lines and arcs no tighter than
 //! the boat's radius: a sharp corner is sailed round a loop where that
 //! fits; an acute one where it does not, the outermost pass dives into,
@@ -48,7 +49,7 @@ pub fn passes(
 ) -> Vec<Pass> {
     let mut out = Vec::new();
     for level in 0..levels {
-        let d = margin + (level as f64 + 0.5) * spacing;
+        let d = super::planner::level_distance(margin, spacing, level);
         let polys = offset::inset(area, d);
         for ring in offset::rings(&polys) {
             // A digitised shore wiggles; the pass follows its line, the

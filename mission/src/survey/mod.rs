@@ -33,6 +33,7 @@ pub mod planner;
 pub mod qgc;
 pub mod route;
 pub mod scan;
+pub mod strategy;
 pub mod transit;
 pub mod validate;
 
@@ -43,6 +44,7 @@ use crate::item::{cmd, MissionItem, MissionPlan};
 use area::{to_geo, Area, AreaError, GeoArea, P2};
 use path::{Path, Role};
 pub use planner::{Angle, NarrowTurns, Params, Plan, PlanError, Speeds, TurnMode};
+pub use strategy::{Estimate, Strategy};
 
 /// Chord tolerance for turning arcs into waypoints, m.
 pub const DEFAULT_CHORD_TOLERANCE_M: f64 = 0.2;
@@ -64,18 +66,23 @@ pub struct Survey {
     pub geo_area: GeoArea,
     pub plan: Plan,
     pub margin_m: f64,
+    /// The estimate of every strategy considered (one for a strategy
+    /// given), the plan's among them.
+    pub estimates: Vec<Estimate>,
 }
 
-/// Plan a survey of a WGS84 area.
+/// Plan a survey of a WGS84 area with `params.strategy` (the fastest
+/// estimated for [`Strategy::Auto`]).
 pub fn survey(area: &GeoArea, params: &Params) -> Result<Survey, SurveyError> {
     let (frame, local) = localise(area)?;
-    let plan = planner::plan(&local, params)?;
+    let (plan, estimates) = strategy::choose(&local, params)?;
     Ok(Survey {
         frame,
         area: local,
         geo_area: area.clone(),
         plan,
         margin_m: params.margin_m,
+        estimates,
     })
 }
 
@@ -100,6 +107,7 @@ pub fn split(area: &GeoArea, params: &Params, boats: usize) -> Result<Vec<Survey
             geo_area: area.clone(),
             plan,
             margin_m: params.margin_m,
+            estimates: Vec::new(),
         })
         .collect())
 }
@@ -170,25 +178,38 @@ impl Survey {
             .collect()
     }
 
-    /// Per boat of a formation, the plan of what it sails on its own after
-    /// the formation's passes (perimeter passes, pieces of run line the
-    /// formation could not reach), home first; `None` for a boat with
-    /// nothing of its own. A coordinator sails the formation's plan; each
-    /// boat then sails this one in AUTO.
+    /// Per boat, the plan of what it sails on its own ([`Plan::own_part`]):
+    /// for a boat in formation what it sails after the formation's passes
+    /// (perimeter passes, pieces of run line the formation could not
+    /// reach), for another its whole part, home first; `None` for a boat
+    /// with nothing of its own. A coordinator sails the formation's plan
+    /// with boats 1..=in_formation; each boat sails this one in AUTO, a
+    /// boat in formation after it, another from the start.
     pub fn own_plans(&self, home: Option<Geo>, chord_tol_m: f64) -> Vec<Option<MissionPlan>> {
-        let shared = self.plan.leader.pieces.len();
-        self.plan
-            .boats
-            .iter()
-            .map(|b| {
-                let own = Path {
-                    pieces: b.pieces.get(shared..)?.to_vec(),
-                };
+        (0..self.plan.boats.len())
+            .map(|j| {
+                let own = self.plan.own_part(j);
                 let start = own.start()?;
                 let home = home.unwrap_or_else(|| self.geo(start.p));
                 Some(PlanFile::with_home(home, self.items_for(&own, chord_tol_m)))
             })
             .collect()
+    }
+
+    /// Boat `j`'s whole path as a survey of one boat (what a boat of a
+    /// partition is given).
+    pub fn boat(&self, j: usize) -> Survey {
+        let path = self.plan.boats.get(j).cloned().unwrap_or_default();
+        let mut plan = self.plan.clone();
+        plan.leader = path.clone();
+        plan.boats = vec![path];
+        plan.in_formation = 1;
+        plan.offsets_m = vec![0.0];
+        Survey {
+            plan,
+            estimates: Vec::new(),
+            ..self.clone()
+        }
     }
 
     fn file_for(&self, path: &Path, home: Option<Geo>, chord_tol_m: f64) -> PlanFile {
@@ -206,28 +227,32 @@ impl Survey {
     pub fn layers(&self, chord_tol_m: f64) -> Layers {
         let g = |p: P2| self.geo(p);
         let mut turns = Vec::new();
-        for (piece, role) in &self.plan.leader.pieces {
+        let turning: Vec<&Path> = if self.plan.leader.pieces.is_empty() {
+            self.plan.boats.iter().collect()
+        } else {
+            vec![&self.plan.leader]
+        };
+        for (piece, role) in turning.iter().flat_map(|p| &p.pieces) {
             if *role != Role::Run {
                 let mut one = Path::default();
                 one.push(*piece, *role);
                 turns.push(one.waypoints(chord_tol_m).into_iter().map(g).collect());
             }
         }
-        let mut paths = vec![(
-            if self.plan.offsets_m.len() > 1 {
-                "leader"
-            } else {
-                "boat"
-            }
-            .to_string(),
-            self.plan
-                .leader
-                .waypoints(chord_tol_m)
-                .into_iter()
-                .map(g)
-                .collect(),
-        )];
-        if self.plan.offsets_m.len() > 1 {
+        let single = self.plan.boats.len() == 1;
+        let mut paths = Vec::new();
+        if !self.plan.leader.pieces.is_empty() && (single || self.plan.in_formation > 1) {
+            paths.push((
+                if single { "boat" } else { "leader" }.to_string(),
+                self.plan
+                    .leader
+                    .waypoints(chord_tol_m)
+                    .into_iter()
+                    .map(g)
+                    .collect(),
+            ));
+        }
+        if !single {
             for (i, p) in self.plan.boat_paths().iter().enumerate() {
                 paths.push((
                     format!("boat {}", i + 1),
@@ -245,7 +270,12 @@ impl Survey {
                 .collect(),
             turns,
             paths,
-            start: self.plan.leader.start().map(|s| g(s.p)),
+            start: self
+                .plan
+                .leader
+                .start()
+                .or_else(|| self.plan.boats.first().and_then(Path::start))
+                .map(|s| g(s.p)),
         }
     }
 

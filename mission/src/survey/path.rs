@@ -125,6 +125,29 @@ impl Piece {
         }
     }
 
+    /// The same piece moved by `v` (a translated copy: same shape, same
+    /// curvature).
+    pub fn translated(&self, v: P2) -> Piece {
+        let mv = |p: P2| [p[0] + v[0], p[1] + v[1]];
+        match *self {
+            Piece::Line { a, b } => Piece::Line { a: mv(a), b: mv(b) },
+            Piece::Arc { c, r, start, sweep } => Piece::Arc {
+                c: mv(c),
+                r,
+                start,
+                sweep,
+            },
+        }
+    }
+
+    /// Curvature, 1/m (0 on a straight piece).
+    pub fn curvature(&self) -> f64 {
+        match *self {
+            Piece::Line { .. } => 0.0,
+            Piece::Arc { r, .. } => 1.0 / r,
+        }
+    }
+
     /// Rotate counter-clockwise by `angle` about the origin.
     pub fn rotated(&self, angle: f64) -> Piece {
         let rot = |p: P2| {
@@ -213,6 +236,18 @@ impl Path {
     pub fn offset(&self, d: f64) -> Path {
         Path {
             pieces: self.pieces.iter().map(|(p, r)| (p.offset(d), *r)).collect(),
+        }
+    }
+
+    /// The path moved by `v`: what a boat in a slot of a formation of
+    /// translated copies sails.
+    pub fn translated(&self, v: P2) -> Path {
+        Path {
+            pieces: self
+                .pieces
+                .iter()
+                .map(|(p, r)| (p.translated(v), *r))
+                .collect(),
         }
     }
 

@@ -4,10 +4,14 @@
 //!
 //! Everything happens in a frame rotated so that run lines are along +x;
 //! the result is rotated back. The formation is N boats abreast at the line
-//! spacing around a virtual leader: one pass of the leader sweeps N
-//! adjacent lines, and the leader turns on a radius large enough that the
-//! innermost boat still turns at the boat's minimum radius and the
-//! boats' speeds stay within the minimum and maximum.
+//! spacing around a virtual leader, each at a FIXED offset in the plane
+//! (the contract with the coordinator): slot k of n, port to starboard
+//! looking along the plan's first leg, is `(k - (n-1)/2) * spacing` metres
+//! to starboard of the leader, measured across the first leg. Every
+//! boat's path is the leader's path translated by its offset: one pass of
+//! the leader sweeps N adjacent lines, every boat turns on the leader's
+//! radius (the boat's own), the boats keep their separation through the
+//! turns, and no boat waits.
 
 use std::f64::consts::PI;
 
@@ -17,6 +21,7 @@ use super::dubins;
 use super::headland;
 use super::path::{Path, Piece, Pose, Role};
 use super::route::{self, Task};
+pub use super::strategy::{Estimate, Strategy};
 use super::scan::{intersect, subtract, union, Scanner, Span};
 use super::transit::Transits;
 
@@ -96,10 +101,16 @@ pub struct Params {
     pub narrow: NarrowTurns,
     /// Distance kept from the shore and from holes, m.
     pub margin_m: f64,
-    /// Boats abreast in the formation (1 for a single boat).
+    /// Boats in the fleet (1 for a single boat).
     pub ships: usize,
     pub speeds: Speeds,
+    /// How the fleet shares the work.
+    pub strategy: Strategy,
 }
+
+/// Default distance kept from the shore and from holes, m: the closed
+/// loop's tracking error on truth is some 0.3-0.5 m.
+pub const DEFAULT_MARGIN_M: f64 = 1.5;
 
 impl Default for Params {
     fn default() -> Self {
@@ -110,9 +121,10 @@ impl Default for Params {
             turns: TurnMode::Inside,
             perimeter: true,
             narrow: NarrowTurns::Skip,
-            margin_m: 0.0,
+            margin_m: DEFAULT_MARGIN_M,
             ships: 1,
             speeds: Speeds::default(),
+            strategy: Strategy::Auto,
         }
     }
 }
@@ -136,6 +148,8 @@ pub enum PlanError {
     Speeds { min: f64, cruise: f64, max: f64 },
     #[error("nothing to survey: the area is narrower than the margin or the formation")]
     NothingToSurvey,
+    #[error("{0}")]
+    Strategy(String),
 }
 
 /// The planned survey in the local plane.
@@ -144,20 +158,26 @@ pub struct Plan {
     /// Bearing of the run lines, degrees clockwise from north.
     pub bearing_deg: f64,
     pub spacing_m: f64,
-    /// Turn radius of the formation's reference point (the single boat's
-    /// radius when there is one boat), m.
+    /// Turn radius of the formation's reference point: the boat's own
+    /// turn radius, since every boat sails a translated copy, m.
     pub leader_radius_m: f64,
     /// Leader speed on run lines and in turns and transits, m/s.
     pub cruise_speed_m_s: f64,
     pub turn_speed_m_s: f64,
-    /// Lateral offsets of the boats, m to the left of the leader's heading.
+    /// The fixed offsets of the formation's slots (one per boat in
+    /// formation), m to the left of the first leg's heading (port to
+    /// starboard: slot k is `(k - (n-1)/2) * spacing` to starboard).
     pub offsets_m: Vec<f64>,
+    /// Boats 1..=in_formation (fleet order) sail in formation; the others
+    /// sail their own part from the start. 0 for a partition.
+    pub in_formation: usize,
     /// The leader's path: the formation's lawnmower (for one boat, the
-    /// boat's whole path).
+    /// boat's whole path; empty for a partition).
     pub leader: Path,
-    /// Each boat's whole path: its slot's offset of the leader's path, then
-    /// what it sails on its own (perimeter passes, pieces of run line the
-    /// formation could not reach).
+    /// Each boat's whole path: a boat in formation its slot's translated
+    /// copy of the leader's path, then what it sails on its own
+    /// (perimeter passes, pieces of run line the formation could not
+    /// reach); another boat only its own part.
     pub boats: Vec<Path>,
     /// Perimeter levels sailed (0 when left out or with outside turns).
     pub perimeter_levels: usize,
@@ -169,6 +189,10 @@ pub struct Plan {
     /// Pieces of the boats' own work no way into which keeps to the water
     /// (each also a warning).
     pub left_out: usize,
+    /// Their length, m: the water the plan leaves out.
+    pub left_out_m: f64,
+    /// The strategy this plan is of.
+    pub strategy: Strategy,
     /// Things the operator should look at (e.g. a transit that could not be
     /// kept inside the area).
     pub warnings: Vec<String>,
@@ -183,11 +207,38 @@ impl Plan {
     /// Whether a boat sails anything on its own (beyond its slot in the
     /// formation), so that the leader's plan alone does not cover the area.
     pub fn boats_sail_alone(&self) -> bool {
-        self.offsets_m.len() > 1
-            && self
-                .boats
-                .iter()
-                .any(|b| b.pieces.len() > self.leader.pieces.len())
+        self.boats.len() > 1 && (0..self.boats.len()).any(|j| !self.own_part(j).pieces.is_empty())
+    }
+
+    /// What boat `j` (fleet order, from 0) sails on its own: after the
+    /// formation for a boat in formation, its whole path for another.
+    pub fn own_part(&self, j: usize) -> Path {
+        let Some(b) = self.boats.get(j) else {
+            return Path::default();
+        };
+        if j < self.in_formation {
+            Path {
+                pieces: b.pieces[self.leader.pieces.len().min(b.pieces.len())..].to_vec(),
+            }
+        } else {
+            b.clone()
+        }
+    }
+
+    /// Each boat's time, s: the formation's then its own part for a boat
+    /// in formation, its own part for another.
+    pub fn boat_times_s(&self) -> Vec<f64> {
+        let lead = self.duration_s(&self.leader, self.in_formation > 1);
+        (0..self.boats.len())
+            .map(|j| {
+                let own = self.duration_s(&self.own_part(j), false);
+                if j < self.in_formation {
+                    lead + own
+                } else {
+                    own
+                }
+            })
+            .collect()
     }
 
     /// Every boat's straight run lines, as start and end points.
@@ -230,26 +281,13 @@ impl Plan {
 
     /// The survey's duration: the longest of the boats' times, s.
     pub fn survey_time_s(&self) -> f64 {
-        let formation = self.offsets_m.len() > 1;
-        let lead = self.duration_s(&self.leader, formation);
-        self.boats
-            .iter()
-            .map(|b| {
-                let own = Path {
-                    pieces: b.pieces[self.leader.pieces.len().min(b.pieces.len())..].to_vec(),
-                };
-                if formation {
-                    lead + self.duration_s(&own, false)
-                } else {
-                    self.duration_s(b, false)
-                }
-            })
-            .fold(0.0, f64::max)
+        self.boat_times_s().into_iter().fold(0.0, f64::max)
     }
 }
 
 impl Params {
-    fn validate(&self) -> Result<(), PlanError> {
+    /// Whether the parameters make sense, with the first that does not.
+    pub fn validate(&self) -> Result<(), PlanError> {
         if !(self.spacing_m.is_finite() && self.spacing_m > 0.0) {
             return Err(PlanError::Spacing(self.spacing_m));
         }
@@ -283,27 +321,12 @@ impl Params {
         (self.ships as f64 - 1.0) * self.spacing_m / 2.0
     }
 
-    /// The leader's turn radius and speed in turns. With a rigid formation
-    /// turning about one centre, boat i moves at v_l (R_l + d_i) / R_l; the
-    /// innermost boat needs R_l - h >= r_min and v >= v_min, the outermost
-    /// v <= v_max, which needs R_l >= h (v_max + v_min) / (v_max - v_min).
+    /// The leader's turn radius and speed in turns. Every boat sails a
+    /// translated copy of the leader's path, so every boat turns on the
+    /// leader's radius at the leader's speed: the boat's own radius, at
+    /// the survey speed.
     pub fn leader_turn(&self) -> (f64, f64) {
-        let h = self.half_width();
-        let s = self.speeds;
-        let mut r = self.turn_radius_m + h;
-        if h > 0.0 {
-            if s.max > s.min {
-                r = r.max(h * (s.max + s.min) / (s.max - s.min));
-            } else {
-                // Equal limits cannot be kept in any turn of a wide
-                // formation; keep the geometry and clamp the speed below.
-                r = r.max(h * 1e3);
-            }
-        }
-        let v_low = s.min * r / (r - h);
-        let v_high = s.max * r / (r + h);
-        let v = s.cruise.max(v_low).min(v_high);
-        (r, v)
+        (self.turn_radius_m, self.speeds.cruise)
     }
 }
 
@@ -696,36 +719,53 @@ fn jump(narrow: NarrowTurns, radius: f64, band_width: f64) -> usize {
 }
 
 /// How far beyond a pass end the turn into the next pass reaches, m: the
-/// farthest point of any boat's copy of the leader's U-turn.
+/// farthest point of the leader's U-turn (every boat's copy is the same
+/// turn translated across the lines, so it reaches as far).
 pub fn turn_extent(params: &Params) -> f64 {
     let (r, _) = params.leader_turn();
     let w = params.ships as f64 * params.spacing_m;
     let j = jump(params.narrow, r, w) as f64;
     let turn = dubins::shortest(Pose::new([0.0, 0.0], 0.0), Pose::new([0.0, j * w], PI), r);
-    let h = params.half_width();
     let mut far: f64 = 0.0;
     let mut pts = Vec::new();
-    for d in [-h, h] {
-        for p in &turn {
-            let q = p.offset(d);
-            pts.clear();
-            q.sample(0.05, &mut pts);
-            pts.push(q.end().p);
-            far = pts.iter().map(|p| p[0]).fold(far, f64::max);
-        }
+    for p in &turn {
+        pts.clear();
+        p.sample(0.05, &mut pts);
+        pts.push(p.end().p);
+        far = pts.iter().map(|p| p[0]).fold(far, f64::max);
     }
     far
 }
 
-/// Perimeter levels for the parameters: with inside turns, enough passes
-/// to sound the strip the turns need (at least one); none otherwise.
+/// Distance of perimeter level `level` from the shore, m: the first at
+/// `max(margin + s/8, s/2)`, so that its swath reaches the wall, then one
+/// spacing further each.
+pub fn level_distance(margin: f64, spacing: f64, level: usize) -> f64 {
+    (margin + spacing / 8.0).max(spacing / 2.0) + level as f64 * spacing
+}
+
+/// How far from the shore the lawnmower starts with `levels` perimeter
+/// levels, m: the inner edge of the last level's swath (the margin with
+/// none).
+pub fn cover_margin(margin: f64, spacing: f64, levels: usize) -> f64 {
+    if levels == 0 {
+        margin
+    } else {
+        level_distance(margin, spacing, levels - 1) + spacing / 2.0
+    }
+}
+
+/// Perimeter levels for the parameters: with inside turns, the fewest
+/// passes that sound the strip the turns need (at least one); none
+/// otherwise.
 pub fn perimeter_levels(params: &Params) -> usize {
     if params.turns != TurnMode::Inside || !params.perimeter {
         return 0;
     }
-    ((turn_extent(params) + 0.25) / params.spacing_m)
-        .ceil()
-        .max(1.0) as usize
+    let need = params.margin_m + turn_extent(params) + 0.25;
+    (1..64)
+        .find(|&n| cover_margin(params.margin_m, params.spacing_m, n) >= need)
+        .unwrap_or(64)
 }
 
 /// An area rotated into the planning frame and its passes.
@@ -743,7 +783,7 @@ impl Layout {
     /// What the lawnmower covers: the area less the margin and the
     /// perimeter strip.
     fn cover_margin(&self, params: &Params) -> f64 {
-        params.margin_m + self.levels as f64 * params.spacing_m
+        cover_margin(params.margin_m, params.spacing_m, self.levels)
     }
 }
 
@@ -753,8 +793,10 @@ fn layout(area: &Area, params: &Params, bearing_deg: f64, levels: usize) -> Layo
     let rot = -(90.0 - bearing_deg).to_radians();
     let rotated = area.rotated(rot);
     let bands = Bands::new(&rotated, params);
-    let cover_margin = params.margin_m + levels as f64 * params.spacing_m;
-    let cover = Scanner::new(&rotated, cover_margin);
+    let cover = Scanner::new(
+        &rotated,
+        cover_margin(params.margin_m, params.spacing_m, levels),
+    );
     let water = Scanner::new(&rotated, params.margin_m);
     let per_band = (0..bands.count)
         .map(|k| band_passes(&cover, &water, &bands, k, params.turns, params.spacing_m))
@@ -818,20 +860,64 @@ fn step(params: &Params) -> f64 {
     (params.spacing_m / 8.0).clamp(0.05, 1.0)
 }
 
-/// Plan a survey of `area` (local metres).
+/// Plan a survey of `area` (local metres): the plan of `params.strategy`
+/// (for [`Strategy::Auto`], the fastest of the estimates).
 pub fn plan(area: &Area, params: &Params) -> Result<Plan, PlanError> {
+    super::strategy::choose(area, params).map(|(p, _)| p)
+}
+
+/// The plan of one strategy (not [`Strategy::Auto`]) at one bearing with
+/// `levels` perimeter levels.
+pub fn plan_with(
+    area: &Area,
+    params: &Params,
+    strategy: Strategy,
+    bearing_deg: f64,
+    levels: usize,
+) -> Result<Plan, PlanError> {
     params.validate()?;
-    let bearing = bearing_of(area, params);
-    let l = layout(area, params, bearing, perimeter_levels(params));
-    let perimeter = perimeter_passes(&l, params);
-    plan_bands(
-        params,
-        bearing,
-        &l,
-        &l.per_band,
-        0..l.bands.count,
-        perimeter,
-    )
+    let n = params.ships;
+    let bearing = bearing_deg.rem_euclid(180.0);
+    match strategy {
+        Strategy::Formation => formation_plan(area, params, n, 0, bearing, levels),
+        Strategy::Mix { in_formation: k } if (1..n).contains(&k) => {
+            formation_plan(area, params, k, n - k, bearing, levels)
+        }
+        Strategy::Mix { in_formation: k } => Err(PlanError::Strategy(format!(
+            "mix:{k}: a mix needs 1 to {} boats in formation of the {n}",
+            n.saturating_sub(1)
+        ))),
+        Strategy::Split => {
+            let plans = split_plans(area, params, n, bearing, levels)?;
+            let mut p = combine(plans);
+            p.strategy = Strategy::Split;
+            Ok(p)
+        }
+        Strategy::Auto => Err(PlanError::Strategy(
+            "plan_with needs one strategy, not auto".to_string(),
+        )),
+    }
+}
+
+/// `k` boats in formation sweep the bands; the perimeter passes and
+/// leftovers are shared among them after the formation (`others` 0), or
+/// among `others` more boats from the start.
+fn formation_plan(
+    area: &Area,
+    params: &Params,
+    k: usize,
+    others: usize,
+    bearing: f64,
+    levels: usize,
+) -> Result<Plan, PlanError> {
+    let p = Params {
+        ships: k,
+        ..params.clone()
+    };
+    let l = layout(area, &p, bearing, levels);
+    let perimeter = perimeter_passes(&l, &p);
+    let m = lawnmower(&p, &l, &l.per_band, 0..l.bands.count, perimeter)?;
+    assemble(&p, bearing, &l, m, others)
 }
 
 /// Plans for `boats` boats working independently: the bands are cut into
@@ -839,11 +925,29 @@ pub fn plan(area: &Area, params: &Params) -> Result<Plan, PlanError> {
 /// boat sails the perimeter passes that start in its group.
 pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan>, PlanError> {
     params.validate()?;
+    let single = Params {
+        ships: 1,
+        ..params.clone()
+    };
+    let bearing = bearing_of(area, &single);
+    split_plans(area, params, boats, bearing, perimeter_levels(&single))
+}
+
+fn split_plans(
+    area: &Area,
+    params: &Params,
+    boats: usize,
+    bearing: f64,
+    levels: usize,
+) -> Result<Vec<Plan>, PlanError> {
     if !(1..=64).contains(&boats) {
         return Err(PlanError::Ships(boats));
     }
-    let bearing = bearing_of(area, params);
-    let l = layout(area, params, bearing, perimeter_levels(params));
+    let params = &Params {
+        ships: 1,
+        ..params.clone()
+    };
+    let l = layout(area, params, bearing, levels);
     let mut perimeter = perimeter_passes(&l, params);
     let lengths: Vec<f64> = l
         .per_band
@@ -886,10 +990,31 @@ pub fn plan_split(area: &Area, params: &Params, boats: usize) -> Result<Vec<Plan
                 .is_some_and(|x| x.start().p[1] < top)
         });
         perimeter = rest;
-        plans.push(plan_bands(params, bearing, &l, &mine, k0..k1, own)?);
+        let m = lawnmower(params, &l, &mine, k0..k1, own)?;
+        plans.push(assemble(params, bearing, &l, m, 0)?);
         k0 = k1;
     }
     Ok(plans)
+}
+
+/// One plan of a partition: every boat on its own from the start.
+fn combine(plans: Vec<Plan>) -> Plan {
+    let mut it = plans.into_iter();
+    let mut out = it.next().expect("a partition has a boat");
+    out.in_formation = 0;
+    out.offsets_m.clear();
+    out.leader = Path::default();
+    out.warnings = out.warnings.iter().map(|w| format!("boat 1: {w}")).collect();
+    for (i, p) in it.enumerate() {
+        out.boats.extend(p.boats);
+        out.cells += p.cells;
+        out.dropped_passes += p.dropped_passes;
+        out.left_out += p.left_out;
+        out.left_out_m += p.left_out_m;
+        out.warnings
+            .extend(p.warnings.iter().map(|w| format!("boat {}: {w}", i + 2)));
+    }
+    out
 }
 
 /// The run spans the leader's path sails in each band.
@@ -945,19 +1070,28 @@ fn leftovers(
     out
 }
 
-fn plan_bands(
+/// The formation's lawnmower (in the planning frame) and the own work it
+/// leaves: pieces of run line it could not reach, perimeter passes.
+struct Lawnmower {
+    path: Path,
+    tasks: Vec<Task>,
+    cells: usize,
+    dropped: usize,
+    warnings: Vec<String>,
+}
+
+fn lawnmower(
     params: &Params,
-    bearing: f64,
     l: &Layout,
     per_band: &[Vec<Span>],
     band_range: std::ops::Range<usize>,
     perimeter: Vec<headland::Pass>,
-) -> Result<Plan, PlanError> {
+) -> Result<Lawnmower, PlanError> {
     let cells = decompose(per_band);
     if cells.is_empty() && perimeter.is_empty() {
         return Err(PlanError::NothingToSurvey);
     }
-    let (radius, turn_speed) = params.leader_turn();
+    let (radius, _) = params.leader_turn();
     let inside = params.turns == TurnMode::Inside;
     let obstacles = if inside {
         l.rotated.clone()
@@ -1078,80 +1212,149 @@ fn plan_bands(
         path.pieces.extend(cell_path.pieces);
     }
 
-    // What each boat sails on its own.
+    // What the boats sail on its own.
     let runs = runs_per_band(&path, &b.bands);
-    let mut tasks = leftovers(l, params, band_range, &runs);
-    let ships = b.bands.offsets.len();
-    for p in perimeter {
-        tasks[p.level % ships].push(Task::Perimeter(p));
+    let mut tasks: Vec<Task> = leftovers(l, params, band_range, &runs)
+        .into_iter()
+        .flatten()
+        .collect();
+    tasks.extend(perimeter.into_iter().map(Task::Perimeter));
+    if path.pieces.is_empty() && tasks.is_empty() {
+        return Err(PlanError::NothingToSurvey);
     }
-    let single = b.clear.single();
-    let own_transits;
-    let boat_transits = if ships == 1 {
-        &b.transits
+    Ok(Lawnmower {
+        path,
+        tasks,
+        cells: cells.len(),
+        dropped,
+        warnings,
+    })
+}
+
+/// The plan of a lawnmower of `params.ships` boats in formation: each a
+/// translated copy of the leader's path; the own work shared among them
+/// after the formation (`others` 0), or among `others` more boats from
+/// the start.
+fn assemble(
+    params: &Params,
+    bearing: f64,
+    l: &Layout,
+    m: Lawnmower,
+    others: usize,
+) -> Result<Plan, PlanError> {
+    let k = params.ships;
+    let inside = params.turns == TurnMode::Inside;
+    let obstacles = if inside {
+        l.rotated.clone()
     } else {
-        own_transits = Transits::new(obstacles, params.margin_m, params.turn_radius_m + 0.5);
-        &own_transits
+        Transits::holes_only(&l.rotated)
     };
-    let mut boats = Vec::with_capacity(ships);
-    let mut left_out = 0;
-    for (j, t) in tasks.into_iter().enumerate() {
-        let mut boat = path.offset(b.bands.offsets[j]);
-        let (own, left) = route::route(
-            boat.end(),
-            t,
-            params.turn_radius_m,
-            params.margin_m,
-            &single,
-            boat_transits,
-        );
-        left_out += left.len();
-        for (task, why) in &left {
-            let p = task.somewhere();
-            let (sn, cs) = (-l.rot).sin_cos();
-            let back = [cs * p[0] - sn * p[1], sn * p[0] + cs * p[1]];
-            let what = match task {
-                Task::Run { a, b } => format!("a {:.0} m piece of run line", (b[0] - a[0]).abs()),
-                Task::Perimeter(_) => "a perimeter pass".to_string(),
-            };
-            let reason = match why {
-                route::Why::NoWayIn if inside => "no way into it stays in the water",
-                route::Why::NoWayIn => "no way into it keeps clear of the holes",
-                route::Why::NoWayOut => "it runs into a corner too narrow to turn round in",
-            };
-            warnings.push(format!(
-                "boat {}: {what} near east {:.0} m, north {:.0} m left out: {reason}",
-                j + 1,
-                back[0],
-                back[1],
-            ));
-        }
-        boat.pieces.extend(own.pieces);
-        boats.push(boat);
+    let single = Clearance {
+        area: &l.rotated,
+        margin: params.margin_m,
+        inside,
+        offsets: vec![0.0],
+        step: step(params),
+    };
+    let transits = Transits::new(obstacles, params.margin_m, params.turn_radius_m + 0.5);
+    let Lawnmower {
+        path,
+        tasks,
+        cells,
+        dropped,
+        mut warnings,
+    } = m;
+    // Slot j (port to starboard looking along the first leg) lies
+    // (j - (k-1)/2) spacing to starboard, i.e. its negative to the left;
+    // the first leg is along +x or -x, so left is +y or -y.
+    let offsets: Vec<f64> = (0..k)
+        .map(|j| ((k as f64 - 1.0) / 2.0 - j as f64) * params.spacing_m)
+        .collect();
+    let left = path.start().map_or(1.0, |s| s.heading.cos().signum());
+    let formation: Vec<Path> = if path.pieces.is_empty() {
+        vec![Path::default(); k]
+    } else {
+        offsets
+            .iter()
+            .map(|d| path.translated([0.0, d * left]))
+            .collect()
+    };
+    let crew: Vec<(Option<Pose>, f64)> = if others == 0 {
+        formation.iter().map(|f| (f.end(), f.length())).collect()
+    } else {
+        vec![(path.start(), 0.0); others]
+    };
+    let (own, left) = route::share(
+        &crew,
+        tasks,
+        params.turn_radius_m,
+        params.margin_m,
+        &single,
+        &transits,
+    );
+    let mut left_out_m = 0.0;
+    for (task, why) in &left {
+        left_out_m += task.length();
+        let p = task.somewhere();
+        let (sn, cs) = (-l.rot).sin_cos();
+        let back = [cs * p[0] - sn * p[1], sn * p[0] + cs * p[1]];
+        let what = match task {
+            Task::Run { a, b } => format!("a {:.0} m piece of run line", (b[0] - a[0]).abs()),
+            Task::Perimeter(_) => "a perimeter pass".to_string(),
+        };
+        let reason = match why {
+            route::Why::NoWayIn if inside => "no way into it stays in the water",
+            route::Why::NoWayIn => "no way into it keeps clear of the holes",
+            route::Why::NoWayOut => "it runs into a corner too narrow to turn round in",
+        };
+        warnings.push(format!(
+            "{what} near east {:.0} m, north {:.0} m left out: {reason}",
+            back[0], back[1],
+        ));
     }
-    if ships == 1 {
-        path = boats[0].clone();
+    let mut boats: Vec<Path> = Vec::with_capacity(k + others);
+    if others == 0 {
+        for (mut f, o) in formation.into_iter().zip(own) {
+            f.pieces.extend(o.pieces);
+            boats.push(f);
+        }
+    } else {
+        boats.extend(formation);
+        boats.extend(own);
     }
     if boats.iter().all(|p| p.pieces.is_empty()) {
         return Err(PlanError::NothingToSurvey);
     }
+    let leader = if k == 1 && others == 0 {
+        boats[0].clone()
+    } else {
+        path
+    };
+    let in_formation = if leader.pieces.is_empty() { 0 } else { k };
+    let (radius, turn_speed) = params.leader_turn();
     Ok(Plan {
         bearing_deg: bearing,
         spacing_m: params.spacing_m,
         leader_radius_m: radius,
         cruise_speed_m_s: params.speeds.cruise,
         turn_speed_m_s: turn_speed,
-        offsets_m: b.bands.offsets.clone(),
-        leader: path.rotated(-l.rot),
+        offsets_m: if in_formation == 0 { vec![] } else { offsets },
+        in_formation,
+        leader: leader.rotated(-l.rot),
         boats: boats.into_iter().map(|p| p.rotated(-l.rot)).collect(),
         perimeter_levels: l.levels,
-        cells: cells.len(),
+        cells,
         dropped_passes: dropped,
-        left_out,
+        left_out: left.len(),
+        left_out_m,
+        strategy: if others == 0 {
+            Strategy::Formation
+        } else {
+            Strategy::Mix { in_formation: k }
+        },
         warnings,
     })
 }
-
 /// A cell's pass order, from its first band or from its last.
 fn cell_order(n: usize, jump: usize, from_top: bool) -> Vec<usize> {
     let o = skip_order(n, jump);
@@ -1183,16 +1386,22 @@ mod tests {
     }
 
     #[test]
-    fn leader_turn_respects_inner_boat() {
+    fn every_boat_turns_on_the_boats_own_radius() {
         let p = Params {
             spacing_m: 8.0,
             ships: 4,
             ..Params::default()
         };
-        let (r, v) = p.leader_turn();
-        let h = 12.0;
-        assert!(r - h >= p.turn_radius_m - 1e-9);
-        assert!(v * (r - h) / r >= p.speeds.min - 1e-9);
-        assert!(v * (r + h) / r <= p.speeds.max + 1e-9);
+        assert_eq!(p.leader_turn(), (p.turn_radius_m, p.speeds.cruise));
+    }
+
+    #[test]
+    fn perimeter_levels_reach_the_wall_then_a_spacing_apart() {
+        // max(margin + s/8, s/2) + i s.
+        assert_eq!(level_distance(1.5, 10.0, 0), 5.0);
+        assert_eq!(level_distance(1.5, 10.0, 2), 25.0);
+        assert_eq!(level_distance(2.0, 4.0, 0), 2.5);
+        assert_eq!(cover_margin(1.5, 10.0, 1), 10.0);
+        assert_eq!(cover_margin(1.5, 10.0, 0), 1.5);
     }
 }

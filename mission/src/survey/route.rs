@@ -117,6 +117,14 @@ impl Task {
         }
     }
 
+    /// Its length, m: what it sounds.
+    pub fn length(&self) -> f64 {
+        match self {
+            Task::Run { a, b } => dist(*a, *b),
+            Task::Perimeter(p) => p.length(),
+        }
+    }
+
     /// A point of the task, for messages.
     pub fn somewhere(&self) -> P2 {
         match self {
@@ -163,7 +171,26 @@ pub fn route(
     clear: &Clearance,
     transits: &Transits,
 ) -> (Path, Vec<(Task, Why)>) {
-    let mut path = Path::default();
+    let (mut paths, left) = share(&[(start, 0.0)], tasks, radius, margin, clear, transits);
+    (paths.pop().unwrap_or_default(), left)
+}
+
+/// `tasks` shared among boats, each given as where it starts (`None`:
+/// at its first task) and the load it already has (metres it sails
+/// before, at the same speed): the least-loaded boat takes the task
+/// nearest to it next, so that the boats' work balances. Returns each
+/// boat's path and the tasks no boat can sail, and why.
+pub fn share(
+    boats: &[(Option<Pose>, f64)],
+    tasks: Vec<Task>,
+    radius: f64,
+    margin: f64,
+    clear: &Clearance,
+    transits: &Transits,
+) -> (Vec<Path>, Vec<(Task, Why)>) {
+    let mut paths = vec![Path::default(); boats.len()];
+    let mut here: Vec<Option<Pose>> = boats.iter().map(|b| b.0).collect();
+    let mut load: Vec<f64> = boats.iter().map(|b| b.1).collect();
     let mut left_out = Vec::new();
     let mut todo: Vec<(Task, Vec<Entry>)> = Vec::new();
     for t in tasks {
@@ -174,64 +201,92 @@ pub fn route(
             todo.push((t, e));
         }
     }
-    let mut here = start;
+    if boats.is_empty() {
+        left_out.extend(todo.into_iter().map(|(t, _)| (t, Why::NoWayIn)));
+        return (paths, left_out);
+    }
     while !todo.is_empty() {
-        // Nearest entries first; each task's best entry only, then the
-        // others.
-        let mut options: Vec<(f64, usize, usize)> = Vec::new();
-        for (ti, (_, entries)) in todo.iter().enumerate() {
-            for (ei, e) in entries.iter().enumerate() {
-                let d = match here {
-                    Some(h) => dist(h.p, e.pose.p),
-                    None => e.pose.p[1] * 1e-6 + e.pose.p[0] * 1e-9,
-                };
-                options.push((d, ti, ei));
-            }
-        }
-        options.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut order: Vec<usize> = (0..boats.len()).collect();
+        order.sort_by(|&a, &b| load[a].total_cmp(&load[b]).then(a.cmp(&b)));
         let mut chosen = None;
-        // The nearest dozen entries directly, then the nearest entry of
-        // the four nearest tasks through the visibility graph.
-        'search: for via_graph in [false, true] {
-            let mut seen = vec![false; todo.len()];
-            let mut tried = 0;
-            for &(_, ti, ei) in &options {
-                if via_graph && seen[ti] {
-                    continue;
-                }
-                seen[ti] = true;
-                tried += 1;
-                if tried > if via_graph { 4 } else { 12 } {
-                    break;
-                }
-                let e = &todo[ti].1[ei];
-                let transit = match here {
-                    None => Some(Vec::new()),
-                    Some(h) if !via_graph => clear.connect(h, e.pose, radius),
-                    Some(h) => transits.route(h, e.pose, radius, margin, clear),
-                };
-                if let Some(t) = transit {
-                    chosen = Some((ti, ei, t));
-                    break 'search;
-                }
+        let mut nearest_of_first = None;
+        for &j in &order {
+            let (pick, nearest) = pick(here[j], &todo, radius, margin, clear, transits);
+            nearest_of_first.get_or_insert(nearest);
+            if let Some((ti, ei, transit)) = pick {
+                chosen = Some((j, ti, ei, transit));
+                break;
             }
         }
         match chosen {
-            Some((ti, ei, transit)) => {
+            Some((j, ti, ei, transit)) => {
                 let (task, entries) = todo.remove(ti);
-                path.extend(transit, Role::Transit);
-                task.sail(&entries[ei], &mut path);
+                let before = paths[j].length();
+                paths[j].extend(transit, Role::Transit);
+                task.sail(&entries[ei], &mut paths[j]);
+                load[j] += paths[j].length() - before;
                 if let Some(rest) = task.rest(&entries[ei]) {
                     let e = rest.entries(radius, clear);
                     todo.push((rest, e));
                 }
-                here = path.end();
+                here[j] = paths[j].end();
             }
             None => {
-                let (_, ti, _) = options[0];
+                let ti = nearest_of_first.unwrap_or(0);
                 left_out.push((todo.remove(ti).0, Why::NoWayIn));
             }
         }
     }
-    (path, left_out)
+    (paths, left_out)
+}
+
+/// The task a boat at `here` sails next: the nearest dozen entries
+/// directly, then the nearest entry of the four nearest tasks through the
+/// visibility graph. Returns it (task, entry, transit), and the nearest
+/// task.
+#[allow(clippy::type_complexity)]
+fn pick(
+    here: Option<Pose>,
+    todo: &[(Task, Vec<Entry>)],
+    radius: f64,
+    margin: f64,
+    clear: &Clearance,
+    transits: &Transits,
+) -> (Option<(usize, usize, Vec<Piece>)>, usize) {
+    let mut options: Vec<(f64, usize, usize)> = Vec::new();
+    for (ti, (_, entries)) in todo.iter().enumerate() {
+        for (ei, e) in entries.iter().enumerate() {
+            let d = match here {
+                Some(h) => dist(h.p, e.pose.p),
+                None => e.pose.p[1] * 1e-6 + e.pose.p[0] * 1e-9,
+            };
+            options.push((d, ti, ei));
+        }
+    }
+    options.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let nearest = options.first().map_or(0, |o| o.1);
+    for via_graph in [false, true] {
+        let mut seen = vec![false; todo.len()];
+        let mut tried = 0;
+        for &(_, ti, ei) in &options {
+            if via_graph && seen[ti] {
+                continue;
+            }
+            seen[ti] = true;
+            tried += 1;
+            if tried > if via_graph { 4 } else { 12 } {
+                break;
+            }
+            let e = &todo[ti].1[ei];
+            let transit = match here {
+                None => Some(Vec::new()),
+                Some(h) if !via_graph => clear.connect(h, e.pose, radius),
+                Some(h) => transits.route(h, e.pose, radius, margin, clear),
+            };
+            if let Some(t) = transit {
+                return (Some((ti, ei, t)), nearest);
+            }
+        }
+    }
+    (None, nearest)
 }

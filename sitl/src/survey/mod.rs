@@ -203,9 +203,12 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         }
     }
     .with_context(|| format!("{name}: no polygon to survey in this file"))?;
+    // Every boat in formation, then each its share of the own work: the
+    // job below sails that order (boats 1..=in_formation in formation).
     let params = mission::survey::planner::Params {
         spacing_m: spacing,
         ships: args.ships,
+        strategy: mission::survey::Strategy::Formation,
         ..Default::default()
     };
     let survey = mission::survey::survey(&area, &params).map_err(|e| {
