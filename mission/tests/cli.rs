@@ -125,7 +125,9 @@ fn formation_and_split_write_one_file_per_boat() {
         "--out",
         s(&out),
     ]));
-    assert!(stdout.contains("leader turn radius 18.0 m"), "{stdout}");
+    // Every boat sails a translated copy of the leader's path: the
+    // leader turns on the boat's own radius.
+    assert!(stdout.contains("leader turn radius 5.0 m"), "{stdout}");
     for i in 1..=4 {
         assert!(format::read_any(d.join(format!("f-boat{i}.plan"))).is_ok());
     }
@@ -486,7 +488,15 @@ fn inside_turns_are_the_default_with_perimeter_passes_and_a_qgc_comparison() {
         "--out",
         s(&out),
     ]));
-    assert!(stdout.contains("4 perimeter levels"), "{stdout}");
+    // The translated formation turns on the boat's 3 m: its turn needs a
+    // single level, and the search tries up to two more.
+    let levels: usize = stdout
+        .split(" perimeter levels")
+        .next()
+        .and_then(|h| h.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no perimeter levels in {stdout}"));
+    assert!((1..=3).contains(&levels), "{stdout}");
     // The formation's plan and, since the boats also sail on their own,
     // each boat's whole plan.
     for i in 1..=4 {
@@ -525,5 +535,108 @@ fn inside_turns_are_the_default_with_perimeter_passes_and_a_qgc_comparison() {
         no_perimeter.contains("0 perimeter levels"),
         "{no_perimeter}"
     );
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn strategy_is_chosen_from_estimates_printed_as_a_table() {
+    let d = scratch("strategy");
+    let out = d.join("h.plan");
+    let stdout = ok(&mission(&[
+        "survey",
+        "--area",
+        &data("harbour.geojson"),
+        "--spacing",
+        "20",
+        "--ships",
+        "3",
+        "--out",
+        s(&out),
+    ]));
+    // The choice, then one row per strategy estimated.
+    let chosen = stdout
+        .lines()
+        .find(|l| l.starts_with("strategy ") && l.contains("chosen of 4 estimated"))
+        .unwrap_or_else(|| panic!("no choice in {stdout}"))
+        .to_string();
+    let rows: Vec<(String, f64)> = stdout
+        .lines()
+        .filter(|l| {
+            ["formation ", "split ", "mix:"]
+                .iter()
+                .any(|p| l.starts_with(p))
+                && !l.contains("bearing ")
+        })
+        .map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            (f[0].to_string(), f[3].parse().unwrap())
+        })
+        .collect();
+    let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+    assert_eq!(names, ["formation", "split", "mix:1", "mix:2"], "{stdout}");
+    // Nothing is left out here, so the fastest is chosen.
+    let fastest = rows.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    assert!(
+        chosen.starts_with(&format!("strategy {} chosen", fastest.0)),
+        "{chosen} vs {fastest:?}"
+    );
+    // --split is --strategy split: one plan per boat.
+    let split = ok(&mission(&[
+        "survey",
+        "--area",
+        &data("harbour.geojson"),
+        "--spacing",
+        "20",
+        "--ships",
+        "2",
+        "--split",
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        split.contains("strategy split chosen of 1 estimated"),
+        "{split}"
+    );
+    for i in 1..=2 {
+        assert!(format::read_any(d.join(format!("h-boat{i}.plan"))).is_ok());
+    }
+    for (bad, want) in [
+        ("swarm", "expected auto, formation, split, mix or mix:K"),
+        ("mix:0", "whole number of at least 1"),
+        ("mix:3", "a mix keeps 1 to 2 of the 3 boats in formation"),
+    ] {
+        let o = mission(&[
+            "survey",
+            "--area",
+            &data("harbour.geojson"),
+            "--spacing",
+            "20",
+            "--ships",
+            "3",
+            "--strategy",
+            bad,
+            "--out",
+            s(&out),
+        ]);
+        assert!(!o.status.success(), "{bad}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{bad}: {err}");
+    }
+    let o = mission(&[
+        "survey",
+        "--area",
+        &data("harbour.geojson"),
+        "--spacing",
+        "20",
+        "--ships",
+        "3",
+        "--split",
+        "--strategy",
+        "mix",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--split is --strategy split"));
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -8,7 +8,9 @@ use mission::format;
 use mission::survey::area::AreaError;
 use mission::survey::area::{GeoArea, P2};
 use mission::survey::path::{Path, Piece, Role};
-use mission::survey::{self, Angle, NarrowTurns, Params, PlanError, SurveyError, TurnMode};
+use mission::survey::{
+    self, Angle, NarrowTurns, Params, PlanError, Strategy, SurveyError, TurnMode,
+};
 
 fn area(name: &str) -> GeoArea {
     let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -82,9 +84,12 @@ fn assert_clear_of_holes(s: &survey::Survey, path: &Path) {
     }
 }
 
+/// The formation planner at no margin (the tests of the margin set one).
 fn params(spacing: f64) -> Params {
     Params {
         spacing_m: spacing,
+        margin_m: 0.0,
+        strategy: Strategy::Formation,
         ..Params::default()
     }
 }
@@ -165,9 +170,10 @@ fn inside_turns_cover_every_test_area_with_a_formation_of_four() {
             ..params(spacing)
         };
         let s = check_full_coverage(name, &p);
-        // The formation's turns reach 30 m past a pass end (18 m leader
-        // radius plus 12 m to the outer boat): four perimeter levels.
-        assert_eq!(s.plan.perimeter_levels, 4, "{name}");
+        // Every boat's copy of the leader's turn reaches the leader's 3 m
+        // past a pass end: one perimeter level, or up to two more where
+        // they make the plan faster.
+        assert!((1..=3).contains(&s.plan.perimeter_levels), "{name}");
         assert!(s.plan.boats_sail_alone());
         assert!(s.plan.min_boat_radius() >= p.turn_radius_m - 1e-9);
     }
@@ -337,25 +343,14 @@ fn formation_of_four_covers_and_respects_the_inner_radius() {
     };
     for name in ["harbour.geojson", "concave.geojson"] {
         let s = check_full_coverage(name, &p);
-        assert_eq!(s.plan.offsets_m, vec![-12.0, -4.0, 4.0, 12.0]);
+        // Slots port to starboard: m to the left of the first leg.
+        assert_eq!(s.plan.offsets_m, vec![12.0, 4.0, -4.0, -12.0]);
+        assert_eq!(s.plan.in_formation, 4);
         assert!(s.plan.min_boat_radius() >= p.turn_radius_m - 1e-9);
-        // The leader's turn speed keeps every boat within its speed limits.
-        let (r, v) = (s.plan.leader_radius_m, s.plan.turn_speed_m_s);
-        assert!(v * (r - 12.0) / r >= p.speeds.min - 1e-9);
-        assert!(v * (r + 12.0) / r <= p.speeds.max + 1e-9);
-        // The plan file slows the leader down for turns.
-        let file = s.plan_file(None, survey::DEFAULT_CHORD_TOLERANCE_M);
-        let speeds: Vec<f32> = file
-            .mission
-            .items
-            .iter()
-            .filter(|i| i.command == mission::item::cmd::DO_CHANGE_SPEED)
-            .map(|i| i.param2)
-            .collect();
-        assert!(
-            speeds.contains(&(v as f32)) && speeds.contains(&1.5),
-            "{speeds:?}"
-        );
+        // Translated copies: every boat turns on the leader's radius, the
+        // boat's own, at the leader's speed.
+        assert_eq!(s.plan.leader_radius_m, p.turn_radius_m);
+        assert_eq!(s.plan.turn_speed_m_s, p.speeds.cruise);
     }
 }
 

@@ -91,6 +91,7 @@ proptest! {
             spacing_m: spacing,
             angle: bearing.map(Angle::Bearing).unwrap_or(Angle::Auto),
             turns: TurnMode::Outside,
+            margin_m: 0.0,
             ..Params::default()
         };
         let s = survey::survey(&area, &p).unwrap();
@@ -126,6 +127,7 @@ fn inside_turns(
         spacing_m: spacing,
         angle: Angle::Bearing(bearing),
         turns: TurnMode::Inside,
+        margin_m: 0.0,
         ..Params::default()
     };
     let s = survey::survey(&area, &p).unwrap();

@@ -206,7 +206,11 @@ fn print_estimates(s: &survey::Survey) {
     );
     crate::say!(
         "{:<12} {:>8} {:>7} {:>10} {:>10}",
-        "strategy", "bearing", "levels", "time min", "left out m"
+        "strategy",
+        "bearing",
+        "levels",
+        "time min",
+        "left out m"
     );
     for e in &s.estimates {
         crate::say!(

@@ -21,8 +21,8 @@ use super::dubins;
 use super::headland;
 use super::path::{Path, Piece, Pose, Role};
 use super::route::{self, Task};
-pub use super::strategy::{Estimate, Strategy};
 use super::scan::{intersect, subtract, union, Scanner, Span};
+pub use super::strategy::{Estimate, Strategy};
 use super::transit::Transits;
 
 /// Pieces of run line shorter than this that no pass reached are left to
@@ -1004,7 +1004,11 @@ fn combine(plans: Vec<Plan>) -> Plan {
     out.in_formation = 0;
     out.offsets_m.clear();
     out.leader = Path::default();
-    out.warnings = out.warnings.iter().map(|w| format!("boat 1: {w}")).collect();
+    out.warnings = out
+        .warnings
+        .iter()
+        .map(|w| format!("boat 1: {w}"))
+        .collect();
     for (i, p) in it.enumerate() {
         out.boats.extend(p.boats);
         out.cells += p.cells;

@@ -169,7 +169,11 @@ const COARSE_STEP_DEG: f64 = 15.0;
 const REFINE_DEG: i32 = 7;
 
 /// The best plan of one strategy over bearings and perimeter levels.
-fn best_for(area: &Area, params: &Params, strategy: Strategy) -> Result<(Plan, Estimate), PlanError> {
+fn best_for(
+    area: &Area,
+    params: &Params,
+    strategy: Strategy,
+) -> Result<(Plan, Estimate), PlanError> {
     let width = match strategy {
         Strategy::Formation | Strategy::Auto => params.ships,
         Strategy::Mix { in_formation } => in_formation,
@@ -190,10 +194,7 @@ fn best_for(area: &Area, params: &Params, strategy: Strategy) -> Result<(Plan, E
     let mut tried: Vec<(f64, usize)> = Vec::new();
     let mut try_one = |bearing: f64, lv: usize, best: &mut Option<(Plan, Estimate)>| {
         let b = bearing.rem_euclid(180.0);
-        if tried
-            .iter()
-            .any(|&(t, l)| l == lv && (t - b).abs() < 1e-9)
-        {
+        if tried.iter().any(|&(t, l)| l == lv && (t - b).abs() < 1e-9) {
             return;
         }
         tried.push((b, lv));
@@ -258,7 +259,10 @@ mod tests {
             Ok(Strategy::Mix { in_formation: 3 })
         );
         let e = Strategy::parse("swarm").unwrap_err();
-        assert!(e.contains("expected auto, formation, split, mix or mix:K"), "{e}");
+        assert!(
+            e.contains("expected auto, formation, split, mix or mix:K"),
+            "{e}"
+        );
         for bad in ["mix:0", "mix:x", "mix:", "mix:-1"] {
             let e = Strategy::parse(bad).unwrap_err();
             assert!(e.contains("whole number of at least 1"), "{bad}: {e}");
@@ -279,7 +283,10 @@ mod tests {
                 Strategy::Mix { in_formation: 2 }
             ]
         );
-        assert_eq!(candidates(Strategy::Auto, 1).unwrap(), vec![Strategy::Formation]);
+        assert_eq!(
+            candidates(Strategy::Auto, 1).unwrap(),
+            vec![Strategy::Formation]
+        );
         let e = candidates(Strategy::Mix { in_formation: 4 }, 4).unwrap_err();
         assert!(e.to_string().contains("1 to 3 of the 4 boats"), "{e}");
         assert!(candidates(Strategy::Mix { in_formation: 1 }, 1).is_err());
