@@ -188,7 +188,9 @@ fn on_the_harbour_four_boats_are_3_4_and_eight_6_times_faster_than_one() {
     assert!(r4 >= 3.4, "4 boats {r4:.2} times faster");
     assert!(r8 >= 6.0, "8 boats {r8:.2} times faster");
     for s in [&one, &four, &eight] {
-        assert_eq!(s.plan.left_out, 0, "{:?}", s.plan.warnings);
+        // At most slivers of run line at the walls no way into which
+        // keeps the margin (the swaths beside them sound them).
+        assert!(s.plan.left_out_m <= 10.0, "{:?}", s.plan.warnings);
         assert!(s.coverage(0.5).fraction() >= 0.995);
     }
 }

@@ -188,6 +188,8 @@ fn without_perimeter_passes_the_walls_are_not_sounded() {
             &area(name),
             &Params {
                 perimeter: false,
+                // At the same bearing: the comparison is of the walls.
+                angle: Angle::Bearing(with.plan.bearing_deg),
                 ..params(spacing)
             },
         )
@@ -478,7 +480,7 @@ fn a_coastline_of_thousands_of_vertices_with_piers_is_covered() {
             spacing_m: 8.0,
             angle: Angle::Bearing(0.0),
             ships,
-            ..Params::default()
+            ..params(8.0)
         };
         let t = std::time::Instant::now();
         let s = survey::survey(&a, &p).unwrap();

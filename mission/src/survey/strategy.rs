@@ -5,6 +5,7 @@
 use std::fmt;
 
 use super::area::Area;
+use super::coverage;
 use super::planner::{self, Angle, Params, Plan, PlanError};
 
 /// How the fleet shares the work.
@@ -212,11 +213,7 @@ fn best_for(
         }
     };
     match params.angle {
-        Angle::Bearing(b) => {
-            for &lv in &levels {
-                try_one(b, lv, &mut best);
-            }
-        }
+        Angle::Bearing(b) => try_one(b, levels[0], &mut best),
         Angle::Auto => {
             let lv = levels[0];
             let mut coarse: Vec<f64> = (0..12).map(|i| i as f64 * COARSE_STEP_DEG).collect();
@@ -230,10 +227,28 @@ fn best_for(
                     try_one(b0 + d as f64, lv, &mut best);
                 }
             }
-            if let Some((_, e)) = &best {
-                let b0 = e.bearing_deg;
-                for &lv in &levels[1..] {
-                    try_one(b0, lv, &mut best);
+        }
+    }
+    // More perimeter levels may be faster (less lawnmower in corners),
+    // but their inner passes cut the corners the lawnmower no longer
+    // reaches: one is taken only where it leaves no more unsounded. Part
+    // of the bearing search: a bearing given keeps the fewest levels.
+    let searched = params.angle == Angle::Auto;
+    if let Some((plan, _)) = best.as_ref().filter(|_| searched) {
+        let b0 = plan.bearing_deg;
+        let unsounded = |p: &Plan| {
+            let cell = (params.spacing_m / 8.0).clamp(0.25, 2.0);
+            let c = coverage::coverage(area, params.margin_m, &p.boats, p.spacing_m / 2.0, cell);
+            (1.0 - c.fraction()) * c.area_m2
+        };
+        let base = unsounded(plan);
+        for &lv in &levels[1..] {
+            let mut alt = None;
+            try_one(b0, lv, &mut alt);
+            if let Some((p, e)) = alt {
+                let better = best.as_ref().is_none_or(|(_, x)| e.better_than(x));
+                if better && unsounded(&p) <= base + 1e-6 {
+                    best = Some((p, e));
                 }
             }
         }
