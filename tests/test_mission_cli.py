@@ -81,3 +81,66 @@ def test_upload_to_a_port_nobody_listens_on_fails_clearly(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert p.returncode != 0
     assert "connect" in p.stderr.lower(), p.stderr
+
+
+BASINS = ROOT / "sitl" / "areas"
+
+
+def estimates(stdout):
+    """The choice line and the table's rows {strategy: (bearing, levels, min, left out m)}."""
+    lines = stdout.splitlines()
+    chosen = next(l for l in lines if l.startswith("strategy ") and " chosen of " in l)
+    head = lines.index(next(l for l in lines if l.split()[:2] == ["strategy", "bearing"]))
+    rows = {}
+    for l in lines[head + 1:]:
+        f = l.split()
+        if len(f) != 5:
+            break
+        rows[f[0]] = (float(f[1]), int(f[2]), float(f[3]), float(f[4]))
+    return chosen, rows
+
+
+def test_survey_states_its_choice_and_every_estimate(tmp_path):
+    out = tmp_path / "c.plan"
+    p = run_mission("survey", "--area", BASINS / "concave-pier.geojson", "--spacing", 10,
+                    "--ships", 4, "--out", out, timeout=300)
+    chosen, rows = estimates(p.stdout)
+    assert list(rows) == ["formation", "split", "mix:1", "mix:2", "mix:3"], p.stdout
+    # Auto plans the fastest of what leaves out least (in 5 m steps).
+    rank = {k: (math.ceil(v[3] / 5 - 1e-9), v[2]) for k, v in rows.items()}
+    best = min(rank, key=rank.get)
+    assert chosen.startswith(f"strategy {best} chosen of 5 estimated"), (chosen, rows)
+    assert "leader turn radius 5.0 m" in p.stdout
+    # Every boat's plan is written, and each keeps to the area's fence.
+    for i in range(1, 5):
+        plan = json.loads((tmp_path / f"c-boat{i}.plan").read_text())
+        assert len(plan["mission"]["items"]) > 2
+        assert plan["geoFence"]["polygons"]
+
+
+def test_survey_strategy_and_split_alias(tmp_path):
+    out = tmp_path / "s.plan"
+    p = run_mission("survey", "--area", BASINS / "corner30.geojson", "--spacing", 10,
+                    "--ships", 3, "--strategy", "mix:2", "--out", out, timeout=300)
+    chosen, rows = estimates(p.stdout)
+    assert list(rows) == ["mix:2"] and chosen.startswith("strategy mix:2 chosen of 1"), p.stdout
+    assert "2 in formation of 3 boats" in chosen
+    p = run_mission("survey", "--area", BASINS / "corner30.geojson", "--spacing", 10,
+                    "--ships", 2, "--split", "--out", out, timeout=300)
+    assert "strategy split chosen of 1 estimated" in p.stdout
+    assert (tmp_path / "s-boat1.plan").exists() and (tmp_path / "s-boat2.plan").exists()
+
+
+@pytest.mark.parametrize("strategy,message", [
+    ("swarm", "expected auto, formation, split, mix or mix:K"),
+    ("mix:0", "whole number of at least 1"),
+    ("mix:4", "a mix keeps 1 to 3 of the 4 boats in formation"),
+])
+def test_survey_refuses_a_bad_strategy_clearly(tmp_path, strategy, message):
+    p = subprocess.run([str(mission_bin()), "survey", "--area", str(BASINS / "channel.geojson"),
+                        "--spacing", "10", "--ships", "4", "--strategy", strategy,
+                        "--out", str(tmp_path / "x.plan")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0
+    assert message in p.stderr, p.stderr
+    assert not (tmp_path / "x.plan").exists()

@@ -218,7 +218,15 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         )
     })?;
     let tol = mission::survey::DEFAULT_CHORD_TOLERANCE_M;
-    let file = survey.plan_file(None, tol);
+    // Boats 1..=in_formation sail the formation's plan; with none in
+    // formation (no lawnmower fits the formation) every boat sails its own
+    // part from the start, and the fleet starts at boat 1's.
+    let in_formation = survey.plan.in_formation > 0;
+    let file = if in_formation {
+        survey.plan_file(None, tol)
+    } else {
+        survey.boat(0).plan_file(None, tol)
+    };
     let waypoints: Vec<Geo> = file
         .mission
         .items
@@ -231,8 +239,10 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         waypoints.len() >= 2,
         "{name}: the plan has fewer than two waypoints: nothing to sail"
     );
-    let (formation, own) = if args.ships > 1 {
+    let (formation, own) = if args.ships > 1 && in_formation {
         (Some(file.mission.clone()), survey.own_plans(None, tol))
+    } else if args.ships > 1 {
+        (None, survey.own_plans(None, tol))
     } else {
         (None, vec![Some(file.mission.clone())])
     };
