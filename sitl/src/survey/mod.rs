@@ -69,6 +69,15 @@ pub struct SurveyArgs {
     /// no gap.
     #[arg(long, default_value_t = 15.0)]
     pub overlap: f64,
+    /// How the fleet shares the area: auto (the fastest estimated),
+    /// formation, split (each boat a part) or mix[:K] (K boats in
+    /// formation, the others on the perimeter and leftovers from the start).
+    #[arg(long, default_value = "auto", value_parser = parse_strategy)]
+    pub strategy: mission::survey::Strategy,
+    /// Distance the plan keeps from the shore and from holes, m: at least
+    /// the boats' FENCE_MARGIN, within which a boat refuses a plan.
+    #[arg(long, default_value_t = 2.0)]
+    pub margin: f64,
     /// Formation (the coordinator's FORM_SHAPE): 0 line abreast, 1 echelon,
     /// 2 duckling, 3 potential field.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(0..=3))]
@@ -119,6 +128,10 @@ pub struct SurveyArgs {
     /// planned duration and ten minutes more.
     #[arg(long)]
     pub max_time: Option<f64>,
+}
+
+fn parse_strategy(s: &str) -> Result<mission::survey::Strategy, String> {
+    mission::survey::Strategy::parse(s)
 }
 
 impl SurveyArgs {
@@ -180,6 +193,11 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         "--overlap must be 0..90 %, got {}",
         args.overlap
     );
+    anyhow::ensure!(
+        args.margin.is_finite() && (0.0..=20.0).contains(&args.margin),
+        "--margin must be 0..20 m, got {}",
+        args.margin
+    );
     let spacing = args.spacing();
     anyhow::ensure!(
         (2.0..=100.0).contains(&spacing),
@@ -209,61 +227,71 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
     }
     .with_context(|| format!("{name}: no polygon to survey in this file"))?;
     // The area is every boat's fence, and a boat refuses a plan that comes
-    // within FENCE_MARGIN of its fence: the plan keeps the least margin
-    // from the shore and from holes at which every boat's plan passes.
+    // within FENCE_MARGIN of its fence: the plan keeps --margin (by default
+    // that FENCE_MARGIN) from the shore and from holes, and every boat's
+    // plan is checked as the boat will check it.
     let fence_plan = mission::format::fence_from_area(&area);
     let tol = mission::survey::DEFAULT_CHORD_TOLERANCE_M;
-    let mut refused = String::new();
-    let mut chosen = None;
-    for &margin_m in fence::PLAN_MARGINS_M {
-        let params = mission::survey::planner::Params {
-            spacing_m: spacing,
-            ships: args.ships,
-            margin_m,
-            ..Default::default()
-        };
-        let survey = mission::survey::survey(&area, &params).map_err(|e| {
-            let closer = if refused.is_empty() {
-                String::new()
-            } else {
-                format!(" {margin_m} m from its edges (closer, a boat's plan comes within FENCE_MARGIN of its fence: {refused})")
-            };
-            anyhow::anyhow!(
-                "{name}: the fleet of {} cannot survey this area{closer}: {e}",
-                args.ships
-            )
-        })?;
-        let file = survey.plan_file(None, tol);
-        let (formation, own) = if args.ships > 1 {
-            (Some(file.mission.clone()), survey.own_plans(None, tol))
-        } else {
-            (None, vec![Some(file.mission.clone())])
-        };
-        let why: Vec<String> = own
-            .iter()
-            .enumerate()
-            .filter_map(|(i, p)| {
-                let r = fence::plan_refused(&fence_plan, p.as_ref()?)?;
-                Some(format!("boat {}: {r}", i + 1))
-            })
-            .collect();
-        if why.is_empty() {
-            if margin_m > 0.0 {
-                tracing::info!(
-                    "survey: planned {margin_m} m from the area's edges (closer, a boat's plan comes within FENCE_MARGIN of its fence: {refused})"
-                );
-            }
-            chosen = Some((survey, file, formation, own));
-            break;
-        }
-        refused = why.join("; ");
-    }
-    let Some((survey, file, formation, own)) = chosen else {
-        anyhow::bail!(
-            "{name}: no plan keeps FENCE_MARGIN ({} m) from the area's edges, the boats' fence: {refused}",
-            fence::fence_margin_m()
-        );
+    let params = mission::survey::planner::Params {
+        spacing_m: spacing,
+        ships: args.ships,
+        margin_m: args.margin,
+        strategy: args.strategy,
+        ..Default::default()
     };
+    let survey = mission::survey::survey(&area, &params).map_err(|e| {
+        anyhow::anyhow!(
+            "{name}: the fleet of {} cannot survey this area: {e}",
+            args.ships
+        )
+    })?;
+    let k = survey.plan.in_formation;
+    let file = if k > 0 {
+        survey.plan_file(None, tol)
+    } else {
+        survey.boat(0).plan_file(None, tol)
+    };
+    let (formation, own) = if args.ships > 1 && k > 0 {
+        (Some(file.mission.clone()), survey.own_plans(None, tol))
+    } else if args.ships > 1 {
+        (None, survey.own_plans(None, tol))
+    } else {
+        (None, vec![Some(file.mission.clone())])
+    };
+    let mut refused: Vec<String> = Vec::new();
+    for (i, p) in own.iter().enumerate() {
+        if let Some(r) = p.as_ref().and_then(|p| fence::plan_refused(&fence_plan, p)) {
+            refused.push(format!("boat {}: {r}", i + 1));
+        }
+    }
+    if let Some(r) = formation
+        .as_ref()
+        .and_then(|p| fence::plan_refused(&fence_plan, p))
+    {
+        refused.push(format!("the formation's leader: {r}"));
+    }
+    anyhow::ensure!(
+        refused.is_empty(),
+        "{name}: planned {} m from the edges, a plan comes within the boats' FENCE_MARGIN ({} m) of their fence: {}",
+        args.margin,
+        fence::fence_margin_m(),
+        refused.join("; ")
+    );
+    let estimates: Vec<String> = survey
+        .estimates
+        .iter()
+        .map(|e| format!("{} {:.0} min", e.strategy, e.time_s / 60.0))
+        .collect();
+    eprintln!(
+        "sitl survey: {} chosen (estimated {:.0} min){}",
+        survey.plan.strategy,
+        survey.plan.survey_time_s() / 60.0,
+        if estimates.len() > 1 {
+            format!("; estimates: {}", estimates.join(", "))
+        } else {
+            String::new()
+        }
+    );
     let waypoints: Vec<Geo> = file
         .mission
         .items
