@@ -38,6 +38,8 @@
 //!   the plan again from the item it was at.
 
 pub mod clock;
+pub mod coverage;
+pub mod resail;
 pub mod slots;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -111,7 +113,7 @@ pub const PARAMS: &[ParamDef] = &[
 
 /// Every parameter group of the coordinator.
 pub fn param_defs() -> Vec<&'static [ParamDef]> {
-    vec![PARAMS, streams::PARAMS]
+    vec![PARAMS, resail::PARAMS, streams::PARAMS]
 }
 
 /// The leader's state goes out at this rate (fleet time), Hz.
@@ -138,13 +140,15 @@ pub fn coordinator_vehicle(
     fleet.params = params;
     let mut server = MissionServer::new(ServerConfig::new(system_id, 1));
     for (t, plan) in plans {
-        if t == MissionType::Mission {
-            fleet.set_mission(plan.clone());
+        match t {
+            MissionType::Mission => fleet.set_mission(plan.clone()),
+            MissionType::Fence => fleet.set_fence(plan.clone()),
+            MissionType::Rally => {}
         }
         server.restore(t, plan);
     }
     let mut v = Vehicle::new(identity, fleet, now);
-    v.set_mission_endpoint(Box::new(server));
+    v.set_mission_endpoint(Box::new(resail::Endpoint(server)));
     v.notice(
         Severity::Info,
         "Swarm coordinator: the virtual leader of the fleet",
@@ -198,6 +202,8 @@ pub struct Fleet {
     next_round_t: f64,
     events: VecDeque<BackendEvent>,
     home: Option<Geo>,
+    /// Gap re-sailing after the plan ([`resail`]).
+    resail: resail::Resail,
 }
 
 impl Fleet {
@@ -227,6 +233,7 @@ impl Fleet {
             next_round_t: 0.0,
             events: VecDeque::new(),
             home: None,
+            resail: resail::Resail::new(),
         }
     }
 
@@ -618,6 +625,7 @@ impl Fleet {
         if now >= self.next_round_t {
             self.next_round_t = now + 1.0;
             self.round(now);
+            self.resail_round(now);
         }
     }
 
@@ -885,6 +893,7 @@ impl VehicleBackend for Fleet {
         if let Some(b) = self.boats.get_mut(&id) {
             b.heard_t = b.heard_t.max(now);
         }
+        self.resail_heard(now, from, msg);
         if let Some(FormationMessage::Status(s)) = formation_wire::decode(msg) {
             if let Some(l) = self.leader.as_mut() {
                 l.handle_status(now, id, &s);
@@ -901,6 +910,11 @@ impl MissionHost for Fleet {
         self.plan = plan;
         self.current_seq = 0;
         self.finished = false;
+    }
+
+    fn set_fence(&mut self, plan: MissionPlan) {
+        let swath = f64::from(self.params.get("SURV_SWATH"));
+        self.resail.set_fence(plan, swath);
     }
 
     fn set_mission_current(&mut self, seq: u16) -> Result<(), String> {
@@ -921,6 +935,9 @@ impl MissionHost for Fleet {
     fn mission_run_state(&self) -> MissionRunState {
         if self.plan.is_empty() {
             MissionRunState::NoMission
+        } else if self.finished && self.resail.working() {
+            // Re-sailing the gaps: the survey goes on.
+            MissionRunState::Active
         } else if self.finished {
             MissionRunState::Complete
         } else if self.mode == modes::AUTO && self.running() && !self.guided {

@@ -377,3 +377,172 @@ fn after_the_end_of_the_plan_a_boat_seen_in_hold_is_left_to_sail_on_its_own() {
         .count();
     assert_eq!(rtl, 2);
 }
+
+/// Boat `id` pings at `g` (a healthy sounding).
+fn ping(f: &mut Fleet, id: u8, g: Geo) {
+    let (lat, lng) = g.to_e7();
+    let m = MavMessage::WATER_DEPTH(WATER_DEPTH_DATA {
+        lat,
+        lng,
+        distance: 4.0,
+        healthy: 1,
+        ..WATER_DEPTH_DATA::DEFAULT
+    });
+    f.heard_message(0.0, Addr::new(id, 1), false, &m);
+}
+
+/// What the fleet sent and said.
+fn drain(f: &mut Fleet) -> (Vec<MavMessage>, Vec<String>) {
+    let (mut sent, mut said) = (Vec::new(), Vec::new());
+    while let Some(e) = f.poll_event() {
+        match e {
+            BackendEvent::Send(m) => sent.push(*m),
+            BackendEvent::StatusText { text, .. } => said.push(text),
+            _ => {}
+        }
+    }
+    (sent, said)
+}
+
+/// Two boats that sailed a plan over a fence of `h` by `w` m: the
+/// coordinator at the end of its plan, in HOLD.
+fn finished_fleet(h: f64, w: f64, boats: [Geo; 2]) -> Fleet {
+    let mut f = Fleet::new(250);
+    for (k, g) in boats.iter().enumerate() {
+        hear(&mut f, k as u8 + 1, 10.0, *g, true, modes::FOLLOW);
+    }
+    f.set_fence(super::coverage::tests::fence(h, w, None));
+    f.set_mission(plan());
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    f.finished = true;
+    f.mode = modes::HOLD;
+    f
+}
+
+#[test]
+fn gaps_wait_for_idle_boats_then_the_nearest_free_boat_gets_a_plan_over_the_wire() {
+    let boats = [at(0.0, 2.0), at(38.0, 14.0)];
+    let mut f = finished_fleet(40.0, 16.0, boats);
+    // Two lines sound the 40 x 16 m area; boat 2's sonar missed 20-32 m.
+    for n in 0..=80 {
+        let n = f64::from(n) * 0.5;
+        ping(&mut f, 1, at(n, 4.0));
+        if !(20.0..=32.0).contains(&n) {
+            ping(&mut f, 2, at(n, 12.0));
+        }
+    }
+    let cov = f.coverage_percent().unwrap();
+    assert!(cov < 99.0, "{cov}");
+    // The boats still busy in FOLLOW: nothing is re-sailed.
+    let mut t = 10.0;
+    let mut said = Vec::new();
+    while t < 30.0 {
+        t += 0.5;
+        for (k, g) in boats.iter().enumerate() {
+            hear(&mut f, k as u8 + 1, t, *g, true, modes::FOLLOW);
+        }
+        said.extend(drain(&mut f).1);
+    }
+    assert!(!said.iter().any(|s| s.contains("gap")), "{said:?}");
+    assert!(f.resail.busy_boats().is_empty());
+    assert_eq!(f.mission_run_state(), MissionRunState::Active);
+    // Idle in HOLD: after IDLE_S, boat 2 (the nearer) is sent.
+    let mut sent = Vec::new();
+    let idle_from = t;
+    while t < idle_from + resail::IDLE_S + 2.0 {
+        t += 0.5;
+        for (k, g) in boats.iter().enumerate() {
+            hear(&mut f, k as u8 + 1, t, *g, true, modes::HOLD);
+        }
+        let (s, x) = drain(&mut f);
+        if x.iter().any(|x| x.contains("gap")) {
+            assert!(t >= idle_from + resail::IDLE_S, "sent at {t} s");
+        }
+        sent.extend(s);
+        said.extend(x);
+    }
+    let text = format!("Coverage {cov:.2} %: 1 gaps, boat 2 to gap at 57.05");
+    assert!(said.iter().any(|s| s.starts_with(&text)), "{said:?}");
+    assert_eq!(f.resail.busy_boats(), vec![2]);
+    let count = sent.iter().find_map(|m| match m {
+        MavMessage::MISSION_COUNT(c) if c.target_system == 2 => Some(c.count),
+        _ => None,
+    });
+    // Home and two lines through the gap (8 m wide: more than 3/4 swath).
+    assert_eq!(count, Some(5));
+    assert!(!f.survey_complete());
+    // The boats' answers are re-sailing's, not the coordinator's server's.
+    let req = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+        seq: 0,
+        target_system: 250,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+    });
+    assert!(f.resail.owns(Addr::new(250, 1), Addr::new(2, 1), &req));
+    assert!(!f.resail.owns(Addr::new(250, 1), Addr::new(255, 190), &req));
+}
+
+#[test]
+fn a_gap_outside_the_shrunk_area_is_reported_unreachable_and_the_survey_completes() {
+    // A channel 2.5 m wide: nothing is 1.5 m (SURV_MARGIN) from both walls.
+    let boats = [at(1.0, 1.0), at(5.0, 1.0)];
+    let mut f = finished_fleet(40.0, 2.5, boats);
+    let mut said = Vec::new();
+    let mut t = 10.0;
+    while t < 20.0 {
+        t += 0.5;
+        for (k, g) in boats.iter().enumerate() {
+            hear(&mut f, k as u8 + 1, t, *g, true, modes::HOLD);
+        }
+        said.extend(drain(&mut f).1);
+    }
+    assert!(
+        said.iter()
+            .any(|s| s.starts_with("Gap at 57.05") && s.contains("unreachable")),
+        "{said:?}"
+    );
+    assert!(
+        said.iter()
+            .any(|s| s == "Coverage 0.00 %: survey complete, 1 gaps unreachable"),
+        "{said:?}"
+    );
+    assert!(f.survey_complete());
+    assert_eq!(f.mission_run_state(), MissionRunState::Complete);
+}
+
+#[test]
+fn a_sounded_area_completes_the_survey_and_surv_resail_0_ends_it_with_the_plan() {
+    let boats = [at(0.0, 2.0), at(0.0, 14.0)];
+    let mut f = finished_fleet(20.0, 16.0, boats);
+    for n in 0..=40 {
+        let n = f64::from(n) * 0.5;
+        ping(&mut f, 1, at(n, 4.0));
+        ping(&mut f, 2, at(n, 12.0));
+    }
+    assert_eq!(f.coverage_percent(), Some(100.0));
+    let mut said = Vec::new();
+    let mut t = 10.0;
+    while !f.survey_complete() && t < 30.0 {
+        t += 0.5;
+        for (k, g) in boats.iter().enumerate() {
+            hear(&mut f, k as u8 + 1, t, *g, true, modes::HOLD);
+        }
+        said.extend(drain(&mut f).1);
+    }
+    assert!(
+        said.contains(&"Coverage 100.00 %: survey complete".to_string()),
+        "{said:?}"
+    );
+    // Re-sailing off: complete at the next round, gaps or not.
+    let mut f = finished_fleet(20.0, 16.0, boats);
+    f.set_param(0.0, "SURV_RESAIL", 0.0).unwrap();
+    hear(&mut f, 1, 12.0, boats[0], true, modes::FOLLOW);
+    hear(&mut f, 1, 13.5, boats[0], true, modes::FOLLOW);
+    assert!(f.survey_complete());
+    let said = drain(&mut f).1;
+    assert!(
+        said.contains(&"Coverage 0.00 %: survey complete (re-sailing off)".to_string()),
+        "{said:?}"
+    );
+}

@@ -207,6 +207,11 @@ impl Job {
                     .filter(|b| b.autopilot().armed())
                     .map(|b| b.system_id())
                     .collect();
+                // The coordinator re-sails the gaps before the survey is
+                // complete (`survey_complete`); then the fleet is disarmed.
+                if !c.coordinator().survey_complete() && c.coordinator().is_armed() {
+                    return;
+                }
                 if armed.is_empty() && !c.coordinator().is_armed() {
                     self.phase = Phase::Done;
                 } else if t >= self.next_command_t {

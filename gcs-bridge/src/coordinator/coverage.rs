@@ -1,0 +1,423 @@
+//! The coordinator's live coverage grid: which parts of the survey area the
+//! fleet has sounded, from the WATER_DEPTH messages it hears over the links
+//! (not from any simulator's truth).
+//!
+//! The area is the coordinator's geofence (MISSION_TYPE_FENCE, as a ground
+//! station uploads it): inside some inclusion zone and outside every
+//! exclusion zone. It is cut into square cells a quarter swath wide; a cell
+//! is in the grid when its centre is in the area. A healthy sounding marks
+//! every cell whose centre lies within half a swath of it as sounded (the
+//! footprint of one ping, as the survey report counts it). A gap is a
+//! connected (8-neighbour) set of unsounded cells. Sans-IO: positions in,
+//! figures out.
+
+use std::collections::VecDeque;
+
+use autopilot::failsafe::fence::{plan_zones, Zone};
+use mission::geo::{Geo, LocalFrame, Ned};
+use mission::item::MissionPlan;
+use nalgebra::Vector2;
+
+/// The most cells a grid may have (an area far too large for its swath).
+pub const MAX_CELLS: usize = 4_000_000;
+
+/// The survey area: the fence's zones in a local frame.
+#[derive(Debug, Clone)]
+pub struct FenceArea {
+    frame: LocalFrame,
+    inclusions: Vec<Zone>,
+    exclusions: Vec<Zone>,
+}
+
+impl FenceArea {
+    /// The area of a fence plan; `None` when it has no inclusion zone (no
+    /// area to survey).
+    pub fn from_fence(plan: &MissionPlan) -> Option<Self> {
+        let origin = plan.items.iter().find_map(|i| i.global_position())?;
+        let frame = LocalFrame::new(Geo::new(origin.lat_deg, origin.lon_deg, 0.0));
+        let (zones, _) = plan_zones(plan, &frame);
+        let (inclusions, exclusions): (Vec<Zone>, Vec<Zone>) =
+            zones.into_iter().partition(|z| z.inclusion());
+        (!inclusions.is_empty()).then_some(Self {
+            frame,
+            inclusions,
+            exclusions,
+        })
+    }
+
+    pub fn frame(&self) -> &LocalFrame {
+        &self.frame
+    }
+
+    /// How far `p` (local, north/east) is inside the area, m: the distance
+    /// to the nearest edge, negative outside.
+    pub fn clearance(&self, p: Vector2<f64>) -> f64 {
+        let inc = self
+            .inclusions
+            .iter()
+            .map(|z| -z.breach_distance(p))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let exc = self
+            .exclusions
+            .iter()
+            .map(|z| -z.breach_distance(p))
+            .fold(f64::INFINITY, f64::min);
+        inc.min(exc)
+    }
+
+    pub fn to_local(&self, g: Geo) -> Vector2<f64> {
+        let n = self.frame.to_ned(g);
+        Vector2::new(n.north, n.east)
+    }
+
+    pub fn to_geo(&self, p: Vector2<f64>) -> Geo {
+        self.frame.to_geo(Ned {
+            north: p.x,
+            east: p.y,
+            down: 0.0,
+        })
+    }
+
+    /// North/east bounds of the inclusion zones: [min_n, min_e, max_n, max_e].
+    fn bounds(&self) -> [f64; 4] {
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut add = |p: Vector2<f64>, r: f64| {
+            b[0] = b[0].min(p.x - r);
+            b[1] = b[1].min(p.y - r);
+            b[2] = b[2].max(p.x + r);
+            b[3] = b[3].max(p.y + r);
+        };
+        for z in &self.inclusions {
+            match z {
+                Zone::Polygon { vertices, .. } => vertices.iter().for_each(|v| add(*v, 0.0)),
+                Zone::Circle {
+                    center, radius_m, ..
+                } => add(*center, *radius_m),
+            }
+        }
+        b
+    }
+}
+
+/// A connected set of unsounded cells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gap {
+    /// Its cells (grid indices).
+    pub cells: Vec<usize>,
+    /// The mean of their centres (local).
+    pub centroid: Vector2<f64>,
+}
+
+/// See the module documentation.
+#[derive(Debug, Clone)]
+pub struct CoverageGrid {
+    area: FenceArea,
+    swath: f64,
+    cell: f64,
+    /// Centre of cell (0, 0), local north/east.
+    origin: Vector2<f64>,
+    /// Cells along north and east.
+    nn: usize,
+    ne: usize,
+    inside: Vec<bool>,
+    sounded: Vec<bool>,
+    inside_count: usize,
+    sounded_count: usize,
+}
+
+impl CoverageGrid {
+    /// The grid of `area` for a swath of `swath` m (cells a quarter of it).
+    pub fn new(area: FenceArea, swath: f64) -> Result<Self, String> {
+        if !(swath.is_finite() && swath > 0.0) {
+            return Err(format!(
+                "coverage grid: swath must be positive, got {swath}"
+            ));
+        }
+        let cell = swath / 4.0;
+        let b = area.bounds();
+        // (Less 5 cm: the fence's corners are rounded to 1e-7 degrees.)
+        let nn = ((b[2] - b[0] - 0.05) / cell).ceil().max(1.0) as usize;
+        let ne = ((b[3] - b[1] - 0.05) / cell).ceil().max(1.0) as usize;
+        if nn.saturating_mul(ne) > MAX_CELLS {
+            return Err(format!(
+                "coverage grid: the fence's area ({:.0} m by {:.0} m) needs more than {MAX_CELLS} cells of {cell} m",
+                b[2] - b[0],
+                b[3] - b[1]
+            ));
+        }
+        let origin = Vector2::new(b[0] + cell / 2.0, b[1] + cell / 2.0);
+        let mut inside = vec![false; nn * ne];
+        for i in 0..nn {
+            for j in 0..ne {
+                let c = origin + Vector2::new(i as f64 * cell, j as f64 * cell);
+                inside[i * ne + j] = area.clearance(c) >= 0.0;
+            }
+        }
+        let inside_count = inside.iter().filter(|b| **b).count();
+        Ok(Self {
+            area,
+            swath,
+            cell,
+            origin,
+            nn,
+            ne,
+            sounded: vec![false; nn * ne],
+            inside,
+            inside_count,
+            sounded_count: 0,
+        })
+    }
+
+    pub fn area(&self) -> &FenceArea {
+        &self.area
+    }
+
+    pub fn swath(&self) -> f64 {
+        self.swath
+    }
+
+    pub fn cell_size(&self) -> f64 {
+        self.cell
+    }
+
+    pub fn len(&self) -> usize {
+        self.inside.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.inside_count == 0
+    }
+
+    /// The centre of cell `k` (local).
+    pub fn centre(&self, k: usize) -> Vector2<f64> {
+        let (i, j) = (k / self.ne, k % self.ne);
+        self.origin + Vector2::new(i as f64 * self.cell, j as f64 * self.cell)
+    }
+
+    pub fn is_inside(&self, k: usize) -> bool {
+        self.inside[k]
+    }
+
+    pub fn is_sounded(&self, k: usize) -> bool {
+        self.sounded[k]
+    }
+
+    /// A healthy sounding at `g`.
+    pub fn mark(&mut self, g: Geo) {
+        let p = self.area.to_local(g);
+        self.mark_local(p);
+    }
+
+    /// A healthy sounding at local `p`: the cells within half a swath.
+    pub fn mark_local(&mut self, p: Vector2<f64>) {
+        let r = self.swath / 2.0;
+        let lo = (p - self.origin).map(|v| ((v - r) / self.cell).ceil());
+        let hi = (p - self.origin).map(|v| ((v + r) / self.cell).floor());
+        let i0 = lo.x.max(0.0) as usize;
+        let j0 = lo.y.max(0.0) as usize;
+        if hi.x < 0.0 || hi.y < 0.0 {
+            return;
+        }
+        let i1 = (hi.x as usize).min(self.nn.saturating_sub(1));
+        let j1 = (hi.y as usize).min(self.ne.saturating_sub(1));
+        for i in i0..=i1 {
+            for j in j0..=j1 {
+                let k = i * self.ne + j;
+                if self.inside[k] && !self.sounded[k] && (self.centre(k) - p).norm() <= r {
+                    self.sounded[k] = true;
+                    self.sounded_count += 1;
+                }
+            }
+        }
+    }
+
+    /// The share of the area's cells sounded, percent (100 for an area
+    /// with no cell).
+    pub fn coverage_percent(&self) -> f64 {
+        if self.inside_count == 0 {
+            100.0
+        } else {
+            100.0 * self.sounded_count as f64 / self.inside_count as f64
+        }
+    }
+
+    /// Area of one cell, m².
+    pub fn cell_area(&self) -> f64 {
+        self.cell * self.cell
+    }
+
+    /// The gaps of more than one cell, largest first, for which `keep`
+    /// (per cell) holds for some cell.
+    pub fn gaps(&self, keep: impl Fn(usize) -> bool) -> Vec<Gap> {
+        let open = |k: usize| self.inside[k] && !self.sounded[k];
+        let mut seen = vec![false; self.len()];
+        let mut out = Vec::new();
+        let mut queue = VecDeque::new();
+        for start in 0..self.len() {
+            if seen[start] || !open(start) {
+                continue;
+            }
+            seen[start] = true;
+            queue.push_back(start);
+            let mut cells = Vec::new();
+            while let Some(k) = queue.pop_front() {
+                cells.push(k);
+                let (i, j) = ((k / self.ne) as i64, (k % self.ne) as i64);
+                for di in -1..=1i64 {
+                    for dj in -1..=1i64 {
+                        let (a, b) = (i + di, j + dj);
+                        if a < 0 || b < 0 || a >= self.nn as i64 || b >= self.ne as i64 {
+                            continue;
+                        }
+                        let n = a as usize * self.ne + b as usize;
+                        if !seen[n] && open(n) {
+                            seen[n] = true;
+                            queue.push_back(n);
+                        }
+                    }
+                }
+            }
+            if cells.len() > 1 && cells.iter().any(|k| keep(*k)) {
+                let centroid = cells
+                    .iter()
+                    .map(|k| self.centre(*k))
+                    .fold(Vector2::zeros(), |a, c| a + c)
+                    / cells.len() as f64;
+                out.push(Gap { cells, centroid });
+            }
+        }
+        out.sort_by(|a, b| b.cells.len().cmp(&a.cells.len()));
+        out
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use mission::item::{cmd, MissionItem};
+
+    pub const ORIGIN: Geo = Geo::new(57.05, 9.92, 0.0);
+
+    pub fn at(north: f64, east: f64) -> Geo {
+        LocalFrame::new(ORIGIN).to_geo(Ned {
+            north,
+            east,
+            down: 0.0,
+        })
+    }
+
+    fn polygon(command: u16, corners: &[(f64, f64)]) -> Vec<MissionItem> {
+        corners
+            .iter()
+            .map(|(n, e)| {
+                let mut i = MissionItem::waypoint(0, at(*n, *e));
+                i.command = command;
+                i.param1 = corners.len() as f32;
+                i
+            })
+            .collect()
+    }
+
+    /// A fence: a `w` (east) by `h` (north) rectangle at the origin, and
+    /// optionally a square hole of `hole` m at its centre.
+    pub fn fence(h: f64, w: f64, hole: Option<f64>) -> MissionPlan {
+        let mut items = polygon(
+            cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            &[(0.0, 0.0), (h, 0.0), (h, w), (0.0, w)],
+        );
+        if let Some(s) = hole {
+            let (cn, ce) = (h / 2.0, w / 2.0);
+            let d = s / 2.0;
+            items.extend(polygon(
+                cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                &[
+                    (cn - d, ce - d),
+                    (cn + d, ce - d),
+                    (cn + d, ce + d),
+                    (cn - d, ce + d),
+                ],
+            ));
+        }
+        let mut p = MissionPlan::new(items);
+        p.renumber();
+        p
+    }
+
+    #[test]
+    fn a_sounding_marks_the_cells_within_half_a_swath_and_only_inside_the_area() {
+        let area = FenceArea::from_fence(&fence(40.0, 20.0, Some(8.0))).unwrap();
+        let mut g = CoverageGrid::new(area, 8.0).unwrap();
+        assert_eq!(g.cell_size(), 2.0);
+        // 20 x 10 cells less the 4 x 4 of the hole.
+        assert_eq!(g.len(), 200);
+        assert_eq!(g.inside_count, 200 - 16);
+        assert_eq!(g.coverage_percent(), 0.0);
+        g.mark(at(4.6, 5.3));
+        // Centres (on the 1, 3, 5, ... m lattice) within 4 m of it.
+        let marked: Vec<usize> = (0..g.len()).filter(|k| g.is_sounded(*k)).collect();
+        assert!(marked
+            .iter()
+            .all(|k| (g.centre(*k) - Vector2::new(4.6, 5.3)).norm() <= 4.0 + 0.01));
+        assert_eq!(marked.len(), 12);
+        // Again: nothing new.
+        g.mark(at(4.6, 5.3));
+        assert_eq!((0..g.len()).filter(|k| g.is_sounded(*k)).count(), 12);
+        // Next to the hole: its cells are not the area's.
+        g.mark(at(20.0, 10.0));
+        assert!((0..g.len()).all(|k| !g.is_sounded(k) || g.is_inside(k)));
+        // Far outside: nothing, no panic.
+        g.mark(at(-500.0, 900.0));
+        // A line of soundings along the middle of each 8 m strip covers all.
+        for e in [4.0, 12.0, 16.0] {
+            for n in 0..=80 {
+                g.mark(at(f64::from(n) * 0.5, e));
+            }
+        }
+        assert_eq!(g.coverage_percent(), 100.0);
+        assert!(g.gaps(|_| true).is_empty());
+    }
+
+    #[test]
+    fn gaps_are_clusters_of_unsounded_cells_and_a_single_cell_is_ignored() {
+        let area = FenceArea::from_fence(&fence(40.0, 16.0, None)).unwrap();
+        let mut g = CoverageGrid::new(area, 8.0).unwrap();
+        // Two lines 8 m apart leave the 4 m strips at each side of... none:
+        // sound everything but a 10 m stretch of the east strip and one
+        // cell.
+        for k in 0..g.len() {
+            let c = g.centre(k);
+            let in_gap = c.y > 8.0 && (10.0..20.0).contains(&c.x);
+            let lone = (c - Vector2::new(33.0, 3.0)).norm() < 0.1;
+            if !in_gap && !lone {
+                g.sounded[k] = true;
+                g.sounded_count += 1;
+            }
+        }
+        let gaps = g.gaps(|_| true);
+        assert_eq!(gaps.len(), 1, "{gaps:?}");
+        assert_eq!(gaps[0].cells.len(), 5 * 4);
+        assert!((gaps[0].centroid - Vector2::new(15.0, 12.0)).norm() < 1e-9);
+        let cover = 100.0 * (g.inside_count - 21) as f64 / g.inside_count as f64;
+        assert!((g.coverage_percent() - cover).abs() < 1e-9);
+        // `keep` filters whole gaps.
+        assert!(g.gaps(|k| g.centre(k).x > 30.0).is_empty());
+    }
+
+    #[test]
+    fn a_fence_without_an_inclusion_is_no_area_and_a_huge_one_is_refused() {
+        assert!(FenceArea::from_fence(&MissionPlan::default()).is_none());
+        let mut only_hole = fence(10.0, 10.0, Some(2.0));
+        only_hole.items.drain(..4);
+        assert!(FenceArea::from_fence(&only_hole).is_none());
+        let big = FenceArea::from_fence(&fence(50_000.0, 50_000.0, None)).unwrap();
+        let e = CoverageGrid::new(big, 8.0).unwrap_err();
+        assert!(e.contains("more than"), "{e}");
+        let small = FenceArea::from_fence(&fence(10.0, 10.0, None)).unwrap();
+        assert!(CoverageGrid::new(small, 0.0).is_err());
+    }
+}
