@@ -421,7 +421,7 @@ impl Resail {
         }
         if reachable.is_empty() {
             let text = match self.unreachable {
-                0 => format!("Coverage {cov:.2} %: survey complete"),
+                0 => format!("Coverage {cov:.2} %: survey complete, no gap larger than a cell"),
                 n => format!("Coverage {cov:.2} %: survey complete, {n} gaps unreachable"),
             };
             self.finish(text);
