@@ -291,7 +291,7 @@ impl CoverageGrid {
                 out.push(Gap { cells, centroid });
             }
         }
-        out.sort_by(|a, b| b.cells.len().cmp(&a.cells.len()));
+        out.sort_by_key(|g| std::cmp::Reverse(g.cells.len()));
         out
     }
 }

@@ -32,6 +32,10 @@
 //!   the others close the gap. Heard again, it gets a slot back (and is
 //!   armed and put in FOLLOW again).
 //!
+//! - After the plan, with a geofence (the survey area) and SURV_RESAIL 1:
+//!   gap re-sailing ([`resail`], from the coverage [`coverage`] keeps of
+//!   the WATER_DEPTH heard) until the survey is complete
+//!   ([`Fleet::survey_complete`]).
 //! - GUIDED: the leader stops; a "go to" (DO_REPOSITION, a guided target)
 //!   sends it, with the formation around it (every boat in FOLLOW), in a
 //!   straight line to the target, where it stops. AUTO afterwards starts

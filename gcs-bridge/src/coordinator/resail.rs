@@ -183,7 +183,7 @@ pub struct Resail {
 /// What re-sailing asks of the coordinator.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
-    Send(MavMessage),
+    Send(Box<MavMessage>),
     Text(Severity, String),
 }
 
@@ -318,7 +318,7 @@ impl Resail {
                 if let Some(j) = self.jobs.get_mut(&id) {
                     j.client.handle(now, from, m);
                     while let Some(t) = j.client.poll_transmit(now) {
-                        self.out.push_back(Action::Send(t));
+                        self.out.push_back(Action::Send(Box::new(t)));
                     }
                 }
             }
@@ -531,7 +531,8 @@ impl Resail {
             while let Some(t) = j.client.poll_transmit(now) {
                 out.push(t);
             }
-            self.out.extend(out.into_iter().map(Action::Send));
+            self.out
+                .extend(out.into_iter().map(|m| Action::Send(Box::new(m))));
             if let Some(why) = done {
                 self.jobs.remove(&id);
                 if !why.is_empty() {
@@ -781,7 +782,7 @@ impl Fleet {
     fn drain_resail(&mut self) {
         while let Some(a) = self.resail.poll_action() {
             match a {
-                Action::Send(m) => self.send(m),
+                Action::Send(m) => self.send(*m),
                 Action::Text(severity, text) => {
                     self.events
                         .push_back(autopilot::vehicle::backend::BackendEvent::StatusText {
