@@ -69,7 +69,6 @@ class Station:
         self.texts = []  # (source system, text)
         self.boat_t = {}  # system -> its time_boot, s
         self.current = None  # the coordinator's last MISSION_CURRENT
-        self.pos = {}  # system -> its last GLOBAL_POSITION_INT
 
     def poll(self):
         now = time.monotonic()
@@ -86,8 +85,6 @@ class Station:
                 self.texts.append((src, t[1]))
         elif kind in ("GLOBAL_POSITION_INT", "SYSTEM_TIME"):
             self.boat_t[src] = m.time_boot_ms / 1000.0
-            if kind == "GLOBAL_POSITION_INT":
-                self.pos[src] = m
         elif kind == "MISSION_CURRENT" and src == COORD:
             self.current = m
         return m
@@ -117,16 +114,6 @@ class Station:
         return self.wait(lambda m: m is not None and m.get_type() == "PARAM_VALUE"
                          and m.get_srcSystem() == target and m.param_id == name
                          and m.param_value == value, f"{name} {value} on {target}", 10.0)
-
-
-def sailing_inside(p, margin=3.0):
-    """A GLOBAL_POSITION_INT inside the basin by `margin`, under way."""
-    if p is None or math.hypot(p.vx, p.vy) < 50:
-        return False
-    n = math.radians(p.lat * 1e-7 - HOME[0]) * 6378137.0
-    e = math.radians(p.lon * 1e-7 - HOME[1]) * 6378137.0 * math.cos(math.radians(HOME[0]))
-    (n0, e0), (n1, e1) = CORNERS[0], CORNERS[2]
-    return n0 + margin < n < n1 - margin and e0 + margin < e < e1 - margin
 
 
 def area_files(tmp_path):
@@ -176,11 +163,10 @@ def test_the_coordinator_re_sails_what_a_failed_echosounder_missed(sitl_run, tmp
         ok = mav2.MAV_RESULT_ACCEPTED
         assert st.command(COORD, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ok
         assert st.command(COORD, mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == ok
-        # On the first line (the leader waits for the formation at its
-        # start, item 1), as soon as boat 2 sails inside the basin: its
-        # echosounder fails, for most of the line.
-        st.wait(lambda m: st.said(COORD, "Reached waypoint #1"), "the first line", 120)
-        st.wait(lambda m: sailing_inside(st.pos.get(FAILED_BOAT)), "boat 2 in the basin", 60)
+        # At the end of the first line (item 2): boat 2's echosounder fails
+        # for the leg across and most of the second line, which no other
+        # line sounds again.
+        st.wait(lambda m: st.said(COORD, "Reached waypoint #2"), "the first line", 120)
         st.param_set(FAILED_BOAT, "SIM_SONAR_FAIL", 1)
         failed_at = st.boat_t[FAILED_BOAT]
         st.wait(lambda m: st.boat_t[FAILED_BOAT] >= failed_at + FAIL_S, "60 s of sim time", 60)

@@ -254,6 +254,12 @@ impl CoverageGrid {
     /// The gaps of more than one cell, largest first, for which `keep`
     /// (per cell) holds for some cell.
     pub fn gaps(&self, keep: impl Fn(usize) -> bool) -> Vec<Gap> {
+        self.gaps_of(2, keep)
+    }
+
+    /// The gaps of at least `min_cells` cells, largest first, for which
+    /// `keep` holds for some cell.
+    pub fn gaps_of(&self, min_cells: usize, keep: impl Fn(usize) -> bool) -> Vec<Gap> {
         let open = |k: usize| self.inside[k] && !self.sounded[k];
         let mut seen = vec![false; self.len()];
         let mut out = Vec::new();
@@ -282,7 +288,7 @@ impl CoverageGrid {
                     }
                 }
             }
-            if cells.len() > 1 && cells.iter().any(|k| keep(*k)) {
+            if cells.len() >= min_cells && cells.iter().any(|k| keep(*k)) {
                 let centroid = cells
                     .iter()
                     .map(|k| self.centre(*k))
@@ -406,6 +412,10 @@ pub(crate) mod tests {
         assert!((g.coverage_percent() - cover).abs() < 1e-9);
         // `keep` filters whole gaps.
         assert!(g.gaps(|k| g.centre(k).x > 30.0).is_empty());
+        // Single cells too, when asked.
+        let all = g.gaps_of(1, |_| true);
+        assert_eq!(all.len(), 2);
+        assert!((all[1].centroid - Vector2::new(33.0, 3.0)).norm() < 1e-9);
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //! of its fleet has been idle for [`IDLE_S`] (disarmed, in HOLD, or in AUTO
 //! with its mission finished: the boats' own passes come first), it looks
 //! at the coverage:
-//! - at least SURV_COVER percent, or no gap of more than one cell left that
-//!   can be reached: "Coverage 99.93 %: survey complete", and
-//!   [`Resail::complete`] holds (the job waiting for the survey reads it);
-//! - else each gap (connected unsounded cells, more than one) gets the
+//! - at least SURV_COVER percent, or no gap left that can be reached:
+//!   "Coverage 99.93 %: survey complete", and [`Resail::complete`] holds
+//!   (the job waiting for the survey reads it);
+//! - else each gap (connected unsounded cells, more than one; single cells
+//!   only when no larger gap is left and they alone keep the coverage under
+//!   SURV_COVER, as in a small area) gets the
 //!   nearest free boat, with a short plan: one line through the gap along
 //!   its long axis (two when the gap is wider than three quarters of a
 //!   swath), clipped to the area shrunk by SURV_MARGIN, uploaded with the
@@ -363,7 +365,7 @@ impl Resail {
             self.state = State::Complete;
             return;
         }
-        self.drive_jobs(now, ctx.me);
+        self.drive_jobs(now, &ctx.fleet);
         if !self.jobs.is_empty() {
             self.idle_since = None;
             return;
@@ -397,7 +399,12 @@ impl Resail {
             self.finish(format!("Coverage {cov:.2} %: survey complete"));
             return;
         }
-        let gaps = grid.gaps(|k| !self.given_up[k]);
+        let mut gaps = grid.gaps(|k| !self.given_up[k]);
+        if gaps.is_empty() {
+            // Only single cells keep the coverage under SURV_COVER (a small
+            // area): they are re-sailed too.
+            gaps = grid.gaps_of(1, |k| !self.given_up[k]);
+        }
         let mut reachable: Vec<(Gap, Vec<[Vector2<f64>; 2]>)> = Vec::new();
         let mut lost: Vec<Gap> = Vec::new();
         for gap in gaps {
@@ -420,10 +427,8 @@ impl Resail {
             );
         }
         if reachable.is_empty() {
-            let text = match self.unreachable {
-                0 => format!("Coverage {cov:.2} %: survey complete, no gap larger than a cell"),
-                n => format!("Coverage {cov:.2} %: survey complete, {n} gaps unreachable"),
-            };
+            let n = self.unreachable;
+            let text = format!("Coverage {cov:.2} %: survey complete, {n} gaps unreachable");
             self.finish(text);
             return;
         }
@@ -463,7 +468,7 @@ impl Resail {
                 },
             );
         }
-        self.drive_jobs(now, ctx.me);
+        self.drive_jobs(now, &ctx.fleet);
     }
 
     fn finish(&mut self, text: String) {
@@ -472,9 +477,18 @@ impl Resail {
     }
 
     /// Uploads, starts and watches the boats sent to gaps.
-    fn drive_jobs(&mut self, now: f64, me: Addr) {
+    fn drive_jobs(&mut self, now: f64, fleet: &[u8]) {
         let ids: Vec<u8> = self.jobs.keys().copied().collect();
         for id in ids {
+            if !fleet.contains(&id) {
+                // Silent: it lost its slot. Its gap waits for the next look.
+                self.jobs.remove(&id);
+                self.text(
+                    Severity::Warning,
+                    format!("Boat {id} lost while re-sailing: its gap is looked at again"),
+                );
+                continue;
+            }
             let view = self.boats.get(&id).cloned().unwrap_or_default();
             let Some(j) = self.jobs.get_mut(&id) else {
                 continue;
@@ -540,7 +554,6 @@ impl Resail {
                 }
             }
         }
-        let _ = me;
     }
 }
 
