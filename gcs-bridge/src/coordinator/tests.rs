@@ -546,3 +546,17 @@ fn a_sounded_area_completes_the_survey_and_surv_resail_0_ends_it_with_the_plan()
         "{said:?}"
     );
 }
+
+#[test]
+fn a_fence_restored_at_start_is_the_area_of_the_coverage_grid() {
+    let fence = super::coverage::tests::fence(20.0, 16.0, None);
+    let v = coordinator_vehicle(
+        250,
+        ParamStore::new(param_defs()),
+        vec![(MissionType::Fence, fence)],
+        0.0,
+    );
+    assert_eq!(v.backend().coverage_percent(), Some(0.0));
+    let bare = coordinator_vehicle(250, ParamStore::new(param_defs()), Vec::new(), 0.0);
+    assert_eq!(bare.backend().coverage_percent(), None);
+}
