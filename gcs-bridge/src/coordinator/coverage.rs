@@ -33,8 +33,32 @@ impl FenceArea {
     /// The area of a fence plan; `None` when it has no inclusion zone (no
     /// area to survey).
     pub fn from_fence(plan: &MissionPlan) -> Option<Self> {
-        let origin = plan.items.iter().find_map(|i| i.global_position())?;
-        let frame = LocalFrame::new(Geo::new(origin.lat_deg, origin.lon_deg, 0.0));
+        // The frame of `mission report --area` over the same polygons: the
+        // mean of the inclusion polygons' vertices (else of every item), so
+        // that the two grids' cells are the same cells.
+        let vertices: Vec<Geo> = plan
+            .items
+            .iter()
+            .filter(|i| i.command == mission::item::cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION)
+            .filter_map(|i| i.global_position())
+            .collect();
+        let vertices = if vertices.is_empty() {
+            plan.items
+                .iter()
+                .filter_map(|i| i.global_position())
+                .collect()
+        } else {
+            vertices
+        };
+        if vertices.is_empty() {
+            return None;
+        }
+        let n = vertices.len() as f64;
+        let frame = LocalFrame::new(Geo::new(
+            vertices.iter().map(|g| g.lat_deg).sum::<f64>() / n,
+            vertices.iter().map(|g| g.lon_deg).sum::<f64>() / n,
+            0.0,
+        ));
         let (zones, _) = plan_zones(plan, &frame);
         let (inclusions, exclusions): (Vec<Zone>, Vec<Zone>) =
             zones.into_iter().partition(|z| z.inclusion());
@@ -140,9 +164,11 @@ impl CoverageGrid {
         }
         let cell = swath / 4.0;
         let b = area.bounds();
-        // (Less 5 cm: the fence's corners are rounded to 1e-7 degrees.)
-        let nn = ((b[2] - b[0] - 0.05) / cell).ceil().max(1.0) as usize;
-        let ne = ((b[3] - b[1] - 0.05) / cell).ceil().max(1.0) as usize;
+        // Cell edges on multiples of the cell in the area's frame, as the
+        // survey report's lattice has them.
+        let (n0, e0) = ((b[0] / cell).floor(), (b[1] / cell).floor());
+        let nn = ((b[2] / cell).ceil() - n0).max(1.0) as usize;
+        let ne = ((b[3] / cell).ceil() - e0).max(1.0) as usize;
         if nn.saturating_mul(ne) > MAX_CELLS {
             return Err(format!(
                 "coverage grid: the fence's area ({:.0} m by {:.0} m) needs more than {MAX_CELLS} cells of {cell} m",
@@ -150,7 +176,7 @@ impl CoverageGrid {
                 b[3] - b[1]
             ));
         }
-        let origin = Vector2::new(b[0] + cell / 2.0, b[1] + cell / 2.0);
+        let origin = Vector2::new((n0 + 0.5) * cell, (e0 + 0.5) * cell);
         let mut inside = vec![false; nn * ne];
         for i in 0..nn {
             for j in 0..ne {
@@ -359,16 +385,17 @@ pub(crate) mod tests {
         let area = FenceArea::from_fence(&fence(40.0, 20.0, Some(8.0))).unwrap();
         let mut g = CoverageGrid::new(area, 8.0).unwrap();
         assert_eq!(g.cell_size(), 2.0);
-        // 20 x 10 cells less the 4 x 4 of the hole.
-        assert_eq!(g.len(), 200);
+        // 20 x 10 cells less the 4 x 4 of the hole (the frame is the
+        // corners' mean: cell edges on multiples of 2 m from it).
         assert_eq!(g.inside_count, 200 - 16);
         assert_eq!(g.coverage_percent(), 0.0);
         g.mark(at(4.6, 5.3));
         // Centres (on the 1, 3, 5, ... m lattice) within 4 m of it.
         let marked: Vec<usize> = (0..g.len()).filter(|k| g.is_sounded(*k)).collect();
+        let p = g.area().to_local(at(4.6, 5.3));
         assert!(marked
             .iter()
-            .all(|k| (g.centre(*k) - Vector2::new(4.6, 5.3)).norm() <= 4.0 + 0.01));
+            .all(|k| (g.centre(*k) - p).norm() <= 4.0 + 0.01));
         assert_eq!(marked.len(), 12);
         // Again: nothing new.
         g.mark(at(4.6, 5.3));
@@ -395,8 +422,12 @@ pub(crate) mod tests {
         // Two lines 8 m apart leave the 4 m strips at each side of... none:
         // sound everything but a 10 m stretch of the east strip and one
         // cell.
+        let corner = g.area().to_local(ORIGIN);
         for k in 0..g.len() {
-            let c = g.centre(k);
+            if !g.is_inside(k) {
+                continue;
+            }
+            let c = g.centre(k) - corner;
             let in_gap = c.y > 8.0 && (10.0..20.0).contains(&c.x);
             let lone = (c - Vector2::new(33.0, 3.0)).norm() < 0.1;
             if !in_gap && !lone {
@@ -407,15 +438,15 @@ pub(crate) mod tests {
         let gaps = g.gaps(|_| true);
         assert_eq!(gaps.len(), 1, "{gaps:?}");
         assert_eq!(gaps[0].cells.len(), 5 * 4);
-        assert!((gaps[0].centroid - Vector2::new(15.0, 12.0)).norm() < 1e-9);
+        assert!((gaps[0].centroid - corner - Vector2::new(15.0, 12.0)).norm() < 0.01);
         let cover = 100.0 * (g.inside_count - 21) as f64 / g.inside_count as f64;
         assert!((g.coverage_percent() - cover).abs() < 1e-9);
         // `keep` filters whole gaps.
-        assert!(g.gaps(|k| g.centre(k).x > 30.0).is_empty());
+        assert!(g.gaps(|k| (g.centre(k) - corner).x > 30.0).is_empty());
         // Single cells too, when asked.
         let all = g.gaps_of(1, |_| true);
         assert_eq!(all.len(), 2);
-        assert!((all[1].centroid - Vector2::new(33.0, 3.0)).norm() < 1e-9);
+        assert!((all[1].centroid - corner - Vector2::new(33.0, 3.0)).norm() < 0.01);
     }
 
     #[test]

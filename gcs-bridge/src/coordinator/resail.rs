@@ -18,7 +18,9 @@
 //!   swath), clipped to the area shrunk by SURV_MARGIN, uploaded with the
 //!   mission protocol ([`MissionClient`]) and started with
 //!   MAV_CMD_MISSION_START: "Coverage 99.62 %: 7 gaps, boat 2 to gap at
-//!   57.01234 N 9.98765 E". When those boats have finished, it looks again.
+//!   57.01234 N 9.98765 E". A boat done with its gap takes the next one
+//!   (not one another boat is sailing) at once; when every boat is done,
+//!   it looks again.
 //!
 //! A gap is unreachable when no line in the shrunk area passes within
 //! [`REACH`] of a half swath of any of its cells, or when each of its cells
@@ -152,6 +154,8 @@ struct Job {
     next_command_t: f64,
     since: f64,
     failures: u32,
+    /// The gap's cells.
+    cells: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -366,16 +370,23 @@ impl Resail {
             return;
         }
         self.drive_jobs(now, &ctx.fleet);
-        if !self.jobs.is_empty() {
-            self.idle_since = None;
-            return;
-        }
+        // Every boat not re-sailing is idle (its own passes sailed).
         let idle = ctx
             .fleet
             .iter()
+            .filter(|id| !self.jobs.contains_key(id))
             .all(|id| self.boats.get(id).is_none_or(BoatView::idle));
         if !idle {
             self.idle_since = None;
+            return;
+        }
+        if !self.jobs.is_empty() {
+            // Some boats still re-sail: a boat done with its gap takes the
+            // next one at once (a gap being re-sailed is left out).
+            let free = ctx.fleet.iter().any(|id| !self.jobs.contains_key(id));
+            if free {
+                self.plan_round(now, &s, ctx);
+            }
             return;
         }
         let since = *self.idle_since.get_or_insert(now);
@@ -395,6 +406,17 @@ impl Resail {
 
     fn plan_round_on(&mut self, grid: &CoverageGrid, now: f64, s: &Settings, ctx: &Ctx) {
         let cov = grid.coverage_percent();
+        // While boats re-sail, the survey is not complete yet, and the
+        // cells of their gaps are theirs.
+        let sailing = !self.jobs.is_empty();
+        let taken: std::collections::BTreeSet<usize> = self
+            .jobs
+            .values()
+            .flat_map(|j| j.cells.iter().copied())
+            .collect();
+        if sailing && cov >= s.cover {
+            return;
+        }
         if cov >= s.cover {
             self.finish(format!("Coverage {cov:.2} %: survey complete"));
             return;
@@ -405,6 +427,7 @@ impl Resail {
             // area): they are re-sailed too.
             gaps = grid.gaps_of(1, |k| !self.given_up[k]);
         }
+        gaps.retain(|g| !g.cells.iter().any(|k| taken.contains(k)));
         let mut reachable: Vec<(Gap, Vec<[Vector2<f64>; 2]>)> = Vec::new();
         let mut lost: Vec<Gap> = Vec::new();
         for gap in gaps {
@@ -426,6 +449,9 @@ impl Resail {
                 format!("Gap at {place} unreachable ({m2:.0} m2)"),
             );
         }
+        if reachable.is_empty() && sailing {
+            return;
+        }
         if reachable.is_empty() {
             let n = self.unreachable;
             let text = format!("Coverage {cov:.2} %: survey complete, {n} gaps unreachable");
@@ -436,6 +462,7 @@ impl Resail {
         let mut free: Vec<(u8, Geo)> = ctx
             .fleet
             .iter()
+            .filter(|id| !self.jobs.contains_key(id))
             .filter_map(|id| Some((*id, self.boats.get(id)?.pos?)))
             .collect();
         let mut sent = Vec::new();
@@ -449,9 +476,14 @@ impl Resail {
             for k in &gap.cells {
                 self.tries[*k] = self.tries[*k].saturating_add(1);
             }
-            sent.push((boat, place(grid.area().to_geo(gap.centroid)), plan));
+            sent.push((
+                boat,
+                place(grid.area().to_geo(gap.centroid)),
+                plan,
+                gap.cells,
+            ));
         }
-        for (boat, place, plan) in sent {
+        for (boat, place, plan, cells) in sent {
             self.text(
                 Severity::Notice,
                 format!("Coverage {cov:.2} %: {n} gaps, boat {boat} to gap at {place}"),
@@ -465,6 +497,7 @@ impl Resail {
                     next_command_t: now,
                     since: now,
                     failures: 0,
+                    cells,
                 },
             );
         }
