@@ -69,6 +69,7 @@ fn run_fleet(rt: &tokio::runtime::Runtime, boats: usize, sim_s: f64, dir: &Path)
             alt_m: 0.0,
         },
         heading_rad: 0.0,
+        starts: Vec::new(),
         seed: 1,
         ports: PortPlan {
             first_sysid: 1,

@@ -189,6 +189,9 @@ pub struct FleetConfig {
     /// Where boat 0 starts; the heading applies to every boat (rad from north).
     pub home: Geo,
     pub heading_rad: f64,
+    /// Where each boat starts instead, and its heading (rad from north);
+    /// boats past its end start on the grid from `home`.
+    pub starts: Vec<(Geo, f64)>,
     pub seed: u64,
     pub ports: PortPlan,
     /// One subdirectory per boat (`sys001`, ...), created if missing.
@@ -327,12 +330,17 @@ impl Boat {
         // Every boat of the fleet lives in one local frame (the fleet's
         // home), so that they sail over one seabed.
         let frame = LocalFrame::new(config.home);
-        let start = frame.to_ned(start_position(config.home, i));
+        let (at, heading) = config
+            .starts
+            .get(i)
+            .copied()
+            .unwrap_or((start_position(config.home, i), config.heading_rad));
+        let start = frame.to_ned(at);
         let mut sim_config = SimConfig::aauship(config.home, boat_seed(config.seed, i));
         sim_config.dt = SIM_DT;
         sim_config.initial.x = start.north;
         sim_config.initial.y = start.east;
-        sim_config.initial.psi = config.heading_rad;
+        sim_config.initial.psi = heading;
         if let Some(seabed) = &config.seabed {
             sim_config.environment.seabed = seabed.clone();
         }

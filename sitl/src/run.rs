@@ -209,6 +209,7 @@ impl RunArgs {
             ships: self.ships,
             home: self.home.geo,
             heading_rad: self.home.heading_deg.to_radians(),
+            starts: Vec::new(),
             seed: self.seed,
             ports,
             state_dir: self.state_dir.clone(),

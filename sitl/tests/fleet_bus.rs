@@ -13,6 +13,7 @@ async fn two_boats(tag: &str) -> Fleet {
         ships: 2,
         home: Geo::new(57.05, 9.92, 0.0),
         heading_rad: 0.0,
+        starts: Vec::new(),
         seed: 3,
         ports: PortPlan {
             first_sysid: 1,

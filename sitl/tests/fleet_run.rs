@@ -24,6 +24,7 @@ async fn three_boats_heartbeat_and_send_their_truth_to_the_gcs() {
         ships: 3,
         home,
         heading_rad: 0.0,
+        starts: Vec::new(),
         seed: 7,
         ports: PortPlan {
             first_sysid: 1,

@@ -37,6 +37,7 @@ async fn every_boat_gets_the_area_as_its_fence_and_a_boat_on_the_pier_is_a_breac
         ships: 2,
         home: HOME,
         heading_rad: 0.0,
+        starts: Vec::new(),
         seed: 5,
         ports: PortPlan {
             first_sysid: 1,
@@ -71,11 +72,12 @@ async fn every_boat_gets_the_area_as_its_fence_and_a_boat_on_the_pier_is_a_breac
         system_id: 250,
         state_dir: dir.path().join("coordinator"),
         plan: MissionPlan::default(),
+        fence: MissionPlan::default(),
         params: vec![],
         endpoint: None,
     };
     let mut c = Coordinated::open(fleet, setup).await.unwrap();
-    let mut job = Job::new(&[1, 2], true, vec![None, None], fence.clone(), 600.0);
+    let mut job = Job::new(&[1, 2], 2, vec![None, None], fence.clone(), 600.0);
     // Before the job: no fence on any boat.
     for b in c.fleet.boats() {
         assert_eq!(b.autopilot().params().get("FENCE_ENABLE"), 0.0);

@@ -38,6 +38,9 @@ pub struct CoordinatorSetup {
     pub state_dir: std::path::PathBuf,
     /// The formation's plan, given as its stored mission.
     pub plan: MissionPlan,
+    /// The survey's area, given as its stored fence: the coverage grid it
+    /// keeps and re-sails the gaps of.
+    pub fence: MissionPlan,
     /// Parameters set at start (e.g. FORM_SPACING to the survey's).
     pub params: Vec<(&'static str, f32)>,
     /// Its UDP endpoint for ground stations (`None`: none).
@@ -65,7 +68,10 @@ impl Coordinated {
                 .set(name, *value)
                 .map_err(|e| anyhow::anyhow!("coordinator parameter {name}: {e}"))?;
         }
-        let plans = vec![(MissionType::Mission, setup.plan)];
+        let plans = vec![
+            (MissionType::Mission, setup.plan),
+            (MissionType::Fence, setup.fence),
+        ];
         let now = fleet.time();
         let mut coordinator = coordinator_vehicle(setup.system_id, o.params, plans, now);
         for p in &o.problems {

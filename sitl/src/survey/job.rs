@@ -66,13 +66,16 @@ struct OwnPasses {
     /// the reason; the survey ends without it.
     stopped: Option<String>,
     next_command_t: f64,
+    /// Not in the formation: it sails its plan from the start, while the
+    /// formation sails.
+    solo: bool,
 }
 
 /// The job.
 pub struct Job {
     phase: Phase,
-    /// The coordinator sails a formation's plan first (else every boat
-    /// sails its own plan from the start: a survey of one boat).
+    /// The coordinator sails a formation's plan (else every boat sails its
+    /// own plan from the start: one boat, or a split survey).
     formation: bool,
     /// Per boat (system id): its own passes, if it has any.
     own: BTreeMap<u8, OwnPasses>,
@@ -89,19 +92,24 @@ pub struct Job {
 }
 
 impl Job {
-    /// `own`: per boat, in fleet order, its own plan (if any); `fence`:
-    /// every boat's fence plan (the area's).
+    /// `in_formation`: the first so many of `boats` sail the coordinator's
+    /// formation (none: every boat sails its own plan from the start);
+    /// `own`: per boat, in fleet order, its own plan (if any), sailed after
+    /// the formation by a boat in it and from the start by the others;
+    /// `fence`: every boat's fence plan (the area's).
     pub fn new(
         boats: &[u8],
-        formation: bool,
+        in_formation: usize,
         own: Vec<Option<MissionPlan>>,
         fence: MissionPlan,
         deadline_s: f64,
     ) -> Self {
+        let formation = in_formation > 0;
         let own = boats
             .iter()
             .zip(own)
-            .filter_map(|(id, plan)| {
+            .enumerate()
+            .filter_map(|(k, (id, plan))| {
                 let plan = plan?;
                 Some((
                     *id,
@@ -113,6 +121,7 @@ impl Job {
                         finished: false,
                         stopped: None,
                         next_command_t: 0.0,
+                        solo: k >= in_formation,
                     },
                 ))
             })
@@ -198,6 +207,7 @@ impl Job {
                 }
             }
             Phase::Engaging => {
+                self.own_passes(c, t, true);
                 let f = c.coordinator();
                 if f.is_armed() && f.mode() == modes::AUTO {
                     tracing::info!(t, "survey: the coordinator sails the formation's plan");
@@ -211,13 +221,14 @@ impl Job {
                 }
             }
             Phase::Formation => {
+                self.own_passes(c, t, true);
                 if c.coordinator().plan_finished() {
                     tracing::info!(t, "survey: the formation's plan is sailed; own passes next");
                     self.phase = Phase::OwnPasses;
                 }
             }
             Phase::OwnPasses => {
-                self.own_passes(c, t);
+                self.own_passes(c, t, false);
                 if self.own.values().all(|o| o.finished || o.stopped.is_some()) {
                     self.phase = Phase::Finishing;
                     self.next_command_t = t;
@@ -231,6 +242,11 @@ impl Job {
                     .filter(|b| b.autopilot().armed())
                     .map(|b| b.system_id())
                     .collect();
+                // The coordinator re-sails the gaps before the survey is
+                // complete (`survey_complete`); then the fleet is disarmed.
+                if !c.coordinator().survey_complete() && c.coordinator().is_armed() {
+                    return;
+                }
                 if armed.is_empty() && !c.coordinator().is_armed() {
                     let stopped: Vec<&str> = self
                         .own
@@ -259,8 +275,16 @@ impl Job {
         }
     }
 
-    fn own_passes(&mut self, c: &mut Coordinated, t: f64) {
-        let ids: Vec<u8> = self.own.keys().copied().collect();
+    /// The boats' own plans: uploaded once a boat is free (in HOLD), then
+    /// started in AUTO, until sailed; `solo_only`: of the boats outside the
+    /// formation only (the others are the coordinator's).
+    fn own_passes(&mut self, c: &mut Coordinated, t: f64, solo_only: bool) {
+        let ids: Vec<u8> = self
+            .own
+            .iter()
+            .filter(|(_, o)| o.solo || !solo_only)
+            .map(|(id, _)| *id)
+            .collect();
         for id in ids {
             let Some(boat) = c.fleet.boats().iter().find(|b| b.system_id() == id) else {
                 continue;

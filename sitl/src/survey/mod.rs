@@ -174,6 +174,10 @@ struct Planned {
     fence: mission::item::MissionPlan,
     home: Geo,
     heading_rad: f64,
+    /// Where each boat starts, and its heading.
+    starts: Vec<(Geo, f64)>,
+    /// Boats 1..=this sail the formation.
+    in_formation: usize,
     planned_s: f64,
 }
 
@@ -304,24 +308,27 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         waypoints.len() >= 2,
         "{name}: the plan has fewer than two waypoints: nothing to sail"
     );
-    // The fleet starts abreast around the survey's first waypoint, heading
-    // along the first line.
+    // Each boat starts where its work starts, heading along it: a boat of
+    // the formation at its slot on the first line, a boat on its own at
+    // the start of its own plan (so that no boat crosses the basin, or a
+    // pier, to reach it). The fleet's home is the formation's first
+    // waypoint (or boat 1's start).
     let first = LocalFrame::new(waypoints[0]);
     let second = first.to_ned(waypoints[1]);
     let heading_rad = second.east.atan2(second.north);
-    let grid: Vec<_> = (0..args.ships)
-        .map(|i| first.to_ned(fleet::start_position(waypoints[0], i)))
+    let home = waypoints[0];
+    let starts: Vec<(Geo, f64)> = (0..args.ships)
+        .map(|j| {
+            let path = if j < k {
+                survey.plan.boats.get(j).cloned().unwrap_or_default()
+            } else {
+                survey.plan.own_part(j)
+            };
+            survey
+                .start_pose(&path)
+                .unwrap_or((fleet::start_position(home, j), heading_rad))
+        })
         .collect();
-    let n = grid.len() as f64;
-    let (cn, ce) = (
-        grid.iter().map(|p| p.north).sum::<f64>() / n,
-        grid.iter().map(|p| p.east).sum::<f64>() / n,
-    );
-    let home = first.to_geo(mission::geo::Ned {
-        north: -cn,
-        east: -ce,
-        down: 0.0,
-    });
     let planned_s = survey.plan.survey_time_s();
     Ok(Planned {
         area,
@@ -332,6 +339,8 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         fence: fence_plan,
         home,
         heading_rad,
+        starts,
+        in_formation: if args.ships > 1 { k } else { 0 },
         planned_s,
     })
 }
@@ -369,6 +378,7 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
         ships: args.ships,
         home: planned.home,
         heading_rad: planned.heading_rad,
+        starts: planned.starts.clone(),
         seed: args.seed,
         ports: PortPlan {
             gcs,
@@ -396,10 +406,17 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
         system_id: args.coordinator,
         state_dir: state_dir.join("coordinator"),
         plan: planned.formation.clone().unwrap_or_default(),
+        fence: planned.fence.clone(),
         params: vec![
             ("FORM_SPACING", args.spacing() as f32),
             ("FORM_SHAPE", f32::from(args.shape)),
             ("WP_SPEED", planned.survey.plan.cruise_speed_m_s as f32),
+            // Boats 1..=in_formation (bit k-1 for boat k); the others sail
+            // on their own.
+            (
+                "FORM_FLEET",
+                ((1u32 << planned.in_formation.min(24)) - 1) as f32,
+            ),
         ],
         endpoint: Some(Coordinated::endpoint_config(
             args.coordinator,
@@ -412,7 +429,11 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
     let deadline = args.max_time.unwrap_or(3.0 * planned.planned_s + 600.0);
     let mut job = Job::new(
         &boats,
-        planned.formation.is_some(),
+        if planned.formation.is_some() {
+            planned.in_formation
+        } else {
+            0
+        },
         planned.own.clone(),
         planned.fence.clone(),
         deadline,
