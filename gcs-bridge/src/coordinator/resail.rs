@@ -4,8 +4,9 @@
 //! The coordinator keeps a [`CoverageGrid`] of its geofence (the survey
 //! area) live from every healthy WATER_DEPTH it hears. When its own plan
 //! is finished (it is armed, in HOLD at the end of the plan) and every boat
-//! of its fleet has been idle for [`IDLE_S`] (disarmed, in HOLD, or in AUTO
-//! with its mission finished: the boats' own passes come first), it looks
+//! it hears has been idle for [`IDLE_S`] (disarmed, in HOLD, or in AUTO
+//! with its mission finished: the boats' own passes come first, and those
+//! of a boat sailing beside the formation), it looks
 //! at the coverage:
 //! - at least SURV_COVER percent, or no gap left that can be reached:
 //!   "Coverage 99.93 %: survey complete", and [`Resail::complete`] holds
@@ -78,8 +79,8 @@ pub const PARAMS: &[ParamDef] = &[
         "m",
         0.0,
         50.0,
-        1.5,
-        "A re-sail line keeps this far from the fence's edges and holes",
+        2.0,
+        "A re-sail line keeps this far from the fence's edges and holes (at least the boats' FENCE_MARGIN, within which they refuse a plan)",
     ),
 ];
 
@@ -129,7 +130,13 @@ struct BoatView {
     mission_active: bool,
     pos: Option<Geo>,
     home: Option<Geo>,
+    /// When it was last heard, fleet time.
+    heard_t: f64,
 }
+
+/// A boat not heard for this long no longer counts as busy (it is lost,
+/// or has left the network), s.
+const HEARD_S: f64 = 10.0;
 
 impl BoatView {
     fn idle(&self) -> bool {
@@ -296,6 +303,7 @@ impl Resail {
     pub fn heard(&mut self, now: f64, me: Addr, from: Addr, msg: &MavMessage) {
         let id = from.system_id;
         let b = self.boats.entry(id).or_default();
+        b.heard_t = now;
         match msg {
             MavMessage::HEARTBEAT(h) if from.component_id == 1 => {
                 b.armed = h
@@ -370,12 +378,14 @@ impl Resail {
             return;
         }
         self.drive_jobs(now, &ctx.fleet);
-        // Every boat not re-sailing is idle (its own passes sailed).
-        let idle = ctx
-            .fleet
+        // Every boat heard and not re-sailing is idle: the formation's
+        // boats have sailed their own passes, and a boat outside the
+        // formation (a survey's perimeter, sailed beside it) its plan.
+        let idle = self
+            .boats
             .iter()
-            .filter(|id| !self.jobs.contains_key(id))
-            .all(|id| self.boats.get(id).is_none_or(BoatView::idle));
+            .filter(|(id, b)| !self.jobs.contains_key(id) && now - b.heard_t <= HEARD_S)
+            .all(|(_, b)| b.idle());
         if !idle {
             self.idle_since = None;
             return;

@@ -411,6 +411,9 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
             ("FORM_SPACING", args.spacing() as f32),
             ("FORM_SHAPE", f32::from(args.shape)),
             ("WP_SPEED", planned.survey.plan.cruise_speed_m_s as f32),
+            // Gaps are re-sailed on lines as far from the edges as the plan.
+            ("SURV_MARGIN", args.margin as f32),
+            ("SURV_SWATH", args.swath as f32),
             // Boats 1..=in_formation (bit k-1 for boat k); the others sail
             // on their own.
             (
