@@ -9,6 +9,7 @@
 //! - [`boat`]: one simulated boat, stepped on its own clock.
 //! - [`model_cmd`]: `sitl model`, open-loop runs and the model report.
 //! - [`nav_report`]: `sitl nav-report`, closed-loop estimation scenarios.
+//! - [`path_report`]: `sitl path-report`, curves and corners in AUTO, seeded batches.
 //! - [`track_report`]: `sitl track-report`, closed-loop path-following scenarios.
 //! - [`flotilla`]: N closed-loop boats with their MAVLink vehicles and a
 //!   coordinator, joined by a simulated lossy network, on virtual time.
@@ -30,6 +31,7 @@ pub mod hil;
 pub mod hull;
 pub mod model_cmd;
 pub mod nav_report;
+pub mod path_report;
 pub mod run;
 pub mod seabed;
 pub mod sensors;

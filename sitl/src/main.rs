@@ -26,6 +26,8 @@ enum Command {
     NavReport(sitl::nav_report::NavReportArgs),
     /// Closed-loop path-following scenarios (lawnmower, offset start, cross current) and their figures.
     TrackReport(sitl::track_report::TrackReportArgs),
+    /// Curves and corners in AUTO (U-turn, rectangle, 30-degree corner): outward excursion over seeded runs.
+    PathReport(sitl::path_report::PathReportArgs),
     /// Formation scenarios (potential field, echelon, duckling, failures, FOLLOW, seeded batch) and their figures.
     FormationReport(sitl::formation_report::FormationReportArgs),
     /// One boat as a real autopilot's hardware: its GPS, echosounder and LLI board on pseudo-terminals, in real time.
@@ -40,6 +42,7 @@ fn main() {
         Command::Model(args) => sitl::model_cmd::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),
         Command::TrackReport(args) => sitl::track_report::run(&args),
+        Command::PathReport(args) => sitl::path_report::run(&args),
         Command::FormationReport(args) => sitl::formation_report::run(&args),
         Command::Hil(args) => sitl::hil::run(&args),
     };
