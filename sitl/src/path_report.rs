@@ -4,15 +4,19 @@
 //! propellers) on injected time, with seeded sensor noise and a current,
 //! sails three plans at the survey's cruise speed (1.5 m/s):
 //!
+//! The boat starts (at rest) at the first waypoint, heading along the
+//! first leg.
+//!
+//! - a straight line of 200 m, for the cross-track error on a straight;
 //! - a U-turn of radius 5 m (the planner's turn radius) chopped into
 //!   waypoints at 0.2 m chord tolerance, as `mission::survey` writes it;
 //! - a rectangle with four 90-degree corners;
 //! - a 30-degree corner (the legs 30 degrees apart: the boat turns through
 //!   150 degrees), as a perimeter pass has at an acute corner of its basin.
 //!
-//! Measured on the TRUE position: the largest outward excursion from the
-//! planned path (the polyline of the waypoints; outward is the side away
-//! from the turns) and the cross-track RMS on the straights (10 m after a
+//! Measured on the TRUE position, from 20 m along the first leg on (the
+//! boat starts from rest): the largest outward excursion from the
+//! planned path (the polyline of the waypoints; outward is the side away from the turns) and the cross-track RMS on the straights (10 m after a
 //! corner to 5 m before the next one). `--seeds N` runs N seeds and prints
 //! the percentiles.
 
@@ -22,7 +26,7 @@ use autopilot::autopilot::Mode;
 use nalgebra::Vector2;
 
 use crate::boat::{InitialState, SimConfig};
-use crate::track_report::{plan_through, ClosedLoop, HOME};
+use crate::track_report::{plan_through, ClosedLoop, HOME, SETTLE_S};
 
 /// The survey's cruise speed, m/s (`mission::survey::planner::Speeds`).
 pub const CRUISE_M_S: f64 = 1.5;
@@ -35,6 +39,9 @@ pub const CURRENT_M_S: f64 = 0.15;
 /// The bound the issue sets on the outward excursion, m.
 pub const EXCURSION_LIMIT_M: f64 = 1.0;
 
+/// Measuring starts once the boat is this far along its first leg, m: the
+/// start from rest is left out.
+pub const LEAD_IN_M: f64 = 20.0;
 /// Straight-line samples start this far after a segment's start, m.
 const STRAIGHT_SKIP_START_M: f64 = 10.0;
 /// ... and end this far before its end, m.
@@ -43,27 +50,34 @@ const STRAIGHT_SKIP_END_M: f64 = 5.0;
 /// The three plans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scenario {
+    Straight,
     UTurn,
     Rectangle,
     Corner30,
 }
 
 impl Scenario {
-    pub const ALL: [Scenario; 3] = [Scenario::UTurn, Scenario::Rectangle, Scenario::Corner30];
+    pub const ALL: [Scenario; 4] = [
+        Scenario::Straight,
+        Scenario::UTurn,
+        Scenario::Rectangle,
+        Scenario::Corner30,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
+            Scenario::Straight => "straight line 200 m (excursion to either side)",
             Scenario::UTurn => "U-turn, radius 5 m chopped at 0.2 m",
             Scenario::Rectangle => "rectangle 40 x 20 m, 90-degree corners",
             Scenario::Corner30 => "30-degree corner (150-degree turn)",
         }
     }
 
-    /// The waypoints, north and east m; the boat starts at the first one,
-    /// heading along the first leg.
+    /// The waypoints, north and east m.
     pub fn points(self) -> Vec<Vector2<f64>> {
         let v = Vector2::new;
         match self {
+            Scenario::Straight => vec![v(0.0, 0.0), v(200.0, 0.0)],
             Scenario::UTurn => {
                 let r = TURN_RADIUS_M;
                 let mut pts = vec![v(0.0, 0.0), v(40.0, 0.0)];
@@ -171,17 +185,20 @@ pub fn polyline_offset(pts: &[Vector2<f64>], p: Vector2<f64>) -> (f64, Option<(u
 }
 
 /// +1 when the path turns to port overall (its outside is to starboard),
-/// -1 when it turns to starboard.
+/// -1 when it turns to starboard, 0 when it is straight (both sides are
+/// outside).
 pub fn outward_sign(pts: &[Vector2<f64>]) -> f64 {
     let mut turn = 0.0;
     for w in pts.windows(3) {
         let (a, b) = (w[1] - w[0], w[2] - w[1]);
         turn += (a.x * b.y - a.y * b.x).atan2(a.dot(&b));
     }
-    if turn < 0.0 {
+    if turn < -1e-9 {
         1.0
-    } else {
+    } else if turn > 1e-9 {
         -1.0
+    } else {
+        0.0
     }
 }
 
@@ -197,14 +214,16 @@ pub fn current_of(seed: u64) -> [f64; 2] {
 pub fn run_one(scenario: Scenario, seed: u64) -> Result<RunFigures, String> {
     let pts = scenario.points();
     let first = pts[1] - pts[0];
+    let cur = current_of(seed);
+    // The boat drifts with the current while it settles: it starts upstream
+    // so as to lie near the first waypoint when the mission starts.
     let mut cfg = SimConfig::aauship(HOME, seed);
     cfg.initial = InitialState {
-        x: pts[0].x,
-        y: pts[0].y,
+        x: pts[0].x - cur[0] * SETTLE_S,
+        y: pts[0].y - cur[1] * SETTLE_S,
         psi: first.y.atan2(first.x),
         ..Default::default()
     };
-    let cur = current_of(seed);
     cfg.environment.current.north_mps = cur[0];
     cfg.environment.current.east_mps = cur[1];
     let mut params = autopilot::autopilot::Autopilot::default_params();
@@ -212,10 +231,8 @@ pub fn run_one(scenario: Scenario, seed: u64) -> Result<RunFigures, String> {
         .set("WP_SPEED", CRUISE_M_S as f32)
         .map_err(|e| e.to_string())?;
     let mut cl = ClosedLoop::new(cfg, params).map_err(|e| e.to_string())?;
-    // The first point is where the boat starts: the plan's first waypoint
-    // is the second point, reached along the first leg.
-    let plan = plan_through(cl.sim.frame(), HOME, &pts[1..]);
-    let expected: Vec<u16> = (1..pts.len() as u16).collect();
+    let plan = plan_through(cl.sim.frame(), HOME, &pts);
+    let expected: Vec<u16> = (1..=pts.len() as u16).collect();
     cl.ap.set_mission(plan);
     cl.settle_and_arm()?;
     let t0 = cl.t();
@@ -225,12 +242,34 @@ pub fn run_one(scenario: Scenario, seed: u64) -> Result<RunFigures, String> {
     let out_sign = outward_sign(&pts);
     let (mut out_max, mut in_max) = (0.0f64, 0.0f64);
     let (mut s2, mut n) = (0.0, 0usize);
+    let mut measuring = false;
     cl.run_until(budget, |c| {
         if c.ap.mode() != Mode::Auto || c.mission_finished() {
             return c.mission_finished();
         }
+        // The start from rest is not what is measured: from LEAD_IN_M on.
+        let lead = autopilot::guidance::los::path_errors(pts[0], pts[1], c.true_pos());
+        measuring |= lead.along_m >= LEAD_IN_M;
+        if !measuring {
+            return false;
+        }
         let (e, seg) = polyline_offset(&pts, c.true_pos());
-        out_max = out_max.max(out_sign * e);
+        let out = if out_sign == 0.0 {
+            e.abs()
+        } else {
+            out_sign * e
+        };
+        if out > out_max && std::env::var("PATH_DEBUG").is_ok() {
+            eprintln!(
+                "{:?} t {:.1} pos {:.1?} out {:.2} seq {}",
+                scenario,
+                c.t() - t0,
+                c.true_pos(),
+                out,
+                c.ap.mission_current()
+            );
+        }
+        out_max = out_max.max(out);
         in_max = in_max.max(-out_sign * e);
         if let Some((_, along, len)) = seg {
             if along >= STRAIGHT_SKIP_START_M && along <= len - STRAIGHT_SKIP_END_M {

@@ -26,6 +26,10 @@ use std::collections::VecDeque;
 /// a plan of jumps between command items cannot hang the control loop.
 const MAX_ITEMS_PER_STEP: usize = 64;
 
+/// How far along the path [`MissionExecutor::waypoints_after`] looks, m:
+/// beyond the slowdown from cruise speed and the widest corner.
+pub const AHEAD_MAX_M: f64 = 60.0;
+
 /// Defaults the items fall back to.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExecDefaults {
@@ -312,7 +316,8 @@ impl MissionExecutor {
                     radius_m,
                     then,
                 } => {
-                    if switching::reached(from, to, ctx.pos, radius_m).is_none() {
+                    let next = self.waypoints_after(ctx.frame, 1).first().copied();
+                    if switching::reached_on_path(from, to, next, ctx.pos, radius_m).is_none() {
                         return NavDemand::Line {
                             from,
                             to,
@@ -376,6 +381,49 @@ impl MissionExecutor {
             center: self.last_wp.unwrap_or(ctx.pos),
             radius_m: ctx.defaults.loiter_radius_m,
         }
+    }
+
+    /// The waypoints the boat sails through, without stopping, after the end
+    /// of the line it sails now (NED m), at most `max` of them and no
+    /// further than [`AHEAD_MAX_M`] along the path: the navigation items
+    /// that follow the current one, command items that change no course
+    /// (DO_CHANGE_SPEED, DO_SET_HOME, unsupported ones) passed over. The
+    /// list ends at a waypoint with a hold time, a loiter (both included),
+    /// a return to launch, a jump or a delay (excluded). Empty unless the
+    /// boat sails to a waypoint it goes on from at once.
+    pub fn waypoints_after(&self, frame: &LocalFrame, max: usize) -> Vec<Vector2<f64>> {
+        let mut out = Vec::new();
+        let Phase::Sailing {
+            to,
+            then: Arrive::Waypoint { hold_s },
+            ..
+        } = self.phase
+        else {
+            return out;
+        };
+        if hold_s > 0.0 || max == 0 {
+            return out;
+        }
+        let (mut last, mut dist) = (to, 0.0);
+        for item in self.plan.items.iter().skip(self.current + 1) {
+            let stop_after = match item.command {
+                cmd::NAV_WAYPOINT => positive_or(item.param1, 0.0) > 0.0,
+                cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TIME => true,
+                cmd::NAV_RETURN_TO_LAUNCH | cmd::DO_JUMP | cmd::CONDITION_DELAY => break,
+                _ => continue,
+            };
+            // A waypoint in a frame the executor cannot use is skipped by it.
+            let Some(p) = item.global_position().map(|g| to_vec(frame, g)) else {
+                continue;
+            };
+            dist += (p - last).norm();
+            out.push(p);
+            last = p;
+            if stop_after || out.len() >= max || dist >= AHEAD_MAX_M {
+                break;
+            }
+        }
+        out
     }
 
     /// Starts the current item: a navigation item sets a phase, a command

@@ -3,7 +3,9 @@
 //!
 //! - [`Target::Line`]: follow the straight line between two waypoints (LOS,
 //!   ILOS, or LOS on the course over ground crabbing into the navigator's
-//!   current estimate, [`los`]), as AUTO and RTL do;
+//!   current estimate, [`los`]), as RTL and GUIDED do;
+//! - [`Target::Path`]: follow a mission's path through the waypoints ahead,
+//!   its corners filleted and slowed for ([`path`]), as AUTO does;
 //! - [`Target::Point`]: go to, or keep up with, a reference point that may
 //!   move ([`point`]), as GUIDED and LOITER do with a still point;
 //! - [`Target::Velocity`]: sail a velocity over ground, as FOLLOW does with
@@ -14,6 +16,7 @@
 //! missions or modes; [`switching`] decides when a waypoint is reached.
 
 pub mod los;
+pub mod path;
 pub mod point;
 pub mod switching;
 
@@ -88,6 +91,14 @@ pub const PARAMS: &[ParamDef] = &[
         "ILOS integrates only while the cross-track error changes slower than this",
     ),
     ParamDef::real(
+        "WP_CORNER_CUT",
+        "m",
+        0.1,
+        20.0,
+        1.0,
+        "How far inside a sharp corner of a mission's path AUTO may turn (more where the corner is too sharp to turn on the boat's smallest radius)",
+    ),
+    ParamDef::real(
         "PT_SLOW_DIST",
         "m",
         0.5,
@@ -153,6 +164,17 @@ pub enum Target {
         turn_rate: f64,
         speed_cap: f64,
     },
+    /// Follow a mission's path at up to `speed` m/s: the line `from ->
+    /// ahead[0]` and on through `ahead[1..count]` (the waypoints the boat
+    /// sails through without stopping), with the waypoints before `from`
+    /// that guidance remembers. Corners are filleted inside and slowed
+    /// for ([`path`]).
+    Path {
+        from: Vector2<f64>,
+        ahead: [Vector2<f64>; path::MAX_AHEAD],
+        count: usize,
+        speed: f64,
+    },
 }
 
 /// Guidance settings, read from the parameters.
@@ -172,6 +194,11 @@ pub struct GuidanceConfig {
     pub slow_dist_m: f64,
     /// Lag of the heading reference model to a steady turn, s.
     pub heading_lag_s: f64,
+    /// Time constant of the heading reference's yaw rate, s: the turn-rate
+    /// feed-forward looks this far ahead along the path.
+    pub rate_tau_s: f64,
+    /// The smooth path's corner cut and the boat's limits.
+    pub path: path::PathLimits,
 }
 
 impl GuidanceConfig {
@@ -190,6 +217,25 @@ impl GuidanceConfig {
                 2.0 * f64::from(p.get("HDG_REF_ZETA")) / f64::from(p.get("HDG_REF_WN"))
             } else {
                 0.0
+            },
+            rate_tau_s: if p.index_of("HDG_REF_WN").is_some() {
+                1.0 / (2.0 * f64::from(p.get("HDG_REF_ZETA")) * f64::from(p.get("HDG_REF_WN")))
+            } else {
+                0.0
+            },
+            path: path::PathLimits {
+                corner_cut_m: p.get("WP_CORNER_CUT") as f64,
+                // Without the controllers' parameters: their defaults.
+                rate_max: if p.index_of("ATC_STR_RAT_MAX").is_some() {
+                    f64::from(p.get("ATC_STR_RAT_MAX")).to_radians()
+                } else {
+                    15f64.to_radians()
+                },
+                accel_max: if p.index_of("ATC_ACCEL_MAX").is_some() {
+                    f64::from(p.get("ATC_ACCEL_MAX"))
+                } else {
+                    0.1
+                },
             },
         }
     }
@@ -223,6 +269,10 @@ pub struct Guidance {
     xtrack_rate: f64,
     /// Time the rate filter has run on this line, s.
     rate_age_s: f64,
+    /// The waypoints of the path behind the current line's start, oldest
+    /// first, and the last path line (`from`, `to`).
+    behind: Vec<Vector2<f64>>,
+    path_line: Option<(Vector2<f64>, Vector2<f64>)>,
 }
 
 /// A velocity target slower than this is not steered for (its direction
@@ -241,6 +291,8 @@ impl Guidance {
             last_xtrack: None,
             xtrack_rate: 0.0,
             rate_age_s: 0.0,
+            behind: Vec::with_capacity(path::MAX_BEHIND + 1),
+            path_line: None,
         }
     }
 
@@ -251,6 +303,8 @@ impl Guidance {
         self.last_xtrack = None;
         self.xtrack_rate = 0.0;
         self.rate_age_s = 0.0;
+        self.behind.clear();
+        self.path_line = None;
     }
 
     /// The crab correction the ILOS integral holds, rad (positive steers to port).
@@ -262,8 +316,24 @@ impl Guidance {
 
     /// One step of `dt` s.
     pub fn step(&mut self, dt: f64, nav: &NavState, target: &Target) -> GuidanceOutput {
+        if !matches!(target, Target::Path { .. }) {
+            self.behind.clear();
+            self.path_line = None;
+        }
         let mut out = match *target {
             Target::Line { from, to, speed } => self.line_step(dt, nav, from, to, speed),
+            Target::Path {
+                from,
+                ahead,
+                count,
+                speed,
+            } => self.path_step(
+                dt,
+                nav,
+                from,
+                &ahead[..count.clamp(1, path::MAX_AHEAD)],
+                speed,
+            ),
             Target::Point {
                 at,
                 velocity,
@@ -370,6 +440,79 @@ impl Guidance {
             heading,
             speed,
             xtrack_m: pe.xtrack_m,
+            dist_m: rel.norm(),
+            bearing: rel.y.atan2(rel.x),
+        }
+    }
+
+    /// Follows the path `behind, from, ahead...` (`ahead[0]` the line's end).
+    fn path_step(
+        &mut self,
+        dt: f64,
+        nav: &NavState,
+        from: Vector2<f64>,
+        ahead: &[Vector2<f64>],
+        speed: f64,
+    ) -> GuidanceOutput {
+        let to = ahead[0];
+        let c = self.config;
+        // ILOS's integral belongs to one line: with LOS_MODE 1 the boat
+        // sails the mission line by line.
+        if c.integral {
+            self.behind.clear();
+            self.path_line = None;
+            return self.line_step(dt, nav, from, to, speed);
+        }
+        self.line = None;
+        let same = |a: Vector2<f64>, b: Vector2<f64>| (a - b).norm() < 1e-6;
+        match self.path_line {
+            Some((f, _)) if same(f, from) => {}
+            // The next line of the same path: its start joins the past.
+            Some((f, t)) if same(t, from) => {
+                self.behind.push(f);
+                if self.behind.len() > path::MAX_BEHIND {
+                    self.behind.remove(0);
+                }
+            }
+            _ => self.behind.clear(),
+        }
+        self.path_line = Some((from, to));
+        let mut pts: Vec<Vector2<f64>> = Vec::with_capacity(self.behind.len() + 1 + ahead.len());
+        pts.extend_from_slice(&self.behind);
+        pts.push(from);
+        pts.extend_from_slice(ahead);
+        let smooth = path::SmoothPath::new(&pts, &c.path);
+        // The nearest point on the line being sailed, the ones behind it,
+        // or the next one: never further along.
+        let last_seg = self.behind.len() + 1;
+        let rel = to - nav.pos;
+        let Some(near) = smooth.nearest(nav.pos, last_seg) else {
+            return self.line_step(dt, nav, from, to, speed);
+        };
+        let delta = los::lookahead_m(
+            near.xtrack_m,
+            c.lookahead_m,
+            c.lookahead_min_m,
+            c.lookahead_gamma,
+        );
+        let course = los::los_course(near.psi_p, near.xtrack_m, delta);
+        let heading = if c.current_ff {
+            course - los::current_crab(course, nav.current, nav.u.max(0.2), c.crab_max_rad)
+        } else {
+            course
+        };
+        // Turn-rate feed-forward from the curvature a reference time
+        // constant ahead, at the speed over ground along the path.
+        let tangent = Vector2::new(near.psi_p.cos(), near.psi_p.sin());
+        let u_path = nav.ground_velocity().dot(&tangent).max(0.0);
+        let kappa = smooth.curvature(near.s + u_path * c.rate_tau_s);
+        let heading = heading + u_path * kappa * c.heading_lag_s;
+        let decel = path::DECEL_SHARE * c.path.accel_max;
+        let speed = speed.min(smooth.speed_limit(near.s, decel));
+        GuidanceOutput {
+            heading,
+            speed,
+            xtrack_m: near.xtrack_m,
             dist_m: rel.norm(),
             bearing: rel.y.atan2(rel.x),
         }

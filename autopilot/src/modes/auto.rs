@@ -1,5 +1,7 @@
 //! AUTO (10): run the mission. The [`MissionExecutor`] decides what to do;
-//! this mode turns its demand into guidance targets, and keeps station for
+//! this mode turns its demand into guidance targets (the line being sailed
+//! and the waypoints after it, a path guidance follows through its
+//! corners), and keeps station for
 //! loiter items, for hold times and after the mission (MIS_DONE_BEHAVE).
 
 use super::loiter::StationKeeper;
@@ -7,6 +9,7 @@ use super::{
     Demand, EntryContext, Mode, ModeBehaviour, ModeContext, ModeDef, ModeSettings, Refusal,
 };
 use crate::exec::{ExecContext, ExecDefaults, MissionExecutor, NavDemand};
+use crate::guidance::path::MAX_AHEAD;
 use crate::guidance::Target;
 use nalgebra::Vector2;
 
@@ -42,7 +45,15 @@ impl Auto {
                 from, to, speed, ..
             } => {
                 self.keeper = None;
-                Demand::Track(Target::Line { from, to, speed })
+                let mut ahead = [to; MAX_AHEAD];
+                let after = exec.waypoints_after(ctx.frame, MAX_AHEAD - 1);
+                ahead[1..=after.len()].copy_from_slice(&after);
+                Demand::Track(Target::Path {
+                    from,
+                    ahead,
+                    count: 1 + after.len(),
+                    speed,
+                })
             }
             NavDemand::Loiter { center, radius_m } => self.keep(center, radius_m, s, ctx.pos),
             NavDemand::Finished if s.done_loiter => {
