@@ -26,6 +26,8 @@ enum Command {
     NavReport(sitl::nav_report::NavReportArgs),
     /// Closed-loop path-following scenarios (lawnmower, offset start, cross current) and their figures.
     TrackReport(sitl::track_report::TrackReportArgs),
+    /// Curves and corners in AUTO (U-turn, rectangle, 30-degree corner): outward excursion over seeded runs.
+    PathReport(sitl::path_report::PathReportArgs),
     /// Formation scenarios (potential field, echelon, duckling, failures, FOLLOW, seeded batch) and their figures.
     FormationReport(sitl::formation_report::FormationReportArgs),
     /// Seeded runs of the formation's band-to-band turn against the basin's walls: excursion and separation on truth.
@@ -42,6 +44,7 @@ fn main() {
         Command::Model(args) => sitl::model_cmd::run(&args),
         Command::NavReport(args) => sitl::nav_report::run(&args),
         Command::TrackReport(args) => sitl::track_report::run(&args),
+        Command::PathReport(args) => sitl::path_report::run(&args),
         Command::FormationReport(args) => sitl::formation_report::run(&args),
         Command::TurnReport(args) => sitl::turn_report::run(&args),
         Command::Hil(args) => sitl::hil::run(&args),
