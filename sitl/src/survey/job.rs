@@ -7,14 +7,20 @@
 //! 2. Give every boat the area as its geofence (mission type 1, then
 //!    FENCE_TYPE 4 and FENCE_ENABLE 1 by PARAM_SET: [`super::fence`]).
 //! 3. Arm the coordinator and put it in AUTO (COMMAND_LONG, repeated every
-//!    [`RETRY_S`] until its state shows it): it forms the fleet, arms the
-//!    boats, puts them in FOLLOW and sails the formation's plan.
+//!    [`RETRY_S`] until its state shows it): it forms the fleet of the
+//!    boats in formation (its FORM_FLEET), arms them, puts them in FOLLOW
+//!    and sails the formation's plan. Each boat outside the formation (a
+//!    mix's perimeter boats, every boat of a split) gets its own plan at
+//!    once, uploaded with the mission protocol, and is armed and put in
+//!    AUTO.
 //! 4. At "Mission complete" the coordinator puts every boat in HOLD and
-//!    releases it. Each boat with passes of its own (perimeter passes,
-//!    pieces of run line the formation could not reach) gets them as its
-//!    plan, uploaded with the mission protocol, and is put in AUTO.
-//! 5. When every boat has finished, the coordinator is disarmed, which
-//!    disarms the fleet.
+//!    releases it. Each boat of the formation with passes of its own
+//!    (perimeter passes, pieces of run line the formation could not reach)
+//!    gets them as its plan and is put in AUTO.
+//! 5. When every boat has finished, the coordinator re-sails the gaps its
+//!    coverage grid shows (it waits for every boat to be idle first); once
+//!    it says the survey is complete, it is disarmed, which disarms the
+//!    fleet.
 
 use std::collections::BTreeMap;
 

@@ -255,7 +255,7 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
     } else {
         survey.boat(0).plan_file(None, tol)
     };
-    let (formation, own) = if args.ships > 1 && k > 0 {
+    let (formation, mut own) = if args.ships > 1 && k > 0 {
         (Some(file.mission.clone()), survey.own_plans(None, tol))
     } else if args.ships > 1 {
         (None, survey.own_plans(None, tol))
@@ -317,7 +317,7 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
     let second = first.to_ned(waypoints[1]);
     let heading_rad = second.east.atan2(second.north);
     let home = waypoints[0];
-    let starts: Vec<(Geo, f64)> = (0..args.ships)
+    let mut starts: Vec<(Geo, f64)> = (0..args.ships)
         .map(|j| {
             let path = if j < k {
                 survey.plan.boats.get(j).cloned().unwrap_or_default()
@@ -329,6 +329,19 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
                 .unwrap_or((fleet::start_position(home, j), heading_rad))
         })
         .collect();
+    // The planner routes a boat outside the formation from the formation's
+    // start: it starts instead at the first waypoint of its plan clear of
+    // every boat that starts before it.
+    if args.ships > 1 {
+        for j in k..args.ships {
+            let taken: Vec<Geo> = starts[..j].iter().map(|(g, _)| *g).collect();
+            if let Some(Some(p)) = own.get_mut(j) {
+                if let Some(s) = start_clear_of(p, &taken, 2.0 * spacing) {
+                    starts[j] = s;
+                }
+            }
+        }
+    }
     let planned_s = survey.plan.survey_time_s();
     Ok(Planned {
         area,
@@ -343,6 +356,43 @@ fn plan(args: &SurveyArgs) -> anyhow::Result<Planned> {
         in_formation: if args.ships > 1 { k } else { 0 },
         planned_s,
     })
+}
+
+/// Drops the waypoints at the head of `plan` (after its home item) within
+/// `clear_m` of any of `taken`, and gives where the boat starts then: its
+/// first waypoint left, heading for the next. `None`: no waypoint is clear,
+/// the plan is left as it is.
+fn start_clear_of(
+    plan: &mut mission::item::MissionPlan,
+    taken: &[Geo],
+    clear_m: f64,
+) -> Option<(Geo, f64)> {
+    use mission::item::cmd;
+    let clear = |g: Geo| {
+        taken.iter().all(|t| {
+            let d = LocalFrame::new(*t).to_ned(g);
+            d.north.hypot(d.east) >= clear_m
+        })
+    };
+    let first = plan.items.iter().enumerate().skip(1).find_map(|(i, it)| {
+        (it.command == cmd::NAV_WAYPOINT)
+            .then(|| it.global_position())
+            .flatten()
+            .filter(|g| clear(*g))
+            .map(|g| (i, g))
+    })?;
+    let next = plan.items[first.0 + 1..]
+        .iter()
+        .filter(|it| it.command == cmd::NAV_WAYPOINT)
+        .find_map(|it| it.global_position())?;
+    let d = LocalFrame::new(first.1).to_ned(next);
+    let mut i = 0usize;
+    plan.items.retain(|it| {
+        i += 1;
+        !(i > 1 && i <= first.0 && it.command == cmd::NAV_WAYPOINT)
+    });
+    plan.renumber();
+    Some((first.1, d.east.atan2(d.north)))
 }
 
 async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
