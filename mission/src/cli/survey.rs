@@ -313,6 +313,9 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
             summary(&format!("boat {}: ", i + 1), &b);
             crate::say!("wrote {}", out.display());
         }
+        if a.compare_qgc {
+            print_comparison(&s, a.qgc_turnaround);
+        }
         if let Some(p) = &a.picture {
             format::write_text(p, &format::svg::layers_to_string(&s.layers(tol))?)?;
             crate::say!("wrote {}", p.display());

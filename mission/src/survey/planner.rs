@@ -1288,6 +1288,14 @@ fn assemble(
     } else {
         vec![(path.start(), 0.0); others]
     };
+    // A ring longer than half a boat's share is cut, so that the boats
+    // share it rather than one sailing it all.
+    let tasks = if crew.len() > 1 {
+        let own: f64 = tasks.iter().map(Task::length).sum();
+        route::cut_long(tasks, own / crew.len() as f64 / 2.0)
+    } else {
+        tasks
+    };
     let (own, left) = route::share(
         &crew,
         tasks,

@@ -160,6 +160,44 @@ fn run_end(p: P2, q: P2, r: f64, clear: &Clearance) -> Option<P2> {
     None
 }
 
+/// Perimeter passes longer than `max_len` cut into open chains of whole
+/// links of about that length, so that several boats can share a long
+/// ring; other tasks as they are.
+pub fn cut_long(tasks: Vec<Task>, max_len: f64) -> Vec<Task> {
+    let mut out = Vec::with_capacity(tasks.len());
+    for t in tasks {
+        match t {
+            Task::Perimeter(p) if max_len > 0.0 && p.length() > 1.5 * max_len => {
+                let parts = (p.length() / max_len).round().max(2.0);
+                let each = p.length() / parts;
+                let mut cur: Vec<Vec<Piece>> = Vec::new();
+                let mut len = 0.0;
+                for link in p.links {
+                    len += link.iter().map(Piece::length).sum::<f64>();
+                    cur.push(link);
+                    if len >= each {
+                        out.push(Task::Perimeter(headland::Pass {
+                            level: p.level,
+                            links: std::mem::take(&mut cur),
+                            closed: false,
+                        }));
+                        len = 0.0;
+                    }
+                }
+                if !cur.is_empty() {
+                    out.push(Task::Perimeter(headland::Pass {
+                        level: p.level,
+                        links: cur,
+                        closed: false,
+                    }));
+                }
+            }
+            t => out.push(t),
+        }
+    }
+    out
+}
+
 /// The boat's own route over `tasks`, from `start` (or from the first
 /// task when there is none). Returns the path and the tasks left out, and
 /// why.
