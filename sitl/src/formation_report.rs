@@ -94,6 +94,7 @@ pub fn harbour_lawnmower() -> Result<Lawnmower, String> {
             min: BOAT_MIN_M_S,
             max: BOAT_MAX_M_S,
         },
+        strategy: survey::Strategy::Formation,
         ..Params::default()
     };
     let s = survey::survey(&area, &params).map_err(|e| e.to_string())?;

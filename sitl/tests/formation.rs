@@ -25,10 +25,12 @@ fn legs(layout: Layout) -> LawnmowerReport {
 #[test]
 fn the_planner_gives_the_four_boat_lawnmower_of_the_harbour() {
     let lm = harbour_lawnmower().expect("plans");
-    assert_eq!(lm.lateral_m, vec![12.0, 4.0, -4.0, -12.0]);
-    // R = 12 (1.7 + 0.5) / (1.7 - 0.5) = 22 m, at 1.7 * 22 / 34 = 1.1 m/s.
-    assert!((lm.leader_radius_m - 22.0).abs() < 1e-9);
-    assert!((lm.turn_speed_m_s - 1.1).abs() < 1e-9);
+    // Slots port to starboard, fixed offsets across the first leg; every
+    // boat a translated copy of the leader's path, turning on the boat's
+    // own 5 m at the survey speed.
+    assert_eq!(lm.lateral_m, vec![-12.0, -4.0, 4.0, 12.0]);
+    assert!((lm.leader_radius_m - 5.0).abs() < 1e-9);
+    assert!((lm.turn_speed_m_s - CRUISE_M_S).abs() < 1e-9);
     assert!(lm.length_m > 5000.0 && lm.waypoints.len() > 50);
 }
 
