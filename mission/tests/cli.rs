@@ -638,5 +638,18 @@ fn strategy_is_chosen_from_estimates_printed_as_a_table() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--split is --strategy split"));
+    let o = mission(&[
+        "survey",
+        "--area",
+        &data("harbour.geojson"),
+        "--spacing",
+        "20",
+        "--speed",
+        "0",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--speed must be a positive number"));
     std::fs::remove_dir_all(&d).unwrap();
 }

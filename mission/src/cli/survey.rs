@@ -151,6 +151,11 @@ pub fn params(a: &SurveyArgs) -> Result<Params, Box<dyn Error>> {
             .map_err(|_| format!("--angle \"{}\": expected degrees or auto", a.angle))?;
         Angle::Bearing(deg)
     };
+    if !(a.speed.is_finite() && a.speed > 0.0) {
+        return Err(format!("--speed must be a positive number of m/s, got {}", a.speed).into());
+    }
+    // Every boat sails a translated copy of the leader's path at the
+    // survey speed: no speed limit for turns to keep.
     Ok(Params {
         spacing_m: spacing,
         angle,
