@@ -8,7 +8,10 @@
 //! - [`scan`]: scanline intervals, with the shore margin applied exactly.
 //! - [`planner`]: bands, cells, turns, ordering, formations.
 //! - [`headland`]: perimeter passes along the shore and around holes.
-//! - [`route`]: what each boat sails on its own, in order.
+//! - [`route`]: what each boat sails on its own, in order, and how the
+//!   boats share it.
+//! - [`strategy`]: formation, partition or a mix of both, each estimated
+//!   over bearings and perimeter levels, the fastest chosen.
 //! - [`transit`]: transits round obstacles on a visibility graph.
 //! - [`clearance`]: whether what is sailed keeps to the water.
 //! - [`dubins`], [`path`]: the geometry of what a boat sails.

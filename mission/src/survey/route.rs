@@ -3,7 +3,9 @@
 //! (where one boat of a formation met an obstacle, or a turn did not fit)
 //! and the perimeter passes. They are visited greedily, nearest entry
 //! first, joined by Dubins transits, through the visibility graph where
-//! the direct way is blocked.
+//! the direct way is blocked. Among several boats ([`share`]) the
+//! least-loaded boat takes the task nearest to it next, so that their own
+//! work balances; long perimeter rings are cut first ([`cut_long`]).
 
 use super::area::{dist, P2};
 use super::clearance::Clearance;
