@@ -151,6 +151,11 @@ pub fn params(a: &SurveyArgs) -> Result<Params, Box<dyn Error>> {
             .map_err(|_| format!("--angle \"{}\": expected degrees or auto", a.angle))?;
         Angle::Bearing(deg)
     };
+    if !(a.speed.is_finite() && a.speed > 0.0) {
+        return Err(format!("--speed must be a positive number of m/s, got {}", a.speed).into());
+    }
+    // Every boat sails a translated copy of the leader's path at the
+    // survey speed: no speed limit for turns to keep.
     Ok(Params {
         spacing_m: spacing,
         angle,
@@ -312,6 +317,9 @@ pub fn run(a: &SurveyArgs) -> Result<(), Box<dyn Error>> {
             write_survey(&b, &out, home)?;
             summary(&format!("boat {}: ", i + 1), &b);
             crate::say!("wrote {}", out.display());
+        }
+        if a.compare_qgc {
+            print_comparison(&s, a.qgc_turnaround);
         }
         if let Some(p) = &a.picture {
             format::write_text(p, &format::svg::layers_to_string(&s.layers(tol))?)?;

@@ -3,7 +3,9 @@
 //! (where one boat of a formation met an obstacle, or a turn did not fit)
 //! and the perimeter passes. They are visited greedily, nearest entry
 //! first, joined by Dubins transits, through the visibility graph where
-//! the direct way is blocked.
+//! the direct way is blocked. Among several boats ([`share`]) the
+//! least-loaded boat takes the task nearest to it next, so that their own
+//! work balances; long perimeter rings are cut first ([`cut_long`]).
 
 use super::area::{dist, P2};
 use super::clearance::Clearance;
@@ -158,6 +160,44 @@ fn run_end(p: P2, q: P2, r: f64, clear: &Clearance) -> Option<P2> {
         back += r / 4.0;
     }
     None
+}
+
+/// Perimeter passes longer than `max_len` cut into open chains of whole
+/// links of about that length, so that several boats can share a long
+/// ring; other tasks as they are.
+pub fn cut_long(tasks: Vec<Task>, max_len: f64) -> Vec<Task> {
+    let mut out = Vec::with_capacity(tasks.len());
+    for t in tasks {
+        match t {
+            Task::Perimeter(p) if max_len > 0.0 && p.length() > 1.5 * max_len => {
+                let parts = (p.length() / max_len).round().max(2.0);
+                let each = p.length() / parts;
+                let mut cur: Vec<Vec<Piece>> = Vec::new();
+                let mut len = 0.0;
+                for link in p.links {
+                    len += link.iter().map(Piece::length).sum::<f64>();
+                    cur.push(link);
+                    if len >= each {
+                        out.push(Task::Perimeter(headland::Pass {
+                            level: p.level,
+                            links: std::mem::take(&mut cur),
+                            closed: false,
+                        }));
+                        len = 0.0;
+                    }
+                }
+                if !cur.is_empty() {
+                    out.push(Task::Perimeter(headland::Pass {
+                        level: p.level,
+                        links: cur,
+                        closed: false,
+                    }));
+                }
+            }
+            t => out.push(t),
+        }
+    }
+    out
 }
 
 /// The boat's own route over `tasks`, from `start` (or from the first
