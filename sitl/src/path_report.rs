@@ -259,16 +259,6 @@ pub fn run_one(scenario: Scenario, seed: u64) -> Result<RunFigures, String> {
         } else {
             out_sign * e
         };
-        if out > out_max && std::env::var("PATH_DEBUG").is_ok() {
-            eprintln!(
-                "{:?} t {:.1} pos {:.1?} out {:.2} seq {}",
-                scenario,
-                c.t() - t0,
-                c.true_pos(),
-                out,
-                c.ap.mission_current()
-            );
-        }
         out_max = out_max.max(out);
         in_max = in_max.max(-out_sign * e);
         if let Some((_, along, len)) = seg {

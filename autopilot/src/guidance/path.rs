@@ -32,7 +32,7 @@ use crate::control::angle;
 
 /// Most waypoints a path target carries ahead of the line's start
 /// (the line's end included).
-pub const MAX_AHEAD: usize = 12;
+pub const MAX_AHEAD: usize = 8;
 /// Most waypoints behind the line's start guidance remembers.
 pub const MAX_BEHIND: usize = 3;
 
@@ -41,7 +41,7 @@ pub const MAX_BEHIND: usize = 3;
 pub const TURN_RATE_SHARE: f64 = 0.75;
 /// The slowest a boat is asked to sail round a corner, m/s: it sets the
 /// smallest fillet radius, `TURN_SPEED_MIN_M_S / (TURN_RATE_SHARE r_max)`.
-pub const TURN_SPEED_MIN_M_S: f64 = 0.4;
+pub const TURN_SPEED_MIN_M_S: f64 = 0.6;
 /// Share of the speed reference's acceleration limit the slowdown before a
 /// corner plans with.
 pub const DECEL_SHARE: f64 = 0.8;
