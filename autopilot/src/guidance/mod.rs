@@ -676,4 +676,76 @@ mod tests {
         let mut plain = guidance(false);
         assert!(plain.step(0.05, &nav, &line).heading.abs() < 1e-12);
     }
+
+    fn path_target(from: Vector2<f64>, pts: &[Vector2<f64>], speed: f64) -> Target {
+        let mut ahead = [pts[0]; path::MAX_AHEAD];
+        ahead[..pts.len()].copy_from_slice(pts);
+        Target::Path {
+            from,
+            ahead,
+            count: pts.len(),
+            speed,
+        }
+    }
+
+    #[test]
+    fn a_path_slows_before_its_corner_and_turns_into_it_early() {
+        let mut p = ParamStore::new([PARAMS, crate::control::PARAMS]);
+        p.set("WP_CORNER_CUT", 3.0).unwrap();
+        let c = GuidanceConfig::from_params(&p);
+        assert_eq!(c.path.corner_cut_m, 3.0);
+        assert!((c.path.rate_max - 15f64.to_radians()).abs() < 1e-6);
+        let mut g = Guidance::new(c);
+        let corner = [Vector2::new(40.0, 0.0), Vector2::new(40.0, 40.0)];
+        let target = path_target(Vector2::zeros(), &corner, 1.5);
+        let mut nav = at(5.0, 0.0, 0.0);
+        nav.u = 1.5;
+        // Far from the corner: cruise speed, straight along the line.
+        let o = g.step(0.05, &nav, &target);
+        assert!(
+            (o.speed - 1.5).abs() < 1e-9 && o.heading.abs() < 1e-12,
+            "{o:?}"
+        );
+        // The fillet of the 3 m cut (radius 3 / (sqrt 2 - 1) = 7.2 m)
+        // starts 7.2 m before the vertex: there the boat slows to the turn
+        // speed and heads to starboard of the first leg already.
+        let r = 3.0 / (2f64.sqrt() - 1.0);
+        nav.pos = Vector2::new(40.0 - r + 0.5, 0.0);
+        let o = g.step(0.05, &nav, &target);
+        let v_turn = c.path.turn_speed(r);
+        assert!(o.speed <= v_turn + 1e-9 && o.speed > 0.5, "{o:?}");
+        assert!(o.heading > 0.05, "{o:?}");
+        // A smaller cut turns later: at the same place still straight on.
+        p.set("WP_CORNER_CUT", 0.5).unwrap();
+        let mut tight = Guidance::new(GuidanceConfig::from_params(&p));
+        let o = tight.step(0.05, &nav, &target);
+        assert!(o.heading.abs() < 1e-9, "{o:?}");
+    }
+
+    #[test]
+    fn a_path_target_remembers_the_corner_behind_it() {
+        let p = ParamStore::new([PARAMS, crate::control::PARAMS]);
+        let mut g = Guidance::new(GuidanceConfig::from_params(&p));
+        let (a, b, c) = (
+            Vector2::new(40.0, 0.0),
+            Vector2::new(40.0, 40.0),
+            Vector2::new(80.0, 40.0),
+        );
+        let mut nav = at(38.5, 0.0, 0.0);
+        nav.u = 1.0;
+        let before = g.step(0.05, &nav, &path_target(Vector2::zeros(), &[a, b, c], 1.0));
+        // The waypoint is switched inside the fillet: the next line starts
+        // at the corner, and guidance still sails the same fillet.
+        let after = g.step(0.05, &nav, &path_target(a, &[b, c], 1.0));
+        assert!(
+            (after.heading - before.heading).abs() < 1e-9,
+            "{before:?} {after:?}"
+        );
+        assert!((after.xtrack_m - before.xtrack_m).abs() < 1e-9);
+        // Without that memory (a fresh start at the corner) the line is
+        // taken as it is: 1.5 m before its start, heading along it.
+        g.reset();
+        let fresh = g.step(0.05, &nav, &path_target(a, &[b, c], 1.0));
+        assert!((after.heading - fresh.heading).abs() > 0.1);
+    }
 }

@@ -342,11 +342,21 @@ mod tests {
 
     #[test]
     fn a_right_angle_is_cut_by_the_corner_cut_and_slowed_for() {
-        let l = lim();
+        // A boat that turns fast enough for the 1 m cut's radius.
+        let l = PathLimits {
+            rate_max: 30f64.to_radians(),
+            ..lim()
+        };
         let p = SmoothPath::new(&[v(0.0, 0.0), v(40.0, 0.0), v(40.0, 40.0)], &l);
         // Radius r with r (sqrt 2 - 1) = 1 m.
         let r = 1.0 / (2f64.sqrt() - 1.0);
+        assert!(r > l.radius_min_m());
         assert!((p.min_radius_m() - r).abs() < 1e-9);
+        // With the default rate limit that radius is too small: the boat
+        // turns on its smallest radius and cuts more.
+        let slow = SmoothPath::new(&[v(0.0, 0.0), v(40.0, 0.0), v(40.0, 40.0)], &lim());
+        assert!((slow.min_radius_m() - lim().radius_min_m()).abs() < 1e-9);
+        assert!(lim().radius_min_m() > r);
         // The fillet's middle is 1 m inside the vertex.
         let n = p.nearest(v(40.0, 0.0), 9).unwrap();
         assert!((n.xtrack_m.abs() - 1.0).abs() < 1e-9, "{n:?}");
