@@ -481,10 +481,14 @@ impl Guidance {
         pts.extend_from_slice(&self.behind);
         pts.push(from);
         pts.extend_from_slice(ahead);
-        let smooth = path::SmoothPath::new(&pts, &c.path);
+        // A path that turns back on itself has no inside to turn in: it is
+        // cut at the reversal, so that the boat sails to that waypoint.
+        let cur = self.behind.len();
+        let (lo, hi) = path::reversal_bounds(&pts, cur);
+        let smooth = path::SmoothPath::new(&pts[lo..=hi], &c.path);
         // The nearest point on the line being sailed, the ones behind it,
         // or the next one: never further along.
-        let last_seg = self.behind.len() + 1;
+        let last_seg = cur - lo + 1;
         let rel = to - nav.pos;
         let Some(near) = smooth.nearest(nav.pos, last_seg) else {
             return self.line_step(dt, nav, from, to, speed);

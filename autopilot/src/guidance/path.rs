@@ -48,6 +48,32 @@ pub const DECEL_SHARE: f64 = 0.8;
 /// Corners turning less than this are straight, rad.
 const STRAIGHT_RAD: f64 = 1e-3;
 
+/// A corner turning more than this is a reversal: not filleted, rad.
+pub const REVERSAL_RAD: f64 = 170.0 * std::f64::consts::PI / 180.0;
+
+/// The part of the polyline `pts` around its segment `cur` (from `pts[cur]`
+/// to `pts[cur + 1]`) that has no reversal in it: the indices of its first
+/// and last points.
+pub fn reversal_bounds(pts: &[Vector2<f64>], cur: usize) -> (usize, usize) {
+    let n = pts.len();
+    let (mut lo, mut hi) = (0, n.saturating_sub(1));
+    for i in 1..n.saturating_sub(1) {
+        let (a, b) = (pts[i] - pts[i - 1], pts[i + 1] - pts[i]);
+        if a.norm() < 1e-3 || b.norm() < 1e-3 {
+            continue;
+        }
+        let turn = (a.x * b.y - a.y * b.x).atan2(a.dot(&b)).abs();
+        if turn > REVERSAL_RAD {
+            if i <= cur {
+                lo = lo.max(i);
+            } else {
+                hi = hi.min(i);
+            }
+        }
+    }
+    (lo, hi.max(lo))
+}
+
 /// What the smooth path needs from the boat's limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathLimits {
@@ -390,6 +416,17 @@ mod tests {
         );
         assert!((p.min_radius_m() - l.radius_min_m()).abs() < 1e-9);
         assert!((l.turn_speed(l.radius_min_m()) - TURN_SPEED_MIN_M_S).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_reversal_cuts_the_path() {
+        let pts = [v(0.0, 0.0), v(20.0, 0.0), v(0.0, 0.0), v(0.0, 10.0)];
+        // Sailing to the reversal: the path ends there.
+        assert_eq!(reversal_bounds(&pts, 0), (0, 1));
+        // Sailing back from it: the path starts there.
+        assert_eq!(reversal_bounds(&pts, 1), (1, 3));
+        // A right angle is no reversal.
+        assert_eq!(reversal_bounds(&pts[1..], 1), (0, 2));
     }
 
     #[test]

@@ -43,7 +43,8 @@ pub fn reached(
 
 /// [`reached`], or, with the waypoint after `to` known (`next`, the boat
 /// going on without stopping), past the bisector of the corner at `to`
-/// once on the second half of the leg `from -> to`.
+/// once on the second half of the leg `from -> to` (not at a reversal,
+/// a turn of more than [`super::path::REVERSAL_RAD`]).
 pub fn reached_on_path(
     from: Vector2<f64>,
     to: Vector2<f64>,
@@ -59,9 +60,14 @@ pub fn reached_on_path(
     if leg.norm() < 1e-3 || out.norm() < 1e-3 {
         return None;
     }
+    // A reversal has no inside: the boat goes to the waypoint itself.
+    let turn = (leg.x * out.y - leg.y * out.x).atan2(leg.dot(&out)).abs();
+    if turn > super::path::REVERSAL_RAD {
+        return None;
+    }
     let mean = leg.normalize() + out.normalize();
     let pe = path_errors(from, to, p);
-    if mean.norm() > 1e-6 && pe.along_m >= 0.5 * pe.length_m && (p - to).dot(&mean) >= 0.0 {
+    if pe.along_m >= 0.5 * pe.length_m && (p - to).dot(&mean) >= 0.0 {
         return Some(Reached::PassedBisector);
     }
     None
@@ -125,6 +131,11 @@ mod tests {
         assert_eq!(reached_on_path(from, to, None, inside, 2.0), None);
         assert_eq!(
             reached_on_path(from, to, Some(next), v(10.0, 30.0), 2.0),
+            None
+        );
+        // A reversal is reached by the radius or the normal only.
+        assert_eq!(
+            reached_on_path(from, to, Some(v(0.0, 1.0)), v(30.0, 0.5), 2.0),
             None
         );
         // A straight continuation is the normal rule.
