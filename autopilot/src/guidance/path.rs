@@ -32,7 +32,7 @@ use crate::control::angle;
 
 /// Most waypoints a path target carries ahead of the line's start
 /// (the line's end included).
-pub const MAX_AHEAD: usize = 12;
+pub const MAX_AHEAD: usize = 8;
 /// Most waypoints behind the line's start guidance remembers.
 pub const MAX_BEHIND: usize = 3;
 
@@ -41,12 +41,38 @@ pub const MAX_BEHIND: usize = 3;
 pub const TURN_RATE_SHARE: f64 = 0.75;
 /// The slowest a boat is asked to sail round a corner, m/s: it sets the
 /// smallest fillet radius, `TURN_SPEED_MIN_M_S / (TURN_RATE_SHARE r_max)`.
-pub const TURN_SPEED_MIN_M_S: f64 = 0.4;
+pub const TURN_SPEED_MIN_M_S: f64 = 0.6;
 /// Share of the speed reference's acceleration limit the slowdown before a
 /// corner plans with.
 pub const DECEL_SHARE: f64 = 0.8;
 /// Corners turning less than this are straight, rad.
 const STRAIGHT_RAD: f64 = 1e-3;
+
+/// A corner turning more than this is a reversal: not filleted, rad.
+pub const REVERSAL_RAD: f64 = 170.0 * std::f64::consts::PI / 180.0;
+
+/// The part of the polyline `pts` around its segment `cur` (from `pts[cur]`
+/// to `pts[cur + 1]`) that has no reversal in it: the indices of its first
+/// and last points.
+pub fn reversal_bounds(pts: &[Vector2<f64>], cur: usize) -> (usize, usize) {
+    let n = pts.len();
+    let (mut lo, mut hi) = (0, n.saturating_sub(1));
+    for i in 1..n.saturating_sub(1) {
+        let (a, b) = (pts[i] - pts[i - 1], pts[i + 1] - pts[i]);
+        if a.norm() < 1e-3 || b.norm() < 1e-3 {
+            continue;
+        }
+        let turn = (a.x * b.y - a.y * b.x).atan2(a.dot(&b)).abs();
+        if turn > REVERSAL_RAD {
+            if i <= cur {
+                lo = lo.max(i);
+            } else {
+                hi = hi.min(i);
+            }
+        }
+    }
+    (lo, hi.max(lo))
+}
 
 /// What the smooth path needs from the boat's limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -342,11 +368,21 @@ mod tests {
 
     #[test]
     fn a_right_angle_is_cut_by_the_corner_cut_and_slowed_for() {
-        let l = lim();
+        // A boat that turns fast enough for the 1 m cut's radius.
+        let l = PathLimits {
+            rate_max: 30f64.to_radians(),
+            ..lim()
+        };
         let p = SmoothPath::new(&[v(0.0, 0.0), v(40.0, 0.0), v(40.0, 40.0)], &l);
         // Radius r with r (sqrt 2 - 1) = 1 m.
         let r = 1.0 / (2f64.sqrt() - 1.0);
+        assert!(r > l.radius_min_m());
         assert!((p.min_radius_m() - r).abs() < 1e-9);
+        // With the default rate limit that radius is too small: the boat
+        // turns on its smallest radius and cuts more.
+        let slow = SmoothPath::new(&[v(0.0, 0.0), v(40.0, 0.0), v(40.0, 40.0)], &lim());
+        assert!((slow.min_radius_m() - lim().radius_min_m()).abs() < 1e-9);
+        assert!(lim().radius_min_m() > r);
         // The fillet's middle is 1 m inside the vertex.
         let n = p.nearest(v(40.0, 0.0), 9).unwrap();
         assert!((n.xtrack_m.abs() - 1.0).abs() < 1e-9, "{n:?}");
@@ -380,6 +416,17 @@ mod tests {
         );
         assert!((p.min_radius_m() - l.radius_min_m()).abs() < 1e-9);
         assert!((l.turn_speed(l.radius_min_m()) - TURN_SPEED_MIN_M_S).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_reversal_cuts_the_path() {
+        let pts = [v(0.0, 0.0), v(20.0, 0.0), v(0.0, 0.0), v(0.0, 10.0)];
+        // Sailing to the reversal: the path ends there.
+        assert_eq!(reversal_bounds(&pts, 0), (0, 1));
+        // Sailing back from it: the path starts there.
+        assert_eq!(reversal_bounds(&pts, 1), (1, 3));
+        // A right angle is no reversal.
+        assert_eq!(reversal_bounds(&pts[1..], 1), (0, 2));
     }
 
     #[test]
