@@ -119,7 +119,8 @@ pub enum Layout {
     /// All four around the virtual leader by the seed's potential field.
     PotentialField,
     /// Boat 2 (next to the middle) at its slot from the virtual leader;
-    /// the others at fixed offsets from boat 2, turning with its heading.
+    /// the others at fixed offsets from boat 2 (fixed in the plane, as the
+    /// leader's slots are).
     Echelon,
     /// Boat 1 on the virtual leader; each other boat 8 m behind the one
     /// ahead, on its track.
@@ -159,8 +160,18 @@ pub fn formation_params() -> Vec<(&'static str, f32)> {
     ]
 }
 
-/// Boat `i`'s slot in `layout`: its offset, strategy and leader.
-fn assignment(layout: Layout, lateral: &[f64], i: usize) -> SlotAssignment {
+/// An offset `forward` m ahead and `starboard` m to starboard of a boat
+/// sailing `course` (rad from north), fixed in the plane: the coordinator's
+/// slots (FORM_OFS_TYPE 0) across the plan's first leg.
+fn fixed(forward: f64, starboard: f64, course: f64) -> Offset {
+    let d = Offset::heading(forward, starboard).to_ned(course);
+    Offset::ned(d.x, d.y)
+}
+
+/// Boat `i`'s slot in `layout`, the offsets fixed in the plane across the
+/// first leg's `course` as the coordinator lays them (a duckling follows
+/// its track): its offset, strategy and leader.
+fn assignment(layout: Layout, lateral: &[f64], i: usize, course: f64) -> SlotAssignment {
     let (strategy, x, y, leader) = match (layout, i) {
         (Layout::PotentialField, _) => {
             (Strategy::PotentialField, 0.0, lateral[i], COORDINATOR_SYSID)
@@ -177,23 +188,27 @@ fn assignment(layout: Layout, lateral: &[f64], i: usize) -> SlotAssignment {
         (Layout::Duckling, 0) => (Strategy::Echelon, 0.0, 0.0, COORDINATOR_SYSID),
         (Layout::Duckling, _) => (Strategy::Duckling, -DUCKLING_GAP_M, 0.0, i as u8),
     };
+    let o = match strategy {
+        Strategy::Duckling => Offset::heading(x, y),
+        _ => fixed(x, y, course),
+    };
     SlotAssignment {
         target_system: i as u8 + 1,
         formation_id: FORMATION_ID,
         strategy,
         slot: i as u8,
-        offset_x: x as f32,
-        offset_y: y as f32,
-        offset_frame: OffsetFrame::Heading,
+        offset_x: o.x as f32,
+        offset_y: o.y as f32,
+        offset_frame: o.frame,
         leader_system: leader,
     }
 }
 
 /// The slots the virtual leader must keep within the boats' speeds.
-fn leader_slots(layout: Layout, lateral: &[f64]) -> Vec<Offset> {
+fn leader_slots(layout: Layout, lateral: &[f64], course: f64) -> Vec<Offset> {
     match layout {
         Layout::Duckling => vec![Offset::heading(0.0, 0.0)],
-        _ => lateral.iter().map(|y| Offset::heading(0.0, *y)).collect(),
+        _ => lateral.iter().map(|y| fixed(0.0, *y, course)).collect(),
     }
 }
 
@@ -360,7 +375,7 @@ pub struct LawnmowerReport {
 fn lawnmower_flotilla(
     spec: &LawnmowerSpec,
     lm: &Lawnmower,
-) -> Result<(Flotilla, Vec<Vector2<f64>>, LocalFrame), String> {
+) -> Result<(Flotilla, Vec<Vector2<f64>>, LocalFrame, f64), String> {
     let home = lm.waypoints[0];
     let frame = LocalFrame::new(home);
     let wps = truncate(&local(&frame, &lm.waypoints), spec.length_m);
@@ -378,7 +393,7 @@ fn lawnmower_flotilla(
     for i in 0..SHIPS {
         let offset = match spec.layout {
             Layout::Duckling => Offset::heading(-DUCKLING_GAP_M * i as f64, 0.0),
-            _ => Offset::heading(0.0, lm.lateral_m[i]),
+            _ => fixed(0.0, lm.lateral_m[i], course),
         };
         let (p, _) = start.slot(&offset);
         let mut b = BoatSpec::at(p.x, p.y, course);
@@ -394,25 +409,31 @@ fn lawnmower_flotilla(
     let mut cfg = VlConfig::new(
         FORMATION_ID,
         CRUISE_M_S,
-        leader_slots(spec.layout, &lm.lateral_m),
+        leader_slots(spec.layout, &lm.lateral_m, course),
     );
     cfg.boat_speed_max_m_s = BOAT_MAX_M_S;
     cfg.boat_speed_min_m_s = BOAT_MIN_M_S;
     let vl = VirtualLeader::new(cfg, frame, wps.clone(), 0.0).map_err(|e| e.to_string())?;
     let assignments = (0..SHIPS)
-        .map(|i| assignment(spec.layout, &lm.lateral_m, i))
+        .map(|i| assignment(spec.layout, &lm.lateral_m, i, course))
         .collect();
     f.set_coordinator(vl, assignments);
     f.run_for(SETTLE_S, |_| {});
     for i in 0..SHIPS {
         arm_and_follow(&mut f, i)?;
     }
-    Ok((f, wps, frame))
+    Ok((f, wps, frame, course))
 }
 
-/// What each boat should be doing now by `layout`, on the truth: its slot
-/// minus where it is.
-fn errors(f: &Flotilla, layout: Layout, lateral: &[f64], trails: &[Trail], out: &mut Vec<f64>) {
+/// What each boat should be doing now by `layout` (slots fixed across
+/// `course`), on the truth: its slot minus where it is.
+fn errors(
+    f: &Flotilla,
+    layout: Layout,
+    (lateral, course): (&[f64], f64),
+    trails: &[Trail],
+    out: &mut Vec<f64>,
+) {
     out.clear();
     let Some(c) = f.coordinator.as_ref() else {
         return;
@@ -422,14 +443,12 @@ fn errors(f: &Flotilla, layout: Layout, lateral: &[f64], trails: &[Trail], out: 
         let p = b.true_pos();
         let slot = match (layout, i) {
             (Layout::PotentialField, _) | (Layout::Echelon, ECHELON_LEADER) => {
-                vl.slot(&Offset::heading(0.0, lateral[i])).0
+                vl.slot(&fixed(0.0, lateral[i], course)).0
             }
             (Layout::Duckling, 0) => vl.pos,
             (Layout::Echelon, _) => {
                 let l = &f.boats[ECHELON_LEADER];
-                let psi = l.truth().eta[4];
-                l.true_pos()
-                    + Offset::heading(0.0, lateral[i] - lateral[ECHELON_LEADER]).to_ned(psi)
+                l.true_pos() + fixed(0.0, lateral[i] - lateral[ECHELON_LEADER], course).to_ned(0.0)
             }
             (Layout::Duckling, _) => {
                 let ahead = f.boats[i - 1].true_pos();
@@ -444,7 +463,7 @@ fn errors(f: &Flotilla, layout: Layout, lateral: &[f64], trails: &[Trail], out: 
 
 /// Sails the lawnmower and measures it.
 pub fn lawnmower(spec: &LawnmowerSpec, lm: &Lawnmower) -> Result<LawnmowerReport, String> {
-    let (mut f, wps, _) = lawnmower_flotilla(spec, lm)?;
+    let (mut f, wps, _, course) = lawnmower_flotilla(spec, lm)?;
     let r_min = f64::from(f.boats[0].autopilot().params().get("FORM_R_MIN"));
     let path_m: f64 = wps.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let n = f.boats.len();
@@ -515,7 +534,7 @@ pub fn lawnmower(spec: &LawnmowerSpec, lm: &Lawnmower) -> Result<LawnmowerReport
             last_turn = t;
         }
         let straight = t - last_turn > STRAIGHT_AFTER_S && t - t0 > STRAIGHT_AFTER_S;
-        errors(&f, layout, &lateral, &trails, &mut err);
+        errors(&f, layout, (&lateral, course), &trails, &mut err);
         for (i, e) in err.iter().enumerate() {
             if failed == Some(i) {
                 continue;
@@ -824,7 +843,7 @@ pub fn batch_setup(seed: u64) -> Result<(Flotilla, BatchDraws), String> {
         },
         boats,
     })?;
-    let slots = lateral.iter().map(|y| Offset::heading(0.0, *y)).collect();
+    let slots = leader_slots(Layout::PotentialField, &lateral, 0.0);
     let vl = VirtualLeader::new(
         VlConfig::new(FORMATION_ID, CRUISE_M_S, slots),
         LocalFrame::new(home),
@@ -833,7 +852,7 @@ pub fn batch_setup(seed: u64) -> Result<(Flotilla, BatchDraws), String> {
     )
     .map_err(|e| e.to_string())?;
     let assignments = (0..SHIPS)
-        .map(|i| assignment(Layout::PotentialField, &lateral, i))
+        .map(|i| assignment(Layout::PotentialField, &lateral, i, 0.0))
         .collect();
     f.set_coordinator(vl, assignments);
     f.run_for(SETTLE_S, |_| {});

@@ -152,12 +152,15 @@ pub const PARAMS: &[ParamDef] = &[
         0.2,
         "Growth of a silent boat's radius with the age of its position",
     ),
+    // A silent boat that stopped has coasted at most v tau = 6.75 m from
+    // its last position; 20 m kept a formation off its next band, one band
+    // (32 m) across, long after the boat was passed.
     ParamDef::real(
         "FORM_NBR_RMAX",
         "m",
         0.0,
         500.0,
-        20.0,
+        8.0,
         "Largest radius a silent boat's age adds",
     ),
     ParamDef::real(

@@ -69,13 +69,13 @@ pub struct VlConfig {
 impl VlConfig {
     /// A leader at `cruise` m/s for `slots`, with the limits of the seed's
     /// boat (top speed 1.7 m/s, a little under its 1.84 m/s at full thrust;
-    /// turns at 12 deg/s, four fifths of its steering's limit).
+    /// turns at 10 deg/s, two thirds of its steering's limit).
     pub fn new(formation_id: u8, cruise_m_s: f64, slots: Vec<Offset>) -> Self {
         Self {
             formation_id,
             cruise_m_s,
             accel_m_s2: 0.05,
-            turn_rate_max_rad_s: 12f64.to_radians(),
+            turn_rate_max_rad_s: 10f64.to_radians(),
             max_fillet_radius_m: 15.0,
             boat_speed_max_m_s: 1.7,
             boat_speed_min_m_s: 0.5,
@@ -490,8 +490,8 @@ mod tests {
 
     #[test]
     fn slots_fixed_in_the_plane_turn_at_the_leaders_rate_on_its_radius() {
-        // Two lines 8 m apart joined by a U-turn of 4 m: at 12 deg/s the
-        // leader sails it at 0.84 m/s.
+        // Two lines 8 m apart joined by a U-turn of 4 m: at 10 deg/s the
+        // leader sails it at 0.70 m/s.
         let r = 4.0;
         let mut wps = vec![Vector2::new(-60.0, 0.0)];
         for k in 0..=36 {
@@ -524,8 +524,8 @@ mod tests {
         }
         assert_eq!(vl.phase(), LeaderPhase::Done);
         assert!(cruising);
-        // Never faster than 12 deg/s...
-        let rate = 12f64.to_radians();
+        // Never faster than 10 deg/s...
+        let rate = 10f64.to_radians();
         assert!(max_rate <= rate + 1e-6, "{max_rate}");
         // ...at the speed that gives it on this (filleted) 4 m arc.
         assert!(min_v > rate * 3.9 && min_v < rate * 4.0 + 1e-6, "{min_v}");

@@ -120,7 +120,7 @@ pub const PARAMS: &[ParamDef] = &[
         "deg/s",
         1.0,
         60.0,
-        12.0,
+        10.0,
         "The leader's fastest turn: on an arc it sails no faster than this turn rate allows (keep it under the boats' ATC_STR_RAT_MAX); applies at once",
     ),
     ParamDef::real(
