@@ -509,13 +509,15 @@ def test_guided_go_to_sends_the_whole_formation_to_the_point_and_hold_stops_ever
 
 
 def survey_plan(tmp_path, area, ships):
-    """`mission survey --ships N` of `area`, read back by pymavlink's own
-    waypoint loader: the leader's plan (item 0 the home)."""
+    """`mission survey --ships N --strategy formation` of `area` (every
+    boat in the formation), read back by pymavlink's own waypoint loader:
+    the leader's plan (item 0 the home)."""
     from pymavlink import mavwp
 
     out = tmp_path / f"survey-{ships}.waypoints"
     subprocess.run([str(mission_bin()), "survey", "--area", str(area), "--spacing", str(SPACING),
-                    "--ships", str(ships), "--out", str(out)], check=True, capture_output=True)
+                    "--ships", str(ships), "--strategy", "formation", "--out", str(out)],
+                   check=True, capture_output=True)
     wp = mavwp.MAVWPLoader()
     wp.load(str(out))
     items = []

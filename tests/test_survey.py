@@ -104,7 +104,16 @@ def test_the_default_survey_covers_the_harbour_within_its_figures(default_run):
           f"{m['formation_rms_m']:.3f} m, cross-track RMS {m['cross_track_rms_m']:.3f} m, "
           f"closest {m['min_separation_m']:.2f} m, {m['soundings']} soundings")
     assert m["boats"] == 4 and m["completed"] is True
-    assert m["coverage_percent"] >= 99.0
+    # The figures, on the simulator's truth: every cell sounded
+    # before going home, no boat more than 1 m outside the water, no fence
+    # breach.
+    assert m["coverage_percent"] >= 99.9
+    assert m["outside_max_m"] <= 1.0
+    assert m["fence_breaches"] == 0
+    # The planner states its choice and every estimate; the coordinator
+    # says when the survey is complete (after re-sailing any gap).
+    assert re.search(r"sitl survey: \S+ chosen \(estimated \d+ min\); estimates: formation", p.stderr)
+    assert "survey complete" in p.stderr
     assert m["depth_rms_error_m"] <= 0.1
     assert m["min_separation_m"] >= SAFETY_R
     assert m["formation_rms_m"] <= 0.5
@@ -173,9 +182,11 @@ def test_one_boat_against_four_on_the_same_harbour(default_run, tmp_path):
           f"4 boats: {four['sim_time_s']:.0f} s, coverage {four['coverage_percent']:.2f} %; "
           f"the fleet takes 1/{ratio:.2f} of the time ({wall:.1f} s of wall time for one boat)")
     assert one["boats"] == 1 and one["completed"] is True
-    assert one["coverage_percent"] >= 99.0
+    assert one["coverage_percent"] >= 99.9
+    assert one["outside_max_m"] <= 1.0 and one["fence_breaches"] == 0
     assert one["formation_rms_m"] is None, "one boat sails no formation"
-    assert ratio > 2.0, ratio
+    # A fleet that pays for itself: four boats at least 3.4 times faster.
+    assert ratio >= 3.4, ratio
 
 
 def read_until(fd, into: bytearray, done, deadline):

@@ -370,12 +370,13 @@ pub struct LawnmowerReport {
     pub net: crate::flotilla::NetStats,
 }
 
+/// A lawnmower's flotilla in FOLLOW, the leader's waypoints, their frame and
+/// the first leg's course (the slots lie across it).
+type LawnmowerSetup = (Flotilla, Vec<Vector2<f64>>, LocalFrame, f64);
+
 /// Builds the four boats in their slots 15 m behind the leader's start,
 /// with their filters settled, in FOLLOW.
-fn lawnmower_flotilla(
-    spec: &LawnmowerSpec,
-    lm: &Lawnmower,
-) -> Result<(Flotilla, Vec<Vector2<f64>>, LocalFrame, f64), String> {
+fn lawnmower_flotilla(spec: &LawnmowerSpec, lm: &Lawnmower) -> Result<LawnmowerSetup, String> {
     let home = lm.waypoints[0];
     let frame = LocalFrame::new(home);
     let wps = truncate(&local(&frame, &lm.waypoints), spec.length_m);

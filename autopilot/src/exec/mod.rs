@@ -392,6 +392,15 @@ impl MissionExecutor {
     /// a return to launch, a jump or a delay (excluded). Empty unless the
     /// boat sails to a waypoint it goes on from at once.
     pub fn waypoints_after(&self, frame: &LocalFrame, max: usize) -> Vec<Vector2<f64>> {
+        self.path_ahead(frame, max).0
+    }
+
+    /// [`Self::waypoints_after`], and whether the boat stops at the last
+    /// point of it (the current waypoint when the list is empty): the
+    /// mission's end, a hold time, a loiter or a delay. A path cut short by
+    /// `max` or [`AHEAD_MAX_M`], or ending at a jump or a return to launch,
+    /// does not stop there.
+    pub fn path_ahead(&self, frame: &LocalFrame, max: usize) -> (Vec<Vector2<f64>>, bool) {
         let mut out = Vec::new();
         let Phase::Sailing {
             to,
@@ -399,17 +408,21 @@ impl MissionExecutor {
             ..
         } = self.phase
         else {
-            return out;
+            return (out, false);
         };
-        if hold_s > 0.0 || max == 0 {
-            return out;
+        if hold_s > 0.0 {
+            return (out, true);
+        }
+        if max == 0 {
+            return (out, false);
         }
         let (mut last, mut dist) = (to, 0.0);
         for item in self.plan.items.iter().skip(self.current + 1) {
             let stop_after = match item.command {
                 cmd::NAV_WAYPOINT => positive_or(item.param1, 0.0) > 0.0,
                 cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TIME => true,
-                cmd::NAV_RETURN_TO_LAUNCH | cmd::DO_JUMP | cmd::CONDITION_DELAY => break,
+                cmd::CONDITION_DELAY => return (out, true),
+                cmd::NAV_RETURN_TO_LAUNCH | cmd::DO_JUMP => return (out, false),
                 _ => continue,
             };
             // A waypoint in a frame the executor cannot use is skipped by it.
@@ -419,11 +432,15 @@ impl MissionExecutor {
             dist += (p - last).norm();
             out.push(p);
             last = p;
-            if stop_after || out.len() >= max || dist >= AHEAD_MAX_M {
-                break;
+            if stop_after {
+                return (out, true);
+            }
+            if out.len() >= max || dist >= AHEAD_MAX_M {
+                return (out, false);
             }
         }
-        out
+        // The mission ends there.
+        (out, true)
     }
 
     /// Starts the current item: a navigation item sets a phase, a command

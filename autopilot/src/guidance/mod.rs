@@ -174,6 +174,10 @@ pub enum Target {
         ahead: [Vector2<f64>; path::MAX_AHEAD],
         count: usize,
         speed: f64,
+        /// The boat stops at the last of `ahead` (the mission's end, a hold,
+        /// a loiter): it slows to arrive there at rest rather than coast
+        /// past it.
+        stop: bool,
     },
 }
 
@@ -327,12 +331,13 @@ impl Guidance {
                 ahead,
                 count,
                 speed,
+                stop,
             } => self.path_step(
                 dt,
                 nav,
                 from,
                 &ahead[..count.clamp(1, path::MAX_AHEAD)],
-                speed,
+                (speed, stop),
             ),
             Target::Point {
                 at,
@@ -452,7 +457,7 @@ impl Guidance {
         nav: &NavState,
         from: Vector2<f64>,
         ahead: &[Vector2<f64>],
-        speed: f64,
+        (speed, stop): (f64, bool),
     ) -> GuidanceOutput {
         let to = ahead[0];
         let c = self.config;
@@ -512,7 +517,13 @@ impl Guidance {
         let kappa = smooth.curvature(near.s + u_path * c.rate_tau_s);
         let heading = heading + u_path * kappa * c.heading_lag_s;
         let decel = path::DECEL_SHARE * c.path.accel_max;
-        let speed = speed.min(smooth.speed_limit(near.s, decel));
+        let mut speed = speed.min(smooth.speed_limit(near.s, decel));
+        // Where it stops (the path not cut short at a reversal), it slows
+        // to arrive at rest instead of coasting on past the point.
+        if stop && hi + 1 == pts.len() {
+            let left = (smooth.length() - near.s).max(0.0);
+            speed = speed.min((2.0 * decel * left).sqrt());
+        }
         GuidanceOutput {
             heading,
             speed,
@@ -689,7 +700,35 @@ mod tests {
             ahead,
             count: pts.len(),
             speed,
+            stop: false,
         }
+    }
+
+    #[test]
+    fn a_path_that_ends_where_the_boat_stops_is_sailed_to_rest_there() {
+        let p = ParamStore::new([PARAMS, crate::control::PARAMS]);
+        let c = GuidanceConfig::from_params(&p);
+        let decel = path::DECEL_SHARE * c.path.accel_max;
+        let end = [Vector2::new(60.0, 0.0)];
+        let mut nav = at(50.0, 0.0, 0.0);
+        nav.u = 1.5;
+        let goes_on = path_target(Vector2::zeros(), &end, 1.5);
+        let mut stops = goes_on;
+        if let Target::Path { stop, .. } = &mut stops {
+            *stop = true;
+        }
+        // A path that goes on beyond what guidance sees: cruise speed.
+        let o = Guidance::new(c).step(0.05, &nav, &goes_on);
+        assert!((o.speed - 1.5).abs() < 1e-9, "{o:?}");
+        // The mission's end 10 m ahead: no faster than stops there.
+        let o = Guidance::new(c).step(0.05, &nav, &stops);
+        assert!(
+            (o.speed - (2.0 * decel * 10.0).sqrt()).abs() < 1e-6,
+            "{o:?}"
+        );
+        nav.pos.x = 59.9;
+        let o = Guidance::new(c).step(0.05, &nav, &stops);
+        assert!((o.speed - (2.0 * decel * 0.1).sqrt()).abs() < 1e-6, "{o:?}");
     }
 
     #[test]

@@ -46,13 +46,14 @@ impl Auto {
             } => {
                 self.keeper = None;
                 let mut ahead = [to; MAX_AHEAD];
-                let after = exec.waypoints_after(ctx.frame, MAX_AHEAD - 1);
+                let (after, stop) = exec.path_ahead(ctx.frame, MAX_AHEAD - 1);
                 ahead[1..=after.len()].copy_from_slice(&after);
                 Demand::Track(Target::Path {
                     from,
                     ahead,
                     count: 1 + after.len(),
                     speed,
+                    stop,
                 })
             }
             NavDemand::Loiter { center, radius_m } => self.keep(center, radius_m, s, ctx.pos),

@@ -139,10 +139,20 @@ struct BoatView {
 const HEARD_S: f64 = 10.0;
 
 impl BoatView {
+    /// Not sailing survey work: disarmed, in HOLD, done with its mission,
+    /// or going home (RTL: a failsafe, a fence breach), which the survey
+    /// does not wait for.
     fn idle(&self) -> bool {
         !self.armed
             || self.mode == modes::HOLD
+            || self.mode == modes::RTL
             || (self.mode == modes::AUTO && self.mission_complete)
+    }
+
+    /// Free to be sent to a gap: idle, and not going home (a failsafe's
+    /// RTL is not undone by re-sailing).
+    fn free(&self) -> bool {
+        self.idle() && self.mode != modes::RTL
     }
 }
 
@@ -473,7 +483,10 @@ impl Resail {
             .fleet
             .iter()
             .filter(|id| !self.jobs.contains_key(id))
-            .filter_map(|id| Some((*id, self.boats.get(id)?.pos?)))
+            .filter_map(|id| {
+                let b = self.boats.get(id).filter(|b| b.free())?;
+                Some((*id, b.pos?))
+            })
             .collect();
         let mut sent = Vec::new();
         for (gap, lines) in reachable {

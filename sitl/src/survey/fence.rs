@@ -10,9 +10,10 @@
 //! [`RETRY_S`](super::job::RETRY_S) until its PARAM_VALUE echoes the value.
 //! A boat that refuses the fence or a value stops the survey with its
 //! reason. FENCE_ACTION is the boat's own (default 1: RTL, else HOLD).
-//! A boat refuses a mission that comes within FENCE_MARGIN of its fence,
-//! so the survey is planned at the least of [`PLAN_MARGINS_M`] from the
-//! shore and holes at which no boat's plan does ([`plan_refused`]).
+//! A boat refuses a mission that comes within FENCE_MARGIN of its fence:
+//! the survey is planned `--margin` (that FENCE_MARGIN by default) from the
+//! shore and holes, and every plan is checked before anything sails as the
+//! boat will check it ([`plan_refused`]).
 //!
 //! [`Breaches`]: what the boats' FENCE_STATUS tells the ground station: a
 //! breach is `breach_count` going up (or `breach_status` going to 1); each
@@ -41,10 +42,6 @@ pub fn fence_margin_m() -> f64 {
         .find(|d| d.name == "FENCE_MARGIN")
         .map_or(0.0, |d| f64::from(d.default))
 }
-
-/// The margins from the shore and holes the survey is planned at, in the
-/// order tried: the first at which every boat accepts its plan is taken.
-pub const PLAN_MARGINS_M: &[f64] = &[0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0];
 
 /// Where `mission` leaves the fence `fence_plan` or comes within the boats'
 /// FENCE_MARGIN of it: the check a boat makes at upload
