@@ -753,9 +753,18 @@ def test_echelon_and_duckling_sail_a_lawnmower_through_the_coordinator(sitl_run,
                for _, a in sorted(slots.items())]
         if shape == 1:
             # Each boat a fixed offset from the leader, FORM_SPACING further
-            # back than the boat to port of it.
-            assert got == [(echelon, COORD, -k * SPACING, (k - 1.5) * SPACING)
-                           for k in range(SHIPS)], got
+            # back than the boat to port of it, laid across the plan's first
+            # leg and fixed in the plane (FORM_OFS_TYPE 0): north and east.
+            nav = [w for w in items[1:] if w["command"] == mav2.MAV_CMD_NAV_WAYPOINT]
+            (lat0, lon0), (lat1, lon1) = [(w["x"] / 1e7, w["y"] / 1e7) for w in nav[:2]]
+            b = math.atan2((lon1 - lon0) * math.cos(math.radians(lat0)), lat1 - lat0)
+            ned = fleet_dialect.FLEET_OFFSET_FRAME_NED
+            assert all(a.frame == ned for a in slots.values()), slots
+            for k, (strategy, leader, x, y) in enumerate(got):
+                fwd, stbd = -k * SPACING, (k - 1.5) * SPACING
+                want = (fwd * math.cos(b) - stbd * math.sin(b), fwd * math.sin(b) + stbd * math.cos(b))
+                assert (strategy, leader) == (echelon, COORD), got
+                assert math.hypot(x - want[0], y - want[1]) < 0.05, (k, got, want)
         else:
             # In line astern: the first on the leader, each next one
             # FORM_SPACING behind the boat ahead of it.

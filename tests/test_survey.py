@@ -121,7 +121,12 @@ def test_the_default_survey_covers_the_harbour_within_its_figures(default_run):
     assert m["wall_time_s"] > 0 and m["sim_time_s"] > 10 * m["wall_time_s"], "faster than real time"
     for b in m["per_boat"]:
         assert b["distance_m"] > 1000 and b["energy_wh"] > 0, b
-        assert b["formation_rms_m"] is not None and b["cross_track_rms_m"] is not None, b
+        assert b["cross_track_rms_m"] is not None, b
+    # The planner's mix: boats 1-3 in formation, boat 4 on the perimeter
+    # beside it (no formation error of its own).
+    assert "mix:3 chosen" in p.stderr, p.stderr[-2000:]
+    in_formation = [b["formation_rms_m"] is not None for b in m["per_boat"]]
+    assert in_formation == [True, True, True, False], m["per_boat"]
     # Without a terminal: plain progress lines, no bar redrawn in place.
     assert "\r" not in p.stderr
     assert re.search(r"sitl survey: +\d+ % .* waypoints \d+/\d+ +coverage", p.stderr), p.stderr[-2000:]

@@ -885,13 +885,27 @@ pub fn batch_run(seed: u64) -> Result<BatchRun, String> {
 
 /// The batch: `runs` runs from `first_seed` on, spread over `threads`.
 pub fn batch(first_seed: u64, runs: usize, threads: usize) -> Result<Vec<BatchRun>, String> {
+    seeded_runs(first_seed, runs, threads, batch_run)
+}
+
+/// `run` of each seed from `first_seed` on, `runs` of them, spread over
+/// `threads`, in seed order; the first error ends the batch.
+pub fn seeded_runs<T: Send>(
+    first_seed: u64,
+    runs: usize,
+    threads: usize,
+    run: impl Fn(u64) -> Result<T, String> + Sync,
+) -> Result<Vec<T>, String> {
     let threads = threads.clamp(1, 64);
     let seeds: Vec<u64> = (0..runs as u64).map(|k| first_seed + k).collect();
     let chunks: Vec<&[u64]> = seeds.chunks(runs.div_ceil(threads).max(1)).collect();
-    let results: Vec<Result<Vec<BatchRun>, String>> = std::thread::scope(|s| {
+    let run = &run;
+    // Chunks are consecutive seeds, joined in order: the result is in
+    // seed order.
+    let results: Vec<Result<Vec<T>, String>> = std::thread::scope(|s| {
         let hs: Vec<_> = chunks
             .iter()
-            .map(|c| s.spawn(move || c.iter().map(|&k| batch_run(k)).collect()))
+            .map(|c| s.spawn(move || c.iter().map(|&k| run(k)).collect()))
             .collect();
         hs.into_iter()
             .map(|h| {
@@ -904,7 +918,6 @@ pub fn batch(first_seed: u64, runs: usize, threads: usize) -> Result<Vec<BatchRu
     for r in results {
         out.extend(r?);
     }
-    out.sort_by_key(|r| r.seed);
     Ok(out)
 }
 

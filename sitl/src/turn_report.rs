@@ -295,27 +295,7 @@ pub fn turn_batch(
     threads: usize,
     setup: &TurnSetup,
 ) -> Result<Vec<TurnRun>, String> {
-    let threads = threads.clamp(1, 64);
-    let seeds: Vec<u64> = (0..runs as u64).map(|k| first_seed + k).collect();
-    let chunks: Vec<&[u64]> = seeds.chunks(runs.div_ceil(threads).max(1)).collect();
-    let results: Vec<Result<Vec<TurnRun>, String>> = std::thread::scope(|s| {
-        let hs: Vec<_> = chunks
-            .iter()
-            .map(|c| s.spawn(move || c.iter().map(|&k| turn_run_with(k, setup)).collect()))
-            .collect();
-        hs.into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err("a run thread panicked".into()))
-            })
-            .collect()
-    });
-    let mut out = Vec::with_capacity(runs);
-    for r in results {
-        out.extend(r?);
-    }
-    out.sort_by_key(|r| r.seed);
-    Ok(out)
+    crate::formation_report::seeded_runs(first_seed, runs, threads, |k| turn_run_with(k, setup))
 }
 
 /// The batch's figures as text.
