@@ -666,7 +666,15 @@ impl Fleet {
     fn reached(&mut self, seq: u16) {
         self.events
             .push_back(BackendEvent::MissionItemReached { seq });
-        self.text(Severity::Info, format!("Reached waypoint #{seq}"));
+        // One per waypoint (hundreds in a survey): told to the ground
+        // station, logged at debug only, so that a log shows the progress
+        // and the outcome (RUST_LOG=debug for every waypoint).
+        let text = format!("Reached waypoint #{seq}");
+        tracing::debug!("coordinator: {text}");
+        self.events.push_back(BackendEvent::StatusText {
+            severity: Severity::Info,
+            text,
+        });
     }
 
     /// Fleet time advanced to `now`: the leader and the 1 Hz round.
