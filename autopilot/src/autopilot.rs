@@ -123,6 +123,8 @@ pub struct Autopilot {
     last_imu: Option<f64>,
     /// Texts the modes asked for on the last step.
     mode_texts: Vec<(Severity, String)>,
+    /// The fence's walls near the boat on the last step (reused).
+    walls: Vec<failsafe::fence::Wall>,
 }
 
 impl Autopilot {
@@ -185,6 +187,7 @@ impl Autopilot {
             gps: None,
             last_imu: None,
             mode_texts: Vec::new(),
+            walls: Vec::new(),
             params,
         }
     }
@@ -317,15 +320,22 @@ impl Autopilot {
                 // FOLLOW's demand went through the formation's barrier
                 // already; every other mode keeps clear of the boats heard.
                 let (heading, speed) = match self.frame {
-                    Some(frame) if self.mode.mode() != Mode::Follow => self.formation.keep_clear(
-                        now,
-                        self.system_id(),
-                        &frame,
-                        state.pos,
-                        state.psi,
-                        g.heading,
-                        g.speed,
-                    ),
+                    Some(frame) if self.mode.mode() != Mode::Follow => {
+                        let range = self.formation.wall_range_m();
+                        match self.failsafe.checked_fence() {
+                            Some(f) => f.walls_near(state.pos, range, &mut self.walls),
+                            None => self.walls.clear(),
+                        }
+                        self.formation.keep_clear(
+                            now,
+                            self.system_id(),
+                            &frame,
+                            state.pos,
+                            state.psi,
+                            (g.heading, g.speed),
+                            &self.walls,
+                        )
+                    }
                     _ => (g.heading, g.speed),
                 };
                 let a = self.control.step(dt, &state, heading, speed);

@@ -326,6 +326,74 @@ pub fn plan_zones(plan: &MissionPlan, frame: &LocalFrame) -> (Vec<Zone>, Option<
     (zones, ret)
 }
 
+/// A point of the fence's boundary near the boat: what keeping clear of
+/// another boat must not push it through ([`Fence::walls_near`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wall {
+    /// Unit vector from the wall towards the water the boat may sail
+    /// (north, east).
+    pub inward: Vector2<f64>,
+    /// Distance from the boat to the wall, m (negative: breached by that
+    /// much).
+    pub clearance_m: f64,
+}
+
+/// The point of the segment `a`-`b` nearest to `p`.
+fn nearest_on_segment(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> Vector2<f64> {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    a + ab * t
+}
+
+impl Zone {
+    /// The boundary's points nearest to `p` within `range_m`: one per
+    /// polygon edge, one for a circle.
+    fn walls_near(&self, p: Vector2<f64>, range_m: f64, out: &mut Vec<Wall>) {
+        let breached = self.breached(p);
+        let mut push = |q: Vector2<f64>| {
+            let rel = p - q;
+            let d = rel.norm();
+            if d > range_m || d < 1e-9 {
+                return;
+            }
+            let toward_p = rel / d;
+            out.push(if breached {
+                Wall {
+                    inward: -toward_p,
+                    clearance_m: -d,
+                }
+            } else {
+                Wall {
+                    inward: toward_p,
+                    clearance_m: d,
+                }
+            });
+        };
+        match self {
+            Zone::Polygon { vertices, .. } => {
+                let n = vertices.len();
+                for i in 0..n {
+                    push(nearest_on_segment(p, vertices[i], vertices[(i + 1) % n]));
+                }
+            }
+            Zone::Circle {
+                center, radius_m, ..
+            } => {
+                let rel = p - center;
+                let r = rel.norm();
+                if r > 1e-9 {
+                    push(center + rel * (radius_m / r));
+                }
+            }
+        }
+    }
+}
+
 /// The fence as it stands: the enabled zones in the local frame.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Fence {
@@ -393,6 +461,15 @@ impl Fence {
             .iter()
             .map(|z| z.breach_distance(p))
             .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The walls of every zone within `range_m` of `p` (see [`Wall`]),
+    /// into `out` (cleared first).
+    pub fn walls_near(&self, p: Vector2<f64>, range_m: f64, out: &mut Vec<Wall>) {
+        out.clear();
+        for z in self.zones() {
+            z.walls_near(p, range_m, out);
+        }
     }
 
     fn zones(&self) -> impl Iterator<Item = &Zone> {

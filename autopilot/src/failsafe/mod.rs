@@ -300,6 +300,15 @@ impl Failsafes {
         self.fence_cache = None;
     }
 
+    /// The fence the last [`Self::check_fence`] checked (FENCE_ENABLE 1
+    /// and a frame), in the navigator's frame.
+    pub fn checked_fence(&self) -> Option<&Fence> {
+        if !self.settings.fence.enabled {
+            return None;
+        }
+        self.fence_cache.as_ref().map(|(_, _, f)| f)
+    }
+
     pub fn fence_plan(&self) -> &MissionPlan {
         &self.fence_plan
     }

@@ -35,6 +35,7 @@ use super::field::{self, Circle, FieldGains, FieldInput, FieldOutput, Member, Re
 use super::geometry::{LeaderMotion, Offset};
 use super::messages::Strategy;
 use super::trail::Trail;
+use crate::failsafe::fence::Wall;
 
 /// The barrier acts from this far outside `r_min` (plus a repulsor's
 /// extra radius), m: each boat's estimate of its position is off by up to
@@ -42,6 +43,14 @@ use super::trail::Trail;
 /// the EKF), the two errors add, and a boat stopping coasts on a little.
 /// At 2 m, two of 200 seeded batch runs came within 2.7 and 2.95 m.
 pub const BARRIER_MARGIN_M: f64 = 3.0;
+
+/// A boat on its own keeps clear of the others without closing on a wall
+/// of its fence faster than it can brake before this distance from it
+/// (nor faster than its own plan does), m. The barrier acts on the demand
+/// and the boat lags it (its heading by 20-40 degrees in a sharp avoiding
+/// turn): at 1 m, 3 of 15 seeded surveys of basins with 8 boats breached
+/// the fence while keeping clear, at 2 m none of them did.
+pub const WALL_MARGIN_M: f64 = 2.0;
 
 /// The settings of the law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -219,7 +228,7 @@ fn barrier(
     p: Vector2<f64>,
     heading: f64,
     v: Vector2<f64>,
-    repulsors: &[Repulsor],
+    (repulsors, walls): (&[Repulsor], &Walls<'_>),
     s: &mut Scratch,
 ) -> (Vector2<f64>, f64) {
     let g = &cfg.gains;
@@ -259,9 +268,37 @@ fn barrier(
             s.constraints.push((n, b));
         }
     }
+    // A wall stands still: closing -v . n <= allowed, or as fast as the
+    // boat's own plan closes on it (which its fence has passed), so that
+    // keeping clear never pushes a boat onto a quay, nor holds one that
+    // its plan takes along it.
+    for w in walls.near {
+        let room = w.clearance_m - WALL_MARGIN_M;
+        let allowed = (2.0 * cfg.brake_m_s2 * room.max(0.0)).sqrt();
+        let b = (-allowed).min(walls.planned.dot(&w.inward));
+        if b > -cfg.speed_max - 1e-9 {
+            s.constraints.push((w.inward, b));
+        }
+    }
     // Never faster than the boat may sail, whatever the barrier asks.
     let v = limit(nearest_feasible(v, &s.constraints), cfg.speed_max).0;
     (v, cap_along(heading, &s.constraints))
+}
+
+/// The walls of the fence near a boat, and the velocity its own plan asks
+/// for (guidance's, before any keeping clear).
+#[derive(Debug, Clone, Copy)]
+pub struct Walls<'a> {
+    pub near: &'a [Wall],
+    pub planned: Vector2<f64>,
+}
+
+impl Walls<'_> {
+    /// No wall: a formation's slots lie in the water already.
+    pub const NONE: Walls<'static> = Walls {
+        near: &[],
+        planned: Vector2::new(0.0, 0.0),
+    };
 }
 
 /// The barrier alone, for a boat sailing on its own (not in a formation):
@@ -272,10 +309,10 @@ pub fn keep_clear(
     p: Vector2<f64>,
     heading: f64,
     v: Vector2<f64>,
-    repulsors: &[Repulsor],
+    obstacles: (&[Repulsor], &Walls<'_>),
     scratch: &mut Scratch,
 ) -> (Vector2<f64>, f64) {
-    barrier(cfg, p, heading, v, repulsors, scratch)
+    barrier(cfg, p, heading, v, obstacles, scratch)
 }
 
 /// The desired velocity now; `scratch` holds the field's and the
@@ -321,7 +358,7 @@ pub fn follow(cfg: &LawConfig, input: &LawInput<'_>, scratch: &mut Scratch) -> L
         input.p,
         input.heading,
         velocity,
-        input.repulsors,
+        (input.repulsors, &Walls::NONE),
         scratch,
     );
     let turn_rate = match input.strategy {
@@ -474,7 +511,7 @@ mod tests {
             p,
             0.0,
             Vector2::new(1.0, 0.1),
-            &pair,
+            (&pair, &Walls::NONE),
             &mut Scratch::default(),
         );
         assert!(v.norm() < 1e-6, "{v}");
@@ -482,7 +519,14 @@ mod tests {
         cfg.gains.cluster = true;
         let p = Vector2::new(-(1.5 + g.r_min + BARRIER_MARGIN_M), 0.0);
         let mut s = Scratch::default();
-        let (v, cap) = barrier(&cfg, p, 0.0, Vector2::new(1.0, 0.3), &pair, &mut s);
+        let (v, cap) = barrier(
+            &cfg,
+            p,
+            0.0,
+            Vector2::new(1.0, 0.3),
+            (&pair, &Walls::NONE),
+            &mut s,
+        );
         // Pointing at the circle: no speed ahead until it has turned.
         assert_eq!(cap, 0.0);
         assert_eq!(s.barrier.len(), 3);
@@ -494,7 +538,7 @@ mod tests {
             Vector2::new(-40.0, 0.0),
             0.0,
             Vector2::new(1.5, 0.0),
-            &pair,
+            (&pair, &Walls::NONE),
             &mut s,
         );
         assert!(cap.is_infinite());
@@ -519,7 +563,14 @@ mod tests {
         let pair = [c(0.0, 0.0), c(0.0, 5.0)];
         let p = Vector2::new(-4.0, -1.0);
         let mut s = Scratch::default();
-        let (v, _) = barrier(&cfg, p, 0.0, Vector2::new(1.0, 0.25), &pair, &mut s);
+        let (v, _) = barrier(
+            &cfg,
+            p,
+            0.0,
+            Vector2::new(1.0, 0.25),
+            (&pair, &Walls::NONE),
+            &mut s,
+        );
         let towards_first = (Vector2::zeros() - p).normalize();
         assert!(
             v.dot(&towards_first) <= 1e-6,
@@ -614,5 +665,85 @@ mod tests {
             o.slot
         );
         assert!((o.velocity - Vector2::new(1.0, 0.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn keeping_clear_never_closes_on_a_wall_faster_than_the_boat_can_stop() {
+        // Sailing north 2.5 m west of a quay, giving way to a boat ahead by
+        // a turn to starboard (COLREG rule 14): at the quay.
+        let rep = [Repulsor {
+            pos: Vector2::new(15.0, 0.0),
+            vel: Vector2::zeros(),
+            extra_radius: 0.0,
+            kind: RepulsorKind::Agent,
+        }];
+        let planned = Vector2::new(1.5, 0.0);
+        let turn = 20f64.to_radians();
+        let wanted = 1.5 * Vector2::new(turn.cos(), turn.sin());
+        let p = Vector2::zeros();
+        let (free, _) = keep_clear(
+            &cfg(),
+            p,
+            0.0,
+            wanted,
+            (&rep, &Walls::NONE),
+            &mut Scratch::default(),
+        );
+        assert!((free - wanted).norm() < 1e-9, "no wall: as wanted, {free}");
+        let quay = [Wall {
+            inward: Vector2::new(0.0, -1.0),
+            clearance_m: 2.5,
+        }];
+        let walls = Walls {
+            near: &quay,
+            planned,
+        };
+        let (kept, _) = keep_clear(
+            &cfg(),
+            p,
+            0.0,
+            wanted,
+            (&rep, &walls),
+            &mut Scratch::default(),
+        );
+        let allowed = (2.0 * cfg().brake_m_s2 * (2.5 - WALL_MARGIN_M)).sqrt();
+        assert!(
+            kept.y <= allowed + 1e-9,
+            "{kept} closes on the quay faster than {allowed}"
+        );
+        // Within the margin it does not close on it at all...
+        let close = [Wall {
+            clearance_m: 1.0,
+            ..quay[0]
+        }];
+        let walls = Walls {
+            near: &close,
+            planned,
+        };
+        let (kept, _) = keep_clear(
+            &cfg(),
+            p,
+            0.0,
+            wanted,
+            (&rep, &walls),
+            &mut Scratch::default(),
+        );
+        assert!(kept.y <= 1e-9 && kept.x > 1.0, "along the quay: {kept}");
+        // ...unless its own plan does (a pass along the quay, a corner): it
+        // is never held back from its plan by the wall.
+        let along = Vector2::new(1.0, 0.4);
+        let walls = Walls {
+            near: &close,
+            planned: along,
+        };
+        let (kept, _) = keep_clear(
+            &cfg(),
+            p,
+            0.0,
+            along,
+            (&[], &walls),
+            &mut Scratch::default(),
+        );
+        assert!((kept - along).norm() < 1e-9, "{kept}");
     }
 }

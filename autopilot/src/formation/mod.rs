@@ -33,6 +33,7 @@ use std::collections::BTreeMap;
 use mission::geo::LocalFrame;
 use nalgebra::Vector2;
 
+use crate::failsafe::fence::Wall;
 use crate::params::{ParamDef, ParamStore};
 
 pub use field::FieldGains;
@@ -60,6 +61,9 @@ pub const BLOCKED_S: f64 = 20.0;
 const YIELD_SPEED_M_S: f64 = 0.5;
 /// ...until this far from it, m.
 pub const YIELD_CLEAR_M: f64 = 15.0;
+/// A boat on its own counts on this share of the formation's braking
+/// (it may be in a turn as it meets another, and slows earlier).
+const KEEP_CLEAR_BRAKE_SHARE: f64 = 0.5;
 use trail::Trail;
 
 /// Parameters of the formation layer (the seed's field and the rules for
@@ -378,7 +382,11 @@ impl Formation {
     /// third of the speed asked for [`BLOCKED_S`] gives way to the nearest
     /// boat with a lower system id (`me` is its own), moving away from it
     /// until [`YIELD_CLEAR_M`] apart, and then sails on. The lower id
-    /// stands on, still inside the barrier. Returns (course, speed).
+    /// stands on, still inside the barrier.
+    ///
+    /// None of this may push the boat through a wall of its fence: `walls`
+    /// (those near `p`) are in the barrier too, so that a boat keeps clear
+    /// along the quay rather than onto it. Returns (course, speed).
     #[allow(clippy::too_many_arguments)]
     pub fn keep_clear(
         &mut self,
@@ -387,8 +395,8 @@ impl Formation {
         frame: &LocalFrame,
         p: Vector2<f64>,
         heading: f64,
-        course: f64,
-        speed: f64,
+        (course, speed): (f64, f64),
+        walls: &[Wall],
     ) -> (f64, f64) {
         let cfg = self.config;
         self.repulsors.clear();
@@ -442,7 +450,7 @@ impl Formation {
         let law_cfg = LawConfig {
             pos_p: 0.0,
             speed_max: cfg.speed_max,
-            brake_m_s2: 0.5 * cfg.brake_m_s2,
+            brake_m_s2: KEEP_CLEAR_BRAKE_SHARE * cfg.brake_m_s2,
             gains: cfg.gains,
         };
         let (kept, cap) = law::keep_clear(
@@ -450,7 +458,13 @@ impl Formation {
             p,
             heading,
             wanted,
-            &self.repulsors,
+            (
+                &self.repulsors,
+                &law::Walls {
+                    near: walls,
+                    planned: speed * dir,
+                },
+            ),
             &mut self.scratch,
         );
         let s = kept.norm().min(cap);
@@ -474,6 +488,15 @@ impl Formation {
             return (wanted.y.atan2(wanted.x), 0.0);
         }
         (kept.y.atan2(kept.x), s)
+    }
+
+    /// How far from a wall [`Formation::keep_clear`] may have to heed it, m:
+    /// beyond, the boat can brake from its top speed before
+    /// [`law::WALL_MARGIN_M`].
+    pub fn wall_range_m(&self) -> f64 {
+        let c = self.config;
+        law::WALL_MARGIN_M
+            + c.speed_max * c.speed_max / (2.0 * KEEP_CLEAR_BRAKE_SHARE * c.brake_m_s2)
     }
 
     /// The boat this one gives way to now, if any ([`Formation::keep_clear`]).
@@ -705,12 +728,15 @@ mod tests {
         let p = Vector2::zeros();
         // Nobody near: the demand is left alone.
         f.heard(0.0, &moving(&frame, 2, 60.0, 0.0, [-1.5, 0.0]));
-        assert_eq!(f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
+        assert_eq!(
+            f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 1.5), &[]),
+            (0.0, 1.5)
+        );
         // Head-on on its line, 15 m ahead and closing at 3 m/s, far more
         // than it could brake from: it turns away, to starboard
         // (clockwise), never to port.
         f.heard(0.0, &moving(&frame, 2, 15.0, 0.0, [-1.5, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 1.5), &[]);
         assert!(
             course > 0.2 && course < std::f64::consts::PI,
             "course {course}"
@@ -718,12 +744,12 @@ mod tests {
         assert!(speed <= 1.5 + 1e-9, "speed {speed}");
         // Further off, closing slowly: only the starboard alteration.
         f.heard(0.0, &moving(&frame, 2, 19.0, 0.0, [-0.05, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 0.3);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 0.3), &[]);
         assert!((course - GIVE_WAY_TURN_RAD).abs() < 1e-9, "course {course}");
         assert!((speed - 0.3).abs() < 1e-9, "speed {speed}");
         // One abeam and moving the same way is no reason to turn.
         f.heard(0.0, &moving(&frame, 2, 0.0, 8.0, [1.5, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 1.5), &[]);
         assert!(
             course.abs() < 1e-9 && (speed - 1.5).abs() < 1e-9,
             "{course} {speed}"
@@ -737,7 +763,7 @@ mod tests {
         let p = Vector2::zeros();
         // 5 m dead ahead, stopped: inside the radius plus the margin.
         f.heard(0.0, &moving(&frame, 2, 5.0, 0.0, [0.0, 0.0]));
-        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5);
+        let (course, speed) = f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 1.5), &[]);
         let closing = speed * course.cos();
         assert!(
             closing <= 1e-6,
@@ -749,7 +775,10 @@ mod tests {
             0.0,
             &report(&frame, 100, ReportKind::VirtualLeader, 5.0, 0.0),
         );
-        assert_eq!(f.keep_clear(0.0, 2, &frame, p, 0.0, 0.0, 1.5), (0.0, 1.5));
+        assert_eq!(
+            f.keep_clear(0.0, 2, &frame, p, 0.0, (0.0, 1.5), &[]),
+            (0.0, 1.5)
+        );
     }
 
     #[test]

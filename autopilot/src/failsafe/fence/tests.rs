@@ -395,3 +395,65 @@ fn an_armed_breach_is_told_and_takes_fence_action_and_far_out_holds() {
     assert!(o.actions.is_empty() && o.texts.is_empty() && o.fence_status_now);
     assert_eq!(fs.fence_watch().count(), 1);
 }
+
+#[test]
+fn walls_near_are_the_boundary_points_in_range_facing_the_water() {
+    let basin = Zone::Polygon {
+        inclusion: true,
+        seq: 0,
+        vertices: vec![v(0.0, 0.0), v(0.0, 100.0), v(50.0, 100.0), v(50.0, 0.0)],
+    };
+    let pier = Zone::Polygon {
+        inclusion: false,
+        seq: 4,
+        vertices: vec![v(20.0, 40.0), v(20.0, 44.0), v(30.0, 44.0), v(30.0, 40.0)],
+    };
+    let fence = Fence {
+        present: TYPE_POLYGON,
+        plan: vec![basin, pier],
+        ..Fence::default()
+    };
+    let mut out = Vec::new();
+    // 3 m off the south shore, 10 m from the west one: one wall in 5 m.
+    fence.walls_near(v(3.0, 10.0), 5.0, &mut out);
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert!((out[0].clearance_m - 3.0).abs() < 1e-9);
+    assert!(
+        (out[0].inward - v(1.0, 0.0)).norm() < 1e-9,
+        "into the basin"
+    );
+    // Beside the pier (an exclusion): the wall faces away from it.
+    fence.walls_near(v(25.0, 38.0), 5.0, &mut out);
+    assert_eq!(out.len(), 1, "{out:?}");
+    assert!((out[0].clearance_m - 2.0).abs() < 1e-9);
+    assert!(
+        (out[0].inward - v(0.0, -1.0)).norm() < 1e-9,
+        "away from the pier"
+    );
+    // In a corner: both walls.
+    fence.walls_near(v(2.0, 1.0), 5.0, &mut out);
+    assert_eq!(out.len(), 2);
+    // Outside the basin (breached): the wall points back in, the clearance
+    // is negative.
+    fence.walls_near(v(-1.5, 10.0), 5.0, &mut out);
+    assert_eq!(out.len(), 1);
+    assert!((out[0].clearance_m + 1.5).abs() < 1e-9);
+    assert!((out[0].inward - v(1.0, 0.0)).norm() < 1e-9);
+    // A circle: its nearest point.
+    let ring = Fence {
+        present: TYPE_CIRCLE,
+        circle: Some(Zone::Circle {
+            inclusion: true,
+            seq: None,
+            center: v(0.0, 0.0),
+            radius_m: 10.0,
+        }),
+        ..Fence::default()
+    };
+    ring.walls_near(v(0.0, 7.0), 5.0, &mut out);
+    assert_eq!(out.len(), 1);
+    assert!((out[0].clearance_m - 3.0).abs() < 1e-9);
+    assert!((out[0].inward - v(0.0, -1.0)).norm() < 1e-9);
+    ring.walls_near(v(0.0, 1.0), 5.0, &mut out);
+    assert!(out.is_empty(), "cleared, nothing in range");
+}
