@@ -2,7 +2,7 @@
 //! curves and corners it is asked to sail? One simulated boat, in closed
 //! loop (simulator -> sensors -> AHRS + EKF -> AUTO, guidance, control ->
 //! propellers) on injected time, with seeded sensor noise and a current,
-//! sails three plans at the survey's cruise speed (1.5 m/s):
+//! sails five plans at the survey's cruise speed (1.5 m/s):
 //!
 //! The boat starts (at rest) at the first waypoint, heading along the
 //! first leg.
@@ -12,7 +12,10 @@
 //!   waypoints at 0.2 m chord tolerance, as `mission::survey` writes it;
 //! - a rectangle with four 90-degree corners;
 //! - a 30-degree corner (the legs 30 degrees apart: the boat turns through
-//!   150 degrees), as a perimeter pass has at an acute corner of its basin.
+//!   150 degrees), as a perimeter pass has at an acute corner of its basin;
+//! - a right-angle corner sailed round a loop of the turn radius (past the
+//!   corner, 270 degrees the other way, back through it), as a perimeter
+//!   pass sails a sharp corner where the loop fits.
 //!
 //! Measured on the TRUE position, from 20 m along the first leg on (the
 //! boat starts from rest): the largest outward excursion from the
@@ -47,21 +50,23 @@ const STRAIGHT_SKIP_START_M: f64 = 10.0;
 /// ... and end this far before its end, m.
 const STRAIGHT_SKIP_END_M: f64 = 5.0;
 
-/// The three plans.
+/// The plans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scenario {
     Straight,
     UTurn,
     Rectangle,
     Corner30,
+    CornerLoop,
 }
 
 impl Scenario {
-    pub const ALL: [Scenario; 4] = [
+    pub const ALL: [Scenario; 5] = [
         Scenario::Straight,
         Scenario::UTurn,
         Scenario::Rectangle,
         Scenario::Corner30,
+        Scenario::CornerLoop,
     ];
 
     pub fn name(self) -> &'static str {
@@ -70,6 +75,7 @@ impl Scenario {
             Scenario::UTurn => "U-turn, radius 5 m chopped at 0.2 m",
             Scenario::Rectangle => "rectangle 40 x 20 m, 90-degree corners",
             Scenario::Corner30 => "30-degree corner (150-degree turn)",
+            Scenario::CornerLoop => "right-angle corner sailed round a loop of radius 5 m",
         }
     }
 
@@ -106,6 +112,25 @@ impl Scenario {
                     v(40.0, 0.0),
                     v(40.0 + 40.0 * back.cos(), 40.0 * back.sin()),
                 ]
+            }
+            Scenario::CornerLoop => {
+                // North to the corner (40, 0), then east; past it by r, round
+                // 270 degrees to port, back through the corner.
+                let r = TURN_RADIUS_M;
+                let mut pts = vec![v(0.0, 0.0), v(40.0 + r, 0.0)];
+                let sweep = 1.5 * std::f64::consts::PI;
+                let step = 2.0 * (1.0 - CHORD_TOL_M / r).acos();
+                let n = (sweep / step).ceil() as usize;
+                // Centre (40 + r, -r), to port of the first leg: the loop
+                // starts east of it heading north and ends west of the
+                // corner heading east (as `mission::survey`'s corner loop).
+                let c = v(40.0 + r, -r);
+                for i in 1..=n {
+                    let phi = std::f64::consts::FRAC_PI_2 - sweep * i as f64 / n as f64;
+                    pts.push(c + v(r * phi.cos(), r * phi.sin()));
+                }
+                pts.push(v(40.0, 40.0));
+                pts
             }
         }
     }

@@ -491,11 +491,23 @@ impl Guidance {
         let cur = self.behind.len();
         let (lo, hi) = path::reversal_bounds(&pts, cur);
         let smooth = path::SmoothPath::new(&pts[lo..=hi], &c.path);
-        // The nearest point on the line being sailed, the ones behind it,
-        // or the next one: never further along.
-        let last_seg = cur - lo + 1;
+        // The nearest point on the line being sailed (with the fillets it
+        // is entered by and left by); the next line only once the boat is
+        // past the end of this one's fillet: never further along, nor back
+        // on a line sailed already. A short line before a sharp turn back
+        // would otherwise hand the boat to the next line before it reached
+        // its waypoint, and a line beside the last one (a re-sail's second
+        // line, a swath over) back to the last one: it would never reach
+        // its waypoint either way.
+        let seg = cur - lo;
         let rel = to - nav.pos;
-        let Some(near) = smooth.nearest(nav.pos, last_seg) else {
+        let near = match smooth.nearest_from(nav.pos, seg, seg) {
+            Some(n) if smooth.segment_end(seg).is_some_and(|end| n.s >= end - 1e-6) => {
+                smooth.nearest_from(nav.pos, seg, seg + 1)
+            }
+            n => n,
+        };
+        let Some(near) = near else {
             return self.line_step(dt, nav, from, to, speed);
         };
         let delta = los::lookahead_m(
@@ -518,9 +530,13 @@ impl Guidance {
         let heading = heading + u_path * kappa * c.heading_lag_s;
         let decel = path::DECEL_SHARE * c.path.accel_max;
         let mut speed = speed.min(smooth.speed_limit(near.s, decel));
-        // Where it stops (the path not cut short at a reversal), it slows
-        // to arrive at rest instead of coasting on past the point.
-        if stop && hi + 1 == pts.len() {
+        // Where it stops (the path's end, when the boat stops there), it
+        // slows to arrive at rest instead of coasting on past the point;
+        // so it does where the path turns back on itself (a reversal, where
+        // it cut the path), as a skid-steered rover pivots: it turns round
+        // there from rest, not from a coast metres beyond.
+        let reversal_ahead = hi + 1 < pts.len();
+        if (stop && hi + 1 == pts.len()) || reversal_ahead {
             let left = (smooth.length() - near.s).max(0.0);
             speed = speed.min((2.0 * decel * left).sqrt());
         }
@@ -729,6 +745,54 @@ mod tests {
         nav.pos.x = 59.9;
         let o = Guidance::new(c).step(0.05, &nav, &stops);
         assert!((o.speed - (2.0 * decel * 0.1).sqrt()).abs() < 1e-6, "{o:?}");
+    }
+
+    #[test]
+    fn a_path_that_turns_back_on_itself_is_sailed_to_rest_at_the_turn() {
+        let p = ParamStore::new([PARAMS, crate::control::PARAMS]);
+        let c = GuidanceConfig::from_params(&p);
+        let decel = path::DECEL_SHARE * c.path.accel_max;
+        // North 60 m, then straight back south: a reversal at (60, 0).
+        let back = [Vector2::new(60.0, 0.0), Vector2::new(0.0, 0.5)];
+        let mut nav = at(50.0, 0.0, 0.0);
+        nav.u = 1.5;
+        let o = Guidance::new(c).step(0.05, &nav, &path_target(Vector2::zeros(), &back, 1.5));
+        let to_rest = (2.0 * decel * 10.0).sqrt();
+        assert!(
+            o.speed <= to_rest + 1e-6 && o.speed > 0.8 * to_rest,
+            "{o:?}"
+        );
+        // A gentle turn there instead: no stop.
+        let turn = [Vector2::new(60.0, 0.0), Vector2::new(100.0, 20.0)];
+        let o = Guidance::new(c).step(0.05, &nav, &path_target(Vector2::zeros(), &turn, 1.5));
+        assert!(o.speed > to_rest + 0.2, "{o:?}");
+    }
+
+    #[test]
+    fn a_short_line_before_a_sharp_turn_back_is_sailed_to_its_end() {
+        // A re-sail plan from where the boat lies: 4 m north-west to the
+        // line's start, then back south-east past the boat. The boat,
+        // heading south-west, is nearer the next line than this one; it
+        // must still sail this one first (else it never reaches its
+        // waypoint, and stops where the next line's extension ends).
+        let c = GuidanceConfig::from_params(&ParamStore::new([PARAMS, crate::control::PARAMS]));
+        let from = Vector2::new(0.0, 0.0);
+        let nw = Vector2::new(3.0, -2.6);
+        let se = nw + 40.0 * Vector2::new(-0.8, 0.6);
+        let mut target = path_target(from, &[nw, se], 1.5);
+        if let Target::Path { stop, .. } = &mut target {
+            *stop = true;
+        }
+        let mut g = Guidance::new(c);
+        let nav = at(-0.3, -0.2, -2.4);
+        let o = g.step(0.05, &nav, &target);
+        let to_wp = (nw - nav.pos).y.atan2((nw - nav.pos).x);
+        assert!(
+            angle::diff(o.heading, to_wp).abs() < 45f64.to_radians(),
+            "heading {:.0} deg, the waypoint at {:.0} deg",
+            o.heading.to_degrees(),
+            to_wp.to_degrees()
+        );
     }
 
     #[test]

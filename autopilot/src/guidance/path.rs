@@ -250,11 +250,22 @@ impl SmoothPath {
     /// `last_seg`. The first piece extends backwards and the last one
     /// forwards, as lines along their ends' tangents.
     pub fn nearest(&self, pos: Vector2<f64>, last_seg: usize) -> Option<Nearest> {
+        self.nearest_from(pos, 0, last_seg)
+    }
+
+    /// [`Self::nearest`] on the segments `first_seg..=last_seg` and the
+    /// fillet the path enters `first_seg` by (the end of the segment
+    /// before it): a line already sailed is not one the boat is on.
+    pub fn nearest_from(&self, pos: Vector2<f64>, first_seg: usize, last_seg: usize) -> Option<Nearest> {
         let count = self.pieces.len();
         let mut best: Option<(f64, Nearest)> = None;
         for (i, pc) in self.pieces.iter().enumerate() {
             if pc.seg > last_seg && best.is_some() {
                 break;
+            }
+            let entering = pc.seg + 1 == first_seg && matches!(pc.shape, Shape::Arc { .. });
+            if pc.seg < first_seg && !entering {
+                continue;
             }
             let (first, last) = (i == 0, i + 1 == count);
             let (l, e) = match pc.shape {
@@ -303,6 +314,17 @@ impl SmoothPath {
             }
         }
         best.map(|(_, n)| n)
+    }
+
+    /// Arc length where the pieces of polyline segment `seg` end (its
+    /// straight part and the fillet at its end vertex), m; `None` when it
+    /// has none.
+    pub fn segment_end(&self, seg: usize) -> Option<f64> {
+        self.pieces
+            .iter()
+            .rev()
+            .find(|p| p.seg == seg)
+            .map(|p| p.s0 + p.len)
     }
 
     fn piece_at(&self, s: f64) -> Option<&Piece> {
