@@ -210,3 +210,74 @@ def test_the_coordinator_re_sails_what_a_failed_echosounder_missed(sitl_run, tmp
           f"the tlogs' report {m['coverage_percent']:.2f} %")
     assert m["coverage_percent"] >= 99.9, m["coverage_percent"]
     assert math.isfinite(live)
+
+
+def own_line(east):
+    """A boat's own plan: home, then one line north through the basin at
+    `east` m, from 4 m inside its south edge to 4 m inside its north edge."""
+    (s0, _), (n1, _) = CORNERS[0], CORNERS[2]
+    wps = [(s0 + 4, east), (n1 - 4, east)]
+    return [item(0, *HOME, frame=mav2.MAV_FRAME_GLOBAL)] + [
+        item(k + 1, *offset(*HOME, n, e)) for k, (n, e) in enumerate(wps)]
+
+
+def test_with_no_plan_of_its_own_the_coordinator_re_sails_what_the_boats_left(sitl_run, tmp_path):
+    """A split, as a station sails one: each boat gets a plan of its own
+    (one line each: the west half of the basin), the coordinator only the
+    basin as its fence. Once both are done, the station arms the
+    coordinator and puts it in AUTO: with no plan of its own it says so and
+    sends the boats (none of them in a formation) to the east half."""
+    started = time.monotonic()
+    area, fence = area_files(tmp_path)
+    w0 = CORNERS[0][1]
+    lines = {1: own_line(w0 + SWATH / 2), 2: own_line(w0 + 1.5 * SWATH)}
+    s = sitl_run(ships=SHIPS, speedup=str(SPEEDUP))
+    coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)])
+    st = Station(coord.connect())
+    ok = mav2.MAV_RESULT_ACCEPTED
+    try:
+        gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
+        healthy = set()
+        st.wait(lambda m: m is not None and m.get_type() == "SYS_STATUS"
+                and m.onboard_control_sensors_health & gps
+                and (healthy.add(m.get_srcSystem()) or True)
+                and healthy >= {1, 2, COORD}, "healthy GPS on both boats and the coordinator", 60)
+        ack, _ = upload(st.c, fence, mission_type=FENCE, boat=COORD)
+        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+        for b, plan in lines.items():
+            ack, _ = upload(st.c, plan, boat=b)
+            assert ack.type == mav2.MAV_MISSION_ACCEPTED, (b, ack)
+            assert st.command(b, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ok
+            assert st.command(b, mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == ok
+        st.wait(lambda m: all(st.said(b, "Mission complete") for b in lines),
+                "both boats done with their own lines", 120)
+        assert not st.said(COORD, "gap"), "nothing re-sailed before the coordinator is asked"
+        assert st.command(COORD, mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ok
+        assert st.command(COORD, mav2.MAV_CMD_DO_SET_MODE, 1, AUTO).result == ok
+        st.wait(lambda m: st.said(COORD, "AUTO: no plan of its own"), "the coordinator's word", 10)
+        st.wait(lambda m: st.said(COORD, "survey complete"), "the survey complete", 150)
+        said = [t for src, t in st.texts if src == COORD]
+        print("coordinator:", *said, sep="\n  ")
+        gaps = [t for t in said if " gaps, boat " in t and " to gap at " in t]
+        assert gaps, said
+        sent = {int(t.split(" gaps, boat ")[1].split()[0]) for t in gaps}
+        for b in sent:
+            # The re-sail plan after the boat's own one.
+            assert len(st.said(b, "ission received")) >= 2, (b, [t for x, t in st.texts if x == b])
+        done = [t for t in said if "survey complete" in t][-1]
+        live = float(done.split("Coverage ")[1].split(" %")[0])
+        assert live >= 99.9, done
+    finally:
+        st.c.close()
+        coord.stop()
+        s.stop()
+    out = tmp_path / "report"
+    logs = [s.tlog(b) for b in range(1, SHIPS + 1)]
+    p = subprocess.run([str(mission_bin()), "report", "--area", str(area), "--swath", str(SWATH),
+                        *map(str, logs), "--out", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    print(f"re-sailed by boats {sorted(sent)} ({time.monotonic() - started:.0f} s wall); live "
+          f"coverage {live:.2f} %, the tlogs' report {m['coverage_percent']:.2f} %")
+    assert m["coverage_percent"] >= 99.9, m["coverage_percent"]

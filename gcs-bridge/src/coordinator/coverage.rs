@@ -16,6 +16,7 @@ use std::collections::VecDeque;
 use autopilot::failsafe::fence::{plan_zones, Zone};
 use mission::geo::{Geo, LocalFrame, Ned};
 use mission::item::MissionPlan;
+use mission::survey::area::{Area, Polygon};
 use nalgebra::Vector2;
 
 /// The most cells a grid may have (an area far too large for its swath).
@@ -27,6 +28,10 @@ pub struct FenceArea {
     frame: LocalFrame,
     inclusions: Vec<Zone>,
     exclusions: Vec<Zone>,
+    /// The polygons as the survey planner's area (local east/north), for
+    /// transits that keep to the water; `None` when a zone is a circle or
+    /// the polygons do not make a valid area.
+    water: Option<Area>,
 }
 
 impl FenceArea {
@@ -62,11 +67,19 @@ impl FenceArea {
         let (zones, _) = plan_zones(plan, &frame);
         let (inclusions, exclusions): (Vec<Zone>, Vec<Zone>) =
             zones.into_iter().partition(|z| z.inclusion());
+        let water = water_of(&inclusions, &exclusions);
         (!inclusions.is_empty()).then_some(Self {
             frame,
             inclusions,
             exclusions,
+            water,
         })
+    }
+
+    /// The area as the survey planner's [`Area`] (local east/north, as
+    /// `mission::survey` has it), if its zones are polygons that make one.
+    pub fn water(&self) -> Option<&Area> {
+        self.water.as_ref()
     }
 
     pub fn frame(&self) -> &LocalFrame {
@@ -126,6 +139,35 @@ impl FenceArea {
         }
         b
     }
+}
+
+/// The planner's area of polygon zones: each exclusion polygon a hole of
+/// the inclusion polygon that holds its first vertex.
+fn water_of(inclusions: &[Zone], exclusions: &[Zone]) -> Option<Area> {
+    let ring = |v: &[Vector2<f64>]| v.iter().map(|p| [p.y, p.x]).collect::<Vec<_>>();
+    let mut polygons = Vec::with_capacity(inclusions.len());
+    let mut outer = Vec::with_capacity(inclusions.len());
+    for z in inclusions {
+        let Zone::Polygon { vertices, .. } = z else {
+            return None;
+        };
+        polygons.push(Polygon {
+            exterior: ring(vertices),
+            holes: Vec::new(),
+        });
+        outer.push(vertices.as_slice());
+    }
+    for z in exclusions {
+        let Zone::Polygon { vertices, .. } = z else {
+            return None;
+        };
+        let first = *vertices.first()?;
+        let k = outer
+            .iter()
+            .position(|o| autopilot::failsafe::fence::point_in_polygon(first, o))?;
+        polygons[k].holes.push(ring(vertices));
+    }
+    Area::new(polygons).ok()
 }
 
 /// A connected set of unsounded cells.

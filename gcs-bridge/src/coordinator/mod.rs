@@ -706,6 +706,21 @@ impl Fleet {
             (true, None) => Some(self.current_seq),
             (_, f) => f,
         };
+        if !resume && first.is_none() && self.waypoints().is_empty() && self.resail_ready() {
+            // No plan of its own (every boat sails its own part): AUTO's
+            // work is the gaps of the fence's area, once the boats are idle.
+            self.leader = None;
+            self.roster.clear();
+            self.finished = true;
+            self.guided = false;
+            self.disarm_fleet = false;
+            self.mode = modes::HOLD;
+            self.text(
+                Severity::Info,
+                "AUTO: no plan of its own: re-sails the fence's gaps",
+            );
+            return Ok(());
+        }
         if !resume {
             self.start(self.fleet_time(), first)?;
         }

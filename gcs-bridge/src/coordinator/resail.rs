@@ -3,7 +3,10 @@
 //!
 //! The coordinator keeps a [`CoverageGrid`] of its geofence (the survey
 //! area) live from every healthy WATER_DEPTH it hears. When its own plan
-//! is finished (it is armed, in HOLD at the end of the plan) and every boat
+//! is finished (it is armed, in HOLD at the end of the plan; with no plan
+//! of its own, as when every boat sails its own part of a split, AUTO
+//! finishes at once: "AUTO: no plan of its own: re-sails the fence's
+//! gaps") and every boat
 //! it hears has been idle for [`IDLE_S`] (disarmed, in HOLD, or in AUTO
 //! with its mission finished: the boats' own passes come first, and those
 //! of a boat sailing beside the formation), it looks
@@ -14,9 +17,14 @@
 //! - else each gap (connected unsounded cells, more than one; single cells
 //!   only when no larger gap is left and they alone keep the coverage under
 //!   SURV_COVER, as in a small area) gets the
-//!   nearest free boat, with a short plan: one line through the gap along
-//!   its long axis (two when the gap is wider than three quarters of a
-//!   swath), clipped to the area shrunk by SURV_MARGIN, uploaded with the
+//!   nearest free boat (of its formation's roster, or any other boat it
+//!   hears that is armed: a boat that sailed beside the formation), with a
+//!   short plan: one line through the gap along its long axis (two when
+//!   the gap is wider than three quarters of a swath), clipped to the area
+//!   shrunk by SURV_MARGIN, its ends [`END_ROOM_M`] further in (the boat
+//!   stops and turns there), the way to it from the boat and from line to
+//!   line bent round the shore and the holes ([`Transits`], as the
+//!   planner's own transits: no leg crosses land), uploaded with the
 //!   mission protocol ([`MissionClient`]) and started with
 //!   MAV_CMD_MISSION_START: "Coverage 99.62 %: 7 gaps, boat 2 to gap at
 //!   57.01234 N 9.98765 E". A boat done with its gap takes the next one
@@ -44,6 +52,7 @@ use mission::geo::Geo;
 use mission::item::{MissionItem, MissionPlan, MissionType};
 use mission::protocol::client::{ClientEvent, MissionClient};
 use mission::protocol::{MissionServer, Timing};
+use mission::survey::transit::Transits;
 use nalgebra::Vector2;
 
 use super::coverage::{CoverageGrid, FenceArea, Gap};
@@ -99,6 +108,13 @@ pub const MAX_TRIES: u8 = 2;
 pub const REACH: f64 = 0.9;
 /// Step of the clipping along a line, m.
 const CLIP_STEP_M: f64 = 0.25;
+/// A re-sail line's ends keep this much more than SURV_MARGIN from the
+/// shore, m: the boat stops there and turns round (in an acute corner,
+/// with a wall at each side).
+const END_ROOM_M: f64 = 1.5;
+/// Ways to a gap bend round the shore this far outside SURV_MARGIN, m:
+/// the planner's turn radius (5 m) and half a metre, as its own transits.
+const TRANSIT_CLEARANCE_M: f64 = 5.5;
 
 /// The parameters as read at one round.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -201,6 +217,9 @@ pub struct Resail {
     idle_since: Option<f64>,
     state: State,
     out: VecDeque<Action>,
+    /// The ways through the water of the grid's area for one SURV_MARGIN
+    /// (`None` inside: the area has no polygon form, legs go straight).
+    transits: Option<(f64, Option<Transits>)>,
 }
 
 /// What re-sailing asks of the coordinator.
@@ -242,6 +261,7 @@ impl Resail {
             idle_since: None,
             state: State::Idle,
             out: VecDeque::new(),
+            transits: None,
         }
     }
 
@@ -279,6 +299,7 @@ impl Resail {
         self.fence = plan;
         self.grid = None;
         self.grid_error = None;
+        self.transits = None;
         self.ensure_grid(swath);
     }
 
@@ -387,7 +408,8 @@ impl Resail {
             self.state = State::Complete;
             return;
         }
-        self.drive_jobs(now, &ctx.fleet);
+        let crew = self.crew(now, &ctx.fleet);
+        self.drive_jobs(now, &crew);
         // Every boat heard and not re-sailing is idle: the formation's
         // boats have sailed their own passes, and a boat outside the
         // formation (a survey's perimeter, sailed beside it) its plan.
@@ -403,7 +425,7 @@ impl Resail {
         if !self.jobs.is_empty() {
             // Some boats still re-sail: a boat done with its gap takes the
             // next one at once (a gap being re-sailed is left out).
-            let free = ctx.fleet.iter().any(|id| !self.jobs.contains_key(id));
+            let free = crew.iter().any(|id| !self.jobs.contains_key(id));
             if free {
                 self.plan_round(now, &s, ctx);
             }
@@ -419,6 +441,13 @@ impl Resail {
     /// Every boat idle: complete, or boats sent to the gaps.
     fn plan_round(&mut self, now: f64, s: &Settings, ctx: &Ctx) {
         if let Some(grid) = self.grid.take() {
+            if self.transits.as_ref().is_none_or(|(m, _)| *m != s.margin) {
+                let t = grid
+                    .area()
+                    .water()
+                    .map(|w| Transits::new(w.clone(), s.margin, TRANSIT_CLEARANCE_M));
+                self.transits = Some((s.margin, t));
+            }
             self.plan_round_on(&grid, now, s, ctx);
             self.grid = Some(grid);
         }
@@ -479,8 +508,8 @@ impl Resail {
             return;
         }
         let n = reachable.len();
-        let mut free: Vec<(u8, Geo)> = ctx
-            .fleet
+        let mut free: Vec<(u8, Geo)> = self
+            .crew(now, &ctx.fleet)
             .iter()
             .filter(|id| !self.jobs.contains_key(id))
             .filter_map(|id| {
@@ -489,16 +518,26 @@ impl Resail {
             })
             .collect();
         let mut sent = Vec::new();
+        let transits = self.transits.as_ref().and_then(|(_, t)| t.as_ref());
         for (gap, lines) in reachable {
-            let Some((boat, from)) = nearest(grid, &free, gap.centroid) else {
+            if free.is_empty() {
                 break;
-            };
-            free.retain(|(id, _)| *id != boat);
-            let home = self.boats.get(&boat).and_then(|b| b.home).unwrap_or(from);
-            let plan = boat_plan(grid, home, from, &lines);
+            }
             for k in &gap.cells {
                 self.tries[*k] = self.tries[*k].saturating_add(1);
             }
+            // The nearest free boat with a way there through the water.
+            let found =
+                by_distance(grid, &free, gap.centroid)
+                    .into_iter()
+                    .find_map(|(boat, from)| {
+                        let home = self.boats.get(&boat).and_then(|b| b.home).unwrap_or(from);
+                        boat_plan(grid, home, from, &lines, transits, s.margin).map(|p| (boat, p))
+                    });
+            let Some((boat, plan)) = found else {
+                continue;
+            };
+            free.retain(|(id, _)| *id != boat);
             sent.push((
                 boat,
                 place(grid.area().to_geo(gap.centroid)),
@@ -524,12 +563,28 @@ impl Resail {
                 },
             );
         }
-        self.drive_jobs(now, &ctx.fleet);
+        let crew = self.crew(now, &ctx.fleet);
+        self.drive_jobs(now, &crew);
     }
 
     fn finish(&mut self, text: String) {
         self.text(Severity::Notice, text);
         self.state = State::Complete;
+    }
+
+    /// The boats re-sailing may send: the formation's (`fleet`, its
+    /// roster less the lost), and every other boat heard in the last
+    /// [`HEARD_S`] that is armed (a boat of the survey sailing beside the
+    /// formation; one its operator disarmed is left alone).
+    fn crew(&self, now: f64, fleet: &[u8]) -> Vec<u8> {
+        let mut crew = fleet.to_vec();
+        for (id, b) in &self.boats {
+            if b.armed && now - b.heard_t <= HEARD_S && !crew.contains(id) {
+                crew.push(*id);
+            }
+        }
+        crew.sort_unstable();
+        crew
     }
 
     /// Uploads, starts and watches the boats sent to gaps.
@@ -647,11 +702,14 @@ pub fn place(g: Geo) -> String {
 }
 
 /// The free boat nearest to `p` (local), and where it is.
-fn nearest(grid: &CoverageGrid, free: &[(u8, Geo)], p: Vector2<f64>) -> Option<(u8, Geo)> {
-    free.iter()
+/// The free boats, nearest to `p` first (ties by system id).
+fn by_distance(grid: &CoverageGrid, free: &[(u8, Geo)], p: Vector2<f64>) -> Vec<(u8, Geo)> {
+    let mut v: Vec<(f64, u8, Geo)> = free
+        .iter()
         .map(|(id, g)| ((grid.area().to_local(*g) - p).norm(), *id, *g))
-        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-        .map(|(_, id, g)| (id, g))
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    v.into_iter().map(|(_, id, g)| (id, g)).collect()
 }
 
 fn segment_distance(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
@@ -717,6 +775,11 @@ pub fn plan_lines(grid: &CoverageGrid, gap: &Gap, margin: f64) -> Option<Vec<[Ve
             // Runs of the line inside the shrunk area.
             let mut run: Option<(Vector2<f64>, Vector2<f64>)> = None;
             let mut consider = |a: Vector2<f64>, z: Vector2<f64>| {
+                // The boat stops and turns at a line's ends: they keep
+                // END_ROOM_M more from the shore than the line itself.
+                let Some((a, z)) = trim_ends(area, a, z, margin + END_ROOM_M) else {
+                    return;
+                };
                 if (z - a).norm() < 1.0 {
                     return;
                 }
@@ -751,15 +814,45 @@ pub fn plan_lines(grid: &CoverageGrid, gap: &Gap, margin: f64) -> Option<Vec<[Ve
     (!lines.is_empty()).then_some(lines)
 }
 
+/// The part of the line `a`-`z` between its first and last points (in
+/// [`CLIP_STEP_M`] steps) at least `room` inside `area`, if any.
+fn trim_ends(
+    area: &FenceArea,
+    a: Vector2<f64>,
+    z: Vector2<f64>,
+    room: f64,
+) -> Option<(Vector2<f64>, Vector2<f64>)> {
+    let len = (z - a).norm();
+    if len < 1e-9 {
+        return (area.clearance(a) >= room).then_some((a, z));
+    }
+    let u = (z - a) / len;
+    let steps = (len / CLIP_STEP_M).ceil() as usize;
+    let at = |i: usize| a + u * (i as f64 * CLIP_STEP_M).min(len);
+    let first = (0..=steps).find(|i| area.clearance(at(*i)) >= room)?;
+    let last = (first..=steps)
+        .rev()
+        .find(|i| area.clearance(at(*i)) >= room)?;
+    Some((at(first), at(last)))
+}
+
 /// A boat's re-sail plan: home, then the lines, the first sailed from the
-/// end nearest the boat, each next from the end nearest the last.
+/// end nearest the boat, each next from the end nearest the last. With
+/// `transits` (the area's ways through the water, for SURV_MARGIN
+/// `margin`), the way from the boat to the first line and from line to
+/// line bends round the shore and the holes instead of crossing them
+/// (from a boat outside the area, the way in is straight); `None` when
+/// there is no such way.
 pub fn boat_plan(
     grid: &CoverageGrid,
     home: Geo,
     boat: Geo,
     lines: &[[Vector2<f64>; 2]],
-) -> MissionPlan {
+    transits: Option<&Transits>,
+    margin: f64,
+) -> Option<MissionPlan> {
     let area = grid.area();
+    let p2 = |v: Vector2<f64>| [v.y, v.x];
     let mut at = area.to_local(boat);
     let mut items = vec![MissionItem::waypoint(0, home)];
     for [a, b] in lines {
@@ -768,13 +861,23 @@ pub fn boat_plan(
         } else {
             (*b, *a)
         };
+        // From outside the area (a plan that turned beyond its edge, in
+        // open water) there is no way through it to find: straight on.
+        if let Some(t) = transits.filter(|_| area.clearance(at) >= 0.0) {
+            for c in t.corners(p2(at), p2(s), margin)? {
+                items.push(MissionItem::waypoint(
+                    0,
+                    area.to_geo(Vector2::new(c[1], c[0])),
+                ));
+            }
+        }
         items.push(MissionItem::waypoint(0, area.to_geo(s)));
         items.push(MissionItem::waypoint(0, area.to_geo(e)));
         at = e;
     }
     let mut p = MissionPlan::new(items);
     p.renumber();
-    p
+    Some(p)
 }
 
 /// The coordinator's mission endpoint: its mission server, less the boats'
@@ -866,6 +969,11 @@ impl Fleet {
     /// The survey is complete: the plan sailed and, with SURV_RESAIL 1 and
     /// a fence, every gap re-sailed (or unreachable). What a job waits for
     /// before it disarms the fleet.
+    /// Re-sailing can run: SURV_RESAIL 1 and a coverage grid of the fence.
+    pub(super) fn resail_ready(&self) -> bool {
+        Settings::from_params(&self.params).enabled && self.resail.grid().is_some()
+    }
+
     pub fn survey_complete(&self) -> bool {
         self.finished && self.resail.complete()
     }

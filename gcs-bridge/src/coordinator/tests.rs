@@ -560,3 +560,89 @@ fn a_fence_restored_at_start_is_the_area_of_the_coverage_grid() {
     let bare = coordinator_vehicle(250, ParamStore::new(param_defs()), Vec::new(), 0.0);
     assert_eq!(bare.backend().coverage_percent(), None);
 }
+
+#[test]
+fn with_no_plan_of_its_own_auto_re_sails_the_gaps_with_every_armed_boat_it_hears() {
+    // A split: every boat sailed its own part; the coordinator has the
+    // area as its fence and no plan. Boat 2 was never in a formation.
+    let boats = [at(0.0, 2.0), at(38.0, 14.0)];
+    let mut f = Fleet::new(250);
+    for (k, g) in boats.iter().enumerate() {
+        hear(&mut f, k as u8 + 1, 10.0, *g, true, modes::AUTO);
+    }
+    f.set_fence(super::coverage::tests::fence(40.0, 16.0, None));
+    for n in 0..=80 {
+        let n = f64::from(n) * 0.5;
+        ping(&mut f, 1, at(n, 4.0));
+        if !(20.0..=32.0).contains(&n) {
+            ping(&mut f, 2, at(n, 12.0));
+        }
+    }
+    f.arm(0.0, false).unwrap();
+    VehicleBackend::set_mode(&mut f, 0.0, modes::AUTO).unwrap();
+    let said = drain(&mut f).1;
+    assert!(
+        said.iter()
+            .any(|s| s == "AUTO: no plan of its own: re-sails the fence's gaps"),
+        "{said:?}"
+    );
+    assert!(f.plan_finished() && f.mode == modes::HOLD);
+    // The boats idle in HOLD: the nearer one, boat 2, outside any roster,
+    // gets the gap.
+    let mut said = Vec::new();
+    let mut t = 10.0;
+    while t < 10.0 + resail::IDLE_S + 2.0 {
+        t += 0.5;
+        for (k, g) in boats.iter().enumerate() {
+            hear(&mut f, k as u8 + 1, t, *g, true, modes::HOLD);
+        }
+        said.extend(drain(&mut f).1);
+    }
+    assert!(
+        said.iter()
+            .any(|s| s.contains("gaps, boat 2 to gap at 57.05")),
+        "{said:?}"
+    );
+    assert_eq!(f.resail.busy_boats(), vec![2]);
+    // Without a fence there is nothing to re-sail: AUTO needs a plan.
+    let mut bare = Fleet::new(250);
+    hear(&mut bare, 1, 10.0, boats[0], true, modes::HOLD);
+    bare.arm(0.0, false).unwrap();
+    assert!(VehicleBackend::set_mode(&mut bare, 0.0, modes::AUTO).is_err());
+}
+
+#[test]
+fn the_way_to_a_gap_bends_round_a_hole_instead_of_crossing_it() {
+    // 100 x 100 m with a 40 m hole in the middle; the boat west of it, the
+    // gap east of it.
+    let fence = super::coverage::tests::fence(100.0, 100.0, Some(40.0));
+    let area = super::coverage::FenceArea::from_fence(&fence).unwrap();
+    let water = area
+        .water()
+        .expect("polygons make a planner's area")
+        .clone();
+    let grid = super::coverage::CoverageGrid::new(area, 8.0).unwrap();
+    let a = grid.area();
+    let local = |g: Geo| a.to_local(g);
+    let boat = at(50.0, 10.0);
+    let line = [local(at(40.0, 88.0)), local(at(60.0, 88.0))];
+    let transits = mission::survey::transit::Transits::new(water, 2.0, 5.5);
+    let crosses = |plan: &MissionPlan| {
+        let mut pts = vec![local(boat)];
+        pts.extend(
+            plan.items
+                .iter()
+                .skip(1)
+                .filter_map(|i| i.global_position())
+                .map(local),
+        );
+        pts.windows(2).any(|w| {
+            (0..=100).any(|k| a.clearance(w[0] + (w[1] - w[0]) * (f64::from(k) / 100.0)) < 0.0)
+        })
+    };
+    let straight = resail::boat_plan(&grid, boat, boat, &[line], None, 2.0).unwrap();
+    assert!(crosses(&straight), "the straight way crosses the hole");
+    let routed = resail::boat_plan(&grid, boat, boat, &[line], Some(&transits), 2.0).unwrap();
+    assert!(routed.items.len() > straight.items.len(), "{routed:?}");
+    assert!(!crosses(&routed), "{routed:?}");
+}

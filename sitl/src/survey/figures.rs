@@ -70,8 +70,23 @@ pub struct Figures {
     coverage: LiveCoverage,
     next_sample_t: f64,
     leader_changed_t: f64,
-    /// Each boat's own plan (for its legs), by fleet index.
-    own: Vec<Option<Legs>>,
+    /// Each boat's own plan and its legs, by fleet index: the plan it was
+    /// given, then whichever it sails in AUTO (a re-sail plan).
+    own: Vec<Option<(MissionPlan, Legs)>>,
+}
+
+/// The waypoints of `plan` after its home item, in `frame`.
+fn legs_of(frame: &LocalFrame, plan: &MissionPlan) -> Legs {
+    plan.items
+        .iter()
+        .skip(1)
+        .filter(|i| i.command == cmd::NAV_WAYPOINT)
+        .filter_map(|i| {
+            let g = i.global_position()?;
+            let n = frame.to_ned(g);
+            Some((i.seq, Vector2::new(n.north, n.east)))
+        })
+        .collect()
 }
 
 impl Figures {
@@ -92,20 +107,7 @@ impl Figures {
             .collect();
         let own = own
             .iter()
-            .map(|p| {
-                p.as_ref().map(|p| {
-                    p.items
-                        .iter()
-                        .skip(1)
-                        .filter(|i| i.command == cmd::NAV_WAYPOINT)
-                        .filter_map(|i| {
-                            let g = i.global_position()?;
-                            let n = frame.to_ned(g);
-                            Some((i.seq, Vector2::new(n.north, n.east)))
-                        })
-                        .collect()
-                })
-            })
+            .map(|p| p.as_ref().map(|p| (p.clone(), legs_of(&frame, p))))
             .collect();
         Self {
             frame,
@@ -229,9 +231,13 @@ impl Figures {
                 bt.formation.push(e.norm());
                 bt.cross_track.push(e.dot(&across));
             } else if mode == modes::AUTO {
-                let Some(Some(legs)) = self.own.get(i) else {
+                let Some(Some((plan, legs))) = self.own.get_mut(i) else {
                     continue;
                 };
+                if ap.mission() != plan {
+                    *plan = ap.mission().clone();
+                    *legs = legs_of(&self.frame, plan);
+                }
                 let seq = ap.mission_current();
                 let Some(k) = legs.iter().position(|(s, _)| *s == seq) else {
                     continue;

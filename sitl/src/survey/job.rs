@@ -18,7 +18,8 @@
 //!    (perimeter passes, pieces of run line the formation could not reach)
 //!    gets them as its plan and is put in AUTO.
 //! 5. When every boat has finished, the coordinator re-sails the gaps its
-//!    coverage grid shows (it waits for every boat to be idle first); once
+//!    coverage grid shows (with no formation, every boat on its own, it is
+//!    armed and put in AUTO now: with no plan of its own it re-sails) (it waits for every boat to be idle first); once
 //!    it says the survey is complete, it is disarmed, which disarms the
 //!    fleet.
 
@@ -53,6 +54,10 @@ pub enum Phase {
     Formation,
     /// Boats sail their own passes (some may be done).
     OwnPasses,
+    /// Every boat sailed its own part (no formation): arming the
+    /// coordinator and putting it in AUTO, where with no plan of its own it
+    /// re-sails the gaps.
+    Resailing,
     /// Everything sailed; the fleet is being disarmed.
     Finishing,
     /// Done: every boat disarmed.
@@ -236,8 +241,25 @@ impl Job {
             Phase::OwnPasses => {
                 self.own_passes(c, t, false);
                 if self.own.values().all(|o| o.finished || o.stopped.is_some()) {
-                    self.phase = Phase::Finishing;
+                    self.phase = if self.formation {
+                        Phase::Finishing
+                    } else {
+                        Phase::Resailing
+                    };
                     self.next_command_t = t;
+                }
+            }
+            Phase::Resailing => {
+                let f = c.coordinator();
+                if f.is_armed() && f.plan_finished() {
+                    tracing::info!(t, "survey: the coordinator re-sails the gaps");
+                    self.phase = Phase::Finishing;
+                } else if t >= self.next_command_t {
+                    self.next_command_t = t + RETRY_S;
+                    if !f.is_armed() {
+                        c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(true)));
+                    }
+                    c.send_from_gcs(coordinator, &command(coordinator, mode_cmd(modes::AUTO)));
                 }
             }
             Phase::Finishing => {

@@ -61,6 +61,7 @@ impl Progress {
             Phase::Engaging => "forming",
             Phase::Formation => "in formation",
             Phase::OwnPasses => "own passes",
+            Phase::Resailing => "re-sailing",
             Phase::Finishing | Phase::Done => "finishing",
             Phase::Failed(_) => "failed",
         };
