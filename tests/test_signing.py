@@ -4,7 +4,9 @@ and then over UDP an unsigned DO_SET_MODE is ignored and a signed one
 obeyed, a replayed signed frame is refused, and key and signing survive a
 restart. `gcs-bridge` forwards signed frames byte for byte, so the boat
 takes them on its untrusted UDP port; given the key, the bridge itself
-refuses unsigned frames from its untrusted endpoints."""
+refuses unsigned frames from its untrusted endpoints. A refused sender
+gets nothing, spoofed unsigned and MAVLink 1 frames from a signing
+station's address leave its link signed MAVLink 2 (CVE-2020-10283)."""
 import hashlib
 import socket
 import stat
@@ -219,18 +221,25 @@ def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoin
     # frames from the UDP side away from it.
     b = bridge(f"udpin://127.0.0.1:{port}", boat,
                extra=["--signing-key-file", str(key_file), "--trusted", boat])
+    u = connect(f"udpout:127.0.0.1:{port}")
+    u.setup_signing(KEY, sign_outgoing=True, link_id=5)
+    gcs_heartbeat(u)
+    wait_heartbeat(u)
+    # The bridge routes to the boat now; an unsigned client's command is
+    # refused there, and the refused client gets nothing back.
     plain = connect(f"udpout:127.0.0.1:{port}")
     gcs_heartbeat(plain)
-    wait_heartbeat(plain)
     plain.write(set_mode_frame(plain, MANUAL))
+    got = []
     deadline = time.monotonic() + 15
     while "unsigned" not in b.log():
         assert time.monotonic() < deadline, f"no unsigned reject counted:\n{b.log()}"
-        plain.recv_match(blocking=True, timeout=0.5)
-    assert mode_of(plain) == HOLD
+        m = plain.recv_match(blocking=True, timeout=0.5)
+        if m is not None:
+            got.append(m)
+    assert mode_of(u) == HOLD
+    assert not got, f"the refused client received {len(got)} messages: {got[:5]}"
     plain.close()
-    u = connect(f"udpout:127.0.0.1:{port}")
-    u.setup_signing(KEY, sign_outgoing=True, link_id=5)
     ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, MANUAL)
     assert ack.result == mav2.MAV_RESULT_ACCEPTED
     assert ack.get_signed()
@@ -265,3 +274,85 @@ def test_the_coordinator_signs_its_own_frames_with_the_bridges_key(bridge, tmp_p
             assert time.monotonic() < deadline, f"no PARAM_VALUE:\n{b.log()}"
         assert m.param_id == "FORM_SPACING" and m.get_signed() == keyed, m
         u.close()
+
+
+def v1_heartbeat(conn):
+    """An unsigned MAVLink 1 HEARTBEAT as `conn` would send it (pymavlink
+    never signs a MAVLink 1 frame)."""
+    msg = conn.mav.heartbeat_encode(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                    mav2.MAV_STATE_ACTIVE)
+    return msg.pack(conn.mav, force_mavlink1=True)
+
+
+def unsigned_v2_heartbeat(conn):
+    msg = conn.mav.heartbeat_encode(mav2.MAV_TYPE_GCS, mav2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                    mav2.MAV_STATE_ACTIVE)
+    sign, conn.mav.signing.sign_outgoing = conn.mav.signing.sign_outgoing, False
+    try:
+        return msg.pack(conn.mav)
+    finally:
+        conn.mav.signing.sign_outgoing = sign
+
+
+def test_a_spoofed_unsigned_frame_from_the_signed_stations_address_changes_nothing_on_its_link(
+        sitl_run):
+    """CVE-2020-10283: unsigned MAVLink 1 (and unsigned MAVLink 2) frames
+    sent from the very UDP address and port of a signing ground station do
+    not switch the boat's answers to that address to MAVLink 1: every
+    frame it sends there stays MAVLink 2 and signed."""
+    s = sitl_run()
+    tcp = set_key_over_tcp(s)
+    u = udp_client(s, KEY)
+    # This station takes unsigned and MAVLink 1 frames too, so that a
+    # downgrade would show.
+    u.mav.signing.allow_unsigned_callback = lambda mav, msg_id: True
+    hb = wait_heartbeat(u)
+    assert hb.get_signed() and hb.get_msgbuf()[0] == 0xFD
+    # The spoof, from u's own socket: then nothing signed from u for 3 s
+    # (the station's own heartbeat would switch a downgraded link back).
+    radio_v1 = u.mav.radio_status_encode(200, 200, 100, 90, 90, 0, 0).pack(u.mav,
+                                                                          force_mavlink1=True)
+    for frame in (v1_heartbeat(u), unsigned_v2_heartbeat(u), radio_v1):
+        u.write(frame)
+    texts_until(tcp, lambda t: "unsigned" in t, what="the spoof's 'unsigned' reject report")
+    seen = []
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        m = u.recv_match(blocking=True, timeout=0.5)
+        if m is not None and m.get_type() != "BAD_DATA" and m.get_srcSystem() == BOAT:
+            seen.append((m.get_type(), m.get_msgbuf()[0], m.get_signed()))
+    assert len(seen) > 10, f"the boat kept sending to the station: {seen}"
+    bad = [f for f in seen if f[1] != 0xFD or not f[2]]
+    assert not bad, f"{len(bad)} of {len(seen)} frames to the station were not signed MAVLink 2: {bad[:5]}"
+    u.close()
+    tcp.close()
+
+
+def test_a_sender_whose_frames_signing_refuses_receives_nothing(sitl_run):
+    """Unsigned MAVLink 2 and MAVLink 1 HEARTBEATs to the boat's UDP socket
+    with signing on: the sender is never a peer, so it gets no telemetry,
+    while a signing station beside it does."""
+    s = sitl_run()
+    tcp = set_key_over_tcp(s)
+    plain = connect(f"udpout:127.0.0.1:{s.udp_bind_port(0)}")
+    signed = udp_client(s, KEY)
+    got = []
+    signed_heartbeats = 0
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        gcs_heartbeat(plain)
+        plain.write(v1_heartbeat(plain))
+        gcs_heartbeat(signed)
+        m = plain.recv_match(blocking=True, timeout=0.25)
+        if m is not None:
+            got.append(m)
+        while (hb := signed.recv_match(type="HEARTBEAT", blocking=False)) is not None:
+            signed_heartbeats += hb.get_signed() and hb.get_srcSystem() == BOAT
+    texts_until(tcp, lambda t: "unsigned" in t, what="an 'unsigned' reject report")
+    m = plain.recv_match(blocking=True, timeout=1.0)
+    if m is not None:
+        got.append(m)
+    assert signed_heartbeats >= 2, "the signing station beside it is served"
+    assert not got, f"the refused sender received {len(got)} messages: {got[:5]}"
+    for c in (plain, signed, tcp):
+        c.close()

@@ -152,10 +152,11 @@ impl SecretKey {
 /// Why a frame was refused while signing is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum SigningReject {
-    /// No signature, on a link that is not trusted.
+    /// No signature (a MAVLink 1 frame never has one), on a link that is
+    /// not trusted.
     #[error("unsigned")]
     Unsigned,
-    /// A signature that this key did not make (or a MAVLink 1 frame).
+    /// A signature that this key did not make.
     #[error("bad signature")]
     BadSignature,
     /// A timestamp not later than the stream's last, or a new stream more
@@ -284,9 +285,14 @@ impl Signing {
     }
 
     /// Whether a frame on a link that is not trusted is taken: signed and
-    /// valid, or one of the [`ACCEPTED_UNSIGNED`] messages without a
-    /// signature.
+    /// valid, or one of the [`ACCEPTED_UNSIGNED`] messages in MAVLink 2
+    /// without a signature. A MAVLink 1 frame, which cannot be signed, is
+    /// refused as unsigned whatever its message (the downgrade of
+    /// CVE-2020-10283).
     pub fn accept_untrusted(&mut self, frame: &RawFrame, now: u64) -> Result<(), SigningReject> {
+        if frame.version() != crate::dialect::MavlinkVersion::V2 {
+            return Err(SigningReject::Unsigned);
+        }
         if !frame.is_signed() && ACCEPTED_UNSIGNED.contains(&frame.message_id()) {
             return Ok(());
         }

@@ -37,7 +37,7 @@ use std::time::{Duration, Instant};
 use super::{EndpointConfig, Inbound, LinkEvent, PeerAddr, Transport};
 use crate::dialect::MavlinkVersion;
 use crate::frame::{FrameDecoder, RawFrame, Reject, UnknownIds};
-use crate::signing::Signing;
+use crate::signing::{Signing, SigningReject};
 use crate::stats::LinkCounts;
 use crate::udp_batch;
 use crate::{Addr, LinkId};
@@ -138,8 +138,23 @@ impl State {
 
     /// Signing on with `signing`'s key and timestamp, or off (`None`, or the
     /// all-zero key).
+    /// Turned on, the links that are not trusted are answered in MAVLink 2
+    /// (MAVLink 1 cannot be signed), until a signed frame says otherwise.
     pub(crate) fn set_signing(&mut self, signing: Option<Signing>) {
         self.signing = signing.filter(|s| !s.key().is_zero());
+        if self.signing.is_none() {
+            return;
+        }
+        let trusted = &self.trusted;
+        let untrusted = |t: usize| !trusted.get(t).copied().unwrap_or(false);
+        for u in self.udp.iter_mut().filter(|u| untrusted(u.transport)) {
+            for p in &mut u.peers.peers {
+                p.framing.v1 = false;
+            }
+        }
+        for s in self.streams.iter_mut().filter(|s| untrusted(s.transport)) {
+            s.framing.v1 = false;
+        }
     }
 
     pub(crate) fn signing(&self) -> Option<&Signing> {
@@ -312,26 +327,28 @@ impl State {
         self.counts[transport].noise_bytes += decoder.skipped_bytes() - skipped_before;
     }
 
-    /// A frame that arrived whole: its link learned, its signature checked,
-    /// its sender's route noted; an event unless it is refused.
+    /// A frame that arrived whole: its signature checked, then its link
+    /// learned and its sender's route noted; an event unless it is
+    /// refused. A frame that signing refuses changes nothing of the link
+    /// it came on: its UDP sender is not learned nor kept fresh, and the
+    /// MAVLink version we answer in stays (so one spoofed MAVLink 1 frame
+    /// cannot downgrade a signed link: CVE-2020-10283). Nor does an
+    /// unsigned frame signing lets through on a link that is not trusted
+    /// (RADIO_STATUS): it is taken from a UDP peer already known, never
+    /// from a new one.
     fn arrived(&mut self, now: Instant, utc: u64, from: Source, frame: RawFrame) {
         let v1 = frame.version() == MavlinkVersion::V1;
-        let (link, transport, peer) = match from {
-            Source::Udp { transport, addr } => {
-                let Some(link) = self.touch_udp_peer(transport, addr, v1, now) else {
-                    return;
-                };
-                (link, transport, PeerAddr::Udp(addr))
-            }
-            Source::Stream(id) => {
-                let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else {
-                    return;
-                };
-                s.framing.v1 = v1;
-                (id, s.transport, s.addr)
-            }
+        let transport = match from {
+            Source::Udp { transport, .. } => transport,
+            Source::Stream(id) => match self.streams.iter().find(|s| s.id == id) {
+                Some(s) => s.transport,
+                None => return,
+            },
         };
         let trusted = self.is_trusted(transport);
+        // Whether the frame may speak for its link: always without
+        // signing, and with it, when trusted or signed.
+        let mut vouched = true;
         if let Some(signing) = &mut self.signing {
             let checked = if trusted {
                 // Trusted: taken either way; a valid signature still
@@ -341,14 +358,43 @@ impl State {
                 }
                 Ok(())
             } else {
+                vouched = frame.is_signed();
                 signing.accept_untrusted(&frame, utc)
             };
             if let Err(why) = checked {
-                self.counts[transport].rejected[Reject::from(why).index()] += 1;
-                tracing::debug!(me = ?self.me, from = %peer, "link: frame refused: {why}");
+                self.refuse(transport, from, why);
                 return;
             }
         }
+        let (link, peer) = match from {
+            Source::Udp { addr, .. } if !vouched => {
+                let known = self
+                    .udp
+                    .iter()
+                    .find(|u| u.transport == transport)
+                    .and_then(|u| u.peers.find(addr));
+                let Some(link) = known else {
+                    self.refuse(transport, from, SigningReject::Unsigned);
+                    return;
+                };
+                (link, PeerAddr::Udp(addr))
+            }
+            Source::Udp { addr, .. } => {
+                let Some(link) = self.touch_udp_peer(transport, addr, v1, now) else {
+                    return;
+                };
+                (link, PeerAddr::Udp(addr))
+            }
+            Source::Stream(id) => {
+                let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else {
+                    return;
+                };
+                if vouched {
+                    s.framing.v1 = v1;
+                }
+                (id, s.addr)
+            }
+        };
         self.routes.insert(frame.sender(), link);
         self.events.push_back(LinkEvent::Frame(Inbound {
             link,
@@ -357,6 +403,12 @@ impl State {
             trusted,
             frame,
         }));
+    }
+
+    /// Counts a frame that signing refused.
+    fn refuse(&mut self, transport: usize, from: Source, why: SigningReject) {
+        self.counts[transport].rejected[Reject::from(why).index()] += 1;
+        tracing::debug!(me = ?self.me, ?from, "link: frame refused: {why}");
     }
 
     fn touch_udp_peer(

@@ -110,6 +110,9 @@ fn radio_status_is_taken_unsigned() {
     );
     let mut s = Signing::new(key(), 0);
     assert_eq!(s.accept_untrusted(&radio, 0), Ok(()));
+    // Not in MAVLink 1, which cannot be signed: refused whatever it is.
+    let v1 = radio.to_v1().unwrap();
+    assert_eq!(s.accept_untrusted(&v1, 0), Err(SigningReject::Unsigned));
 }
 
 #[test]

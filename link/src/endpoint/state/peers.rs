@@ -58,6 +58,11 @@ impl UdpPeers {
         });
     }
 
+    /// The link of `addr`, if it is a peer, left as it is.
+    pub(crate) fn find(&self, addr: SocketAddr) -> Option<LinkId> {
+        self.peers.iter().find(|p| p.addr == addr).map(|p| p.id)
+    }
+
     /// Records a valid frame from `addr`; `new_id` names a peer not seen before.
     pub(crate) fn heard(
         &mut self,

@@ -306,6 +306,78 @@ fn signing_refusals_are_counted_per_transport_and_a_trusted_link_takes_unsigned_
 }
 
 #[test]
+fn with_signing_on_a_refused_frame_changes_nothing_of_the_link_it_came_on() {
+    let t0 = Instant::now();
+    let key = SecretKey::from_passphrase("survey");
+    let mut s = state(vec![udp(vec![])], |c| {
+        c.signing = Some(Signing::new(key, UTC));
+    });
+    let unsigned = from_gcs(0, &heartbeat());
+    let v1 = unsigned.to_v1().unwrap();
+    let radio = from_gcs(0, &MavMessage::RADIO_STATUS(RADIO_STATUS_DATA::default()));
+    let radio_v1 = radio.to_v1().unwrap();
+    // A sender whose frames are all refused is not a peer: nothing is sent
+    // to it. RADIO_STATUS is taken unsigned only from a known peer, and
+    // never in MAVLink 1.
+    for f in [&unsigned, &v1, &radio_v1, &radio] {
+        datagram(&mut s, t0, 0, CLIENT_PORT + 1, f.bytes());
+    }
+    assert!(frames(&mut s).is_empty());
+    assert!(!s.has_clients(t0));
+    s.send_own(t0, UTC, &ours(&time_msg(1)), |_| true);
+    assert!(
+        datagrams(&mut s).is_empty(),
+        "the refused sender gets nothing"
+    );
+    assert_eq!(s.counts()[0].rejected_summary(), "unsigned 4");
+
+    // A signing station; then unsigned MAVLink 1 and 2 frames from its
+    // address (CVE-2020-10283): it is still answered in signed MAVLink 2,
+    // and they do not keep it a peer past its own silence.
+    let good = gcs_signed(key, UTC + 1, &heartbeat());
+    datagram(&mut s, t0, 0, CLIENT_PORT, good.bytes());
+    for (i, f) in [&v1, &unsigned, &radio_v1, &radio].into_iter().enumerate() {
+        datagram(
+            &mut s,
+            t0 + ms(1000 * (i as u64 + 1)),
+            0,
+            CLIENT_PORT,
+            f.bytes(),
+        );
+    }
+    let taken: Vec<RawFrame> = frames(&mut s).into_iter().map(|i| i.frame).collect();
+    assert_eq!(taken, [good, radio], "RADIO_STATUS from the known peer");
+    s.send_own(t0 + ms(5000), UTC + 9, &ours(&time_msg(2)), |_| true);
+    let sent = datagrams(&mut s);
+    assert_eq!(sent.len(), 1);
+    let (to, f) = &sent[0];
+    assert_eq!(*to, local(CLIENT_PORT));
+    assert_eq!(f.version(), MavlinkVersion::V2);
+    assert!(f.is_signed());
+    assert!(
+        !s.has_clients(t0 + ms(10_500)),
+        "silent 10.5 s since its last signed frame"
+    );
+}
+
+#[test]
+fn signing_turned_on_answers_a_mavlink_1_peer_of_an_untrusted_link_in_signed_mavlink_2() {
+    let t0 = Instant::now();
+    let key = SecretKey::from_passphrase("survey");
+    let mut s = state(vec![udp(vec![])], |_| {});
+    let v1 = from_gcs(0, &heartbeat()).to_v1().unwrap();
+    datagram(&mut s, t0, 0, CLIENT_PORT, v1.bytes());
+    assert_eq!(frames(&mut s).len(), 1);
+    s.send_own(t0, UTC, &ours(&time_msg(1)), |_| true);
+    assert_eq!(datagrams(&mut s)[0].1.version(), MavlinkVersion::V1);
+    s.set_signing(Some(Signing::new(key, UTC)));
+    s.send_own(t0, UTC, &ours(&time_msg(2)), |_| true);
+    let sent = datagrams(&mut s);
+    assert_eq!(sent[0].1.version(), MavlinkVersion::V2);
+    assert!(sent[0].1.is_signed());
+}
+
+#[test]
 fn our_frames_are_signed_per_link_at_the_time_given_and_forwarded_ones_never() {
     let t0 = Instant::now();
     let key = SecretKey::from_passphrase("survey");
