@@ -6,7 +6,9 @@ restart. `gcs-bridge` forwards signed frames byte for byte, so the boat
 takes them on its untrusted UDP port; given the key, the bridge itself
 refuses unsigned frames from its untrusted endpoints. A refused sender
 gets nothing, spoofed unsigned and MAVLink 1 frames from a signing
-station's address leave its link signed MAVLink 2 (CVE-2020-10283)."""
+station's address leave its link signed MAVLink 2 (CVE-2020-10283), and
+the boat's signing timestamps stay at the clock across quick restarts and
+after a frame stamped a year ahead."""
 import hashlib
 import socket
 import stat
@@ -276,6 +278,33 @@ def test_the_coordinator_signs_its_own_frames_with_the_bridges_key(bridge, tmp_p
         u.close()
 
 
+def ticks_now():
+    """The signing clock now: 10 µs units since 2015-01-01 UTC."""
+    return int((time.time() - 1420070400) * 1e5)
+
+
+def stamp(m):
+    """The signing timestamp of a received signed frame (bytes 2-7 of its
+    13-byte signature block)."""
+    return int.from_bytes(m.get_msgbuf()[-12:-6], "little")
+
+
+def signed_stamps(conn, count=3, timeout=10.0):
+    """The timestamps of the next `count` frames from the boat that `conn`
+    (holding the key) checked, each with how far it was ahead of our
+    clock when it arrived, in seconds."""
+    out = []
+    deadline = time.monotonic() + timeout
+    while len(out) < count and time.monotonic() < deadline:
+        m = conn.recv_match(blocking=True, timeout=0.5)
+        if m is None or m.get_type() == "BAD_DATA" or m.get_srcSystem() != BOAT:
+            continue
+        assert m.get_signed(), m
+        out.append((stamp(m), (stamp(m) - ticks_now()) / 1e5))
+    assert len(out) == count, f"only {len(out)} signed frames within {timeout} s"
+    return out
+
+
 def v1_heartbeat(conn):
     """An unsigned MAVLink 1 HEARTBEAT as `conn` would send it (pymavlink
     never signs a MAVLink 1 frame)."""
@@ -356,3 +385,53 @@ def test_a_sender_whose_frames_signing_refuses_receives_nothing(sitl_run):
     assert not got, f"the refused sender received {len(got)} messages: {got[:5]}"
     for c in (plain, signed, tcp):
         c.close()
+
+
+def test_signing_timestamps_follow_the_clock_across_quick_restarts(sitl_run):
+    """Restarted twice within seconds, the boat stamps its frames at the
+    clock (within 2 s), never behind what it stamped before."""
+    s = sitl_run()
+    tcp = set_key_over_tcp(s)
+    last = max(ts for ts, _ in signed_stamps(tcp))
+    tcp.close()
+    for _ in range(2):
+        s.stop()
+        s = sitl_run(state_dir=s.state_dir)
+        watch = s.tcp()
+        watch.setup_signing(KEY, sign_outgoing=True)
+        stamps = signed_stamps(watch)
+        watch.close()
+        assert all(ts > last for ts, _ in stamps), (last, stamps)
+        assert all(ahead < 2.0 for _, ahead in stamps), f"ahead of the clock: {stamps}"
+        last = max(ts for ts, _ in stamps)
+
+
+def test_a_frame_stamped_a_year_ahead_is_taken_but_its_timestamp_never_becomes_the_boats(sitl_run):
+    """A signed frame stamped a year ahead is a valid new stream and is
+    obeyed, but the boat's own timestamp stays at the clock, before and
+    after a restart, so ground stations at the right time still get in."""
+    s = sitl_run()
+    tcp = set_key_over_tcp(s)
+    year = 365 * 86400 * 100_000
+    ahead = connect(f"udpout:127.0.0.1:{s.udp_bind_port(0)}")
+    ahead.setup_signing(KEY, sign_outgoing=True, link_id=6, initial_timestamp=ticks_now() + year)
+    ahead.write(set_mode_frame(ahead, MANUAL))
+    deadline = time.monotonic() + 10
+    while mode_of(tcp) != MANUAL:
+        assert time.monotonic() < deadline, "the year-ahead DO_SET_MODE was not obeyed"
+    stamps = signed_stamps(tcp)
+    assert all(a < 5.0 for _, a in stamps), f"the boat took the year-ahead timestamp: {stamps}"
+    ahead.close()
+    tcp.close()
+
+    s.stop()
+    s = sitl_run(state_dir=s.state_dir)
+    watch = s.tcp()
+    watch.setup_signing(KEY, sign_outgoing=True)
+    stamps = signed_stamps(watch)
+    assert all(a < 5.0 for _, a in stamps), f"a year ahead after the restart: {stamps}"
+    u = udp_client(s, KEY)
+    ack = command(u, mav2.MAV_CMD_DO_SET_MODE, 1, HOLD)
+    assert ack.result == mav2.MAV_RESULT_ACCEPTED and ack.get_signed()
+    u.close()
+    watch.close()

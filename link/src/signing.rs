@@ -19,20 +19,25 @@
 //!   when the clock steps back;
 //! - a frame accepted with a later timestamp moves ours forward to it (as
 //!   the spec and the C library do), so that our next frames are not
-//!   older than a peer has seen;
+//!   older than a peer has seen, but only while it is at most
+//!   [`MAX_AHEAD`] past the clock: a frame stamped further ahead (a peer's
+//!   wrong clock, or a key holder's mistake) is checked and its stream
+//!   remembered, but ours stays at the clock;
 //! - from a known stream only a later timestamp is accepted (replays and
 //!   reordered copies are refused); a new stream is accepted when its
 //!   timestamp is at most a minute behind ours;
-//! - what is stored is not the last timestamp but a bound above every
-//!   timestamp used: [`Signing::bound_to_store`] asks for a new bound
-//!   [`RESERVE`] ahead of ours whenever ours comes within half of it, so
-//!   the host saves every 15 s or so; a restart advances ours to the
-//!   stored bound (or the clock, if later: [`Signing::restart`]). ArduPilot
-//!   saves the last timestamp every 30 s and adds a minute at boot, which
-//!   puts a boat restarted a few times in quick succession minutes ahead
-//!   of the ground stations' clocks, and then it refuses their new streams
-//!   as more than a minute old; the stored bound is at most [`RESERVE`]
-//!   ahead of the clock.
+//! - what is stored is the last timestamp used ([`Signing::to_store`]
+//!   asks for it every [`SAVE_EVERY`] of ours, and the host saves it at a
+//!   clean stop too), and a restart continues from one past it, or from
+//!   the clock if that is later ([`Signing::restart`]). A boat restarted
+//!   in quick succession therefore stamps at the clock, never ahead of it.
+//!   The price: after a crash (no save at the stop) *and* a clock set
+//!   back, up to [`SAVE_EVERY`] of timestamps may be used again, which
+//!   ground stations refuse as replays until ours passes them. A bound
+//!   stored ahead of ours (what this module did before, and what ArduPilot
+//!   does: a minute added at boot) avoids that but moves the boat further
+//!   ahead of the clock at every quick restart, until it refuses the
+//!   ground stations' new streams as more than a minute old.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -50,8 +55,12 @@ pub const TICKS_PER_S: u64 = 100_000;
 pub const EPOCH_UNIX_S: u64 = 1_420_070_400;
 /// How far behind our timestamp a new stream's first frame may be: a minute.
 pub const NEW_STREAM_WINDOW: u64 = 60 * TICKS_PER_S;
-/// How far ahead of our timestamp the stored bound is put: 30 s.
-pub const RESERVE: u64 = 30 * TICKS_PER_S;
+/// How far past the clock a received timestamp may be and still move ours
+/// forward: 5 s.
+pub const MAX_AHEAD: u64 = 5 * TICKS_PER_S;
+/// How far ours moves past the stored timestamp before a new one is to be
+/// stored: 10 s.
+pub const SAVE_EVERY: u64 = 10 * TICKS_PER_S;
 /// Messages accepted unsigned on every link while signing is on (ArduPilot's
 /// list): RADIO_STATUS, which a telemetry radio inserts itself.
 pub const ACCEPTED_UNSIGNED: [u32; 1] = [109];
@@ -206,18 +215,30 @@ impl Signing {
         }
     }
 
-    /// Signing after a restart: ours advanced to the stored bound (see
-    /// [`Signing::bound_to_store`]), or to `now` if that is later.
-    pub fn restart(key: SecretKey, stored_bound: u64, now: u64) -> Self {
-        Self::new(key, stored_bound.max(now))
+    /// Signing after a restart: ours one past the `stored` timestamp (the
+    /// last one used, see [`Signing::to_store`]), or `now` if that is
+    /// later.
+    pub fn restart(key: SecretKey, stored: u64, now: u64) -> Self {
+        Self::new(key, stored.saturating_add(1).max(now))
     }
 
-    /// The new bound to store when ours has come within half of
-    /// [`RESERVE`] of the `stored` one: ours plus [`RESERVE`]. Save it
-    /// before going on, so that no timestamp used is above what a
-    /// restart starts from.
-    pub fn bound_to_store(&self, stored: u64) -> Option<u64> {
-        (self.timestamp + RESERVE / 2 > stored).then_some(self.timestamp + RESERVE)
+    /// Signing with a new key set by SETUP_SIGNING at `now`: ours never
+    /// behind `previous` (the timestamp of the last key) nor the clock, and
+    /// moved to the `initial` timestamp the ground station sent only when
+    /// that is at most [`MAX_AHEAD`] past the clock.
+    pub fn set_up(key: SecretKey, previous: u64, initial: u64, now: u64) -> Self {
+        let initial = if initial <= now.saturating_add(MAX_AHEAD) {
+            initial
+        } else {
+            0
+        };
+        Self::new(key, previous.max(now).max(initial))
+    }
+
+    /// The timestamp to store when ours has moved [`SAVE_EVERY`] past the
+    /// `stored` one: ours, the last one used.
+    pub fn to_store(&self, stored: u64) -> Option<u64> {
+        (self.timestamp >= stored.saturating_add(SAVE_EVERY)).then_some(self.timestamp)
     }
 
     pub fn key(&self) -> &SecretKey {
@@ -249,7 +270,8 @@ impl Signing {
 
     /// Checks a signed frame: the signature first, then its stream's
     /// timestamp. Accepted, it becomes the stream's last and moves ours
-    /// forward. `now` moves ours forward first.
+    /// forward when it is at most [`MAX_AHEAD`] past `now`. `now` moves
+    /// ours forward first.
     pub fn check(&mut self, frame: &RawFrame, now: u64) -> Result<(), SigningReject> {
         self.advance_to(now);
         let Some(s) = frame.signature() else {
@@ -280,7 +302,9 @@ impl Signing {
             }
         }
         self.streams.insert(stream, s.timestamp);
-        self.timestamp = self.timestamp.max(s.timestamp);
+        if s.timestamp <= now.saturating_add(MAX_AHEAD) {
+            self.timestamp = self.timestamp.max(s.timestamp);
+        }
         Ok(())
     }
 

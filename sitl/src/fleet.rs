@@ -272,8 +272,8 @@ pub struct Boat {
     next_reject_check_t: f64,
     /// What it broadcast on this step for the other boats of the fleet.
     bus_out: Vec<MavMessage>,
-    /// The signing key and timestamp bound in the state directory (the key
-    /// all zeros: signing off).
+    /// The signing key and last timestamp saved in the state directory
+    /// (the key all zeros: signing off).
     signing_stored: Option<StoredSigning>,
     /// A failure to save the signing bound was told already.
     signing_save_warned: bool,
@@ -358,7 +358,8 @@ impl Boat {
         let mut endpoint = endpoint;
         if let Some(s) = signing_stored.filter(|s| !s.key.is_zero()) {
             // Signing time is UTC, never the simulation clock (see
-            // `fleet_link::signing`): it continues from the stored bound.
+            // `fleet_link::signing`): it continues past the stored
+            // timestamp, or from the clock if that is later.
             endpoint.set_signing(Some(Signing::restart(
                 s.key,
                 s.timestamp,
@@ -386,13 +387,13 @@ impl Boat {
             tap: false,
             local_out: Vec::new(),
         };
-        boat.keep_signing_bound();
+        boat.keep_signing_timestamp(false);
         Ok(boat)
     }
 
-    /// SETUP_SIGNING was taken: the key and a timestamp bound are saved,
-    /// then signing is turned on (off for the zero key) on every link. A
-    /// key that cannot be saved changes nothing.
+    /// SETUP_SIGNING was taken: the key and our timestamp are saved, then
+    /// signing is turned on (off for the zero key) on every link. A key
+    /// that cannot be saved changes nothing.
     fn set_signing_key(&mut self, key: SecretKey, initial_timestamp: u64) {
         let previous = self
             .endpoint
@@ -400,13 +401,10 @@ impl Boat {
             .map(|s| s.timestamp())
             .max(self.signing_stored.map(|s| s.timestamp))
             .unwrap_or(0);
-        let signing = Signing::new(
-            key,
-            previous.max(initial_timestamp).max(wall_clock_timestamp()),
-        );
+        let signing = Signing::set_up(key, previous, initial_timestamp, wall_clock_timestamp());
         let stored = StoredSigning {
             key,
-            timestamp: signing.timestamp() + fleet_link::signing::RESERVE,
+            timestamp: signing.timestamp(),
         };
         match self.storage.save_signing(stored) {
             Ok(()) => {
@@ -420,18 +418,25 @@ impl Boat {
         }
     }
 
-    /// Saves a new timestamp bound when the signing timestamp has come
-    /// close to the stored one, so that a restart never reuses a timestamp.
-    fn keep_signing_bound(&mut self) {
+    /// Saves the signing timestamp when it has moved
+    /// [`fleet_link::signing::SAVE_EVERY`] past the stored one, and at
+    /// `stop` whenever it has moved at all, so that a restart continues
+    /// from it (see [`fleet_link::signing`]).
+    fn keep_signing_timestamp(&mut self, stop: bool) {
         let (Some(signing), Some(stored)) = (self.endpoint.signing(), self.signing_stored) else {
             return;
         };
-        let Some(bound) = signing.bound_to_store(stored.timestamp) else {
-            return;
+        let timestamp = if stop && signing.timestamp() > stored.timestamp {
+            signing.timestamp()
+        } else {
+            let Some(t) = signing.to_store(stored.timestamp) else {
+                return;
+            };
+            t
         };
         let next = StoredSigning {
             key: stored.key,
-            timestamp: bound,
+            timestamp,
         };
         match self.storage.save_signing(next) {
             Ok(()) => {
@@ -446,6 +451,13 @@ impl Boat {
             }
             Err(_) => {}
         }
+    }
+
+    /// At a clean stop: what is buffered goes to disk and the signing
+    /// timestamp is saved.
+    pub fn close(&mut self) {
+        self.keep_signing_timestamp(true);
+        self.flush();
     }
 
     pub fn system_id(&self) -> u8 {
@@ -514,7 +526,7 @@ impl Boat {
                 e => self.persist(&e),
             }
         }
-        self.keep_signing_bound();
+        self.keep_signing_timestamp(false);
         while let Some(out) = self.vehicle.poll_transmit(t) {
             if let Some(MavMessage::STATUSTEXT(st)) = out.msg.typed() {
                 log_statustext(self.system_id(), t, st);
@@ -848,6 +860,14 @@ impl Fleet {
     pub fn flush(&mut self) {
         for b in &mut self.boats {
             b.flush();
+        }
+    }
+
+    /// At a clean stop: every boat's logs flushed and signing timestamp
+    /// saved.
+    pub fn close(&mut self) {
+        for b in &mut self.boats {
+            b.close();
         }
     }
 }

@@ -309,7 +309,7 @@ async fn run_async(args: &RunArgs) -> anyhow::Result<i32> {
             next_flush = Instant::now() + Duration::from_secs(1);
         }
     }
-    fleet.flush();
+    fleet.close();
     eprintln!(
         "sitl: stopped at t = {:.2} s after {:.1} s of wall time",
         fleet.time(),

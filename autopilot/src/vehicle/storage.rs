@@ -1,6 +1,6 @@
 //! A boat's state directory: its parameters (`params.txt`), accepted
 //! plans (`mission.json`, `fence.json`, `rally.json`) and signing key
-//! (`signing.key`: the key and the stored timestamp bound, mode 0600), all
+//! (`signing.key`: the key and the last timestamp used, mode 0600), all
 //! written with [`mission::atomic`]. This is the only file I/O of the vehicle, and
 //! it runs in the host, between protocol steps: the services themselves only
 //! emit [`VehicleEvent`]s.
@@ -28,7 +28,7 @@ use mission::atomic;
 use mission::item::{MissionPlan, MissionType};
 use mission::store::{PlanStore, StoreError};
 
-use fleet_link::signing::RESERVE;
+use fleet_link::signing::{wall_clock_timestamp, Signing};
 use fleet_link::SecretKey;
 
 use crate::autopilot::Autopilot;
@@ -87,8 +87,8 @@ pub struct BoatStorage {
 }
 
 /// The signing state kept in the state directory: the key (all zeros:
-/// signing off) and a bound above every timestamp used
-/// ([`fleet_link::Signing::bound_to_store`]).
+/// signing off) and the last timestamp used
+/// ([`fleet_link::Signing::to_store`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StoredSigning {
     pub key: SecretKey,
@@ -141,7 +141,7 @@ impl StoredSigning {
 pub struct Opened {
     pub params: ParamStore,
     pub plans: Vec<(MissionType, MissionPlan)>,
-    /// The stored signing key and timestamp bound, if any.
+    /// The stored signing key and last timestamp, if any.
     pub signing: Option<StoredSigning>,
     pub problems: Vec<String>,
 }
@@ -217,7 +217,7 @@ impl BoatStorage {
         }
     }
 
-    /// Saves the signing key and timestamp bound (mode 0600).
+    /// Saves the signing key and timestamp (mode 0600).
     pub fn save_signing(&self, s: StoredSigning) -> Result<(), StorageError> {
         let path = self.signing_path();
         if let Some(reason) = &self.signing_kept {
@@ -385,14 +385,16 @@ impl BoatStorage {
                 Ok(self.plans.save(*mission_type, plan)?)
             }
             // A host whose links sign keeps its own timestamp and calls
-            // `save_signing` with it; this is the bound for one that has
-            // no other.
+            // `save_signing` with it; this is the timestamp for one that
+            // has no other (the ground station's, unless it is ahead of
+            // the clock).
             VehicleEvent::SigningKey {
                 key,
                 initial_timestamp,
             } => self.save_signing(StoredSigning {
                 key: *key,
-                timestamp: initial_timestamp.saturating_add(RESERVE),
+                timestamp: Signing::set_up(*key, 0, *initial_timestamp, wall_clock_timestamp())
+                    .timestamp(),
             }),
         }
     }

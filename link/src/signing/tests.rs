@@ -65,8 +65,9 @@ fn a_pymavlink_signed_frame_is_accepted_once_then_refused_as_a_replay() {
     let f = decode(&hex(PYMAVLINK_SIGNED));
     let sig = f.signature().unwrap();
     assert_eq!((sig.link_id, sig.timestamp), (7, KAT_TS));
-    let mut s = Signing::new(key(), KAT_TS - 10);
-    assert_eq!(s.check(&f, 0), Ok(()));
+    let clock = KAT_TS - 10;
+    let mut s = Signing::new(key(), clock);
+    assert_eq!(s.check(&f, clock), Ok(()));
     assert_eq!(s.timestamp(), KAT_TS, "ours follows what we accepted");
     assert_eq!(s.check(&f, 0), Err(SigningReject::Replay));
     assert_eq!(s.accept_untrusted(&f, 0), Err(SigningReject::Replay));
@@ -116,6 +117,40 @@ fn radio_status_is_taken_unsigned() {
 }
 
 #[test]
+fn a_timestamp_far_ahead_of_the_clock_is_checked_but_never_becomes_ours() {
+    let now = 1000 * TICKS_PER_S;
+    let year = 365 * 86_400 * TICKS_PER_S;
+    let signed_at = |link: u8, ts: u64| {
+        let mut f = set_mode(Addr::new(255, 190), 0);
+        Signing::new(key(), ts - 1).sign(&mut f, link, 0);
+        f
+    };
+    let mut vehicle = Signing::new(key(), now);
+    let ahead = signed_at(1, now + year);
+    assert_eq!(vehicle.check(&ahead, now), Ok(()), "a valid new stream");
+    assert_eq!(vehicle.timestamp(), now, "not adopted");
+    // Its stream still refuses what is not later than it.
+    let again = signed_at(1, now + year);
+    assert_eq!(vehicle.check(&again, now), Err(SigningReject::Replay));
+    // A station's clock a little ahead is followed, up to MAX_AHEAD.
+    assert_eq!(vehicle.check(&signed_at(2, now + MAX_AHEAD), now), Ok(()));
+    assert_eq!(vehicle.timestamp(), now + MAX_AHEAD);
+    assert_eq!(
+        vehicle.check(&signed_at(3, now + 2 * MAX_AHEAD), now),
+        Ok(())
+    );
+    assert_eq!(vehicle.timestamp(), now + MAX_AHEAD);
+    // SETUP_SIGNING's initial timestamp likewise.
+    assert_eq!(Signing::set_up(key(), 0, now + year, now).timestamp(), now);
+    assert_eq!(Signing::set_up(key(), 0, now + 7, now).timestamp(), now + 7);
+    assert_eq!(
+        Signing::set_up(key(), now + 9, 0, now).timestamp(),
+        now + 9,
+        "never behind the last key's"
+    );
+}
+
+#[test]
 fn streams_are_per_link_id_system_and_component_and_new_ones_get_a_minute() {
     let now = 1000 * TICKS_PER_S;
     let mut gcs = Signing::new(key(), 0);
@@ -162,17 +197,18 @@ fn our_timestamp_never_goes_backwards() {
         stamps.push(f.signature().unwrap().timestamp);
     }
     assert_eq!(stamps, vec![1000, 1001, 1002, 1003, 2000, 2001]);
-    // What is stored is a bound RESERVE ahead, renewed when ours comes
-    // within half of it; a restart starts from it, or from the clock.
-    let bound = s.bound_to_store(0).unwrap();
-    assert_eq!(bound, 2001 + RESERVE);
-    assert_eq!(s.bound_to_store(bound), None);
-    s.advance_to(2001 + RESERVE / 2 + 1);
-    assert_eq!(s.bound_to_store(bound), Some(2002 + RESERVE + RESERVE / 2));
-    assert_eq!(Signing::restart(key(), bound, 0).timestamp(), bound);
+    // What is stored is the last timestamp used, asked for every
+    // SAVE_EVERY; a restart starts one past it, or from the clock.
+    let stored = 2001;
+    assert_eq!(s.to_store(stored), None);
+    s.advance_to(stored + SAVE_EVERY - 1);
+    assert_eq!(s.to_store(stored), None);
+    s.advance_to(stored + SAVE_EVERY);
+    assert_eq!(s.to_store(stored), Some(stored + SAVE_EVERY));
+    assert_eq!(Signing::restart(key(), stored, 0).timestamp(), stored + 1);
     assert_eq!(
-        Signing::restart(key(), bound, 10 * RESERVE).timestamp(),
-        10 * RESERVE
+        Signing::restart(key(), stored, 10 * SAVE_EVERY).timestamp(),
+        10 * SAVE_EVERY
     );
     // A signed frame is not signed again, and MAVLink 1 cannot be signed.
     let mut f = set_mode(Addr::new(1, 1), 0);
