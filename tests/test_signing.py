@@ -239,6 +239,13 @@ def test_a_bridge_with_the_key_refuses_unsigned_frames_from_an_untrusted_endpoin
         m = plain.recv_match(blocking=True, timeout=0.5)
         if m is not None:
             got.append(m)
+    # Refused, it keeps speaking for 2 s more and still hears nothing.
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        gcs_heartbeat(plain)
+        m = plain.recv_match(blocking=True, timeout=0.5)
+        if m is not None:
+            got.append(m)
     assert mode_of(u) == HOLD
     assert not got, f"the refused client received {len(got)} messages: {got[:5]}"
     plain.close()
