@@ -5,8 +5,9 @@
 //!
 //! In, each call with the time as an argument:
 //! - [`State::handle`]: bytes a driver read (one UDP datagram, or what one
-//!   read of a stream link brought): framed, counted, the UDP sender
-//!   learned as a link, the signature checked;
+//!   read of a stream link brought): framed, counted, the signature
+//!   checked, and only then the UDP sender learned as a link (a refused
+//!   frame changes nothing of its link);
 //! - [`State::stream_opened`], [`State::stream_closed`]: a stream link's
 //!   life (a TCP connection, a serial port);
 //! - [`State::handle_timeout`]: a stream's partial frame given up after
@@ -138,6 +139,7 @@ impl State {
 
     /// Signing on with `signing`'s key and timestamp, or off (`None`, or the
     /// all-zero key).
+    ///
     /// Turned on, the links that are not trusted are answered in MAVLink 2
     /// (MAVLink 1 cannot be signed), until a signed frame says otherwise.
     pub(crate) fn set_signing(&mut self, signing: Option<Signing>) {
@@ -335,7 +337,7 @@ impl State {
     /// cannot downgrade a signed link: CVE-2020-10283). Nor does an
     /// unsigned frame signing lets through on a link that is not trusted
     /// (RADIO_STATUS): it is taken from a UDP peer already known, never
-    /// from a new one.
+    /// from a new one, and its sender's route is not noted.
     fn arrived(&mut self, now: Instant, utc: u64, from: Source, frame: RawFrame) {
         let v1 = frame.version() == MavlinkVersion::V1;
         let transport = match from {
@@ -395,7 +397,9 @@ impl State {
                 (id, s.addr)
             }
         };
-        self.routes.insert(frame.sender(), link);
+        if vouched {
+            self.routes.insert(frame.sender(), link);
+        }
         self.events.push_back(LinkEvent::Frame(Inbound {
             link,
             from: peer,

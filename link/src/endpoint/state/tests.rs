@@ -347,6 +347,16 @@ fn with_signing_on_a_refused_frame_changes_nothing_of_the_link_it_came_on() {
     }
     let taken: Vec<RawFrame> = frames(&mut s).into_iter().map(|i| i.frame).collect();
     assert_eq!(taken, [good, radio], "RADIO_STATUS from the known peer");
+    // Nor does an unsigned frame taken note a route for its sender.
+    let radio_from = Addr::new(51, 68);
+    let other_radio = RawFrame::encode(
+        radio_from,
+        0,
+        &MavMessage::RADIO_STATUS(RADIO_STATUS_DATA::default()),
+    );
+    datagram(&mut s, t0 + ms(4500), 0, CLIENT_PORT, other_radio.bytes());
+    assert_eq!(frames(&mut s).len(), 1);
+    assert_eq!(s.route(t0 + ms(4500), radio_from), None);
     s.send_own(t0 + ms(5000), UTC + 9, &ours(&time_msg(2)), |_| true);
     let sent = datagrams(&mut s);
     assert_eq!(sent.len(), 1);
