@@ -275,7 +275,7 @@ pub struct Boat {
     /// The signing key and last timestamp saved in the state directory
     /// (the key all zeros: signing off).
     signing_stored: Option<StoredSigning>,
-    /// A failure to save the signing bound was told already.
+    /// A failure to save the signing timestamp was told already.
     signing_save_warned: bool,
     /// Every sounding the boat sends, as CSV.
     soundings: Option<SoundingWriter>,
