@@ -285,6 +285,10 @@ pub const VELOCITY_STEER_MIN_M_S: f64 = 0.1;
 
 /// Time constant of the cross-track rate filter, s.
 const XTRACK_RATE_TAU_S: f64 = 1.0;
+/// A turn at the end of the line being sailed sharper than this (rad) is a
+/// turn back: the path hands the boat to the next line only once it is
+/// past this one (see the path step).
+const HANDOVER_TURN_RAD: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
 
 impl Guidance {
     pub fn new(config: GuidanceConfig) -> Self {
@@ -491,19 +495,23 @@ impl Guidance {
         let cur = self.behind.len();
         let (lo, hi) = path::reversal_bounds(&pts, cur);
         let smooth = path::SmoothPath::new(&pts[lo..=hi], &c.path);
-        // The nearest point on the line being sailed (with the fillets it
-        // is entered by and left by); the next line only once the boat is
-        // past the end of this one's fillet: never further along, nor back
-        // on a line sailed already. A short line before a sharp turn back
-        // would otherwise hand the boat to the next line before it reached
-        // its waypoint, and a line beside the last one (a re-sail's second
-        // line, a swath over) back to the last one: it would never reach
-        // its waypoint either way.
+        // The nearest point on the line being sailed, the ones behind it
+        // (not one sailed the other way: a re-sail's second line, a swath
+        // beside the first, would hand the boat back to the first) or the
+        // next one: never further along. Before a sharp turn back ([`HANDOVER_TURN_RAD`]) the
+        // next line only once the boat is past the end of this one's
+        // fillet: a short line to it would otherwise hand the boat to the
+        // line back before it reached its waypoint, which it would then
+        // never reach.
         let seg = cur - lo;
         let rel = to - nav.pos;
-        let near = match smooth.nearest_from(nav.pos, seg, seg) {
-            Some(n) if smooth.segment_end(seg).is_some_and(|end| n.s >= end - 1e-6) => {
-                smooth.nearest_from(nav.pos, seg, seg + 1)
+        let sharp = ahead.get(1).is_some_and(|&next| {
+            let (a, b) = (to - from, next - to);
+            (a.x * b.y - a.y * b.x).atan2(a.dot(&b)).abs() > HANDOVER_TURN_RAD
+        });
+        let near = match smooth.nearest_ahead_of(nav.pos, seg, seg) {
+            Some(n) if !sharp || smooth.segment_end(seg).is_some_and(|end| n.s >= end - 1e-6) => {
+                smooth.nearest_ahead_of(nav.pos, seg, seg + 1)
             }
             n => n,
         };

@@ -48,6 +48,10 @@ pub const DECEL_SHARE: f64 = 0.8;
 /// Corners turning less than this are straight, rad.
 const STRAIGHT_RAD: f64 = 1e-3;
 
+/// A line behind the one being sailed that heads more than this away from
+/// it is not one the boat can be on, rad ([`SmoothPath::nearest_ahead_of`]).
+pub const BEHIND_TURN_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
 /// A corner turning more than this is a reversal: not filleted, rad.
 pub const REVERSAL_RAD: f64 = 170.0 * std::f64::consts::PI / 180.0;
 
@@ -250,21 +254,44 @@ impl SmoothPath {
     /// `last_seg`. The first piece extends backwards and the last one
     /// forwards, as lines along their ends' tangents.
     pub fn nearest(&self, pos: Vector2<f64>, last_seg: usize) -> Option<Nearest> {
-        self.nearest_from(pos, 0, last_seg)
+        self.nearest_where(pos, last_seg, |_| true)
     }
 
-    /// [`Self::nearest`] on the segments `first_seg..=last_seg` and the
-    /// fillet the path enters `first_seg` by (the end of the segment
-    /// before it): a line already sailed is not one the boat is on.
-    pub fn nearest_from(&self, pos: Vector2<f64>, first_seg: usize, last_seg: usize) -> Option<Nearest> {
+    /// [`Self::nearest`], leaving out the straight parts of the segments
+    /// before `seg` that head more than [`BEHIND_TURN_RAD`] away from it
+    /// (a line sailed the other way, or the hop across to it: a boat a
+    /// swath off it is on its next line, not back on it); the fillets and
+    /// the chords of a turn are kept.
+    pub fn nearest_ahead_of(
+        &self,
+        pos: Vector2<f64>,
+        seg: usize,
+        last_seg: usize,
+    ) -> Option<Nearest> {
+        let psi = self.pieces.iter().find(|p| p.seg == seg).map(|p| p.psi0);
+        self.nearest_where(pos, last_seg, |pc| {
+            let Some(psi) = psi else {
+                return true;
+            };
+            pc.seg >= seg
+                || matches!(pc.shape, Shape::Arc { .. })
+                || angle::diff(pc.psi0, psi).abs() <= BEHIND_TURN_RAD
+        })
+    }
+
+    fn nearest_where(
+        &self,
+        pos: Vector2<f64>,
+        last_seg: usize,
+        keep: impl Fn(&Piece) -> bool,
+    ) -> Option<Nearest> {
         let count = self.pieces.len();
         let mut best: Option<(f64, Nearest)> = None;
         for (i, pc) in self.pieces.iter().enumerate() {
             if pc.seg > last_seg && best.is_some() {
                 break;
             }
-            let entering = pc.seg + 1 == first_seg && matches!(pc.shape, Shape::Arc { .. });
-            if pc.seg < first_seg && !entering {
+            if !keep(pc) {
                 continue;
             }
             let (first, last) = (i == 0, i + 1 == count);

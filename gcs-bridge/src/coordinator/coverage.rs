@@ -76,6 +76,34 @@ impl FenceArea {
         })
     }
 
+    /// Whether a corner of the water narrower than `max_angle` (rad: the
+    /// interior angle at a vertex of an inclusion polygon) lies within `r`
+    /// of `p` (local north/east): a place where a boat has walls on both
+    /// sides to turn between.
+    pub fn acute_corner_near(&self, p: Vector2<f64>, r: f64, max_angle: f64) -> bool {
+        self.inclusions.iter().any(|z| {
+            let Zone::Polygon { vertices: v, .. } = z else {
+                return false;
+            };
+            let n = v.len();
+            (0..n).any(|i| {
+                let (a, b, c) = (v[(i + n - 1) % n], v[i], v[(i + 1) % n]);
+                if (b - p).norm() > r {
+                    return false;
+                }
+                let (u, w) = (a - b, c - b);
+                if u.norm() < 1e-9 || w.norm() < 1e-9 {
+                    return false;
+                }
+                // The interior angle is the one the water fills: at a
+                // vertex where the ring turns the other way it is reflex.
+                let inside = u.angle(&w);
+                let mid = b + (u.normalize() + w.normalize()) * 0.01;
+                inside < max_angle && autopilot::failsafe::fence::point_in_polygon(mid, v)
+            })
+        })
+    }
+
     /// The area as the survey planner's [`Area`] (local east/north, as
     /// `mission::survey` has it), if its zones are polygons that make one.
     pub fn water(&self) -> Option<&Area> {
@@ -502,5 +530,31 @@ pub(crate) mod tests {
         assert!(e.contains("more than"), "{e}");
         let small = FenceArea::from_fence(&fence(10.0, 10.0, None)).unwrap();
         assert!(CoverageGrid::new(small, 0.0).is_err());
+    }
+
+    #[test]
+    fn an_acute_corner_of_the_water_is_found_and_a_right_angle_is_not() {
+        // A 60 m wide basin whose west end closes in a 30-degree wedge.
+        let apex = (0.0, 0.0);
+        let corners = [apex, (60.0 * 30f64.to_radians().tan(), 60.0), (0.0, 60.0)];
+        let plan = MissionPlan::new(polygon(cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION, &corners));
+        let a = FenceArea::from_fence(&plan).unwrap();
+        let local = |n: f64, e: f64| a.to_local(at(n, e));
+        let acute = 75f64.to_radians();
+        assert!(
+            a.acute_corner_near(local(1.0, 8.0), 10.0, acute),
+            "by the 30-degree apex"
+        );
+        assert!(
+            !a.acute_corner_near(local(1.0, 30.0), 10.0, acute),
+            "far from it"
+        );
+        // The right angle at the south-east corner is not acute.
+        assert!(!a.acute_corner_near(local(1.0, 58.0), 10.0, acute));
+        assert!(a.acute_corner_near(local(1.0, 58.0), 10.0, 100f64.to_radians()));
+        // A hole's corners are never the water's.
+        let box_with_hole = fence(100.0, 100.0, Some(20.0));
+        let b = FenceArea::from_fence(&box_with_hole).unwrap();
+        assert!(!b.acute_corner_near(b.to_local(at(39.0, 39.0)), 5.0, 100f64.to_radians()));
     }
 }

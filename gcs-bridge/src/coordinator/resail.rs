@@ -21,8 +21,8 @@
 //!   hears that is armed: a boat that sailed beside the formation), with a
 //!   short plan: one line through the gap along its long axis (two when
 //!   the gap is wider than three quarters of a swath), clipped to the area
-//!   shrunk by SURV_MARGIN, its ends [`END_ROOM_M`] further in (the boat
-//!   stops and turns there), the way to it from the boat and from line to
+//!   shrunk by SURV_MARGIN, its ends [`END_ROOM_M`] further in where that
+//!   is an acute corner (the boat stops and turns there), the way to it from the boat and from line to
 //!   line bent round the shore and the holes ([`Transits`], as the
 //!   planner's own transits: no leg crosses land), uploaded with the
 //!   mission protocol ([`MissionClient`]) and started with
@@ -108,10 +108,12 @@ pub const MAX_TRIES: u8 = 2;
 pub const REACH: f64 = 0.9;
 /// Step of the clipping along a line, m.
 const CLIP_STEP_M: f64 = 0.25;
-/// A re-sail line's ends keep this much more than SURV_MARGIN from the
-/// shore, m: the boat stops there and turns round (in an acute corner,
-/// with a wall at each side).
+/// A re-sail line's ends in an acute corner of the area keep this much
+/// more than SURV_MARGIN from the shore, m: the boat stops there and turns
+/// round with a wall at each side.
 const END_ROOM_M: f64 = 1.5;
+/// A corner of the water narrower than this is acute, rad (75 degrees).
+const ACUTE_RAD: f64 = 75.0 * std::f64::consts::PI / 180.0;
 /// Ways to a gap bend round the shore this far outside SURV_MARGIN, m:
 /// the planner's turn radius (5 m) and half a metre, as its own transits.
 const TRANSIT_CLEARANCE_M: f64 = 5.5;
@@ -775,9 +777,17 @@ pub fn plan_lines(grid: &CoverageGrid, gap: &Gap, margin: f64) -> Option<Vec<[Ve
             // Runs of the line inside the shrunk area.
             let mut run: Option<(Vector2<f64>, Vector2<f64>)> = None;
             let mut consider = |a: Vector2<f64>, z: Vector2<f64>| {
-                // The boat stops and turns at a line's ends: they keep
-                // END_ROOM_M more from the shore than the line itself.
-                let Some((a, z)) = trim_ends(area, a, z, margin + END_ROOM_M) else {
+                // The boat stops and turns at a line's ends: in an acute
+                // corner they keep END_ROOM_M more from the shore.
+                let room = |p: Vector2<f64>| {
+                    let near = margin + END_ROOM_M + grid.swath() / 2.0;
+                    if area.acute_corner_near(p, near / (ACUTE_RAD / 2.0).sin(), ACUTE_RAD) {
+                        margin + END_ROOM_M
+                    } else {
+                        margin
+                    }
+                };
+                let Some((a, z)) = trim_ends(area, a, z, room) else {
                     return;
                 };
                 if (z - a).norm() < 1.0 {
@@ -815,24 +825,23 @@ pub fn plan_lines(grid: &CoverageGrid, gap: &Gap, margin: f64) -> Option<Vec<[Ve
 }
 
 /// The part of the line `a`-`z` between its first and last points (in
-/// [`CLIP_STEP_M`] steps) at least `room` inside `area`, if any.
+/// [`CLIP_STEP_M`] steps) at least `room` of them inside `area`, if any.
 fn trim_ends(
     area: &FenceArea,
     a: Vector2<f64>,
     z: Vector2<f64>,
-    room: f64,
+    room: impl Fn(Vector2<f64>) -> f64,
 ) -> Option<(Vector2<f64>, Vector2<f64>)> {
     let len = (z - a).norm();
     if len < 1e-9 {
-        return (area.clearance(a) >= room).then_some((a, z));
+        return (area.clearance(a) >= room(a)).then_some((a, z));
     }
     let u = (z - a) / len;
     let steps = (len / CLIP_STEP_M).ceil() as usize;
     let at = |i: usize| a + u * (i as f64 * CLIP_STEP_M).min(len);
-    let first = (0..=steps).find(|i| area.clearance(at(*i)) >= room)?;
-    let last = (first..=steps)
-        .rev()
-        .find(|i| area.clearance(at(*i)) >= room)?;
+    let ok = |i: &usize| area.clearance(at(*i)) >= room(at(*i));
+    let first = (0..=steps).find(ok)?;
+    let last = (first..=steps).rev().find(ok)?;
     Some((at(first), at(last)))
 }
 

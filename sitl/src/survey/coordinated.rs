@@ -237,6 +237,15 @@ impl Coordinated {
             e.flush();
         }
     }
+
+    /// At the survey's end: [`Self::flush`], and every boat's signing
+    /// timestamp saved (as `sitl run` does at its stop).
+    pub fn close(&mut self) {
+        self.fleet.close();
+        if let Some(e) = self.endpoint.as_mut() {
+            e.flush();
+        }
+    }
 }
 
 impl Paced for Coordinated {

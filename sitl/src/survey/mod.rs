@@ -542,7 +542,7 @@ async fn run_async(args: &SurveyArgs) -> anyhow::Result<i32> {
             next_flush = Instant::now() + std::time::Duration::from_secs(1);
         }
     }
-    c.flush();
+    c.close();
     progress.finish();
     let outcome = Outcome {
         phase: job.phase().clone(),
