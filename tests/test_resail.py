@@ -129,6 +129,17 @@ def area_files(tmp_path):
     return path, fence
 
 
+def tlog_report(tmp_path, area, s):
+    """`mission report` over the boats' tlogs: its metrics."""
+    out = tmp_path / "report"
+    logs = [s.tlog(b) for b in range(1, SHIPS + 1)]
+    p = subprocess.run([str(mission_bin()), "report", "--area", str(area), "--swath", str(SWATH),
+                        *map(str, logs), "--out", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    return json.loads((out / "metrics.json").read_text())
+
+
 def lawnmower():
     """The leader's plan: home, then two lines north-south through the
     basin a formation's width (two swaths) apart, from 5 m beyond its south
@@ -198,13 +209,7 @@ def test_the_coordinator_re_sails_what_a_failed_echosounder_missed(sitl_run, tmp
         st.c.close()
         coord.stop()
         s.stop()
-    out = tmp_path / "report"
-    logs = [s.tlog(b) for b in range(1, SHIPS + 1)]
-    p = subprocess.run([str(mission_bin()), "report", "--area", str(area), "--swath", str(SWATH),
-                        *map(str, logs), "--out", str(out)], capture_output=True, text=True,
-                       timeout=120)
-    assert p.returncode == 0, p.stderr
-    m = json.loads((out / "metrics.json").read_text())
+    m = tlog_report(tmp_path, area, s)
     print(f"re-sailed by boats {sorted(sent)}; survey complete at {finished_t:.0f} s of sim time "
           f"({time.monotonic() - started:.0f} s wall); live coverage {live:.2f} %, "
           f"the tlogs' report {m['coverage_percent']:.2f} %")
@@ -271,13 +276,7 @@ def test_with_no_plan_of_its_own_the_coordinator_re_sails_what_the_boats_left(si
         st.c.close()
         coord.stop()
         s.stop()
-    out = tmp_path / "report"
-    logs = [s.tlog(b) for b in range(1, SHIPS + 1)]
-    p = subprocess.run([str(mission_bin()), "report", "--area", str(area), "--swath", str(SWATH),
-                        *map(str, logs), "--out", str(out)], capture_output=True, text=True,
-                       timeout=120)
-    assert p.returncode == 0, p.stderr
-    m = json.loads((out / "metrics.json").read_text())
+    m = tlog_report(tmp_path, area, s)
     print(f"re-sailed by boats {sorted(sent)} ({time.monotonic() - started:.0f} s wall); live "
           f"coverage {live:.2f} %, the tlogs' report {m['coverage_percent']:.2f} %")
     assert m["coverage_percent"] >= 99.9, m["coverage_percent"]

@@ -243,14 +243,7 @@ pub fn point_in_polygon(p: Vector2<f64>, v: &[Vector2<f64>]) -> bool {
 }
 
 fn point_segment_distance(p: Vector2<f64>, a: Vector2<f64>, b: Vector2<f64>) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * t - p).norm()
+    (nearest_on_segment(p, a, b) - p).norm()
 }
 
 fn distance_to_boundary(p: Vector2<f64>, v: &[Vector2<f64>]) -> f64 {
