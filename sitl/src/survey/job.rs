@@ -223,12 +223,8 @@ impl Job {
                 if f.is_armed() && f.mode() == modes::AUTO {
                     tracing::info!(t, "survey: the coordinator sails the formation's plan");
                     self.phase = Phase::Formation;
-                } else if t >= self.next_command_t {
-                    self.next_command_t = t + RETRY_S;
-                    if !f.is_armed() {
-                        c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(true)));
-                    }
-                    c.send_from_gcs(coordinator, &command(coordinator, mode_cmd(modes::AUTO)));
+                } else {
+                    self.arm_coordinator_in_auto(c, t);
                 }
             }
             Phase::Formation => {
@@ -254,12 +250,8 @@ impl Job {
                 if f.is_armed() && f.plan_finished() {
                     tracing::info!(t, "survey: the coordinator re-sails the gaps");
                     self.phase = Phase::Finishing;
-                } else if t >= self.next_command_t {
-                    self.next_command_t = t + RETRY_S;
-                    if !f.is_armed() {
-                        c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(true)));
-                    }
-                    c.send_from_gcs(coordinator, &command(coordinator, mode_cmd(modes::AUTO)));
+                } else {
+                    self.arm_coordinator_in_auto(c, t);
                 }
             }
             Phase::Finishing => {
@@ -301,6 +293,20 @@ impl Job {
             }
             Phase::Done | Phase::Failed(_) => {}
         }
+    }
+
+    /// Arms the coordinator and puts it in AUTO, as a station does: the
+    /// commands again every [`RETRY_S`] until its state shows them.
+    fn arm_coordinator_in_auto(&mut self, c: &mut Coordinated, t: f64) {
+        if t < self.next_command_t {
+            return;
+        }
+        self.next_command_t = t + RETRY_S;
+        let coordinator = c.coordinator_id();
+        if !c.coordinator().is_armed() {
+            c.send_from_gcs(coordinator, &command(coordinator, arm_cmd(true)));
+        }
+        c.send_from_gcs(coordinator, &command(coordinator, mode_cmd(modes::AUTO)));
     }
 
     /// The boats' own plans: uploaded once a boat is free (in HOLD), then
