@@ -108,6 +108,18 @@ class Station:
                          and m.get_srcSystem() == target and m.command == cmd,
                          f"COMMAND_ACK {cmd} from {target}", 10.0)
 
+    def fence_the_coordinator(self, fence):
+        """Waits for a healthy GPS on both boats and the coordinator, then
+        uploads `fence` to the coordinator as its geofence."""
+        gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
+        healthy = set()
+        self.wait(lambda m: m is not None and m.get_type() == "SYS_STATUS"
+                  and m.onboard_control_sensors_health & gps
+                  and (healthy.add(m.get_srcSystem()) or True)
+                  and healthy >= {1, 2, COORD}, "healthy GPS on both boats and the coordinator", 60)
+        ack, _ = upload(self.c, fence, mission_type=FENCE, boat=COORD)
+        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+
     def param_set(self, target, name, value):
         self.c.mav.param_set_send(target, 1, name.encode(), float(value),
                                   mav2.MAV_PARAM_TYPE_REAL32)
@@ -161,14 +173,7 @@ def test_the_coordinator_re_sails_what_a_failed_echosounder_missed(sitl_run, tmp
     coord = Coordinator(tmp_path, [s.tcp_port(i) for i in range(SHIPS)])
     st = Station(coord.connect())
     try:
-        gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
-        healthy = set()
-        st.wait(lambda m: m is not None and m.get_type() == "SYS_STATUS"
-                and m.onboard_control_sensors_health & gps
-                and (healthy.add(m.get_srcSystem()) or True)
-                and healthy >= {1, 2, COORD}, "healthy GPS on both boats and the coordinator", 60)
-        ack, _ = upload(st.c, fence, mission_type=FENCE, boat=COORD)
-        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+        st.fence_the_coordinator(fence)
         ack, _ = upload(st.c, plan, boat=COORD)
         assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
         ok = mav2.MAV_RESULT_ACCEPTED
@@ -241,14 +246,7 @@ def test_with_no_plan_of_its_own_the_coordinator_re_sails_what_the_boats_left(si
     st = Station(coord.connect())
     ok = mav2.MAV_RESULT_ACCEPTED
     try:
-        gps = mav2.MAV_SYS_STATUS_SENSOR_GPS
-        healthy = set()
-        st.wait(lambda m: m is not None and m.get_type() == "SYS_STATUS"
-                and m.onboard_control_sensors_health & gps
-                and (healthy.add(m.get_srcSystem()) or True)
-                and healthy >= {1, 2, COORD}, "healthy GPS on both boats and the coordinator", 60)
-        ack, _ = upload(st.c, fence, mission_type=FENCE, boat=COORD)
-        assert ack.type == mav2.MAV_MISSION_ACCEPTED, ack
+        st.fence_the_coordinator(fence)
         for b, plan in lines.items():
             ack, _ = upload(st.c, plan, boat=b)
             assert ack.type == mav2.MAV_MISSION_ACCEPTED, (b, ack)
